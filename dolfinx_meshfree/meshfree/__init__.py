@@ -1,0 +1,1 @@
+"""meshfree stage of dolfinx_meshfree."""

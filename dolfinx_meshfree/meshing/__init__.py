@@ -1,0 +1,1 @@
+"""meshing stage of dolfinx_meshfree."""

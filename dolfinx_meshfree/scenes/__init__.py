@@ -1,0 +1,1 @@
+"""scenes stage of dolfinx_meshfree."""

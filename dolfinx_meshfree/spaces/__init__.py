@@ -1,0 +1,1 @@
+"""spaces stage of dolfinx_meshfree."""
