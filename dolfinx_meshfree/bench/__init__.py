@@ -1,0 +1,1 @@
+"""Benchmarks: ``python -m dolfinx_meshfree.bench NAME [...]`` runs ``bench/NAME.py:main``."""

@@ -1,0 +1,72 @@
+"""Linear isotropic (hypo)elastic law: the reference constitutive update.
+
+Every law of :mod:`dolfinx_meshfree.materials` has the same pointwise interface:
+
+``law.initial_state(sigma0) -> state`` and
+``law.update(sigma_n, state_n, d_eps) -> (sigma, tangent, new_state)``
+
+with ``sigma_n (nq, 3, 3)`` the (already objectively rotated) stress at the start of the
+increment, ``d_eps (nq, 3, 3)`` the symmetric strain increment, ``tangent (nq, 3, 3, 3, 3)``
+= d sigma / d d_eps, and ``state`` a dict of ``(nq, ...)`` arrays. Nothing is mutated; the
+caller commits or discards ``new_state``. Stress in Pa, compression negative; plane strain
+keeps sigma_zz (d_eps_zz = 0 is passed in).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ["Hooke", "isotropic_tensor", "lame_parameters"]
+
+Array = npt.NDArray[np.float64]
+
+
+def lame_parameters(E: float, nu: float) -> tuple[float, float]:
+    """Lamé constants (lambda, mu) from Young's modulus E [Pa] and Poisson's ratio nu."""
+    return E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)), E / (2.0 * (1.0 + nu))
+
+
+def isotropic_tensor(lmbda: float, mu: float) -> Array:
+    """Fourth-order isotropic elasticity tensor C_ijkl = lambda d_ij d_kl + 2 mu I^sym_ijkl."""
+    d = np.eye(3)
+    return lmbda * np.einsum("ij,kl->ijkl", d, d) + mu * (
+        np.einsum("ik,jl->ijkl", d, d) + np.einsum("il,jk->ijkl", d, d)
+    )
+
+
+@dataclass(frozen=True)
+class Hooke:
+    """Linear hypoelastic Hooke law sigma = sigma_n + C : d_eps (thesis (3.53) with C constant).
+
+    Attributes:
+        E: Young's modulus [Pa].
+        nu: Poisson's ratio [-].
+    """
+
+    E: float
+    nu: float
+
+    def __post_init__(self) -> None:
+        if not (self.E > 0 and -1.0 < self.nu < 0.5):
+            raise ValueError(f"Hooke: need E > 0 and -1 < nu < 0.5, got E={self.E}, nu={self.nu}")
+
+    @property
+    def C(self) -> Array:
+        """Elasticity tensor (3, 3, 3, 3) [Pa]."""
+        return isotropic_tensor(*lame_parameters(self.E, self.nu))
+
+    def initial_state(self, sigma0: Array) -> dict[str, Array]:
+        """Hooke has no internal variables."""
+        return {}
+
+    def update(
+        self, sigma_n: Array, state_n: dict[str, Array], d_eps: Array
+    ) -> tuple[Array, Array, dict[str, Array]]:
+        """Return (sigma, tangent, state) for strain increments d_eps (nq, 3, 3)."""
+        C = self.C
+        sigma = sigma_n + np.einsum("ijkl,qkl->qij", C, d_eps)
+        tangent = np.broadcast_to(C, (len(d_eps), 3, 3, 3, 3))
+        return sigma, tangent, dict(state_n)
