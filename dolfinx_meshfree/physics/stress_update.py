@@ -1,0 +1,281 @@
+"""Incremental (hypoelastic) stress update at quadrature points, thesis (3.53)-(3.62).
+
+:func:`update_stress` takes the displacement gradients at the start of the step and at the
+current Newton iterate, the effective Cauchy stress of the start of the step, the law's state
+and a law with the :mod:`dolfinx_meshfree.materials` interface, and returns the effective first
+Piola-Kirchhoff stress ``P' = J sigma' F^-T`` (the stress the total-Lagrangian residual
+(3.115) uses: ``int S' : dE(v) = int P' : Grad v``), its consistent tangent
+``A = dP'/dGrad u`` and the updated effective Cauchy stress and state.
+
+Rates (``rate=``):
+
+* ``"small"``: linearised kinematics, ``sigma' = law(sigma'_n, sym Grad(Delta u))``,
+  ``P' = sigma'``.
+* ``"jaumann"``: thesis (3.53)-(3.55) on the start-of-step configuration:
+  ``sigma' = law(sigma'_n + dw sigma'_n - sigma'_n dw, Delta E)`` with ``h = Grad(Delta u)
+  F_n^-1``, ``dw = skew h`` and ``Delta E = sym h + h^T h / 2`` (see
+  :func:`~dolfinx_meshfree.physics.kinematics.start_of_step_increment` for why the quadratic
+  term (3.48) is kept).
+* ``"hughes-winget"``: mid-step increments and the Cayley rotation
+  ``sigma' = law(Q sigma'_n Q^T, sym G)`` [HUG 80b] (not in the thesis).
+* ``"green-naghdi"``: rotation increment of the polar decomposition ``dR = R R_n^T``,
+  ``sigma' = law(dR sigma'_n dR^T, Q_h sym(G) Q_h^T)`` with ``Q_h = R R_{n+1/2}^T`` rotating the
+  mid-step strain increment into the end-of-step frame (3.39); our algorithm, the thesis gives
+  none.
+* ``"ul-plain"``: updated Lagrangian without objective rate (3.56)-(3.58):
+  ``S = law(sigma'_n, Delta E)`` on Omega_n, ``sigma' = f S f^T / det f`` with ``f = F F_n^-1``.
+  Deviation: (3.56) uses the linearised Delta eps; we use the full Delta E (3.46) so the scheme
+  is objective.
+* ``"tl-incremental"``: total Lagrangian incremental (3.59)-(3.62):
+  ``S'_n = J_n F_n^-1 sigma'_n F_n^-T``, ``S' = law(S'_n, E - E_n)``, ``P' = F S'``. With Hooke this
+  is St Venant-Kirchhoff (see the Sidoroff caveat, L8760-8767).
+
+Tangent note: the laws return ``d sigma / d d_eps`` at fixed start stress. The chain rule here
+takes ``d law / d sigma_n = identity`` for the rotated start stress; this is exact for Hooke
+(and for any elastic step) and an approximation inside plastic steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from dolfinx_meshfree.physics.kinematics import (
+    deformation_gradient,
+    embed_gradient,
+    green_lagrange,
+    hughes_winget_increment,
+    polar_decomposition,
+    polar_rotation_derivative,
+    start_of_step_increment,
+)
+
+__all__ = ["RATES", "StressUpdate", "update_stress"]
+
+Array = npt.NDArray[np.float64]
+
+RATES = ("small", "jaumann", "hughes-winget", "green-naghdi", "ul-plain", "tl-incremental")
+
+_I3 = np.eye(3)
+
+
+class Law(Protocol):
+    """Pointwise constitutive law (see :mod:`dolfinx_meshfree.materials.hooke`)."""
+
+    def update(
+        self, sigma_n: Array, state_n: dict[str, Any], d_eps: Array
+    ) -> tuple[Array, Array, dict[str, Any]]:
+        """Return (sigma, d sigma/d d_eps (nq, 3, 3, 3, 3), new_state)."""
+        ...
+
+
+@dataclass(frozen=True)
+class StressUpdate:
+    """Result of :func:`update_stress` at nq points (all SI, Pa, compression negative).
+
+    Attributes:
+        P: Effective first Piola-Kirchhoff stress P' = J sigma' F^-T, (nq, 3, 3); for
+            ``rate="small"`` P' = sigma'. The residual flux is ``P[:, :d, :d]``.
+        A: Consistent tangent A_iJkL = dP'_iJ / d(Grad u)_kL, (nq, 3, 3, 3, 3); plane strain
+            uses ``A[:, :2, :2, :2, :2]``.
+        sigma: Effective Cauchy stress at the end of the step, (nq, 3, 3) (keeps sigma_zz).
+        state: The law's new state (commit it only when the step is accepted).
+        F: Current deformation gradient, (nq, 3, 3) (identity for ``rate="small"``).
+    """
+
+    P: Array
+    A: Array
+    sigma: Array
+    state: dict[str, Any]
+    F: Array
+
+
+def _lmul(M: Array, X: Array) -> Array:
+    """(M X)_ij,kl = M_ia X_aj,kl."""
+    return np.einsum("qia,qajkl->qijkl", M, X)
+
+
+def _rmul(X: Array, M: Array) -> Array:
+    """(X M)_ij,kl = X_ia,kl M_aj."""
+    return np.einsum("qiakl,qaj->qijkl", X, M)
+
+
+def _ddot(T: Array, X: Array) -> Array:
+    """(T : X)_ij,kl = T_ijab X_ab,kl."""
+    return np.einsum("qijab,qabkl->qijkl", T, X)
+
+
+def _tr(X: Array) -> Array:
+    """Transpose of the first index pair of a derivative array."""
+    return np.swapaxes(X, 1, 2)
+
+
+def _sym(X: Array) -> Array:
+    return 0.5 * (X + _tr(X))
+
+
+def _skew(X: Array) -> Array:
+    return 0.5 * (X - _tr(X))
+
+
+def _t(M: Array) -> Array:
+    return np.swapaxes(M, 1, 2)
+
+
+def _right_factor(M: Array) -> Array:
+    """d(dH M)_ij/dH_kL = delta_ik M_Lj, (nq, 3, 3, 3, 3)."""
+    return np.einsum("ik,qlj->qijkl", _I3, M)
+
+
+def _first_piola(F: Array, sigma: Array, dsigma: Array) -> tuple[Array, Array]:
+    """P = J sigma F^-T and dP/dH from dsigma/dH.
+
+    A_iJkL = P_iJ Fi_Lk + J dsigma_imkL Fi_Jm - P_iL Fi_Jk.
+    """
+    Fi = np.linalg.inv(F)
+    J = np.linalg.det(F)
+    P = J[:, None, None] * sigma @ _t(Fi)
+    A = (
+        np.einsum("qij,qlk->qijkl", P, Fi)
+        + J[:, None, None, None, None] * np.einsum("qimkl,qjm->qijkl", dsigma, Fi)
+        - np.einsum("qil,qjk->qijkl", P, Fi)
+    )
+    return P, A
+
+
+def _jaumann(F_n, F, sigma_n, state_n, law):
+    h, d_eps, d_omega = start_of_step_increment(F_n, F)
+    dh = _right_factor(np.linalg.inv(F_n))
+    dd_eps = _sym(_lmul(_t(_I3 + h), dh))  # d(Delta E) = sym(f^T dh)
+    dd_omega = _skew(dh)
+    sig_rot = sigma_n + d_omega @ sigma_n - sigma_n @ d_omega
+    dsig_rot = _rmul(dd_omega, sigma_n) - _lmul(sigma_n, dd_omega)
+    sigma, T, state = law.update(sig_rot, state_n, d_eps)
+    return sigma, _ddot(T, dd_eps) + dsig_rot, state
+
+
+def _mid_step(F_n, F):
+    """Hughes-Winget increments and d(sym G)/dH, d(skew G)/dH, dQ/dH."""
+    G, d_eps, d_omega, Q = hughes_winget_increment(F_n, F)
+    M = np.linalg.inv(0.5 * (F_n + F))
+    dG = _right_factor(M) - 0.5 * np.einsum("qik,qlj->qijkl", G, M)
+    dd_omega = _skew(dG)
+    Ainv = np.linalg.inv(_I3 - 0.5 * d_omega)
+    dQ = 0.5 * _rmul(_lmul(Ainv, dd_omega), Q + _I3)
+    return d_eps, Q, _sym(dG), dQ
+
+
+def _hughes_winget(F_n, F, sigma_n, state_n, law):
+    d_eps, Q, dd_eps, dQ = _mid_step(F_n, F)
+    X = _rmul(dQ, sigma_n @ _t(Q))
+    sigma, T, state = law.update(Q @ sigma_n @ _t(Q), state_n, d_eps)
+    return sigma, _ddot(T, dd_eps) + X + _tr(X), state
+
+
+def _green_naghdi(F_n, F, sigma_n, state_n, law):
+    d_eps, _, dd_eps, _ = _mid_step(F_n, F)
+    R_n = polar_decomposition(F_n)[0]
+    R, _, V, s = polar_decomposition(F)
+    R_m, _, V_m, s_m = polar_decomposition(0.5 * (F_n + F))
+    dR = polar_rotation_derivative(R, V, s)
+    dR_m = 0.5 * polar_rotation_derivative(R_m, V_m, s_m)  # dF_mid = dH / 2
+    dRot = R @ _t(R_n)
+    ddRot = _rmul(dR, _t(R_n))
+    Qh = R @ _t(R_m)
+    dQh = _rmul(dR, _t(R_m)) + _lmul(R, _tr(dR_m))
+    eps_rot = Qh @ d_eps @ _t(Qh)
+    Y = _rmul(dQh, d_eps @ _t(Qh))
+    deps_rot = Y + _tr(Y) + _rmul(_lmul(Qh, dd_eps), _t(Qh))
+    X = _rmul(ddRot, sigma_n @ _t(dRot))
+    sigma, T, state = law.update(dRot @ sigma_n @ _t(dRot), state_n, eps_rot)
+    return sigma, _ddot(T, deps_rot) + X + _tr(X), state
+
+
+def _ul_plain(F_n, F, sigma_n, state_n, law):
+    h, _, _ = start_of_step_increment(F_n, F)
+    f = _I3 + h
+    df = _right_factor(np.linalg.inv(F_n))
+    d_E = 0.5 * (_t(f) @ f - _I3)
+    dd_E = _sym(_lmul(_t(f), df))
+    S, T, state = law.update(sigma_n, state_n, d_E)
+    j = np.linalg.det(f)
+    fi = np.linalg.inv(f)
+    sigma = f @ S @ _t(f) / j[:, None, None]
+    dlogj = np.einsum("qba,qabkl->qkl", fi, df)  # dj/j
+    X = _rmul(df, S @ _t(f))
+    dS = _ddot(T, dd_E)
+    dsigma = (
+        X + _tr(X) + _rmul(_lmul(f, dS), _t(f))
+    ) / j[:, None, None, None, None] - np.einsum("qij,qkl->qijkl", sigma, dlogj)
+    return sigma, dsigma, state
+
+
+def _tl_incremental(F_n, F, sigma_n, state_n, law):
+    Fi_n = np.linalg.inv(F_n)
+    J_n = np.linalg.det(F_n)
+    S_n = J_n[:, None, None] * Fi_n @ sigma_n @ _t(Fi_n)
+    S, T, state = law.update(S_n, state_n, green_lagrange(F) - green_lagrange(F_n))
+    P = F @ S
+    dE = _sym(np.einsum("qka,bl->qabkl", F, _I3))  # dE_ab/dH_kL = sym(F_ka delta_bL)
+    A = np.einsum("ik,qlj->qijkl", _I3, S) + _lmul(F, _ddot(T, dE))
+    J = np.linalg.det(F)
+    sigma = P @ _t(F) / J[:, None, None]
+    return P, A, sigma, state
+
+
+def update_stress(
+    grad_u_n: Array,
+    grad_u: Array,
+    sigma_n: Array,
+    state_n: dict[str, Any],
+    law: Law,
+    rate: str = "jaumann",
+) -> StressUpdate:
+    """Update the effective stress over one step and return P', dP'/dGrad u, sigma', state.
+
+    Thesis (3.53)-(3.62); the rates are described in the module docstring. Pure: nothing is
+    mutated, the caller commits ``state`` and ``sigma`` when the step converges.
+
+    Args:
+        grad_u_n: Grad u at the start of the step (converged), (nq, d, d), d in {2, 3}.
+        grad_u: Grad u at the current iterate, (nq, d, d).
+        sigma_n: Effective Cauchy stress sigma'_n at the start of the step, (nq, 3, 3) [Pa].
+        state_n: Internal variables of the law at the start of the step.
+        law: Object with ``update(sigma_n, state_n, d_eps) -> (sigma, tangent, state)``.
+        rate: One of :data:`RATES`.
+
+    Returns:
+        :class:`StressUpdate` with P' (nq, 3, 3), A (nq, 3, 3, 3, 3), sigma' (nq, 3, 3).
+
+    Raises:
+        ValueError: Unknown rate, or inconsistent shapes.
+    """
+    if rate not in RATES:
+        raise ValueError(f"Unknown stress rate {rate!r}; choose one of {', '.join(RATES)}.")
+    H_n, H = embed_gradient(grad_u_n), embed_gradient(grad_u)
+    sigma_n = np.asarray(sigma_n, dtype=np.float64)
+    if H_n.shape != H.shape or sigma_n.shape != H.shape:
+        raise ValueError(
+            f"Shape mismatch: grad_u_n {np.shape(grad_u_n)}, grad_u {np.shape(grad_u)}, "
+            f"sigma_n {sigma_n.shape} (expected (nq, 3, 3))."
+        )
+    if rate == "small":
+        sigma, T, state = law.update(sigma_n, state_n, 0.5 * (H - H_n + _t(H - H_n)))
+        A = 0.5 * (T + np.swapaxes(T, 3, 4))
+        return StressUpdate(sigma, A, sigma, state, np.broadcast_to(_I3, H.shape).copy())
+    F_n, F = deformation_gradient(grad_u_n), deformation_gradient(grad_u)
+    if rate == "tl-incremental":
+        P, A, sigma, state = _tl_incremental(F_n, F, sigma_n, state_n, law)
+        return StressUpdate(P, A, sigma, state, F)
+    step = {
+        "jaumann": _jaumann,
+        "hughes-winget": _hughes_winget,
+        "green-naghdi": _green_naghdi,
+        "ul-plain": _ul_plain,
+    }[rate]
+    sigma, dsigma, state = step(F_n, F, sigma_n, state_n, law)
+    P, A = _first_piola(F, sigma, dsigma)
+    return StressUpdate(P, A, sigma, state, F)

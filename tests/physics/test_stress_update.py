@@ -1,0 +1,86 @@
+"""Consistent tangents of every stress rate against central finite differences."""
+
+import numpy as np
+import pytest
+
+from dolfinx_meshfree.materials.hooke import Hooke
+from dolfinx_meshfree.physics.stress_update import RATES, update_stress
+
+
+def _state(d, nq=5, seed=0):
+    rng = np.random.default_rng(seed)
+    grad_u_n = 0.3 * rng.standard_normal((nq, d, d))
+    grad_u = grad_u_n + 0.1 * rng.standard_normal((nq, d, d))
+    s = 2e4 * rng.standard_normal((nq, 3, 3))
+    s = s + s.transpose(0, 2, 1)
+    if d == 2:
+        s[:, 2, :2] = s[:, :2, 2] = 0.0
+    return grad_u_n, grad_u, s
+
+
+def _fd_tangent(grad_u_n, grad_u, s, law, rate, eps=1e-6):
+    nq, d, _ = grad_u.shape
+    A = np.zeros((nq, 3, 3, d, d))
+    for k in range(d):
+        for m in range(d):
+            hp, hm = grad_u.copy(), grad_u.copy()
+            hp[:, k, m] += eps
+            hm[:, k, m] -= eps
+            A[..., k, m] = (
+                update_stress(grad_u_n, hp, s, {}, law, rate).P
+                - update_stress(grad_u_n, hm, s, {}, law, rate).P
+            ) / (2 * eps)
+    return A
+
+
+@pytest.mark.parametrize("nu", [0.0, 0.3])
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("rate", RATES)
+def test_consistent_tangent_matches_finite_differences(rate, d, nu):
+    law = Hooke(250e3, nu)
+    grad_u_n, grad_u, s = _state(d)
+    up = update_stress(grad_u_n, grad_u, s, {}, law, rate)
+    A_fd = _fd_tangent(grad_u_n, grad_u, s, law, rate)
+    err = np.abs(up.A[..., :d, :d] - A_fd).max() / np.abs(A_fd).max()
+    assert err < 1e-6, err
+
+
+@pytest.mark.parametrize("rate", RATES)
+def test_first_piola_is_consistent_with_cauchy(rate):
+    grad_u_n, grad_u, s = _state(3, seed=1)
+    up = update_stress(grad_u_n, grad_u, s, {}, Hooke(1e6, 0.2), rate)
+    J = np.linalg.det(up.F)
+    P = J[:, None, None] * up.sigma @ np.linalg.inv(up.F).transpose(0, 2, 1)
+    assert np.allclose(up.P, P, rtol=1e-12, atol=1e-9 * np.abs(P).max())
+    assert np.allclose(up.sigma, up.sigma.transpose(0, 2, 1), atol=1e-9 * np.abs(P).max())
+
+
+@pytest.mark.parametrize("rate", [r for r in RATES if r != "small"])
+def test_zero_increment_returns_start_stress(rate):
+    grad_u_n, _, s = _state(2, seed=2)
+    up = update_stress(grad_u_n, grad_u_n, s, {}, Hooke(250e3, 0.0), rate)
+    assert np.allclose(up.sigma, s, rtol=0, atol=1e-10 * np.abs(s).max())
+
+
+def test_small_strain_is_linear_hooke():
+    law = Hooke(250e3, 0.25)
+    grad_u_n, grad_u, s = _state(3, seed=3)
+    up = update_stress(grad_u_n, grad_u, s, {}, law, "small")
+    de = grad_u - grad_u_n
+    de = 0.5 * (de + de.transpose(0, 2, 1))
+    assert np.allclose(up.P, s + np.einsum("ijkl,qkl->qij", law.C, de))
+    assert np.array_equal(up.P, up.sigma)
+
+
+def test_plane_strain_keeps_sigma_zz_and_decouples():
+    law = Hooke(250e3, 0.3)
+    grad_u_n, grad_u, s = _state(2, seed=4)
+    up = update_stress(grad_u_n, grad_u, s, {}, law, "jaumann")
+    assert np.abs(up.sigma[:, 2, 2]).max() > 0  # nu != 0: sigma_zz from the in-plane strain
+    assert np.allclose(up.sigma[:, 2, :2], 0) and np.allclose(up.F[:, 2, 2], 1)
+
+
+def test_unknown_rate_is_rejected():
+    grad_u_n, grad_u, s = _state(2)
+    with pytest.raises(ValueError, match="Unknown stress rate 'truesdell'"):
+        update_stress(grad_u_n, grad_u, s, {}, Hooke(1.0, 0.0), "truesdell")
