@@ -1,0 +1,354 @@
+"""Public entry point: settings, the method registry, batching and CSR conversion.
+
+Method contract (shared with the polynomial/RBF modules ``rbf.py``, ``pim.py``, ``cpum.py``):
+each method is a function
+
+    method(points (nb, d), nodes (N, d), nbr: Neighbors, radii, settings)
+        -> (phi (nb, m), dphi (nb, m, d))  or  (phi, dphi, cond (nb,))
+
+in neighbour-slot order (zero in padded slots).  ``radii`` is (N,) for radial supports and
+(N, d) for rectangular ones.  ``cond`` is the condition estimate of the point's moment or
+interpolation matrix (np.inf where singular, np.nan where not applicable); the dispatcher
+raises :class:`SingularMomentError` where it exceeds ``settings.max_condition`` -- methods do
+not raise inside the batch.  A method with extra nodal DOFs (h-p clouds) returns
+phi (nb, m, p) and dphi (nb, m, p, d); DOF k of node I is then I * p + k.
+
+Each method module exposes ``METHODS: dict[str, Callable]``; :data:`_REGISTRY` merges them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.util
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from dolfinx_meshfree.errors import InputError, SingularMomentError
+from dolfinx_meshfree.meshfree import hpclouds, mls, rk
+from dolfinx_meshfree.meshfree.kernels import KERNELS, get_kernel
+from dolfinx_meshfree.meshfree.neighbors import (
+    Neighbors,
+    enlarge_to_cover,
+    find_neighbors,
+    support_radii,
+)
+
+__all__ = ["METHODS", "MeshfreeSettings", "ShapeFunctions", "shape_functions"]
+
+log = logging.getLogger(__name__)
+
+Array = npt.NDArray[np.float64]
+Method = Callable[..., tuple]
+
+#: Every meshfree method name of DESIGN.md.
+METHODS: tuple[str, ...] = (
+    "shepard",
+    "dem",
+    "efgm",
+    "hpclouds",
+    "sph",
+    "rkpm",
+    "mlsrk",
+    "rki",
+    "cpum",
+    "pim",
+    "rpim",
+    "mlsrbf",
+    "csrbf",
+)
+
+
+def _optional_methods(name: str) -> dict[str, Method]:
+    """``METHODS`` of ``dolfinx_meshfree.meshfree.<name>`` if that file exists (helper A2)."""
+    full = f"dolfinx_meshfree.meshfree.{name}"
+    if importlib.util.find_spec(full) is None:
+        return {}
+    return dict(importlib.import_module(full).METHODS)
+
+
+_REGISTRY: dict[str, Method] = {
+    **mls.METHODS,
+    **rk.METHODS,
+    **hpclouds.METHODS,
+    **_optional_methods("rbf"),
+    **_optional_methods("pim"),
+    **_optional_methods("cpum"),
+}
+
+
+@dataclass(frozen=True)
+class MeshfreeSettings:
+    """Parameters of a meshfree approximation; every field is a ``--set`` key.
+
+    Support size: node I has radius h_I = ``support`` * c_I, where c_I is the distance from
+    x_I to its ``support_k``-th nearest other node (thesis (1.23) with h_max -> ``support``;
+    the thesis takes the 2nd or 3rd nearest node).  ``radius`` > 0 gives instead one absolute
+    radius for all nodes; ``radius_axes`` absolute per-axis radii for rectangular supports.
+    With rectangular supports c_I is per axis (see ``neighbors.node_spacing``).
+    ``neighbor_mode="nearest"`` then enlarges supports so that the ``nearest_count`` nearest
+    nodes of every evaluation point see it (Ch. 2 strategy 2).
+    """
+
+    method: str = "rkpm"
+    kernel: str = "spline2"
+    support: float = 2.0
+    support_shape: Literal["radial", "rectangular"] = "radial"
+    basis_order: int = 1
+    interpolating: bool = False  # Breitkopf modified weights (1.44) on all nodes
+    derivatives: Literal["full", "fast"] = "full"  # EFGM (1.54)-(1.56) | LU (1.58)-(1.62)
+    batch_size: int = 20000
+    auto_enlarge: bool = False  # enlarge supports instead of raising SingularMomentError
+    # --- supports and neighbours
+    support_k: int = 3  # c_I = distance to the k-th nearest other node
+    radius: float = 0.0  # > 0: absolute radius for all nodes (overrides support * c_I)
+    radius_axes: tuple[float, ...] = ()  # absolute per-axis radii (rectangular)
+    neighbor_mode: Literal["radius", "nearest"] = "radius"
+    nearest_count: int = 0  # 0: number of basis terms + space dimension
+    max_condition: float = 1e12  # Jacobi-scaled condition above which a point is singular
+    # --- kernel parameters
+    gauss_k: int = 1  # exponent k of gauss1/gauss2 (1.21)-(1.22)
+    gauss_c: float = 0.6  # gauss1 width c_I relative to the radius (Fig. 1.6)
+    gauss_gamma: float = 0.6  # gauss2 radius / width ratio (thesis h_max in (1.22), Fig. 1.6)
+    conic_k: int = 3  # conic exponent (Fig. 1.6)
+    rbf_c: float = 0.5  # MQ / IMQ shape parameter c (Fig. 1.22)
+    rbf_beta: float = 1.0  # MQ / IMQ / TPS exponent beta (Fig. 1.22)
+    rbf_b: float = 2.0  # Gaussian RBF exp(-b r^2) (Fig. 1.22)
+    wendland_dim: int = 0  # 0: use the space dimension for l = floor(d/2) + s + 1
+    # --- singular / interpolating weights
+    singular_weights: Literal["none", "laouar"] = "none"  # Laouar (1.43) on hull nodes
+    laouar_power: float = 2.0  # W / r^power; thesis (1.43) reads power 1 (see mls.py)
+    # --- method options
+    hp_order: int = 2  # h-p clouds secondary basis order (> basis_order)
+    sph_volume: Literal["auto", "trapezoid", "shepard"] = "auto"  # (1.86) 1D | (1.87)
+    rki_primitive: Literal["breitkopf", "chen"] = "breitkopf"  # N_I of RKI (1.113)
+    rbf_augment: int = 1  # polynomial order appended in RPIM (-1: none)
+    pim_remedy: Literal["none", "rpim", "perturb", "rotate", "mta"] = "none"
+    pim_epsilon: float = 0.1  # random node displacement factor (2.20)
+    seed: int = 0  # random generator seed (PIM remedies)
+
+    def check(self) -> None:
+        """Raise :class:`InputError` naming a bad value and how to fix it."""
+
+        def bad(key: str, fix: str) -> InputError:
+            return InputError(f"meshfree setting {key}={getattr(self, key)!r} is invalid: {fix}")
+
+        if self.method not in METHODS:
+            raise bad("method", f"choose one of {', '.join(METHODS)}")
+        if self.kernel not in KERNELS:
+            raise bad("kernel", f"choose one of {', '.join(KERNELS)}")
+        if not self.support > 0:
+            raise bad("support", "give a positive radius factor, e.g. support=2.0")
+        if self.support_shape not in ("radial", "rectangular"):
+            raise bad("support_shape", "choose radial or rectangular")
+        if self.basis_order not in (0, 1, 2):
+            raise bad("basis_order", "choose 0 (constant), 1 (linear) or 2 (quadratic)")
+        if self.derivatives not in ("full", "fast"):
+            raise bad("derivatives", "choose full or fast")
+        if self.batch_size < 1:
+            raise bad("batch_size", "give a positive number of points per batch")
+        if self.support_k < 1:
+            raise bad("support_k", "give k >= 1 (the thesis uses 2 or 3)")
+        if self.radius < 0 or any(r <= 0 for r in self.radius_axes):
+            raise bad("radius", "radii must be positive (0 means: use support * c_I)")
+        if self.neighbor_mode not in ("radius", "nearest"):
+            raise bad("neighbor_mode", "choose radius or nearest")
+        if self.nearest_count < 0:
+            raise bad("nearest_count", "give a count >= 0 (0: automatic)")
+        if not self.max_condition > 1:
+            raise bad("max_condition", "give a bound > 1, e.g. 1e12")
+        if self.gauss_k < 1 or not self.gauss_c > 0 or not self.gauss_gamma > 0:
+            raise bad("gauss_k", "gauss_k >= 1, gauss_c > 0 and gauss_gamma > 0")
+        if self.conic_k < 1:
+            raise bad("conic_k", "give an exponent >= 1")
+        if self.method == "hpclouds" and not self.basis_order < self.hp_order <= 4:
+            raise bad("hp_order", f"give basis_order < hp_order <= 4 (basis_order={self.basis_order})")
+        if self.singular_weights not in ("none", "laouar"):
+            raise bad("singular_weights", "choose none or laouar")
+        if not self.laouar_power > 0:
+            raise bad("laouar_power", "give a positive exponent")
+
+
+@dataclass(frozen=True)
+class ShapeFunctions:
+    """Meshfree shape functions at evaluation points.
+
+    Attributes:
+        phi: Values, CSR (nq, ndof).
+        dphi: d CSR arrays (nq, ndof), d/dx_k; empty if computed without gradient.
+        ndof: Number of DOFs (= number of nodes except for h-p clouds).
+        neighbor_count: Nodes whose support contains each point, shape (nq,).
+        condition: Jacobi-scaled moment/interpolation matrix condition, shape (nq,);
+            nan where the method has no matrix (Shepard, SPH).
+    """
+
+    phi: sp.csr_array
+    dphi: tuple[sp.csr_array, ...]
+    ndof: int
+    neighbor_count: npt.NDArray[np.int64]
+    condition: Array
+
+
+def method_function(name: str) -> Method:
+    """The registered function of method ``name``; InputError if unknown or not installed."""
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    if name in METHODS:
+        raise InputError(
+            f"meshfree method {name!r} is not installed yet (its module is missing); "
+            f"available: {', '.join(sorted(_REGISTRY))}"
+        )
+    raise InputError(f"unknown meshfree method {name!r}; choose one of {', '.join(METHODS)}")
+
+
+def _basis_size(order: int, d: int) -> int:
+    return int(mls.exponents(order, d).shape[0])
+
+
+def settings_radii(nodes: Array, points: Array, settings: MeshfreeSettings) -> Array:
+    """Support radii of ``nodes`` from ``settings`` (and ``points`` in "nearest" mode)."""
+    radii = support_radii(
+        nodes,
+        support=settings.support,
+        k=settings.support_k,
+        shape=settings.support_shape,
+        radius=settings.radius,
+        radius_axes=settings.radius_axes,
+    )
+    if settings.neighbor_mode == "nearest":
+        d = nodes.shape[1]
+        count = settings.nearest_count or _basis_size(settings.basis_order, d) + d
+        radii = enlarge_to_cover(nodes, points, radii, count)
+    return radii
+
+
+def _singular_message(points: Array, bad: npt.NDArray[np.int64], counts, cond, s) -> str:
+    q = int(bad[0])
+    k = _basis_size(s.basis_order, points.shape[1])
+    return (
+        f"singular or near-singular moment matrix at {bad.size} evaluation point(s); first: "
+        f"point {q} at {np.array2string(points[q], precision=6)} with {int(counts[q])} "
+        f"neighbour(s) (a {s.method} basis of order {s.basis_order} needs >= {k} in general "
+        f"position), condition {cond[q]:.3g} > max_condition={s.max_condition:g}. Fix: a larger "
+        "support (--set support=...), more nodes, another method, or --set auto_enlarge=true"
+    )
+
+
+def _evaluate(nodes, points, radii, settings, method):  # noqa: ANN001, ANN202
+    """One pass over all batches; returns COO pieces, counts and condition."""
+    tree = cKDTree(nodes)
+    nq, d = points.shape
+    counts = np.zeros(nq, np.int64)
+    cond = np.full(nq, np.nan)
+    rows, cols, vals, dvals = [], [], [], []
+    ndpn = 1
+    for start in range(0, nq, settings.batch_size):  # batches, not points
+        sl = slice(start, min(start + settings.batch_size, nq))
+        nbr = find_neighbors(nodes, points[sl], radii, tree=tree)
+        counts[sl] = nbr.count
+        out = method(points[sl], nodes, nbr, radii, settings)
+        phi, dphi = out[0], out[1]
+        if len(out) > 2:
+            cond[sl] = out[2]
+        ndpn = phi.shape[2] if phi.ndim == 3 else 1
+        q, slot = np.nonzero(nbr.mask)
+        node = nbr.index[q, slot]
+        if ndpn == 1:
+            rows.append(q + start)
+            cols.append(node)
+            vals.append(phi[q, slot])
+            dvals.append(dphi[q, slot])
+        else:
+            kk = np.arange(ndpn)
+            rows.append(np.repeat(q + start, ndpn))
+            cols.append((node[:, None] * ndpn + kk).ravel())
+            vals.append(phi[q, slot].reshape(-1))
+            dvals.append(dphi[q, slot].reshape(-1, d))
+    return rows, cols, vals, dvals, counts, cond, ndpn
+
+
+def _bad_points(counts, cond, settings: MeshfreeSettings) -> npt.NDArray[np.int64]:
+    with np.errstate(invalid="ignore"):
+        return np.flatnonzero((counts == 0) | (cond > settings.max_condition) | np.isinf(cond))
+
+
+def shape_functions(
+    nodes: Array,
+    points: Array,
+    settings: MeshfreeSettings,
+    *,
+    gradient: bool = True,
+) -> ShapeFunctions:
+    """Shape functions of ``settings.method`` at ``points`` for ``nodes``.
+
+    Points are processed in batches of ``settings.batch_size`` (memory ~ batch * m * k^2),
+    each with vectorised (batched einsum / solve) arithmetic.
+
+    Args:
+        nodes: Node coordinates, shape (N, d), d = 1, 2 or 3.
+        points: Evaluation points, shape (nq, d).
+        settings: Method, kernel, support and options.
+        gradient: Also return the d first derivatives.
+
+    Returns:
+        CSR values and gradients with diagnostics.
+
+    Raises:
+        InputError: Bad settings or array shapes.
+        SingularMomentError: Some point's moment matrix is singular (or it sees no node),
+            unless ``settings.auto_enlarge``.
+    """
+    settings.check()
+    nodes = np.ascontiguousarray(nodes, dtype=float)
+    points = np.ascontiguousarray(points, dtype=float)
+    if nodes.ndim == 1:
+        nodes = nodes[:, None]
+    if points.ndim == 1:
+        points = points[:, None] if nodes.shape[1] == 1 else points[None, :]
+    if nodes.ndim != 2 or nodes.shape[1] not in (1, 2, 3):
+        raise InputError(f"nodes must have shape (N, d) with d in 1..3, got {nodes.shape}")
+    if points.ndim != 2 or points.shape[1] != nodes.shape[1]:
+        raise InputError(f"points shape {points.shape} does not match nodes {nodes.shape}")
+    method = method_function(settings.method)
+    radii = settings_radii(nodes, points, settings)
+    d = nodes.shape[1]
+    k = _basis_size(settings.basis_order, d)
+    for attempt in range(6):
+        rows, cols, vals, dvals, counts, cond, ndpn = _evaluate(
+            nodes, points, radii, settings, method
+        )
+        bad = _bad_points(counts, cond, settings)
+        if bad.size == 0:
+            break
+        if not settings.auto_enlarge or attempt == 5:
+            raise SingularMomentError(_singular_message(points, bad, counts, cond, settings))
+        log.info("auto_enlarge: enlarging supports around %d singular points", bad.size)
+        radii = enlarge_to_cover(nodes, points[bad], radii, k + d + 2 * attempt)
+    ndof = nodes.shape[0] * ndpn
+    nq = points.shape[0]
+    r, c = np.concatenate(rows), np.concatenate(cols)
+
+    def csr(v: Array) -> sp.csr_array:
+        return sp.csr_array(sp.coo_array((v, (r, c)), shape=(nq, ndof)).tocsr())
+
+    phi = csr(np.concatenate(vals))
+    dphi: tuple[sp.csr_array, ...] = ()
+    if gradient:
+        dv = np.concatenate(dvals)
+        dphi = tuple(csr(dv[:, j]) for j in range(d))
+    return ShapeFunctions(phi=phi, dphi=dphi, ndof=ndof, neighbor_count=counts, condition=cond)
+
+
+def replace(settings: MeshfreeSettings, **changes: object) -> MeshfreeSettings:
+    """``dataclasses.replace`` for settings (kept here so callers need not import dataclasses)."""
+    return dataclasses.replace(settings, **changes)  # type: ignore[arg-type]
+
+
+__all__ += ["Neighbors", "method_function", "replace", "settings_radii"]

@@ -1,0 +1,5 @@
+"""h-p clouds (placeholder registry)."""
+
+from __future__ import annotations
+
+METHODS: dict = {}

@@ -1,0 +1,311 @@
+"""MLS family: Shepard (1.29), EFGM (1.14)-(1.18) with full (1.54)-(1.56) or LU-fast
+(1.58)-(1.62) derivatives, DEM diffuse derivatives (1.57), and the weight modifications
+(Breitkopf 1.44 on all nodes, Laouar 1.43 on boundary nodes).
+
+Shared helpers used by the other method modules: the Pascal-ordered monomial basis
+(:func:`exponents`, :func:`basis`), the batched moment solve (:func:`solve_moments`) and the
+method weights (:func:`weights`).
+
+Numerics (not in the thesis): EFGM is evaluated in coordinates centred at the evaluation point
+x_q, held fixed while differentiating.  For a complete polynomial basis this is an affine
+change of basis, so phi and its derivatives are exactly the thesis's; it only removes the
+cancellation of p(x_I) with large coordinates.  Moment matrices are solved after a Jacobi
+(diagonal) scaling, whose condition number is the reported diagnostic.
+"""
+
+from __future__ import annotations
+
+import itertools
+from functools import cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import ConvexHull
+
+from dolfinx_meshfree.meshfree.kernels import get_kernel, window
+from dolfinx_meshfree.meshfree.neighbors import Neighbors
+
+if TYPE_CHECKING:
+    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
+
+__all__ = [
+    "METHODS",
+    "basis",
+    "boundary_nodes",
+    "dem",
+    "efgm",
+    "exponents",
+    "laouar_weights",
+    "modified_weights",
+    "moment_terms",
+    "shepard",
+    "solve_moments",
+    "weights",
+]
+
+Array = npt.NDArray[np.float64]
+
+#: Floor of 1 - W (Breitkopf) and of r^power (Laouar): keeps nodes finite (a ~ 1e100 there).
+_TINY = 1e-100
+
+
+@cache
+def exponents(order: int, d: int) -> npt.NDArray[np.int64]:
+    """Monomial exponents of the complete basis of ``order`` in d variables, shape (k, d).
+
+    Pascal-triangle order (1.4): by total degree, then decreasing power of x: 1, x, y, x^2,
+    xy, y^2, ...  In 1D the terms are x^(i-1) (the thesis's x^i is an off-by-one).
+    k = (order+1)(order+2)/2 in 2D, (order+1)(order+2)(order+3)/6 in 3D.
+    """
+    rows = [
+        e
+        for deg in range(order + 1)
+        for e in sorted(
+            (e for e in itertools.product(range(deg + 1), repeat=d) if sum(e) == deg),
+            reverse=True,
+        )
+    ]
+    out = np.array(rows, dtype=np.int64).reshape(-1, d)
+    out.flags.writeable = False
+    return out
+
+
+def basis(y: Array, order: int) -> tuple[Array, Array]:
+    """Monomials p(y) and their gradients, (1.4).
+
+    Args:
+        y: Coordinates, shape (..., d).
+        order: Basis order m~ (0, 1, 2, ...).
+
+    Returns:
+        p (..., k) and dp (..., k, d) with dp[..., i, j] = d p_i / d y_j.
+    """
+    d = y.shape[-1]
+    e = exponents(order, d)
+    k = e.shape[0]
+    # powers[..., j, n] = y_j^n for n = 0..order (no 0**-1 issue)
+    powers = y[..., None] ** np.arange(order + 1)
+    cols = powers[..., np.arange(d)[None, :], e]  # (..., k, d): y_j^{e_ij}
+    p = np.prod(cols, axis=-1)
+    dp = np.zeros(y.shape[:-1] + (k, d))
+    for j in range(d):  # d <= 3
+        ej = e[:, j]
+        lower = powers[..., j, np.maximum(ej - 1, 0)] * ej  # e y^{e-1}
+        others = np.prod(np.delete(cols, j, axis=-1), axis=-1) if d > 1 else 1.0
+        dp[..., j] = lower * others
+    return p, dp
+
+
+def solve_moments(M: Array) -> tuple[Array, Array]:
+    """Batched inverse of moment matrices with Jacobi scaling, and the condition estimate.
+
+    With s = diag(M)^(-1/2), M^-1 = S (S M S)^-1 S; the reported condition is the 1-norm
+    condition of S M S, which ignores the scale of the basis terms but not degenerate node
+    layouts.  Singular matrices (zero pivot or a zero diagonal) get condition inf and an
+    identity inverse; the caller (the dispatcher) raises on them.
+
+    Args:
+        M: Moment matrices, shape (nb, k, k), symmetric positive semi-definite.
+
+    Returns:
+        Minv (nb, k, k) and cond (nb,).
+    """
+    diag = np.einsum("qii->qi", M)
+    ok = np.all(diag > 0, axis=1) & np.all(np.isfinite(M), axis=(1, 2))
+    s = np.where(ok[:, None], 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0)), 1.0)
+    Ms = s[:, :, None] * M * s[:, None, :]
+    eye = np.eye(M.shape[1])
+    Ms[~ok] = eye
+    try:
+        inv = np.linalg.inv(Ms)
+    except np.linalg.LinAlgError:
+        sv = np.linalg.svd(Ms, compute_uv=False)
+        sing = sv[:, -1] <= 1e-15 * sv[:, 0]
+        ok &= ~sing
+        Ms[sing] = eye
+        inv = np.linalg.inv(Ms)
+    cond = np.abs(Ms).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
+    cond = np.where(ok & np.isfinite(cond), cond, np.inf)
+    return s[:, :, None] * inv * s[:, None, :], cond
+
+
+def boundary_nodes(nodes: Array, tol: float = 1e-9) -> npt.NDArray[np.bool_]:
+    """Nodes on the boundary of the convex hull of the node set (the thesis's domains are
+    convex, L954), shape (N,) bool."""
+    n, d = nodes.shape
+    span = float(np.ptp(nodes, axis=0).max()) or 1.0
+    if d == 1:
+        x = nodes[:, 0]
+        return (np.abs(x - x.min()) <= tol * span) | (np.abs(x - x.max()) <= tol * span)
+    eq = ConvexHull(nodes).equations  # (nf, d+1): n.x + c <= 0 inside
+    dist = nodes @ eq[:, :-1].T + eq[:, -1]
+    return dist.max(axis=1) >= -tol * span
+
+
+def modified_weights(w: Array, dw: Array, w0: float) -> tuple[Array, Array]:
+    """Breitkopf modified (interpolating) weights, thesis (1.44).
+
+    W~_I = a_I / sum_J a_J with a_I = W_I / (1 - W_I) and W normalised to W(0) = 1 (the
+    thesis needs W(0) = 1; Spline2 has 2/3, so we divide by ``w0``).  1 - W is floored at 1e-100
+    so that at a node a_J ~ 1e100 and W~ = delta_IJ to round-off.  Properties (1.45):
+    0 <= W~ <= 1, sum W~ = 1, W~_I(x_J) = delta_IJ.
+
+    Args:
+        w: Weights (nb, m), zero in padded slots.
+        dw: Gradients (nb, m, d).
+        w0: W(0) of the kernel.
+
+    Returns:
+        (W~ (nb, m), dW~ (nb, m, d)).
+    """
+    wn, dwn = w / w0, dw / w0
+    g = np.maximum(1.0 - wn, _TINY)
+    a = wn / g
+    da = dwn / (g * g)[..., None]
+    S = a.sum(axis=1)
+    dS = da.sum(axis=1)
+    wt = a / S[:, None]
+    dwt = da / S[:, None, None] - a[..., None] * (dS / (S * S)[:, None])[:, None, :]
+    return wt, dwt
+
+
+def laouar_weights(
+    w: Array,
+    dw: Array,
+    delta: Array,
+    h: Array,
+    on_boundary: npt.NDArray[np.bool_],
+    power: float,
+) -> tuple[Array, Array]:
+    """Laouar singular weights on boundary nodes, thesis (1.43): W~_I = W_I / r^power.
+
+    The extracted (1.43) reads W / ||x - x_I|| (power 1, [R?]); power 1 leaves a kink at the
+    node, so we default to power 2 (Lancaster-Salkauskas) and use the normalised distance
+    r = ||(x - x_I) / h_I||, which only rescales W~_I by a constant.  r^power is floored at
+    1e-100, so at the node the weight dominates and phi_I(x_I) = 1 to round-off (the thesis
+    sets phi_I(x_I) directly, L1778).
+
+    Args:
+        w, dw: Weights (nb, m) and gradients (nb, m, d).
+        delta: x - x_I, shape (nb, m, d).
+        h: Radii of the neighbours, (nb, m) or (nb, m, d).
+        on_boundary: Boundary flag of each slot, (nb, m).
+        power: Exponent.
+
+    Returns:
+        Modified (w, dw).
+    """
+    hh = h[..., None] if h.ndim == delta.ndim - 1 else h
+    u = delta / hh
+    r = np.linalg.norm(u, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dr = np.where(r[..., None] > 0, u / hh / np.where(r > 0, r, 1.0)[..., None], 0.0)
+    rp = np.maximum(r**power, _TINY)
+    ws = w / rp
+    dws = dw / rp[..., None] - (power * w * r ** (power - 1) / (rp * rp))[..., None] * dr
+    return np.where(on_boundary, ws, w), np.where(on_boundary[..., None], dws, dw)
+
+
+def weights(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array]:
+    """Method weights W_I(x_q): the kernel window, then the optional Laouar (1.43) and
+    Breitkopf (1.44) modifications.  Returns (w (nb, m), dw (nb, m, d))."""
+    kernel = get_kernel(settings.kernel, settings)
+    w, dw = window(points, nodes, nbr, radii, kernel)
+    if settings.singular_weights == "laouar":
+        idx = nbr.safe_index
+        on_b = boundary_nodes(nodes)[idx] & nbr.mask
+        delta = points[:, None, :] - nodes[idx]
+        w, dw = laouar_weights(w, dw, delta, radii[idx], on_b, settings.laouar_power)
+    if settings.interpolating:
+        w0 = float(kernel(np.zeros(1))[0][0])
+        w, dw = modified_weights(w, dw, w0)
+    return w, dw
+
+
+def moment_terms(
+    points: Array, nodes: Array, nbr: Neighbors, w: Array, dw: Array, order: int
+) -> tuple[Array, Array, Array, Array, Array]:
+    """EFGM building blocks in coordinates centred at x_q: P_I = p(x_I - x_q), thesis (1.14).
+
+    Returns:
+        P (nb, m, k), M (nb, k, k), dM (nb, d, k, k) = M_{,i}, p0 (k,) = p(0), dp0 (k, d).
+    """
+    d = points.shape[1]
+    y = np.where(nbr.mask[..., None], nodes[nbr.safe_index] - points[:, None, :], 0.0)
+    P, _ = basis(y, order)
+    M = np.einsum("qm,qmi,qmj->qij", w, P, P)
+    dM = np.einsum("qmd,qmi,qmj->qdij", dw, P, P)
+    p0, dp0 = basis(np.zeros((1, d)), order)
+    return P, M, dM, p0[0], dp0[0]
+
+
+def efgm(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array, Array]:
+    """EFGM shape functions phi_I = p^T M^-1 b_I, b_I = W_I p(x_I), thesis (1.15)-(1.18).
+
+    Derivatives: ``settings.derivatives == "full"``: (1.54)-(1.56) with
+    d(M^-1) = -M^-1 M_{,i} M^-1; ``"fast"``: Belytschko's technique (1.58)-(1.62),
+    M V = p, M V_{,i} = p_{,i} - M_{,i} V, phi_{I,i} = V_{,i}^T b_I + V^T b_{I,i}, reusing the
+    factorisation of M (here its batched inverse).  Both give the same numbers.
+    """
+    w, dw = weights(points, nodes, nbr, radii, settings)
+    P, M, dM, p0, dp0 = moment_terms(points, nodes, nbr, w, dw, settings.basis_order)
+    Minv, cond = solve_moments(M)
+    b = w[..., None] * P  # (nb, m, k)
+    V = Minv @ p0  # (nb, k)
+    phi = np.einsum("qmi,qi->qm", b, V)
+    if settings.derivatives == "fast":
+        rhs = dp0.T[None] - np.einsum("qdij,qj->qdi", dM, V)  # (1.61)
+        Vd = np.einsum("qij,qdj->qdi", Minv, rhs)
+        dphi = np.einsum("qmi,qdi->qmd", b, Vd) + dw * (P @ V[..., None])  # (1.62)
+    else:
+        dMinv = -np.einsum("qij,qdjk,qkl->qdil", Minv, dM, Minv)  # (1.56)
+        dphi = (
+            np.einsum("id,qij,qmj->qmd", dp0, Minv, b)  # p_{,i}^T M^-1 b_I
+            + np.einsum("i,qdij,qmj->qmd", p0, dMinv, b)  # p^T (M^-1)_{,i} b_I
+            + dw * (P @ V[..., None])  # p^T M^-1 b_{I,i}, b_{I,i} = W_{I,i} p(x_I)
+        )  # (1.54)
+    return phi, dphi, cond
+
+
+def dem(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array, Array]:
+    """DEM: EFGM values with diffuse derivatives phi_{I,i} ~ p_{,i}^T M^-1 b_I, thesis (1.57).
+
+    The diffuse derivatives are not the derivatives of phi (Aubert [AUB 97]: stiffness errors);
+    they do satisfy sum_I phi_{I,i} p(x_I) = p_{,i}(x) exactly.
+    """
+    w, dw = weights(points, nodes, nbr, radii, settings)
+    P, M, _, p0, dp0 = moment_terms(points, nodes, nbr, w, dw, settings.basis_order)
+    Minv, cond = solve_moments(M)
+    b = w[..., None] * P
+    phi = np.einsum("qmi,qi->qm", b, Minv @ p0)
+    dphi = np.einsum("id,qij,qmj->qmd", dp0, Minv, b)
+    return phi, dphi, cond
+
+
+def shepard(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array, Array]:
+    """Shepard functions phi_I = W_I / sum_J W_J, thesis (1.29) (MLS with a constant basis).
+
+    Zero-order consistent only; with ``interpolating`` the weights (1.44) make them
+    interpolating.  Condition is nan except inf where no weight is positive.
+    """
+    w, dw = weights(points, nodes, nbr, radii, settings)
+    S = w.sum(axis=1)
+    dS = dw.sum(axis=1)
+    good = S > 0
+    Sg = np.where(good, S, 1.0)
+    phi = w / Sg[:, None]
+    dphi = dw / Sg[:, None, None] - phi[..., None] * (dS / Sg[:, None])[:, None, :]
+    cond = np.where(good, np.nan, np.inf)
+    return phi, dphi, cond
+
+
+METHODS = {"shepard": shepard, "efgm": efgm, "dem": dem}
