@@ -52,9 +52,7 @@ def embed_gradient(grad_u: Array) -> Array:
     """
     grad_u = np.asarray(grad_u, dtype=np.float64)
     if grad_u.ndim != 3 or grad_u.shape[1] != grad_u.shape[2] or grad_u.shape[1] not in (2, 3):
-        raise ValueError(
-            f"grad_u must have shape (nq, d, d) with d = 2 or 3, got {grad_u.shape}."
-        )
+        raise ValueError(f"grad_u must have shape (nq, d, d) with d = 2 or 3, got {grad_u.shape}.")
     if grad_u.shape[1] == 3:
         return grad_u.copy()
     H = np.zeros((grad_u.shape[0], 3, 3))
@@ -83,7 +81,7 @@ def green_lagrange(F: Array) -> Array:
 
 
 def relative_deformation_gradient(F_n: Array, F: Array) -> Array:
-    """f = F F_n^-1 = dx_{n+1}/dx_n, the deformation from Omega_n to Omega_{n+1}, (nq, 3, 3)."""
+    """Relative deformation f = F F_n^-1 = dx_{n+1}/dx_n from Omega_n to Omega_{n+1}, (nq, 3, 3)."""
     return np.linalg.solve(np.swapaxes(F_n, 1, 2), np.swapaxes(F, 1, 2)).swapaxes(1, 2)
 
 
@@ -176,7 +174,9 @@ def polar_rotation_derivative(R: Array, V: Array, s: Array) -> Array:
     W'_ab = X'_ab / (s_a + s_b), X = 2 skew(R^T dF), ' = V^T (.) V. Well posed for U > 0.
 
     Args:
-        R, V, s: Output of :func:`polar_decomposition`.
+        R: Rotation from :func:`polar_decomposition`, (nq, 3, 3).
+        V: Eigenvectors of U from :func:`polar_decomposition`, (nq, 3, 3).
+        s: Eigenvalues of U (singular values of F), (nq, 3).
     """
     # X[ij, kL] = 2 skew(R^T E_kL)_ij with (R^T E_kL)_ij = R_ki delta_jL
     RtE = np.einsum("qki,jl->qijkl", R, _I3)

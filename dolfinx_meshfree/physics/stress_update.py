@@ -207,9 +207,9 @@ def _ul_plain(F_n, F, sigma_n, state_n, law):
     dlogj = np.einsum("qba,qabkl->qkl", fi, df)  # dj/j
     X = _rmul(df, S @ _t(f))
     dS = _ddot(T, dd_E)
-    dsigma = (
-        X + _tr(X) + _rmul(_lmul(f, dS), _t(f))
-    ) / j[:, None, None, None, None] - np.einsum("qij,qkl->qijkl", sigma, dlogj)
+    dsigma = (X + _tr(X) + _rmul(_lmul(f, dS), _t(f))) / j[:, None, None, None, None] - np.einsum(
+        "qij,qkl->qijkl", sigma, dlogj
+    )
     return sigma, dsigma, state
 
 
