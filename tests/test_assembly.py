@@ -1,0 +1,180 @@
+"""FEM through the custom assembler equals dolfinx's own assembly to round-off."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from dolfinx_meshfree._host import MPI, dolfinx, ufl
+from dolfinx_meshfree.assembly import (
+    assemble_matrix,
+    assemble_matrix_reference,
+    assemble_vector,
+)
+from dolfinx_meshfree.physics.elastic import (
+    elasticity_tangent,
+    linear_elastic_residual,
+    neo_hookean_residual_tangent,
+)
+from dolfinx_meshfree.quadrature import cell_quadrature
+from dolfinx_meshfree.spaces.fe import FESpace
+
+E, NU = 1000.0, 0.3
+CELLS = [dolfinx.mesh.CellType.triangle, dolfinx.mesh.CellType.quadrilateral]
+
+
+def distorted_mesh(cell, n=5):
+    m = dolfinx.mesh.create_unit_square(MPI.COMM_WORLD, n, n - 1, cell)
+    x = m.geometry.x
+    x[:, 0] += 0.07 * np.sin(3.0 * x[:, 1]) * x[:, 0]  # non-affine quads, skewed triangles
+    x[:, 1] += 0.05 * np.cos(2.0 * x[:, 0]) * x[:, 1]
+    return m
+
+
+def petsc_to_scipy(A):
+    A.assemble()
+    ai, aj, av = A.getValuesCSR()
+    return sp.csr_array((av, aj, ai), shape=A.getSize())
+
+
+def dolfinx_matrix(a):
+    return petsc_to_scipy(dolfinx.fem.petsc.assemble_matrix(dolfinx.fem.form(a)))
+
+
+def dolfinx_vector(L):
+    return dolfinx.fem.petsc.assemble_vector(dolfinx.fem.form(L)).array.copy()
+
+
+def rel(A, B):
+    A, B = sp.csr_array(A), sp.csr_array(B)
+    return abs(A - B).max() / abs(B).max()
+
+
+def relv(a, b):
+    return np.abs(a - b).max() / np.abs(b).max()
+
+
+def setup(cell, degree):
+    m = distorted_mesh(cell)
+    q = 2 * degree
+    dx = ufl.Measure("dx", domain=m, metadata={"quadrature_degree": q})
+    quad = cell_quadrature(m, q)
+    return m, dx, quad
+
+
+@pytest.mark.parametrize("degree", [1, 2])
+@pytest.mark.parametrize("cell", CELLS)
+def test_poisson_matrix_and_vector(cell, degree):
+    m, dx, quad = setup(cell, degree)
+    V = dolfinx.fem.functionspace(m, ("Lagrange", degree))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    x = ufl.SpatialCoordinate(m)
+    K_ref = dolfinx_matrix((ufl.inner(ufl.grad(u), ufl.grad(v)) + 3.0 * u * v) * dx)
+    b_ref = dolfinx_vector((x[0] * v + ufl.inner(ufl.as_vector((1.0, x[1])), ufl.grad(v))) * dx)
+    op = FESpace(V).operators(quad)
+    a = np.zeros((quad.size, 1, 3, 1, 3))
+    a[:, 0, 0, 0, 0] = 3.0
+    a[:, 0, 1, 0, 1] = a[:, 0, 2, 0, 2] = 1.0
+    f = np.stack([quad.x[:, 0], np.ones(quad.size), quad.x[:, 1]], axis=1)[:, None, :]
+    assert rel(assemble_matrix(op, op, a), K_ref) <= 1e-12
+    assert rel(assemble_matrix_reference(op, op, a), K_ref) <= 1e-12
+    assert relv(assemble_vector(op, f), b_ref) <= 1e-12
+
+
+def eps(u):
+    return ufl.sym(ufl.grad(u))
+
+
+def sigma(u):
+    lmbda, mu = E * NU / ((1 + NU) * (1 - 2 * NU)), E / (2 * (1 + NU))
+    return lmbda * ufl.tr(eps(u)) * ufl.Identity(2) + 2 * mu * eps(u)
+
+
+@pytest.mark.parametrize("degree", [1, 2])
+@pytest.mark.parametrize("cell", CELLS)
+def test_plane_strain_elasticity(cell, degree):
+    m, dx, quad = setup(cell, degree)
+    V = dolfinx.fem.functionspace(m, ("Lagrange", degree, (2,)))
+    S = dolfinx.fem.functionspace(m, ("Lagrange", degree))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    uh = dolfinx.fem.Function(V)
+    uh.interpolate(lambda x: np.stack([0.01 * x[0] * x[1], -0.02 * x[0] ** 2]))
+    x = ufl.SpatialCoordinate(m)
+    body = ufl.as_vector((x[1], 1.0))
+    K_ref = dolfinx_matrix(ufl.inner(sigma(u), eps(v)) * dx)
+    b_ref = dolfinx_vector((ufl.inner(sigma(uh), eps(v)) - ufl.inner(body, v)) * dx)
+    op = FESpace(S).operators(quad)
+    _, grad_u = op.interpolate(uh.x.array.reshape(-1, 2))
+    body_q = np.stack([quad.x[:, 1], np.ones(quad.size)], axis=1)
+    K = assemble_matrix(op, op, elasticity_tangent(quad.size, 2, E, NU))
+    b = assemble_vector(op, linear_elastic_residual(grad_u, body_q, E, NU))
+    assert rel(K, K_ref) <= 1e-12
+    assert relv(b, b_ref) <= 1e-12
+
+
+@pytest.mark.parametrize("degree", [1, 2])
+@pytest.mark.parametrize("cell", CELLS)
+def test_total_lagrangian_neo_hookean(cell, degree):
+    m, dx, quad = setup(cell, degree)
+    V = dolfinx.fem.functionspace(m, ("Lagrange", degree, (2,)))
+    S = dolfinx.fem.functionspace(m, ("Lagrange", degree))
+    uh = dolfinx.fem.Function(V)
+    # large rotation + stretch: a genuinely finite-strain state
+    th = 0.6
+    uh.interpolate(
+        lambda x: np.stack(
+            [
+                (np.cos(th) - 1) * x[0] - np.sin(th) * x[1] + 0.2 * x[0] * x[1],
+                np.sin(th) * x[0] + (np.cos(th) - 1) * x[1] + 0.1 * x[0] ** 2,
+            ]
+        )
+    )
+    v = ufl.TestFunction(V)
+    lmbda, mu = E * NU / ((1 + NU) * (1 - 2 * NU)), E / (2 * (1 + NU))
+    F = ufl.variable(ufl.Identity(2) + ufl.grad(uh))
+    J = ufl.det(F)
+    psi = mu / 2 * (ufl.tr(F.T * F) - 2) - mu * ufl.ln(J) + lmbda / 2 * ufl.ln(J) ** 2
+    R = ufl.inner(ufl.diff(psi, F), ufl.grad(v)) * dx
+    b_ref = dolfinx_vector(R)
+    K_ref = dolfinx_matrix(ufl.derivative(R, uh, ufl.TrialFunction(V)))
+    op = FESpace(S).operators(quad)
+    _, grad_u = op.interpolate(uh.x.array.reshape(-1, 2))
+    f, a = neo_hookean_residual_tangent(grad_u, E, NU)
+    assert relv(assemble_vector(op, f), b_ref) <= 1e-12
+    assert rel(assemble_matrix(op, op, a), K_ref) <= 1e-12
+
+
+@pytest.mark.parametrize("cell", CELLS)
+def test_mixed_up_biot_like_blocks(cell):
+    """Displacement P2 / pressure P1 blocks of a linear Biot-like form, all four blocks."""
+    m, dx, quad = setup(cell, 2)
+    V = dolfinx.fem.functionspace(m, ("Lagrange", 2, (2,)))
+    Q = dolfinx.fem.functionspace(m, ("Lagrange", 1))
+    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+    p, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
+    kappa, storage = 0.3, 0.01
+    ref = {
+        "uu": dolfinx_matrix(ufl.inner(sigma(u), eps(v)) * dx),
+        "up": dolfinx_matrix(-p * ufl.div(v) * dx),
+        "pu": dolfinx_matrix(-q * ufl.div(u) * dx),
+        "pp": dolfinx_matrix(-(storage * p * q + kappa * ufl.inner(ufl.grad(p), ufl.grad(q))) * dx),
+    }
+    opu = FESpace(dolfinx.fem.functionspace(m, ("Lagrange", 2))).operators(quad)
+    opp = FESpace(Q).operators(quad)
+    nq = quad.size
+    a_up = np.zeros((nq, 2, 3, 1, 3))
+    a_pu = np.zeros((nq, 1, 3, 2, 3))
+    for i in range(2):
+        a_up[:, i, 1 + i, 0, 0] = -1.0  # -p div v
+        a_pu[:, 0, 0, i, 1 + i] = -1.0  # -q div u
+    a_pp = np.zeros((nq, 1, 3, 1, 3))
+    a_pp[:, 0, 0, 0, 0] = -storage
+    a_pp[:, 0, 1, 0, 1] = a_pp[:, 0, 2, 0, 2] = -kappa
+    ours = {
+        "uu": assemble_matrix(opu, opu, elasticity_tangent(nq, 2, E, NU)),
+        "up": assemble_matrix(opu, opp, a_up),
+        "pu": assemble_matrix(opp, opu, a_pu),
+        "pp": assemble_matrix(opp, opp, a_pp),
+    }
+    for key in ref:
+        assert ours[key].shape == ref[key].shape
+        assert rel(ours[key], ref[key]) <= 1e-12, key
