@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from dolfinx_meshfree.meshfree.api import MeshfreeSettings
 
 __all__ = [
+    "COMPACT_KERNELS",
     "KERNELS",
     "WINDOW_KERNELS",
     "conic",
@@ -66,6 +67,9 @@ KERNELS: tuple[str, ...] = (
 
 #: The window functions defined in this module.
 WINDOW_KERNELS: tuple[str, ...] = KERNELS[:7]
+
+#: Kernels with compact support on r < 1 (usable as MLS / RKM windows).
+COMPACT_KERNELS: tuple[str, ...] = KERNELS[:12]
 
 
 def _inside(r: Array) -> npt.NDArray[np.bool_]:
@@ -153,8 +157,10 @@ def _rbf_module():  # noqa: ANN202 - module or None
     return importlib.import_module(name)
 
 
-def get_kernel(name: str, settings: MeshfreeSettings) -> Kernel:
+def get_kernel(name: str, settings: MeshfreeSettings, dim: int = 3) -> Kernel:
     """The kernel ``name`` with its parameters from ``settings`` bound: r -> (W, dW/dr).
+
+    ``dim`` is the space dimension, used by the Wendland exponent (``kernels_rbf``).
 
     Raises:
         InputError: unknown kernel name, or an RBF kernel while ``kernels_rbf`` is missing.
@@ -178,7 +184,7 @@ def get_kernel(name: str, settings: MeshfreeSettings) -> Kernel:
             f"kernel {name!r} needs dolfinx_meshfree/meshfree/kernels_rbf.py, which is not "
             f"installed; use one of {', '.join(WINDOW_KERNELS)}"
         )
-    return rbf.get_kernel(name, settings)
+    return rbf.get_kernel(name, settings, dim)
 
 
 def window(

@@ -23,7 +23,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import ConvexHull
 
-from dolfinx_meshfree.meshfree.kernels import get_kernel, window
+from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.meshfree.kernels import COMPACT_KERNELS, Kernel, get_kernel, window
 from dolfinx_meshfree.meshfree.neighbors import Neighbors
 
 if TYPE_CHECKING:
@@ -42,6 +43,7 @@ __all__ = [
     "shepard",
     "solve_moments",
     "weights",
+    "window_kernel",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -207,12 +209,22 @@ def laouar_weights(
     return np.where(on_boundary, ws, w), np.where(on_boundary[..., None], dws, dw)
 
 
+def window_kernel(settings: MeshfreeSettings, dim: int) -> Kernel:
+    """The settings' kernel as an MLS/RKM window; InputError for a global RBF (no support)."""
+    if settings.kernel not in COMPACT_KERNELS:
+        raise InputError(
+            f"kernel {settings.kernel!r} has no compact support and cannot be the window of "
+            f"method {settings.method!r}; choose one of {', '.join(COMPACT_KERNELS)}"
+        )
+    return get_kernel(settings.kernel, settings, dim)
+
+
 def weights(
     points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
 ) -> tuple[Array, Array]:
     """Method weights W_I(x_q): the kernel window, then the optional Laouar (1.43) and
     Breitkopf (1.44) modifications.  Returns (w (nb, m), dw (nb, m, d))."""
-    kernel = get_kernel(settings.kernel, settings)
+    kernel = window_kernel(settings, points.shape[1])
     w, dw = window(points, nodes, nbr, radii, kernel)
     if settings.singular_weights == "laouar":
         idx = nbr.safe_index

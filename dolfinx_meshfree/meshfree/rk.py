@@ -1,5 +1,339 @@
-"""RKM family (placeholder registry; filled in below)."""
+"""RKM family: SPH (1.85)-(1.96), RKPM (1.97)-(1.102) with derivative reproduction
+(1.80)-(1.84), MLS/RK (Tabl. 1.3), RKI (1.112)-(1.115), the modified 1D windows
+(1.108)-(1.111) and the Gosz-Liu dilation window (1.103)-(1.107).
+
+The multi-scale (wavelet) decomposition (1.116)-(1.121) of an RK approximation is the utility
+:func:`multiscale_decomposition`.
+
+RKPM nodal volumes: the thesis writes u^h = sum_I C_I W_I dV_I u_I with dV_I absorbed into the
+nodal parameter (Tabl. 1.3: phi_I = C_I W_I); we use dV_I = 1 in both M and phi, for which the
+discrete RKPM functions of a complete basis equal the EFGM ones.
+"""
 
 from __future__ import annotations
 
-METHODS: dict = {}
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from dolfinx_meshfree.meshfree.kernels import Kernel, window
+from dolfinx_meshfree.meshfree.mls import (
+    basis,
+    modified_weights,
+    solve_moments,
+    weights,
+    window_kernel,
+)
+from dolfinx_meshfree.meshfree.neighbors import Neighbors, find_neighbors, node_spacing
+
+if TYPE_CHECKING:
+    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
+
+__all__ = [
+    "METHODS",
+    "corrected_moments",
+    "derivative_coefficients",
+    "dilation_window_1d",
+    "kernel_volume",
+    "mlsrk",
+    "modified_window_1d",
+    "multiscale_decomposition",
+    "rki",
+    "rkpm",
+    "sph",
+    "sph_volumes",
+]
+
+Array = npt.NDArray[np.float64]
+
+
+def corrected_moments(
+    z: Array, w: Array, dw: Array, order: int, scale: Array | float = 1.0
+) -> tuple[Array, Array, Array, Array]:
+    """RKPM discrete moments M = sum_I p(z_I) p(z_I)^T W_I, z_I = (x - x_I)/scale, (1.89).
+
+    Args:
+        z: Shifted (and scaled) coordinates (x - x_I)/scale, shape (nb, m, d); 0 in padding.
+        w, dw: Weights (nb, m) and x-gradients (nb, m, d).
+        order: Basis order.
+        scale: Per-point constant scale, shape (nb,) or scalar (dz/dx = 1/scale).
+
+    Returns:
+        P (nb, m, k), dP (nb, m, k, d) = d p(z_I)/dx, M (nb, k, k), dM (nb, d, k, k).
+    """
+    P, dPz = basis(z, order)
+    s = np.asarray(scale, float)
+    dP = dPz / (s[:, None, None, None] if s.ndim else s)
+    M = np.einsum("qm,qmi,qmj->qij", w, P, P)
+    PdP = np.einsum("qm,qmid,qmj->qdij", w, dP, P)
+    dM = PdP + PdP.transpose(0, 1, 3, 2) + np.einsum("qmd,qmi,qmj->qdij", dw, P, P)
+    return P, dP, M, dM
+
+
+def derivative_coefficients(
+    Minv: Array, dM: Array, rhs: Array, drhs: Array | None = None
+) -> tuple[Array, Array]:
+    """Solve the block lower-triangular system (1.84) to first order by forward substitution.
+
+    [[M, 0], [M_{,j}, M]] [b; b_{,j}] = [g; g_{,j}]  (Leibniz expansion of D(M b) = D g), so
+    b = M^-1 g and b_{,j} = M^-1 (g_{,j} - M_{,j} b).  For RKPM g = p(0) and g_{,j} = 0 (the
+    reproducing conditions (1.83) of the first derivatives).
+
+    Args:
+        Minv: (nb, k, k). dM: (nb, d, k, k). rhs: g, (k,) or (nb, k). drhs: g_{,j}, (nb, d, k).
+
+    Returns:
+        b (nb, k) and db (nb, d, k).
+    """
+    b = Minv @ rhs if rhs.ndim == 1 else np.einsum("qij,qj->qi", Minv, rhs)
+    r = -np.einsum("qdij,qj->qdi", dM, b)
+    if drhs is not None:
+        r = r + drhs
+    return b, np.einsum("qij,qdj->qdi", Minv, r)
+
+
+def _rk_shape(
+    P: Array, dP: Array, w: Array, dw: Array, b: Array, db: Array
+) -> tuple[Array, Array]:
+    """phi_I = C_I W_I with C_I = p^T(z_I) b and its gradient, (1.100)-(1.102)."""
+    C = np.einsum("qmi,qi->qm", P, b)
+    dC = np.einsum("qmid,qi->qmd", dP, b) + np.einsum("qmi,qdi->qmd", P, db)
+    return C * w, dC * w[..., None] + C[..., None] * dw
+
+
+def _rkpm_general(points, nodes, nbr, radii, settings, scaled: bool):  # noqa: ANN001, ANN202
+    w, dw = weights(points, nodes, nbr, radii, settings)
+    z = np.where(nbr.mask[..., None], points[:, None, :] - nodes[nbr.safe_index], 0.0)
+    scale: Array | float = 1.0
+    if scaled:
+        h = radii[nbr.safe_index]
+        h = h.max(axis=-1) if h.ndim == 3 else h
+        scale = np.where(nbr.mask, h, 0.0).max(axis=1)
+        scale = np.where(scale > 0, scale, 1.0)
+        z = z / scale[:, None, None]
+    P, dP, M, dM = corrected_moments(z, w, dw, settings.basis_order, scale)
+    Minv, cond = solve_moments(M)
+    p0 = basis(np.zeros((1, points.shape[1])), settings.basis_order)[0][0]
+    b, db = derivative_coefficients(Minv, dM, p0)
+    phi, dphi = _rk_shape(P, dP, w, dw, b, db)
+    return phi, dphi, cond
+
+
+def rkpm(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array, Array]:
+    """RKPM: phi_I = p^T(x - x_I) M^-1(x) p(0) W_I(x), thesis (1.97)-(1.102).
+
+    Derivatives by (1.101)-(1.102) with b_{,j} = -M^-1 M_{,j} b, i.e. the first-order block
+    system (1.84) of the derivative reproducing conditions (1.83).
+    """
+    return _rkpm_general(points, nodes, nbr, radii, settings, scaled=False)
+
+
+def mlsrk(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array, Array]:
+    """MLS/RK [LIU 97] (Tabl. 1.3): RKPM with the scaled basis p((x - x_I)/h).
+
+    Deviation: the thesis suggests h = the support radius of phi_I; a node-dependent h breaks
+    reproduction for order >= 1, so we use one h per evaluation point, the largest support
+    radius among its neighbours (piecewise constant in x, so dh/dx = 0).
+    """
+    return _rkpm_general(points, nodes, nbr, radii, settings, scaled=True)
+
+
+def kernel_volume(kernel: Kernel, d: int, rectangular: bool) -> float:
+    """mu_0 = integral of W(||r||) over the unit support in R^d (r dimensionless).
+
+    SPH needs windows of unit integral, W_h = W(r) / (mu_0 h^d) (1.66); computed with a
+    400-point Gauss-Legendre rule on [0, 1] (exact to round-off for the piecewise cubics up to
+    the knot at 1/2, 1e-8 otherwise).
+    """
+    t, wt = np.polynomial.legendre.leggauss(200)
+    r = np.concatenate([(t + 1) / 4, (t + 3) / 4])  # [0, 1/2] and [1/2, 1]
+    wr = np.concatenate([wt, wt]) / 4
+    W = kernel(r)[0]
+    if rectangular:
+        return float(2.0 * np.sum(wr * W)) ** d
+    surface = {1: 2.0, 2: 2.0 * np.pi, 3: 4.0 * np.pi}[d]
+    return float(surface * np.sum(wr * W * r ** (d - 1)))
+
+
+def _normalised_window(points, nodes, nbr, radii, kernel, d):  # noqa: ANN001, ANN202
+    """Window of unit integral W_h = W / (mu_0 prod h), and its gradient."""
+    w, dw = window(points, nodes, nbr, radii, kernel)
+    h = radii[nbr.safe_index]
+    vol = np.prod(h, axis=-1) if h.ndim == 3 else h**d
+    mu0 = kernel_volume(kernel, d, radii.ndim == 2)
+    return w / (mu0 * vol), dw / (mu0 * vol)[..., None]
+
+
+def sph_volumes(
+    nodes: Array, subset: npt.NDArray[np.int64], radii: Array, settings: MeshfreeSettings
+) -> Array:
+    """Nodal volumes dV_I of the nodes ``subset``: (1.86) in 1D, (1.87) otherwise.
+
+    (1.86): dV_I = (x_{I+1} - x_{I-1}) / 2 (half-cells at the two ends);
+    (1.87) [BON 00]: dV_I = 1 / sum_J W_J(x_I) with the unit-integral windows.
+    ``settings.sph_volume`` = "auto" picks (1.86) in 1D and (1.87) otherwise.
+    """
+    d = nodes.shape[1]
+    mode = settings.sph_volume
+    if mode == "auto":
+        mode = "trapezoid" if d == 1 else "shepard"
+    if mode == "trapezoid":
+        if d != 1:
+            from dolfinx_meshfree.errors import InputError
+
+            raise InputError("sph_volume=trapezoid (1.86) is 1D only; use shepard (1.87)")
+        x = nodes[:, 0]
+        order = np.argsort(x)
+        xs = x[order]
+        ext = np.concatenate(([xs[0]], xs, [xs[-1]]))
+        vol = np.empty_like(x)
+        vol[order] = 0.5 * (ext[2:] - ext[:-2])
+        return vol[subset]
+    kernel = window_kernel(settings, d)
+    nb = find_neighbors(nodes, nodes[subset], radii)
+    w, _ = _normalised_window(nodes[subset], nodes, nb, radii, kernel, d)
+    return 1.0 / w.sum(axis=1)
+
+
+def sph(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array, Array]:
+    """SPH: u^h = sum_I W_I(x) dV_I u_I, so phi_I = W_I dV_I with unit-integral windows (1.85).
+
+    Not a partition of unity near boundaries (M_00 ~ 1/2 at a 1D end, Fig. 1.18) and not
+    interpolating.  Derivative: phi_{I,i} = W_{I,i} dV_I, the derivative in x of (1.85); the
+    minus sign of the printed (1.96) belongs to the derivative in the particle coordinate.
+    Condition: nan (no matrix).
+    """
+    d = points.shape[1]
+    kernel = window_kernel(settings, d)
+    w, dw = _normalised_window(points, nodes, nbr, radii, kernel, d)
+    used = np.unique(nbr.index[nbr.mask])
+    vol = np.zeros(nodes.shape[0])
+    vol[used] = sph_volumes(nodes, used, radii, settings)
+    dv = np.where(nbr.mask, vol[nbr.safe_index], 0.0)
+    cond = np.where(nbr.count > 0, np.nan, np.inf)
+    return w * dv, dw * dv[..., None], cond
+
+
+def rki(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array, Array]:
+    """RKI [CHE 03]: phi_I = N_I + W_I p^T(x - x_I) M^-1 [p(0) - sum_J p(x - x_J) N_J], (1.112)
+    -(1.115), M as in RKPM.
+
+    Primitive N_I (``rki_primitive``): "breitkopf" (the thesis's proposal, L3146): the modified
+    weights (1.44) of the same window; "chen" (1.113): W_I / W(0) on a support of radius the
+    distance to the nearest other node (so N_I(x_J) = delta_IJ; needs ``support`` >= 1).
+    Interpolating (phi_I(x_K) = delta_IK) and consistent of order ``basis_order``.
+    """
+    d = points.shape[1]
+    kernel = window_kernel(settings, d)
+    w, dw = window(points, nodes, nbr, radii, kernel)
+    w0 = float(kernel(np.zeros(1))[0][0])
+    if settings.rki_primitive == "chen":
+        c1 = node_spacing(nodes, 1)
+        rN = c1 if radii.ndim == 1 else np.repeat(c1[:, None], d, axis=1)
+        N, dN = window(points, nodes, nbr, np.minimum(rN, radii), kernel)
+        N, dN = N / w0, dN / w0
+    else:
+        N, dN = modified_weights(w, dw, w0)
+    z = np.where(nbr.mask[..., None], points[:, None, :] - nodes[nbr.safe_index], 0.0)
+    P, dP, M, dM = corrected_moments(z, w, dw, settings.basis_order)
+    Minv, cond = solve_moments(M)
+    p0 = basis(np.zeros((1, d)), settings.basis_order)[0][0]
+    g = p0[None] - np.einsum("qmi,qm->qi", P, N)
+    dg = -np.einsum("qmid,qm->qdi", dP, N) - np.einsum("qmi,qmd->qdi", P, dN)
+    c, dc = derivative_coefficients(Minv, dM, g, dg)
+    enr, denr = _rk_shape(P, dP, w, dw, c, dc)
+    return N + enr, dN + denr, cond
+
+
+def modified_window_1d(r: Array, kernel: Kernel, name: str, order: int) -> tuple[Array, Array]:
+    """Liu's modified 1D windows W_bar = c(r) W reproducing {1..x^order}, (1.108)-(1.111).
+
+    ``name`` "gauss" (base window exp(-4 r^2), implied by the coefficients, untruncated) or
+    "spline2"; ``order`` 2 or 4.  The coefficients were re-derived from the moment conditions
+    int r^(2k) W_bar = delta_k0 int W (Spline2 moments 1/2, 1/24, 3/320, 17/5376, 31/23040).
+
+    Returns:
+        (W_bar, dW_bar/dr) on the signed coordinate r in [-1, 1].
+    """
+    coef = {
+        ("gauss", 2): (1.5, -4.0, 0.0),  # (1.108)
+        ("gauss", 4): (15 / 8, -10.0, 8.0),  # (1.110)
+        ("spline2", 2): (27 / 17, -120 / 17, 0.0),  # (1.109)
+        ("spline2", 4): tuple(30 / 80347 * c for c in (5667.0, -57260.0, 95088.0)),  # (1.111)
+    }[(name, order)]
+    a = np.abs(r)
+    W, dW = kernel(a)
+    dW = dW * np.sign(r)
+    c = coef[0] + coef[1] * r**2 + coef[2] * r**4
+    dc = 2 * coef[1] * r + 4 * coef[2] * r**3
+    return c * W, dc * W + c * dW
+
+
+def dilation_window_1d(
+    x: Array, xI: float, h: Array, dh: Array, kernel: Kernel
+) -> tuple[Array, Array]:
+    """Gosz-Liu window with a dilation function h_I(x), thesis (1.105)-(1.107), 1D.
+
+    W~_I(x) = E W(|s|), s = (x - x_I) / h_I(x), ds/dx = 1/h - (x - x_I) h'/h^2 (1.106), with
+    E = 1 / integral W(|s|) dx over the support (the window has unit area; (1.107) as
+    reconstructed normalises by the measure of s).  E is computed by quadrature on ``x``
+    (trapezoid; pass a fine grid covering the support).
+
+    Args:
+        x: Sorted abscissae covering the support, shape (n,).
+        xI: Node position.
+        h, dh: h_I(x) and dh_I/dx at ``x`` (from (1.103)-(1.104) interpolation of dilations).
+        kernel: r -> (W, dW/dr).
+
+    Returns:
+        (W~, dW~/dx) at ``x``.
+    """
+    s = (x - xI) / h
+    ds = 1.0 / h - (x - xI) * dh / h**2
+    W, dW = kernel(np.abs(s))
+    E = 1.0 / np.trapezoid(W, x)
+    return E * W, E * dW * np.sign(s) * ds
+
+
+def multiscale_decomposition(
+    nodes: Array,
+    values: Array,
+    points: Array,
+    settings: MeshfreeSettings,
+    levels: int,
+) -> tuple[Array, Array]:
+    """Multi-scale split of the RK approximation, thesis (1.116)-(1.121).
+
+    P^{2^i h} u is the RK approximation with dilation 2^i h (support * 2^i); the wavelet part
+    Q^{2^i h} u = P^{2^(i-1) h} u - P^{2^i h} u (1.119)-(1.121), so that
+    P^h u = P^{2^levels h} u + sum_{i=1..levels} Q^{2^i h} u exactly.
+
+    Args:
+        nodes: (N, d). values: nodal parameters u_I, shape (N,).
+        points: Where to evaluate, (nq, d).
+        settings: The RK method settings at the finest scale h.
+        levels: Number of dilations k.
+
+    Returns:
+        coarse (nq,) = P^{2^k h} u and details (k, nq) with details[i-1] = Q^{2^i h} u.
+    """
+    from dolfinx_meshfree.meshfree.api import replace, shape_functions
+
+    proj = []
+    for i in range(levels + 1):  # scales, not points
+        s = replace(settings, support=settings.support * 2**i, radius=settings.radius * 2**i)
+        proj.append(shape_functions(nodes, points, s, gradient=False).phi @ values)
+    details = np.array([proj[i - 1] - proj[i] for i in range(1, levels + 1)])
+    return proj[-1], details.reshape(levels, points.shape[0])
+
+
+METHODS = {"sph": sph, "rkpm": rkpm, "mlsrk": mlsrk, "rki": rki}
