@@ -1,0 +1,292 @@
+"""Pointwise integrands of the total-Lagrangian u-p weak forms (3.115) and (3.117).
+
+An assembler turns the arrays returned here into a residual and a tangent::
+
+    R_a = Phi_a^T (w f0) + sum_K dPhi_K^T (w f1[:, :, K])
+    K_ab = Phi_a^T (w d0) Phi_b + Phi_a^T (w d0g_L) dPhi_L + dPhi_K^T (w d1_K) Phi_b
+           + dPhi_K^T (w d1g_KL) dPhi_L
+
+(test field a, trial field b, components contracted per point; see :class:`FieldTangent`).
+All arrays have a leading quadrature axis; ``d`` is the space dimension (2: plane strain,
+3D tensors embedded with F_zz = 1); gradients are with respect to X on Omega_0.
+
+Sign conventions (DESIGN.md): compression negative, p > 0 in compression, sigma = sigma' - p 1.
+Units: SI; pore pressure in Pa, permeability as the mobility K^ = k/mu [m^2/(Pa s)] made once
+by :func:`darcy_mobility`.
+
+Momentum (3.115), test function u^ (components i, reference gradient index K)::
+
+    f0_i  = rho0 (a_i - g_i)
+    f1_iK = P'_iK - p J F^-T_iK                   (total first Piola-Kirchhoff stress)
+
+Mass (3.117), test function p^ (one component)::
+
+    f0 = J F^-T : Grad v + J n^ beta_w pdot,      J n^ = J - 1 + n0   (n^ = 1 - (1 - n0)/J)
+    f1_K = J K^ (C^-1 Grad p - rho_w F^-1 g)_K    (minus the Lagrangian Darcy flux Q)
+
+The boundary terms (total traction T, inflow Phi = -Q.N) are the assembler's. The time
+derivatives come from Newmark: a = a(u), v = v(u), pdot = pdot(p) with d a/du = c_mass,
+d v/du = c_damping, d pdot/dp = c_storage (:func:`~dolfinx_meshfree.solvers.newmark.
+tangent_coefficients`); the derivatives below are total derivatives through those relations,
+i.e. the full Newton tangent (3.146) plus the U-derivatives the thesis's modified Newton drops.
+``finite=False`` gives the small-strain u-p model (F = 1 in every geometric factor).
+The mass equation is not multiplied by the thesis's -beta dt/gamma (apply
+:func:`~dolfinx_meshfree.solvers.newmark.mass_equation_scale` to both f and its derivatives if a
+symmetric Jacobian is wanted).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from dolfinx_meshfree.physics.kinematics import deformation_gradient
+from dolfinx_meshfree.physics.stress_update import StressUpdate
+
+__all__ = [
+    "BiotParameters",
+    "FieldTangent",
+    "PointForms",
+    "darcy_mobility",
+    "mass_forms",
+    "momentum_forms",
+]
+
+Array = npt.NDArray[np.float64]
+
+_I3 = np.eye(3)
+
+
+def darcy_mobility(
+    *,
+    hydraulic_conductivity: float | None = None,
+    intrinsic_mobility: float | None = None,
+    rho_w: float = 1000.0,
+    g: float = 9.81,
+) -> float:
+    """Darcy mobility K^ = k/mu [m^2/(Pa s)] of (3.11)/(3.117), from exactly one input.
+
+    Args:
+        hydraulic_conductivity: k_h [m/s]; converted as K^ = k_h / (rho_w g).
+        intrinsic_mobility: k/mu [m^2/(Pa s)], returned unchanged.
+        rho_w: Water density [kg/m^3] (conversion only).
+        g: Gravity magnitude [m/s^2] (conversion only).
+
+    Raises:
+        ValueError: Not exactly one of the two inputs, or a negative value.
+    """
+    if (hydraulic_conductivity is None) == (intrinsic_mobility is None):
+        raise ValueError(
+            "darcy_mobility: give exactly one of hydraulic_conductivity [m/s] or "
+            "intrinsic_mobility = k/mu [m^2/(Pa s)]."
+        )
+    value = hydraulic_conductivity if intrinsic_mobility is None else intrinsic_mobility
+    if value < 0:
+        raise ValueError(f"darcy_mobility: permeability must be >= 0, got {value}.")
+    if intrinsic_mobility is not None:
+        return float(intrinsic_mobility)
+    return float(hydraulic_conductivity) / (rho_w * g)
+
+
+@dataclass(frozen=True)
+class BiotParameters:
+    """Material data of the u-p model (SI).
+
+    Attributes:
+        rho: Reference mixture density rho_sat (saturated) or rho (drained) [kg/m^3]; the TL
+            inertia and gravity use it unchanged (3.17), (3.127).
+        gravity: Body acceleration g in reference coordinates [m/s^2], length d (zeros: none).
+        n0: Initial porosity [-].
+        beta_w: Fluid compressibility [1/Pa].
+        mobility: K^ = k/mu [m^2/(Pa s)], see :func:`darcy_mobility`.
+        rho_w: Fluid density [kg/m^3].
+    """
+
+    rho: float
+    gravity: tuple[float, ...]
+    n0: float = 0.0
+    beta_w: float = 0.0
+    mobility: float = 0.0
+    rho_w: float = 1000.0
+
+    def __post_init__(self) -> None:
+        if len(self.gravity) not in (2, 3):
+            raise ValueError(
+                f"BiotParameters: gravity must have 2 or 3 components, got {self.gravity}."
+            )
+        if not (0.0 <= self.n0 < 1.0) or self.beta_w < 0 or self.mobility < 0 or self.rho < 0:
+            raise ValueError(
+                f"BiotParameters: need 0 <= n0 < 1, beta_w >= 0, mobility >= 0, rho >= 0; got "
+                f"n0={self.n0}, beta_w={self.beta_w}, mobility={self.mobility}, rho={self.rho}."
+            )
+
+
+@dataclass(frozen=True)
+class FieldTangent:
+    """Derivatives of one equation's (f0, f1) with respect to one trial field b.
+
+    ``ci``/``cb`` are the component counts of the test/trial fields (d for u, 1 for p).
+    ``None`` means identically zero.
+
+    Attributes:
+        d0: df0_i / db_j, (nq, ci, cb).
+        d0g: df0_i / d(Grad b)_jL, (nq, ci, cb, d).
+        d1: df1_iK / db_j, (nq, ci, d, cb).
+        d1g: df1_iK / d(Grad b)_jL, (nq, ci, d, cb, d).
+    """
+
+    d0: Array | None = None
+    d0g: Array | None = None
+    d1: Array | None = None
+    d1g: Array | None = None
+
+
+@dataclass(frozen=True)
+class PointForms:
+    """Integrands of one equation and their derivatives with respect to u and p.
+
+    Attributes:
+        f0: Value integrand, (nq, ci).
+        f1: Gradient integrand, (nq, ci, d).
+        du: :class:`FieldTangent` with respect to u (cb = d).
+        dp: :class:`FieldTangent` with respect to p (cb = 1), None in drained mode.
+    """
+
+    f0: Array
+    f1: Array
+    du: FieldTangent
+    dp: FieldTangent | None
+
+
+def _embed_vector(x: Array, nq: int) -> Array:
+    v = np.zeros((nq, 3))
+    x = np.broadcast_to(np.asarray(x, dtype=np.float64), (nq, np.shape(x)[-1]))
+    v[:, : x.shape[1]] = x
+    return v
+
+
+def _d_JFiT(J: Array, Fi: Array) -> Array:
+    """d(J F^-T)_iJ / dH_kL = J (Fi_Lk Fi_Ji - Fi_Jk Fi_Li), (nq, 3, 3, 3, 3)."""
+    return J[:, None, None, None, None] * (
+        np.einsum("qlk,qji->qijkl", Fi, Fi) - np.einsum("qjk,qli->qijkl", Fi, Fi)
+    )
+
+
+def momentum_forms(
+    stress: StressUpdate,
+    params: BiotParameters,
+    p: Array | None = None,
+    accel: Array | None = None,
+    c_mass: float = 0.0,
+    finite: bool = True,
+) -> PointForms:
+    """Momentum integrands of (3.115) and their derivatives.
+
+    Args:
+        stress: Result of :func:`~dolfinx_meshfree.physics.stress_update.update_stress`
+            (P' and A = dP'/dGrad u; its F is used for the pressure term).
+        params: Material data (rho, gravity).
+        p: Pore pressure at the points, (nq,) [Pa]; None: drained / single phase.
+        accel: Acceleration a at the points, (nq, d) [m/s^2]; None: static (no inertia).
+        c_mass: d a / d u of the time scheme (1/(beta dt^2)); ignored when accel is None.
+        finite: False: small-strain model (pressure term -p 1).
+
+    Returns:
+        :class:`PointForms` with f0 (nq, d), f1 (nq, d, d).
+    """
+    d = len(params.gravity)
+    nq = stress.P.shape[0]
+    g = np.asarray(params.gravity, dtype=np.float64)
+    f0 = np.broadcast_to(-params.rho * g, (nq, d)).copy()
+    d0 = None
+    if accel is not None:
+        f0 += params.rho * np.asarray(accel)
+        d0 = np.broadcast_to(params.rho * c_mass * np.eye(d), (nq, d, d)).copy()
+    f1 = stress.P[:, :d, :d].copy()
+    d1g = stress.A[:, :d, :d, :d, :d].copy()
+    dp = None
+    if p is not None:
+        p = np.asarray(p, dtype=np.float64)
+        if finite:
+            F = stress.F
+            Fi = np.linalg.inv(F)
+            J = np.linalg.det(F)
+            JFiT = J[:, None, None] * np.swapaxes(Fi, 1, 2)
+            d1g -= p[:, None, None, None, None] * _d_JFiT(J, Fi)[:, :d, :d, :d, :d]
+        else:
+            JFiT = np.broadcast_to(_I3, (nq, 3, 3))
+        f1 -= p[:, None, None] * JFiT[:, :d, :d]
+        dp = FieldTangent(d1=-JFiT[:, :d, :d, None].copy())
+    return PointForms(f0, f1, FieldTangent(d0=d0, d1g=d1g), dp)
+
+
+def mass_forms(
+    grad_u: Array,
+    grad_v: Array,
+    p: Array,
+    pdot: Array,
+    grad_p: Array,
+    params: BiotParameters,
+    c_damping: float = 0.0,
+    c_storage: float = 0.0,
+    finite: bool = True,
+) -> PointForms:
+    """Fluid mass integrands of (3.117) and their derivatives.
+
+    Args:
+        grad_u: Grad u, (nq, d, d).
+        grad_v: Grad of the solid velocity, (nq, d, d) [1/s] (from GN22, or GN11 on u in
+            quasi-static runs).
+        p: Pore pressure, (nq,) [Pa] (kept in the signature for symmetry; f does not depend on p
+            itself).
+        pdot: dp/dt, (nq,) [Pa/s].
+        grad_p: Grad p, (nq, d) [Pa/m].
+        params: Material data (n0, beta_w, mobility, rho_w, gravity).
+        c_damping: d v / d u of the time scheme (gamma/(beta dt)).
+        c_storage: d pdot / d p of the time scheme (1/(theta dt)).
+        finite: False: small-strain model (F = 1: div v + n0 beta_w pdot, K^ (Grad p - rho_w g)).
+
+    Returns:
+        :class:`PointForms` with f0 (nq, 1), f1 (nq, 1, d).
+    """
+    grad_u = np.asarray(grad_u, dtype=np.float64)
+    nq, d = grad_u.shape[0], grad_u.shape[1]
+    F = deformation_gradient(grad_u) if finite else np.broadcast_to(_I3, (nq, 3, 3))
+    Gv = deformation_gradient(grad_v) - _I3
+    Gp = _embed_vector(grad_p, nq)
+    g = _embed_vector(params.gravity, nq)
+    pdot = np.asarray(pdot, dtype=np.float64)
+    Fi = np.linalg.inv(F)
+    J = np.linalg.det(F)
+    Ci = Fi @ np.swapaxes(Fi, 1, 2)
+    JFiT = J[:, None, None] * np.swapaxes(Fi, 1, 2)
+    Jn = J - 1.0 + params.n0  # J n^ with n^ = 1 - (1 - n0)/J
+    K = params.mobility
+    f0 = np.einsum("qij,qij->q", JFiT, Gv) + Jn * params.beta_w * pdot
+    w = Ci @ Gp[..., None]  # C^-1 Grad p
+    flux = J[:, None] * K * (w[..., 0] - params.rho_w * (Fi @ g[..., None])[..., 0])
+    # derivatives with respect to u (through Grad u and, via Newmark, Grad v)
+    d0g_u = c_damping * JFiT
+    if finite:
+        d0g_u = d0g_u + params.beta_w * pdot[:, None, None] * JFiT  # d(J n^) = dJ
+        d0g_u += np.einsum("qij,qijkl->qkl", Gv, _d_JFiT(J, Fi))
+        # d(J C^-1)_IJ/dH_kL = J Fi_Lk Ci_IJ - J (Fi_Ik Ci_LJ + Ci_IL Fi_Jk), contracted with Grad p
+        dJCi_gp = (
+            np.einsum("qlk,qi->qikl", Fi, w[..., 0])
+            - np.einsum("qik,ql->qikl", Fi, w[..., 0])
+            - np.einsum("qil,qjk,qj->qikl", Ci, Fi, Gp)
+        )
+        # d(J F^-1)_Ij/dH_kL = J (Fi_Lk Fi_Ij - Fi_Ik Fi_Lj), contracted with g
+        Fig = (Fi @ g[..., None])[..., 0]
+        dJFi_g = np.einsum("qlk,qi->qikl", Fi, Fig) - np.einsum("qik,ql->qikl", Fi, Fig)
+        d1g_u = (K * J)[:, None, None, None] * (dJCi_gp - params.rho_w * dJFi_g)
+    else:
+        d1g_u = np.zeros((nq, 3, 3, 3))
+    du = FieldTangent(d0g=d0g_u[:, None, :d, :d].copy(), d1g=d1g_u[:, None, :d, :d, :d].copy())
+    dp = FieldTangent(
+        d0=(Jn * params.beta_w * c_storage)[:, None, None],
+        d1g=(K * J)[:, None, None, None, None] * Ci[:, None, :d, None, :d],
+    )
+    return PointForms(f0[:, None], flux[:, None, :d], du, dp)
