@@ -1,0 +1,445 @@
+"""RBF shape functions: RPIM, plain CSRBF interpolation, MLS/RBF and the multilevel CSRBF.
+
+Thesis Ch. 1 section 1.7 and Tabl. 1.3-1.4:
+
+* **RPIM** (1.165)-(1.173): u^h = sum_J alpha_J B_J(x) + sum_j beta_j p_j(x) with the moment
+  constraints sum_J alpha_J p_j(x_J) = 0, i.e. G = [[B, P], [P^T, 0]] and
+  phi_I(x) = sum_J B_J(x) [G^-1]_JI + sum_j p_j(x) [G^-1]_(N+j)I.
+  **Deviation:** the thesis writes G over all N nodes (dense G^-1 even for CSRBF).  Here G is
+  built *locally* per evaluation point from its neighbour list, so the global operators stay
+  sparse (this is Liu's RPIM; the functions are discontinuous where the neighbour set changes,
+  as PIM's are).
+* **CSRBF** ("RBF" in Tabl. 1.4, (1.180)): phi_I(x) = sum_J B_J(x) [B^-1]_JI, local as above,
+  i.e. RPIM without polynomial.  Interpolating, *not* a partition of unity.
+* **MLS/RBF** (Fasshauer, (1.181)-(1.184)): RKPM with a CSRBF window W_I = B(||x-x_I||/h_I).
+* **Multilevel CSRBF** (Tabl. 1.2): :func:`multilevel_csrbf_fit` / :func:`multilevel_csrbf_eval`.
+
+Local frame: each evaluation point x_c is the origin of a frozen frame y = (x' - x_c) / h_c with
+one scale h_c per point (the largest support radius among its neighbours).  Polynomial spaces
+spanned by downward-closed monomial sets are translation and scaling invariant, so the shape
+functions do not depend on the frame; derivatives are taken with the frame frozen.  The same
+single scale is the RBF width of compactly supported kernels in RPIM/CSRBF (so B is symmetric and
+positive definite); global RBFs use the absolute distance (kernels_rbf.py).
+
+Each method returns ``(phi (nb, m), dphi (nb, m, d), cond (nb,))`` in neighbour-slot order:
+``cond`` is the 1-norm condition number of the local matrix (G, B or M) in the scaled frame
+(np.inf if singular); the dispatcher (api.py) raises SingularMomentError above max_condition.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.spatial import cKDTree
+
+from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.meshfree.kernels_rbf import COMPACT_RBFS, RBF_KERNELS, get_kernel
+
+if TYPE_CHECKING:
+    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
+    from dolfinx_meshfree.meshfree.neighbors import Neighbors
+
+__all__ = [
+    "METHODS",
+    "MultilevelCSRBF",
+    "csrbf",
+    "inverse_with_condition",
+    "mlsrbf",
+    "monomial_gradients",
+    "monomials",
+    "multilevel_csrbf_eval",
+    "multilevel_csrbf_fit",
+    "pascal_exponents",
+    "point_scale",
+    "rpim",
+    "rpim_local",
+]
+
+Array = npt.NDArray[np.float64]
+
+
+# --------------------------------------------------------------------------- polynomial basis
+def pascal_exponents(d: int, nterms: int) -> npt.NDArray[np.int64]:
+    """The first ``nterms`` monomials of the Pascal triangle/tetrahedron, thesis (1.4).
+
+    Ordered by degree, then x-power descending: 1, x, y, x^2, xy, y^2, ... (2D);
+    1, x, y, z, x^2, xy, xz, y^2, yz, z^2, ... (3D).  Every prefix is downward closed, so its
+    span is invariant under translation and scaling.
+
+    Returns:
+        Exponents, shape (nterms, d).
+    """
+    out: list[tuple[int, ...]] = []
+    deg = 0
+    while len(out) < nterms:
+        if d == 1:
+            out.append((deg,))
+        elif d == 2:
+            out.extend((deg - k, k) for k in range(deg + 1))
+        else:
+            out.extend(
+                (a, b, deg - a - b) for a in range(deg, -1, -1) for b in range(deg - a, -1, -1)
+            )
+        deg += 1
+    return np.array(out[:nterms], dtype=np.int64).reshape(nterms, d)
+
+
+def complete_size(order: int, d: int) -> int:
+    """Number of monomials of total degree <= order in d dimensions (0 for order < 0)."""
+    if order < 0:
+        return 0
+    return {1: order + 1, 2: (order + 1) * (order + 2) // 2}.get(
+        d, (order + 1) * (order + 2) * (order + 3) // 6
+    )
+
+
+def monomials(y: Array, exps: npt.NDArray[np.int64]) -> Array:
+    """p_j(y) = prod_i y_i^exps[j, i]; y (..., d) -> (..., k)."""
+    return np.prod(y[..., None, :] ** exps, axis=-1)
+
+
+def monomial_gradients(y: Array, exps: npt.NDArray[np.int64]) -> Array:
+    """Gradients d p_j / d y_i; y (..., d) -> (..., k, d)."""
+    d = y.shape[-1]
+    out = np.empty(y.shape[:-1] + (exps.shape[0], d))
+    for i in range(d):  # d <= 3
+        e = exps.copy()
+        coef = e[:, i].astype(float)
+        e[:, i] = np.maximum(e[:, i] - 1, 0)
+        out[..., i] = coef * monomials(y, e)
+    return out
+
+
+def basis_at_origin(exps: npt.NDArray[np.int64], h: Array) -> Array:
+    """[p(0), dp/dx_1(0), ..., dp/dx_d(0)] in the frame y = (x - x_c)/h: shape (nb, k, 1 + d)."""
+    k, d = exps.shape
+    out = np.zeros((h.shape[0], k, 1 + d))
+    out[:, np.all(exps == 0, axis=1), 0] = 1.0
+    for i in range(d):  # d <= 3
+        unit = np.zeros(d, dtype=np.int64)
+        unit[i] = 1
+        out[:, np.all(exps == unit, axis=1), 1 + i] = 1.0 / h[:, None]
+    return out
+
+
+# --------------------------------------------------------------------------- batched algebra
+def inverse_with_condition(a: Array) -> tuple[Array, Array]:
+    """Batched inverse and 1-norm condition number of stacked square matrices.
+
+    Args:
+        a: Matrices, shape (nb, n, n).
+
+    Returns:
+        (inverse (nb, n, n), cond (nb,)); exactly singular matrices get cond = inf and a zero
+        inverse (they are reported by the caller, never used silently).
+    """
+    nb = a.shape[0]
+    if nb == 0:
+        return np.zeros_like(a), np.zeros(0)
+    try:
+        inv = np.linalg.inv(a)
+        bad = np.zeros(nb, dtype=bool)
+    except np.linalg.LinAlgError:
+        s = np.linalg.svd(a, compute_uv=False)
+        bad = ~(s[:, -1] > 1e-300 * np.maximum(s[:, 0], 1e-300))
+        safe = np.where(bad[:, None, None], np.eye(a.shape[1]), a)
+        try:
+            inv = np.linalg.inv(safe)
+        except np.linalg.LinAlgError:  # LU breakdown on a numerically rank-deficient matrix
+            bad |= s[:, -1] <= 1e-15 * s[:, 0]
+            inv = np.linalg.pinv(np.where(bad[:, None, None], np.eye(a.shape[1]), a))
+        inv[bad] = 0.0
+    norm1 = np.abs(a).sum(axis=1).max(axis=-1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        cond = norm1 * np.abs(inv).sum(axis=1).max(axis=-1)
+    cond = np.where(bad | ~np.isfinite(cond), np.inf, cond)
+    return inv, cond
+
+
+def point_scale(radii: Array, nbr: Neighbors) -> Array:
+    """One length per evaluation point: the largest support radius among its neighbours.
+
+    Args:
+        radii: (N,) radial or (N, d) rectangular (largest half-width used).
+        nbr: Padded neighbours.
+
+    Returns:
+        h, shape (nb,); 1 where a point has no neighbour.
+    """
+    hn = radii if radii.ndim == 1 else radii.max(axis=1)
+    h = np.where(nbr.mask, hn[nbr.safe_index], 0.0).max(axis=1, initial=0.0)
+    return np.where(h > 0, h, 1.0)
+
+
+def _rbf_kernel(settings: MeshfreeSettings, d: int):  # noqa: ANN202
+    if settings.kernel not in RBF_KERNELS:
+        raise InputError(
+            f"kernel={settings.kernel!r} is not a radial basis function; for method "
+            f"{settings.method!r} choose one of {', '.join(RBF_KERNELS)} (e.g. --set kernel=mq)"
+        )
+    return get_kernel(settings.kernel, settings, dim=d), settings.kernel in COMPACT_RBFS
+
+
+# --------------------------------------------------------------------------- RPIM and CSRBF
+def rpim_local(
+    points: Array,
+    nodes: Array,
+    nbr: Neighbors,
+    radii: Array,
+    kernel,  # noqa: ANN001 - r -> (B, dB/dr)
+    compact: bool,
+    aug_order: int,
+) -> tuple[Array, Array, Array]:
+    """Local RPIM shape functions, thesis (1.167)-(1.173), G built per evaluation point.
+
+    Args:
+        points: Evaluation points, shape (nb, d).
+        nodes: Nodes, shape (N, d).
+        nbr: Padded neighbours, index (nb, m).
+        radii: Support radii (N,) or (N, d); they give the frame scale and CSRBF width.
+        kernel: r -> (B, dB/dr).
+        compact: True: r = distance / h_c (CSRBF); False: r = distance (GSRBF).
+        aug_order: Order of the complete polynomial appended (-1: none, i.e. plain CSRBF).
+
+    Returns:
+        phi (nb, m), dphi (nb, m, d), cond (nb,): the larger of cond(Q2^T B Q2), the matrix
+        actually factorised, and cond(P^T P) (inf if P is rank-deficient).
+    """
+    nb, d = points.shape
+    m = nbr.index.shape[1]
+    mask = nbr.mask
+    xn = nodes[nbr.safe_index]  # (nb, m, d)
+    h = point_scale(radii, nbr)
+    a = h if compact else np.ones(nb)
+    delta = xn - points[:, None, :]  # x_I - x
+    pair = np.linalg.norm(xn[:, :, None, :] - xn[:, None, :, :], axis=-1) / a[:, None, None]
+    bmat, _ = kernel(pair)
+    both = mask[:, :, None] & mask[:, None, :]
+    bmat = np.where(both, bmat, np.eye(m))  # identity in padded rows / columns
+    dist = np.linalg.norm(delta, axis=-1)
+    b, db = kernel(dist / a[:, None])
+    b = np.where(mask, b, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fac = np.where(mask & (dist > 0), -db / (a[:, None] * dist), 0.0)  # dB/dx = fac*delta
+    rhs_b = np.concatenate([b[..., None], fac[..., None] * delta], axis=-1)  # (nb, m, 1 + d)
+    exps = pascal_exponents(d, complete_size(aug_order, d))
+    k = exps.shape[0]
+    if k == 0:  # plain RBF interpolation, B z = rhs
+        binv, cond = inverse_with_condition(bmat)
+        z = np.einsum("qji,qjc->qic", binv, rhs_b)
+        return z[..., 0], z[..., 1:], cond
+    # Null-space solution of the saddle system G^T z = [b; p]: P^T z = p exactly (to rounding),
+    # whatever the conditioning of B.  P = Q1 R1, Q2 spans null(P^T); z = Q1 R1^-T p + Q2 w,
+    # (Q2^T B Q2) w = Q2^T (b - B Q1 R1^-T p).  Equal to (1.172)-(1.173) in exact arithmetic.
+    pmat = monomials(delta / h[:, None, None], exps) * mask[..., None]  # (nb, m, k)
+    q, r = np.linalg.qr(pmat, mode="complete")
+    q1, q2 = q[..., :k], q[..., k:]
+    rinv, cond_r = inverse_with_condition(r[:, :k, :])
+    zp = q1 @ np.einsum("qji,qjc->qic", rinv, basis_at_origin(exps, h))  # Q1 R1^-T p
+    z = zp
+    cond = cond_r**2
+    if m > k:
+        amat = np.swapaxes(q2, 1, 2) @ bmat @ q2
+        ainv, cond_a = inverse_with_condition(amat)
+        z = zp + q2 @ (ainv @ (np.swapaxes(q2, 1, 2) @ (rhs_b - bmat @ zp)))
+        cond = np.maximum(cond, cond_a)
+    return z[..., 0], z[..., 1:], cond
+
+
+def rpim(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array, Array]:
+    """RPIM with a global or compactly supported RBF and local polynomial augmentation.
+
+    Kernel ``settings.kernel`` (an RBF), augmentation order ``settings.rbf_augment``
+    (-1: none; MQ beta=1 and TPS beta=1 need >= 0, TPS beta=2 needs >= 1).  With an augmentation
+    order >= 0 the functions are a partition of unity and reproduce that polynomial order
+    exactly; they are interpolating, phi_I(x_J) = delta_IJ, at the point's own neighbours.
+
+    Returns:
+        phi (nb, m), dphi (nb, m, d), cond (nb,).
+    """
+    kernel, compact = _rbf_kernel(settings, points.shape[1])
+    return rpim_local(points, nodes, nbr, radii, kernel, compact, settings.rbf_augment)
+
+
+def csrbf(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array, Array]:
+    """Plain CSRBF interpolation phi_I = sum_J B_J(x) [B^-1]_JI, thesis (1.180), Tabl. 1.4.
+
+    Requires a compactly supported kernel (wendland-*, buhmann).  Interpolating at the point's
+    neighbours but **not** a partition of unity and with no polynomial reproduction (the thesis's
+    "lower accuracy", L5325); the deficiency is measured in tests/meshfree/test_rbf_methods.py.
+
+    Returns:
+        phi (nb, m), dphi (nb, m, d), cond (nb,) of B.
+    """
+    kernel, compact = _rbf_kernel(settings, points.shape[1])
+    if not compact:
+        raise InputError(
+            f"method 'csrbf' needs a compactly supported RBF, got kernel={settings.kernel!r}; "
+            f"choose one of {', '.join(sorted(COMPACT_RBFS))}, or use method 'rpim'"
+        )
+    return rpim_local(points, nodes, nbr, radii, kernel, True, -1)
+
+
+# --------------------------------------------------------------------------- MLS/RBF
+def mlsrbf(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array, Array]:
+    """MLS/RBF (Fasshauer [FAS 02]), thesis (1.181)-(1.184): RKPM with a CSRBF window.
+
+    phi_I = W_I(x) p^T((x_I - x)/h) M^-1(x) p(0), M = sum_I W_I p p^T, W_I = B(r_I) with the
+    node's own support (radial, or the tensor product (1.8) for rectangular supports), basis
+    ``settings.basis_order``.  Derivatives by the LU identity (1.61)-(1.62) with the frame
+    frozen.  Equal to RKPM (Tabl. 1.3) with the same window.
+
+    Returns:
+        phi (nb, m), dphi (nb, m, d), cond (nb,) of M.
+    """
+    from dolfinx_meshfree.meshfree.kernels import window  # A1's window, shared with RKPM
+
+    d = points.shape[1]
+    kernel, compact = _rbf_kernel(settings, d)
+    if not compact:
+        raise InputError(
+            f"method 'mlsrbf' needs a compactly supported RBF window, got {settings.kernel!r}; "
+            f"choose one of {', '.join(sorted(COMPACT_RBFS))}"
+        )
+    w, dw = window(points, nodes, nbr, radii, kernel)
+    h = point_scale(radii, nbr)
+    exps = pascal_exponents(d, complete_size(settings.basis_order, d))
+    pm = monomials((nodes[nbr.safe_index] - points[:, None, :]) / h[:, None, None], exps)
+    pm = pm * nbr.mask[..., None]
+    mmat = np.einsum("qm,qmi,qmj->qij", w, pm, pm)
+    minv, cond = inverse_with_condition(mmat)
+    p0 = basis_at_origin(exps, h)  # (nb, k, 1 + d)
+    v = np.einsum("qij,qj->qi", minv, p0[..., 0])
+    phi = w * np.einsum("qmi,qi->qm", pm, v)
+    dphi = np.empty(w.shape + (d,))
+    for i in range(d):  # d <= 3: (1.61) M V_,i = p_,i - M_,i V ; (1.62)
+        dm_v = np.einsum("qm,qmi,qmj,qj->qi", dw[..., i], pm, pm, v)
+        vi = np.einsum("qij,qj->qi", minv, p0[..., 1 + i] - dm_v)
+        dphi[..., i] = w * np.einsum("qmi,qi->qm", pm, vi) + dw[..., i] * (pm @ v[..., None])[
+            ..., 0
+        ]
+    return phi, dphi, cond
+
+
+# --------------------------------------------------------------------------- multilevel CSRBF
+@dataclass(frozen=True)
+class MultilevelCSRBF:
+    """Multilevel CSRBF interpolant of Tabl. 1.2: u^h = sum_k sum_{I in S_k} a_kI B(r/rho_k).
+
+    Attributes:
+        centres: Node coordinates of each level S_k, shapes (N_k, d).
+        coefficients: alpha of each level, shapes (N_k,).
+        radii: CSRBF support radius rho_k of each level.
+        kernel: Name of the compactly supported RBF.
+        dim: Space dimension used for the Wendland exponent.
+    """
+
+    centres: tuple[Array, ...]
+    coefficients: tuple[Array, ...]
+    radii: tuple[float, ...]
+    kernel: str
+    dim: int
+
+
+def _kernel_matrix(
+    x: Array, centres: Array, rho: float, kernel
+) -> tuple[sp.csr_array, tuple[sp.csr_array, ...]]:  # noqa: ANN001
+    """Sparse B(||x_q - c_I|| / rho) (nq, N) and its x-gradients (d arrays)."""
+    pairs = cKDTree(centres).sparse_distance_matrix(cKDTree(x), rho, output_type="ndarray")
+    i, q, dist = pairs["i"], pairs["j"], pairs["v"]
+    keep = dist < rho
+    i, q, dist = i[keep], q[keep], dist[keep]
+    b, db = kernel(dist / rho)
+    shape = (x.shape[0], centres.shape[0])
+    mat = sp.csr_array(sp.coo_array((b, (q, i)), shape=shape).tocsr())
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fac = np.where(dist > 0, db / (rho * dist), 0.0)
+    grads = tuple(
+        sp.csr_array(sp.coo_array((fac * (x[q, j] - centres[i, j]), (q, i)), shape=shape).tocsr())
+        for j in range(x.shape[1])  # d <= 3
+    )
+    return mat, grads
+
+
+def multilevel_csrbf_eval(fit: MultilevelCSRBF, x: Array) -> tuple[Array, Array]:
+    """Evaluate a multilevel CSRBF interpolant and its gradient at points x (nq, d)."""
+    kernel = get_kernel_by_name(fit.kernel, fit.dim)
+    u = np.zeros(x.shape[0])
+    du = np.zeros(x.shape)
+    for c, a, rho in zip(fit.centres, fit.coefficients, fit.radii, strict=True):  # levels
+        mat, grads = _kernel_matrix(x, c, rho, kernel)
+        u += mat @ a
+        for j, g in enumerate(grads):  # d <= 3
+            du[:, j] += g @ a
+    return u, du
+
+
+def get_kernel_by_name(name: str, dim: int):  # noqa: ANN201
+    """Compactly supported RBF ``name`` with the Wendland exponent for dimension ``dim``."""
+    if name not in COMPACT_RBFS:
+        raise InputError(f"multilevel CSRBF needs one of {', '.join(sorted(COMPACT_RBFS))}")
+    fn = RBF_KERNELS[name]
+    return (lambda r: fn(r, dim=dim)) if name.startswith("wendland") else fn
+
+
+def multilevel_csrbf_fit(
+    nodes: Array,
+    values: Array,
+    levels: Sequence[npt.NDArray[np.int64]],
+    radii: Sequence[float],
+    kernel: str = "wendland-c2",
+) -> MultilevelCSRBF:
+    """Hierarchical (multilevel) CSRBF interpolation, thesis Tabl. 1.2 (Floater-Iske, Fasshauer).
+
+    For k = 1..K, on the nested set S_k: interpolate the residual r_k = u - u_{k-1}^h at the
+    nodes of S_k by a CSRBF of support rho_k (sparse SPD system, solved with scipy's sparse LU),
+    then u_k^h = u_{k-1}^h + r_k.  The thesis does not say how rho_k varies; the usual choice
+    (and the recommendation here) is to halve it per level with the node spacing.
+
+    Args:
+        nodes: All nodes S_K, shape (N, d).
+        values: u(x_I) at all nodes, shape (N,).
+        levels: Index arrays into ``nodes`` of S_1 ⊂ S_2 ⊂ ... (the last should be all nodes).
+        radii: Support radius rho_k of each level.
+        kernel: Compactly supported RBF name.
+
+    Returns:
+        The fitted interpolant; it interpolates ``values`` exactly at the last level's nodes.
+
+    Raises:
+        InputError: levels and radii differ in length, or the sets are not nested.
+    """
+    if len(levels) != len(radii) or not levels:
+        raise InputError(f"give one radius per level: {len(levels)} levels, {len(radii)} radii")
+    for a, b in zip(levels[:-1], levels[1:], strict=True):
+        if not np.all(np.isin(a, b)):
+            raise InputError("multilevel CSRBF needs nested node sets S_1 ⊂ S_2 ⊂ ... ⊂ S_K")
+    d = nodes.shape[1]
+    fn = get_kernel_by_name(kernel, d)
+    centres: list[Array] = []
+    coefs: list[Array] = []
+    for idx, rho in zip(levels, radii, strict=True):  # levels, not points
+        c = nodes[np.asarray(idx)]
+        done = len(centres)
+        partial_fit = MultilevelCSRBF(tuple(centres), tuple(coefs), tuple(radii[:done]), kernel, d)
+        prev = multilevel_csrbf_eval(partial_fit, c)[0] if centres else 0.0
+        mat, _ = _kernel_matrix(c, c, float(rho), fn)
+        coefs.append(spla.spsolve(sp.csc_matrix(mat), values[np.asarray(idx)] - prev))
+        centres.append(c)
+    return MultilevelCSRBF(tuple(centres), tuple(coefs), tuple(float(r) for r in radii), kernel, d)
+
+
+#: Methods of this module for the dispatcher (api.py).
+METHODS = {"rpim": rpim, "csrbf": csrbf, "mlsrbf": mlsrbf}
