@@ -159,6 +159,37 @@ class PointForms:
     du: FieldTangent
     dp: FieldTangent | None
 
+    def packed(self) -> Array:
+        """Integrands in the assembler's slot layout ``f (nq, c, 1 + d)``: [f0, f1]."""
+        return np.concatenate([self.f0[:, :, None], self.f1], axis=2)
+
+    def packed_tangent(self, field: str) -> Array:
+        """Tangent block in the assembler's layout ``a (nq, c_test, 1 + d, c_trial, 1 + d)``.
+
+        Slot 0 is the value, slots 1..d the reference gradient, on both sides
+        (:mod:`dolfinx_meshfree.assembly`).
+
+        Args:
+            field: ``"u"`` (c_trial = d) or ``"p"`` (c_trial = 1).
+        """
+        if field not in ("u", "p"):
+            raise ValueError(f"packed_tangent: field must be 'u' or 'p', got {field!r}.")
+        nq, ci, d = self.f1.shape
+        cb = d if field == "u" else 1
+        a = np.zeros((nq, ci, 1 + d, cb, 1 + d))
+        t = self.du if field == "u" else self.dp
+        if t is None:
+            return a
+        if t.d0 is not None:
+            a[:, :, 0, :, 0] = t.d0
+        if t.d0g is not None:
+            a[:, :, 0, :, 1:] = t.d0g
+        if t.d1 is not None:
+            a[:, :, 1:, :, 0] = t.d1
+        if t.d1g is not None:
+            a[:, :, 1:, :, 1:] = t.d1g
+        return a
+
 
 def _embed_vector(x: Array, nq: int) -> Array:
     v = np.zeros((nq, 3))

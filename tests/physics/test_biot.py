@@ -131,3 +131,18 @@ def test_darcy_mobility_conversion():
         darcy_mobility()
     with pytest.raises(ValueError, match="exactly one"):
         darcy_mobility(hydraulic_conductivity=1.0, intrinsic_mobility=1.0)
+
+
+def test_packed_layout_matches_the_assembler_slots():
+    x, ref, sig, params = _setup(2)
+    mom, mass = _forms(x, ref, sig, params, True, "jaumann")
+    f = mass.packed()
+    assert f.shape == (4, 1, 3) and np.array_equal(f[:, :, 0], mass.f0)
+    a = mom.packed_tangent("u")
+    assert a.shape == (4, 2, 3, 2, 3)
+    assert np.array_equal(a[:, :, 0, :, 0], mom.du.d0)
+    assert np.array_equal(a[:, :, 1:, :, 1:], mom.du.d1g)
+    b = mass.packed_tangent("u")
+    assert np.array_equal(b[:, :, 0, :, 1:], mass.du.d0g)
+    c = mom.packed_tangent("p")
+    assert c.shape == (4, 2, 3, 1, 3) and np.array_equal(c[:, :, 1:, :, 0], mom.dp.d1)
