@@ -1,1 +1,143 @@
-"""scenes stage of dolfinx_meshfree."""
+"""Scenes: named problems with parameters (``--set`` keys), a mesh and a run.
+
+A scene module defines ``NAME``, ``SUMMARY``, ``REQUIRED_GROUPS``, a frozen dataclass
+``Parameters`` (fields = ``--set`` keys, units in comments), ``mesh(params, msh_path)`` and
+either ``problem(params)`` (linear elastostatic scenes, run by :func:`run_elastostatic`) or its
+own ``run(params, method, settings, out)``. Meshfree keys (``kernel``, ``support``, ...) are
+the fields of :class:`~dolfinx_meshfree.meshfree.MeshfreeSettings` and apply to every scene.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import time
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from dolfinx_meshfree.errors import InputError
+
+__all__ = ["SCENES", "load_scene", "run_scene", "split_overrides"]
+
+SCENES = {
+    "plate-hole": "dolfinx_meshfree.scenes.plate_hole",
+}
+
+
+def load_scene(name: str) -> ModuleType:
+    """Import the module of scene ``name``; InputError lists the scenes if unknown."""
+    if name not in SCENES:
+        raise InputError(f"unknown scene {name!r}; choose one of {', '.join(sorted(SCENES))}")
+    return importlib.import_module(SCENES[name])
+
+
+def split_overrides(scene: ModuleType, overrides: dict[str, str]) -> tuple[Any, Any]:
+    """Apply ``--set`` overrides to the scene Parameters and the meshfree settings."""
+    from dolfinx_meshfree.meshfree import MeshfreeSettings
+    from dolfinx_meshfree.params import apply_overrides
+
+    scene_keys = {f.name for f in dataclasses.fields(scene.Parameters)}
+    mf_keys = {f.name for f in dataclasses.fields(MeshfreeSettings)} - {"method"}
+    unknown = sorted(set(overrides) - scene_keys - mf_keys)
+    if unknown:
+        raise InputError(
+            f"unknown parameter(s) {', '.join(unknown)} for scene {scene.NAME}; scene keys: "
+            f"{', '.join(sorted(scene_keys))}; meshfree keys: {', '.join(sorted(mf_keys))}"
+        )
+    params = apply_overrides(
+        scene.Parameters(), {k: v for k, v in overrides.items() if k in scene_keys}
+    )
+    settings = apply_overrides(
+        MeshfreeSettings(), {k: v for k, v in overrides.items() if k in mf_keys}
+    )
+    return params, settings
+
+
+def _quad_degree(params: Any, method: str, settings: Any) -> int:
+    from dolfinx_meshfree.spaces import FE_METHODS
+
+    if getattr(params, "quad_degree", 0) > 0:
+        return params.quad_degree
+    if method in FE_METHODS:
+        return 2 * FE_METHODS[method][1]
+    return 2 * settings.basis_order + 2
+
+
+def run_elastostatic(scene: ModuleType, params: Any, method: str, settings: Any, out: Path | None):
+    """Mesh, space, solve and errors for a linear elastostatic scene; returns the JSON dict."""
+    from dolfinx_meshfree.metrics import elastic_error_indicators
+    from dolfinx_meshfree.quadrature import cell_quadrature
+    from dolfinx_meshfree.solvers.static import solve_elasticity
+    from dolfinx_meshfree.spaces import make_space
+
+    t_start = time.perf_counter()
+    t0 = time.perf_counter()
+    tm = scene.mesh(params)
+    tm.require(scene.REQUIRED_GROUPS)
+    t_mesh = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    space = make_space(method, tm.mesh, settings)
+    t_space = time.perf_counter() - t0
+    dirichlet, tractions = scene.problem(params)
+    qdeg = _quad_degree(params, method, settings)
+    sol = solve_elasticity(
+        tm, space, params.E, params.nu, dirichlet, tractions, quad_degree=qdeg,
+        technique=params.dirichlet, nitsche_alpha=params.nitsche_alpha,
+    )
+    errors = None
+    if hasattr(scene, "exact_displacement"):
+        quad_err = cell_quadrature(tm.mesh, qdeg + 2)
+        op_err = space.operators(quad_err)
+        errors = elastic_error_indicators(
+            op_err, quad_err.x, sol.coefficients,
+            lambda x: scene.exact_displacement(x, params),
+            lambda x: scene.exact_gradient(x, params), params.E, params.nu,
+        )
+    metrics = scene.metrics(params, tm, sol) if hasattr(scene, "metrics") else {}
+    if out is not None:
+        from dolfinx_meshfree.io.output import write_elastic_results
+
+        write_elastic_results(out, scene.NAME, method, tm, sol, params)
+    timings = {
+        "mesh": t_mesh,
+        "neighbors": None,
+        "shape_functions": t_space + sol.timings["shape_functions"],
+        "assembly": sol.timings["assembly"],
+        "solve": sol.timings["solve"],
+        "total": time.perf_counter() - t_start,
+    }
+    return {
+        "dofs": int(sol.coefficients.size),
+        "errors": errors,
+        "metrics": metrics,
+        "timings": timings,
+    }
+
+
+def run_scene(name: str, method: str, overrides: dict[str, str], out: Path | None) -> dict:
+    """Run scene ``name`` with ``method`` and ``--set`` overrides; the DESIGN.md JSON object."""
+    from dolfinx_meshfree import __version__
+    from dolfinx_meshfree._host import dolfinx
+    from dolfinx_meshfree.params import to_jsonable
+    from dolfinx_meshfree.spaces import FE_METHODS, all_methods
+
+    scene = load_scene(name)
+    if method not in all_methods():
+        raise InputError(f"unknown method {method!r}; choose one of {', '.join(all_methods())}")
+    params, settings = split_overrides(scene, overrides)
+    runner = getattr(scene, "run", None)
+    if runner is None:
+        result = run_elastostatic(scene, params, method, settings, out)
+    else:
+        result = runner(params, method, settings, out)
+    parameters = to_jsonable(params)
+    if method not in FE_METHODS:
+        parameters.update({k: v for k, v in to_jsonable(settings).items() if k != "method"})
+    return {
+        "scene": name,
+        "method": method,
+        "parameters": parameters,
+        **result,
+        "versions": {"dolfinx_meshfree": __version__, "dolfinx": dolfinx.__version__},
+    }

@@ -1,1 +1,68 @@
-"""spaces stage of dolfinx_meshfree."""
+"""Approximation spaces: FE (basix) and meshfree, both yielding PointOperators."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.spaces.base import PointOperators, Space, from_csr
+from dolfinx_meshfree.spaces.fe import FE_METHODS, FESpace, fe_space
+
+__all__ = [
+    "FE_METHODS",
+    "FESpace",
+    "PointOperators",
+    "Space",
+    "all_methods",
+    "fe_space",
+    "from_csr",
+    "make_space",
+    "mesh_nodes",
+]
+
+INTERPOLATING = {"rki", "cpum", "pim", "rpim", "csrbf"}  # Kronecker property without modification
+
+
+def all_methods() -> tuple[str, ...]:
+    """FE and meshfree method names (DESIGN.md)."""
+    from dolfinx_meshfree.meshfree import METHODS
+
+    return tuple(FE_METHODS) + tuple(METHODS)
+
+
+def mesh_nodes(mesh: Any) -> np.ndarray:
+    """Geometry nodes of the (affine / bilinear) mesh, (N, gdim): the default meshfree nodes."""
+    return mesh.geometry.x[:, : mesh.geometry.dim].copy()
+
+
+def make_space(method: str, mesh: Any, settings: Any = None, nodes: np.ndarray | None = None):
+    """The scalar space of ``method`` on ``mesh`` (FE) or on ``nodes`` (meshfree, default vertices).
+
+    Args:
+        method: A DESIGN.md method name.
+        mesh: The integration mesh.
+        settings: :class:`~dolfinx_meshfree.meshfree.MeshfreeSettings` (meshfree only); its
+            ``method`` is replaced by ``method``.
+        nodes: Meshfree node cloud (N, gdim); default the mesh's geometry nodes.
+    """
+    if method in FE_METHODS:
+        return fe_space(mesh, method)
+    from dataclasses import replace
+
+    from dolfinx_meshfree.meshfree import METHODS, MeshfreeSettings
+    from dolfinx_meshfree.spaces.meshfree_space import meshfree_space
+
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}; choose one of {', '.join(all_methods())}")
+    settings = replace(settings or MeshfreeSettings(), method=method)
+    return meshfree_space(mesh_nodes(mesh) if nodes is None else nodes, settings)
+
+
+def is_interpolating(space: Any) -> bool:
+    """True when nodal coefficients are nodal values (FE, Kronecker-delta meshfree methods)."""
+    if isinstance(space, FESpace):
+        return True
+    s = space.settings
+    return s.method in INTERPOLATING or (s.interpolating and s.method != "sph")

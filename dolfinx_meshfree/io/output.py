@@ -1,0 +1,102 @@
+"""Result files: XDMF (ParaView), PNG charts, JSON; written atomically (no half files)."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dolfinx_meshfree._host import MPI, dolfinx
+
+__all__ = ["nodal_displacement_function", "write_elastic_results", "write_json_atomic"]
+
+
+def write_json_atomic(path: str | Path, obj: Any) -> None:
+    """Write ``obj`` as JSON to ``path`` through a temporary file and an atomic rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f, indent=2, allow_nan=False)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def nodal_displacement_function(tm: Any, sol: Any) -> Any:
+    """The displacement as a P1 vector dolfinx Function (meshfree: u(x_I) = sum phi_J(x_I) d_J)."""
+    from dolfinx_meshfree.spaces import FESpace
+
+    mesh = tm.mesh
+    d = mesh.geometry.dim
+    V1 = dolfinx.fem.functionspace(mesh, ("Lagrange", 1, (d,)))
+    u1 = dolfinx.fem.Function(V1, name="u")
+    if isinstance(sol.space, FESpace):
+        Vh = dolfinx.fem.functionspace(mesh, ("Lagrange", sol.space.degree, (d,)))
+        uh = dolfinx.fem.Function(Vh)
+        uh.x.array[:] = sol.coefficients.ravel()
+        u1.interpolate(uh)
+    else:
+        from dolfinx_meshfree.meshfree import shape_functions
+
+        xs = V1.tabulate_dof_coordinates()[:, :d]
+        phi = shape_functions(sol.space.nodes, xs, sol.space.settings, gradient=False).phi
+        u1.x.array[:] = (phi @ sol.coefficients).ravel()
+    return u1
+
+
+def write_elastic_results(out: str | Path, scene: str, method: str, tm: Any, sol: Any, p: Any) -> list[Path]:
+    """Write ``<scene>_<method>.xdmf`` (displacement) and ``<scene>_<method>.png`` into ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.tri as mtri
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / f"{scene}_{method}"
+    u1 = nodal_displacement_function(tm, sol)
+    with dolfinx.io.XDMFFile(tm.mesh.comm, stem.with_suffix(".xdmf"), "w") as f:
+        f.write_mesh(tm.mesh)
+        f.write_function(u1)
+    if tm.mesh.comm.size > 1:
+        return [stem.with_suffix(".xdmf")]
+    d = tm.mesh.geometry.dim
+    x = tm.mesh.geometry.x[:, :2]
+    V1 = u1.function_space
+    # geometry node -> P1 dof: both share the mesh vertices; map through dof coordinates
+    xs = V1.tabulate_dof_coordinates()[:, :2]
+    from scipy.spatial import cKDTree
+
+    _, order = cKDTree(xs).query(x)
+    u = u1.x.array.reshape(-1, d)[order]
+    cells = tm.mesh.geometry.dofmaps[0]
+    if cells.shape[1] == 4:  # quads -> two triangles each, for plotting only
+        cells = np.r_[cells[:, [0, 1, 3]], cells[:, [0, 3, 2]]]
+    tri = mtri.Triangulation(x[:, 0], x[:, 1], cells)
+    fig, ax = plt.subplots(figsize=(6, 5))
+    mag = np.linalg.norm(u, axis=1)
+    scale = 0.1 * np.ptp(x, axis=0).max() / max(mag.max(), 1e-300)
+    tc = ax.tripcolor(
+        mtri.Triangulation(x[:, 0] + scale * u[:, 0], x[:, 1] + scale * u[:, 1], cells),
+        mag, shading="gouraud",
+    )
+    ax.triplot(tri, lw=0.2, color="0.6")
+    fig.colorbar(tc, ax=ax, label="|u| [m]")
+    ax.set_aspect("equal")
+    ax.set_title(f"{scene}, {method}: |u| on the deformed mesh (x{scale:.3g})")
+    fig.tight_layout()
+    fig.savefig(stem.with_suffix(".png"), dpi=120)
+    plt.close(fig)
+    return [stem.with_suffix(".xdmf"), stem.with_suffix(".png")]
+
+
+_ = MPI

@@ -1,0 +1,181 @@
+"""Linear elastostatics on any space: assemble, impose boundary data, solve.
+
+Essential data are imposed
+
+* ``strong``: by elimination at the nodes of the boundary group, exact for interpolating
+  spaces (FE, RKI, PIM, RPIM, CSRBF, modified-weight MLS); for non-interpolating spaces this
+  is the thesis's inexact nodal imposition, available on request to measure its error;
+* ``nitsche``: symmetric Nitsche terms on the facet quadrature, for every space:
+  ``-<Pr sigma(u) n, v> - <Pr sigma(v) n, u - g> + beta <Pr (u - g), v>``,
+  beta = ``nitsche_alpha * E / h`` (Pr projects onto the constrained components);
+* ``penalty``: the last term alone.
+
+``auto`` picks strong for interpolating spaces and Nitsche otherwise.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from dolfinx_meshfree._host import dolfinx
+from dolfinx_meshfree.assembly import (
+    apply_dirichlet,
+    assemble_matrix,
+    assemble_vector,
+    block_dofs,
+)
+from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
+from dolfinx_meshfree.meshing import TaggedMesh
+from dolfinx_meshfree.physics.elastic import elasticity_tangent
+from dolfinx_meshfree.quadrature import cell_quadrature, facet_quadrature
+from dolfinx_meshfree.solvers.linear import solve
+from dolfinx_meshfree.spaces import FESpace, is_interpolating
+from dolfinx_meshfree.spaces.base import PointOperators
+
+__all__ = ["Dirichlet", "ElasticSolution", "Traction", "solve_elasticity"]
+
+Array = npt.NDArray[np.float64]
+TECHNIQUES = ("auto", "strong", "nitsche", "penalty")
+
+
+@dataclass(frozen=True)
+class Dirichlet:
+    """Prescribed displacement components on a boundary group: u_i = value(x)_i for i in comps."""
+
+    group: str
+    components: tuple[int, ...]
+    value: Callable[[Array], Array]  # x (n, d) -> (n, d)
+
+
+@dataclass(frozen=True)
+class Traction:
+    """Prescribed traction t(x, n) (n, d) [Pa] on a boundary group."""
+
+    group: str
+    value: Callable[[Array, Array], Array]
+
+
+@dataclass(frozen=True)
+class ElasticSolution:
+    """Coefficients, the space, and the cell operators of a solved problem."""
+
+    coefficients: Array  # (N, d)
+    space: Any
+    operators: PointOperators
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _boundary_nodes(tm: TaggedMesh, space: Any, group: str) -> npt.NDArray[np.int64]:
+    mesh = tm.mesh
+    fdim = mesh.topology.dim - 1
+    facets = tm.facets(group)
+    if isinstance(space, FESpace):
+        return dolfinx.fem.locate_dofs_topological(space.V, fdim, facets).astype(np.int64)
+    # meshfree nodes are the geometry nodes: those on the group's facets
+    return np.unique(dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)).astype(np.int64)
+
+
+def _nitsche_terms(
+    op: PointOperators, normal: Array, C: Array, comps: Sequence[int], g: Array, beta: float,
+    penalty_only: bool,
+) -> tuple[Array, Array]:
+    """Pointwise tangent (nq, d, 1+d, d, 1+d) and right-hand side (nq, d, 1+d) of Nitsche."""
+    nq, d = normal.shape
+    Pr = np.zeros(d)
+    Pr[list(comps)] = 1.0
+    Cn = np.einsum("ikjl,qk->qijl", C[:d, :d, :d, :d], normal)  # (sigma(u) n)_i per u_j,l
+    a = np.zeros((nq, d, 1 + d, d, 1 + d))
+    f = np.zeros((nq, d, 1 + d))
+    a[:, :, 0, :, 0] = beta * np.diag(Pr)
+    f[:, :, 0] = beta * Pr * g
+    if not penalty_only:
+        a[:, :, 0, :, 1:] -= Pr[None, :, None, None] * Cn  # -v . Pr sigma(u) n
+        # -(sigma(v) n) . Pr u: test component i, slot 1+l; trial component j, value slot
+        a[:, :, 1:, :, 0] -= np.einsum("qjil,j->qilj", Cn, Pr)
+        f[:, :, 1:] -= np.einsum("qjil,j,qj->qil", Cn, Pr, g)
+    return a, f
+
+
+def solve_elasticity(
+    tm: TaggedMesh,
+    space: Any,
+    E: float,
+    nu: float,
+    dirichlet: Sequence[Dirichlet],
+    tractions: Sequence[Traction] = (),
+    quad_degree: int = 2,
+    technique: str = "auto",
+    nitsche_alpha: float = 100.0,
+    body: Callable[[Array], Array] | None = None,
+) -> ElasticSolution:
+    """Small-strain plane-strain (d = 2) or 3D elastostatics with the one assembler.
+
+    Returns:
+        The solution coefficients (N, d) (nodal values only for interpolating spaces).
+    """
+    if technique not in TECHNIQUES:
+        raise InputError(f"dirichlet={technique!r}: choose one of {', '.join(TECHNIQUES)}")
+    mesh = tm.mesh
+    d = mesh.geometry.dim
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    quad = cell_quadrature(mesh, quad_degree)
+    op = space.operators(quad)
+    timings["shape_functions"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    K = assemble_matrix(op, op, elasticity_tangent(quad.size, d, E, nu))
+    b = np.zeros(space.n * d)
+    if body is not None:
+        f = np.zeros((quad.size, d, 1 + d))
+        f[:, :, 0] = body(quad.x)
+        b += assemble_vector(op, f)
+    for tr in tractions:
+        fq = facet_quadrature(mesh, tm.facets(tr.group), quad_degree + 1)
+        fop = space.operators(fq)
+        f = np.zeros((fq.size, d, 1 + d))
+        f[:, :, 0] = tr.value(fq.x, fq.normal)
+        b += assemble_vector(fop, f)
+    if technique == "auto":
+        technique = "strong" if is_interpolating(space) else "nitsche"
+    strong_dofs: list[np.ndarray] = []
+    strong_vals: list[np.ndarray] = []
+    if technique == "strong":
+        coords = space.node_coordinates()
+        for bc in dirichlet:
+            nodes = _boundary_nodes(tm, space, bc.group)
+            vals = bc.value(coords[nodes])
+            for i in bc.components:
+                strong_dofs.append(nodes * d + i)
+                strong_vals.append(vals[:, i])
+    else:
+        C = isotropic_tensor(*lame_parameters(E, nu))
+        ncells = mesh.topology.index_map(mesh.topology.dim).size_local
+        h = (quad.w.sum() / ncells) ** (1.0 / d)
+        beta = nitsche_alpha * E / h
+        for bc in dirichlet:
+            fq = facet_quadrature(mesh, tm.facets(bc.group), quad_degree + 1)
+            fop = space.operators(fq)
+            a, f = _nitsche_terms(
+                fop, fq.normal, C, bc.components, bc.value(fq.x), beta, technique == "penalty"
+            )
+            K = K + assemble_matrix(fop, fop, a)
+            b += assemble_vector(fop, f)
+    if strong_dofs:
+        dofs, idx = np.unique(np.concatenate(strong_dofs), return_index=True)
+        K, b = apply_dirichlet(K, b, dofs, np.concatenate(strong_vals)[idx])
+    timings["assembly"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    x = solve(K, b)
+    timings["solve"] = time.perf_counter() - t0
+    return ElasticSolution(x.reshape(-1, d), space, op, timings)
+
+
+_ = block_dofs
