@@ -245,6 +245,53 @@ def _singular_message(points: Array, bad: npt.NDArray[np.int64], counts, cond, s
     )
 
 
+#: Points closer than _SNAP * h to a node are evaluated there with singular weights; their
+#: gradient is the mean of the gradients at x +- _DELTA * h e_k (error O(_DELTA^2)).
+_SNAP, _DELTA = 1e-7, 1e-6
+
+
+def _singular_at_nodes(settings: MeshfreeSettings) -> bool:
+    """Do the weights of ``settings`` have a removable singularity at the nodes?"""
+    return (
+        settings.interpolating
+        or settings.singular_weights == "laouar"
+        or (settings.method == "rki" and settings.rki_primitive == "breitkopf")
+    )
+
+
+def _call_method(method, points, nodes, nbr, radii, settings):  # noqa: ANN001, ANN202
+    """Call ``method``; with singular weights, fix the gradient at points on a node.
+
+    The modified weights (1.44) and (1.43) are evaluated with 1 - W (or r^power) floored at
+    1e-100: the values phi_I(x_J) = delta_IJ are exact, but the gradient formula there is 0/0.
+    The gradient at such points is the mean of the gradients at x +- delta h e_k (the
+    neighbour list of x is reused: only windows within delta of their edge change, where W
+    and W' vanish for the continuous kernels).
+    """
+    out = method(points, nodes, nbr, radii, settings)
+    if not _singular_at_nodes(settings):
+        return out
+    h = radii[nbr.safe_index]
+    h = h.min(axis=-1) if h.ndim == 3 else h
+    h = np.where(nbr.mask, h, np.inf).min(axis=1)
+    dist = np.linalg.norm(points[:, None, :] - nodes[nbr.safe_index], axis=-1)
+    dist = np.where(nbr.mask, dist, np.inf).min(axis=1)
+    snap = np.flatnonzero(dist < _SNAP * h)
+    if snap.size == 0:
+        return out
+    d = points.shape[1]
+    phi, dphi = out[0], out[1].copy()
+    sub = Neighbors(index=nbr.index[snap], mask=nbr.mask[snap])
+    for k in range(d):  # d <= 3
+        step = np.zeros(d)
+        step[k] = 1.0
+        off = _DELTA * h[snap, None] * step
+        plus = method(points[snap] + off, nodes, sub, radii, settings)[1]
+        minus = method(points[snap] - off, nodes, sub, radii, settings)[1]
+        dphi[snap, ..., k] = 0.5 * (plus[..., k] + minus[..., k])
+    return (phi, dphi) + tuple(out[2:])
+
+
 def _evaluate(nodes, points, radii, settings, method):  # noqa: ANN001, ANN202
     """One pass over all batches; returns COO pieces, counts and condition."""
     tree = cKDTree(nodes)
@@ -257,7 +304,7 @@ def _evaluate(nodes, points, radii, settings, method):  # noqa: ANN001, ANN202
         sl = slice(start, min(start + settings.batch_size, nq))
         nbr = find_neighbors(nodes, points[sl], radii, tree=tree)
         counts[sl] = nbr.count
-        out = method(points[sl], nodes, nbr, radii, settings)
+        out = _call_method(method, points[sl], nodes, nbr, radii, settings)
         phi, dphi = out[0], out[1]
         if len(out) > 2:
             cond[sl] = out[2]

@@ -1,5 +1,62 @@
-"""h-p clouds (placeholder registry)."""
+"""h-p clouds (Duarte-Oden): MLS functions times a secondary basis, thesis (1.19)-(1.20).
+
+u^h(x) = sum_I phi_I(x) [d_I + sum_k L_Ik(x) d_Ik], with phi_I the EFGM function of order
+``basis_order`` and L_I the monomials of total degree basis_order+1 .. ``hp_order`` (so that
+m_I = (hp_order+1)(hp_order+2)/2 - m in 2D, (1.20)).
+
+Deviation: we write L_Ik in the node-centred, scaled coordinates ((x - x_I)/h_I)^alpha
+instead of the global monomials of Fig. 1.5; this keeps the extra DOFs O(1) and well
+conditioned.  The enriched space reproduces all polynomials of degree <= hp_order.  As the
+literature warns (and the thesis does not discuss), PU times polynomials can be linearly
+dependent, so a stiffness matrix built on these DOFs may be singular.
+
+DOF layout: node I owns DOFs I * p + k, k = 0 for d_I and k = 1.. for d_Ik, p = 1 + m_I.
+"""
 
 from __future__ import annotations
 
-METHODS: dict = {}
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from dolfinx_meshfree.meshfree.mls import basis, efgm, exponents
+from dolfinx_meshfree.meshfree.neighbors import Neighbors
+
+if TYPE_CHECKING:
+    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
+
+__all__ = ["METHODS", "hpclouds", "secondary_exponents"]
+
+Array = npt.NDArray[np.float64]
+
+
+def secondary_exponents(order: int, hp_order: int, d: int) -> npt.NDArray[np.int64]:
+    """Exponents of the secondary basis L_I: degrees order+1 .. hp_order, shape (m_I, d)."""
+    return exponents(hp_order, d)[exponents(order, d).shape[0] :]
+
+
+def hpclouds(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> tuple[Array, Array, Array]:
+    """h-p cloud functions phi_I * {1, L_I1, ..., L_Im_I}, (1.19).
+
+    Returns:
+        phi (nb, m, p), dphi (nb, m, p, d) with p = 1 + m_I, and the MLS condition (nb,).
+    """
+    phi, dphi, cond = efgm(points, nodes, nbr, radii, settings)
+    h = radii[nbr.safe_index]
+    h = h if h.ndim == 3 else h[..., None]  # (nb, m, 1 | d)
+    y = np.where(nbr.mask[..., None], (points[:, None, :] - nodes[nbr.safe_index]) / h, 0.0)
+    L, dLy = basis(y, settings.hp_order)
+    k0 = exponents(settings.basis_order, points.shape[1]).shape[0]
+    L, dL = L[..., k0:], dLy[..., k0:, :] / h[..., None, :]
+    one = np.ones(phi.shape + (1,))
+    Lfull = np.concatenate([one, L], axis=-1)  # (nb, m, p)
+    dLfull = np.concatenate([np.zeros(dphi.shape[:2] + (1, dphi.shape[2])), dL], axis=2)
+    vals = phi[..., None] * Lfull
+    grads = dphi[:, :, None, :] * Lfull[..., None] + phi[..., None, None] * dLfull
+    return vals, grads, cond
+
+
+METHODS = {"hpclouds": hpclouds}

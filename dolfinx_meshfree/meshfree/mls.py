@@ -38,6 +38,7 @@ __all__ = [
     "efgm",
     "exponents",
     "laouar_weights",
+    "linear_closed_form",
     "modified_weights",
     "moment_terms",
     "shepard",
@@ -318,6 +319,48 @@ def shepard(
     dphi = dw / Sg[:, None, None] - phi[..., None] * (dS / Sg[:, None])[:, None, :]
     cond = np.where(good, np.nan, np.inf)
     return phi, dphi, cond
+
+
+def _theta(*rows: Array) -> Array:
+    """Theta_n(a, b, ...) = det[[1, x_a], [1, x_b], ...] = det[x_b - x_a, x_c - x_a, ...]."""
+    return np.linalg.det(np.stack([r - rows[0] for r in rows[1:]], axis=-2))
+
+
+def linear_closed_form(points: Array, nodes: Array, nbr: Neighbors, w: Array) -> Array:
+    """Breitkopf et al. closed-form linear MLS functions, thesis (1.30)-(1.37).
+
+    By Cauchy-Binet, with k = d + 1 and Theta the (d+1)-point determinant (twice / six times
+    the signed simplex measure),
+
+        phi_I = W_I / D * sum_{J<K<..} W_J W_K .. Theta(x_J, x_K, .., x_I) Theta(x_J, x_K, .., x)
+        D = det M = sum_{I<J<K<..} W_I W_J W_K .. Theta(x_I, x_J, x_K, ..)^2.
+
+    1D is (1.30)-(1.31), 2D (1.32)-(1.34).  3D: the extracted Theta_3 (1.37) has all "+"
+    signs and is not a determinant; we use the 4x4 determinant (digest pitfall 17).  The sums
+    are written over all ordered tuples (dividing by the number of orderings), vectorised as
+    (nb, m^d) tensors: a test oracle, O(m^(d+1)) per point.
+
+    Args:
+        points: (nb, d). nodes: (N, d). nbr: padded neighbours (nb, m). w: weights (nb, m).
+
+    Returns:
+        phi (nb, m).
+    """
+    d = points.shape[1]
+    X = nodes[nbr.safe_index]  # (nb, m, d)
+    x = points[:, None, :]
+    m = X.shape[1]
+    fact = float(np.prod(np.arange(1, d + 1)))
+    # index tuples J, K, .. (d of them) broadcast over axes 1..d; node I on axis d+1
+    Xs = [X.reshape((-1,) + (1,) * a + (m,) + (1,) * (d - a) + (d,)) for a in range(d + 1)]
+    Ws = [w.reshape((-1,) + (1,) * a + (m,) + (1,) * (d - a)) for a in range(d + 1)]
+    tup_w = np.prod(np.broadcast_arrays(*Ws[:d]), axis=0)  # (nb, m.., 1)
+    th_I = _theta(*np.broadcast_arrays(*Xs))  # Theta(x_J, .., x_I): (nb, m, .., m)
+    xx = x.reshape((-1,) + (1,) * (d + 1) + (d,))
+    th_x = _theta(*np.broadcast_arrays(*Xs[:d], xx))  # Theta(x_J, .., x): (nb, m.., 1)
+    num = np.sum(tup_w * th_I * th_x, axis=tuple(range(1, d + 1))) / fact  # (nb, m)
+    D = np.sum(tup_w * Ws[d] * th_I**2, axis=tuple(range(1, d + 2))) / (fact * (d + 1))
+    return w * num / D[:, None]
 
 
 METHODS = {"shepard": shepard, "efgm": efgm, "dem": dem}
