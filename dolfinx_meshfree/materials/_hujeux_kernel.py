@@ -1,0 +1,595 @@
+"""Point kernel of the Hujeux law: explicit sub-stepping (psd/GEFDYN style) with drift check.
+
+Written once, scalar style, for numba. Imported normally the functions are ``numba.njit``
+compiled (``cache=True``); :func:`dolfinx_meshfree.materials.hujeux.reference_kernel` loads
+this same file a second time under a name ending in ``_py``, where the decorator is the
+identity, to give the slow pure-Python/numpy reference used by the tests. Equations: see
+``hujeux.py`` and ``shared/reference/hujeux-law.md`` (code_aster signs: compression
+negative, phi, psi, beta > 0, p, p_c, p_ref < 0).
+
+Array arguments: ``P`` packed parameters (indices below), ``sig`` (3, 3) Pa, ``st`` (NS,)
+state, ``deps`` (3, 3) tensor strain increment. Output arrays are written in place (the
+wrapper hands in fresh arrays; nothing the caller owns is changed).
+"""
+
+import math
+
+import numpy as np
+
+if __name__.endswith("_py"):
+
+    def jit(f):
+        """Identity decorator: pure-Python reference copy."""
+        return f
+
+else:
+    import numba
+
+    def jit(f):
+        """Compile with numba, cached on disk."""
+        return numba.njit(cache=True)(f)
+
+
+# packed parameter indices
+K_, G_, N_, BETA, D_, B_, SPHI, SPSI, PCO, PREF = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9
+AMON, ACYC, CMON, CCYC, RDELA, RIELA, RDCYC, RICYC, RHYS, RMOB = 10, 11, 12, 13, 14, 15, 16, 17, 18, 19
+XM, DILA, PTRAC, XKIMIN, SUBTOL, MAXSUB, DRIFTTOL = 20, 21, 22, 23, 24, 25, 26
+NP = 27
+
+# state indices
+RM = 0  # 0..2 monotonic deviatoric radii r_k
+R4 = 3  # monotonic isotropic radius
+RC = 4  # 4..6 cyclic deviatoric radii
+R4C = 7  # cyclic isotropic radius
+EVP = 8  # volumetric plastic strain (compaction < 0)
+MODE = 9  # 9..11 deviatoric mode (0 monotonic, 1 cyclic)
+MODE4 = 12  # isotropic mode
+XIR = 13  # 13..18 reversal point xi_R (2 per plane, reduced coordinates)
+NR = 19  # 19..24 unit normal n_R at the reversal point
+X4R = 25  # isotropic reversal point |p_R| / (d |p_c|)
+S4 = 26  # isotropic cyclic direction (-1 unloading, +1 reloading)
+ACT = 27  # 27..30 activity flags (plastic in the last sub-step)
+HASP = 31  # 31..33 previous cyclic surface stored (double memory)
+XIP = 34  # 34..39 previous xi_R
+NPV = 40  # 40..45 previous n_R
+RCP = 46  # 46..48 previous cyclic radius
+NSUB = 49  # sub-steps used in the last update (diagnostic)
+DRIFT = 50  # max relative yield drift after correction (diagnostic)
+TENS = 51  # 1 if the stress was reset by the tension cut-off
+NS = 52
+
+
+@jit
+def alpha_domain(P, r):
+    """alpha(r) of the hysteretic / mobilised domains (hujeux-law.md §3)."""
+    if r <= P[RHYS]:
+        return 0.0
+    if r >= P[RMOB]:
+        return 1.0
+    return ((r - P[RHYS]) / (P[RMOB] - P[RHYS])) ** P[XM]
+
+
+@jit
+def elastic_moduli(P, sig):
+    """K, G at the mean stress of sig: K_i (p / p_ref)^n (floored at 1e-7 |p_ref|)."""
+    p = (sig[0, 0] + sig[1, 1] + sig[2, 2]) / 3.0
+    ratio = max(p / P[PREF], 1e-7)
+    c = ratio ** P[N_]
+    return P[K_] * c, P[G_] * c
+
+
+@jit
+def c_apply(K, G, X, out):
+    """out = C : X for isotropic C(K, G); X symmetric (3, 3)."""
+    tr = X[0, 0] + X[1, 1] + X[2, 2]
+    for a in range(3):
+        for b in range(3):
+            out[a, b] = 2.0 * G * X[a, b]
+        out[a, a] += (K - 2.0 * G / 3.0) * tr
+
+
+@jit
+def ddot(A, B):
+    """A : B for (3, 3) arrays."""
+    s = 0.0
+    for a in range(3):
+        for b in range(3):
+            s += A[a, b] * B[a, b]
+    return s
+
+
+@jit
+def plane(P, sig, k, pc):
+    """In-plane quantities of mechanism k: (i, j, p_k, s1, s2, F_k, S_k); S_k = sin(phi)|p_k|F_k."""
+    i = (k + 1) % 3
+    j = (k + 2) % 3
+    pk = 0.5 * (sig[i, i] + sig[j, j]) - P[PTRAC]
+    s1 = 0.5 * (sig[i, i] - sig[j, j])
+    s2 = sig[i, j]
+    if pk >= -1e-9 * abs(P[PREF]):
+        return i, j, pk, s1, s2, 0.0, 0.0
+    F = 1.0 - P[B_] * math.log(pk / pc)
+    return i, j, pk, s1, s2, F, -P[SPHI] * pk * F
+
+
+@jit
+def mechanism(P, sig, st, k, pc, mono, n, psi):
+    """Yield value, gradients and flow of mechanism k at (sig, st) (hujeux-law.md §2-§5).
+
+    Args:
+        P, sig, st: parameters, stress (3, 3), state.
+        k: 0, 1, 2 deviatoric planes (yz, zx, xy), 3 isotropic.
+        pc: critical pressure p_c0 exp(-beta eps_v^p) (< 0).
+        mono: evaluate the monotonic surface even if the mechanism is in cyclic mode.
+        n: out (3, 3) df/dsigma.  psi: out (3, 3) plastic flow direction.
+
+    Returns:
+        (f [Pa], df/deps_v^p [Pa], H = -df/dr * dr/dlambda [Pa], dr/dlambda, scale [Pa], ok)
+        where ok is False when the plane is in tension (mechanism skipped).
+    """
+    for a in range(3):
+        for b in range(3):
+            n[a, b] = 0.0
+            psi[a, b] = 0.0
+    beta = P[BETA]
+    if k == 3:
+        p = (sig[0, 0] + sig[1, 1] + sig[2, 2]) / 3.0 - P[PTRAC]
+        if p >= -1e-9 * abs(P[PREF]):
+            return 0.0, 0.0, 0.0, 0.0, 1.0, False
+        dpc = P[D_] * abs(pc)
+        if st[MODE4] < 0.5 or mono:
+            r = st[R4]
+            om = max((1.0 - r) ** 2, P[XKIMIN])
+            drdl = om / (P[CMON] * pc / P[PREF])
+            for a in range(3):
+                n[a, a] = -1.0 / 3.0
+                psi[a, a] = -1.0 / 3.0
+            return -p - dpc * r, beta * dpc * r, dpc * drdl, drdl, dpc, True
+        s4 = st[S4]
+        r = st[R4C]
+        om = max((1.0 - r) ** 2, P[XKIMIN])
+        drdl = om / (P[CCYC] * pc / P[PREF])
+        for a in range(3):
+            n[a, a] = -s4 / 3.0
+            psi[a, a] = -s4 / 3.0
+        f = s4 * (-p - dpc * st[X4R]) - dpc * r
+        return f, beta * dpc * (s4 * st[X4R] + r), dpc * drdl, drdl, dpc, True
+
+    i, j, pk, s1, s2, F, S = plane(P, sig, k, pc)
+    if S <= 0.0 or F <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 1.0, False
+    sphi = P[SPHI]
+    bb = P[B_]
+    if st[MODE + k] < 0.5 or mono:
+        r = st[RM + k]
+        q = math.sqrt(s1 * s1 + s2 * s2)
+        u1 = s1 / q if q > 0.0 else 0.0
+        u2 = s2 / q if q > 0.0 else 0.0
+        f = q - S * r
+        dfdp = sphi * r * (F - bb)  # df/dp_k (p_k signed): -r dS/dp_k, dS/dp_k = -sphi (F - b)
+        dfde = sphi * abs(pk) * r * bb * beta
+        a_r = P[ACYC] + (P[AMON] - P[ACYC]) * alpha_domain(P, r)
+        drdl = (1.0 - r) ** 2 / a_r
+        H = S * drdl
+        lam = -P[DILA] * alpha_domain(P, r) * (P[SPSI] - q / abs(pk))
+        m1, m2 = u1, u2
+    else:
+        r = st[RC + k]
+        xr1 = st[XIR + 2 * k]
+        xr2 = st[XIR + 2 * k + 1]
+        nr1 = st[NR + 2 * k]
+        nr2 = st[NR + 2 * k + 1]
+        c1 = xr1 - r * nr1
+        c2 = xr2 - r * nr2
+        v1 = s1 - S * c1
+        v2 = s2 - S * c2
+        qc = math.sqrt(v1 * v1 + v2 * v2)
+        m1 = v1 / qc if qc > 0.0 else nr1
+        m2 = v2 / qc if qc > 0.0 else nr2
+        f = qc - S * r
+        w = m1 * c1 + m2 * c2 + r
+        dfdp = sphi * (F - bb) * w  # (df/dS) dS/dp_k with df/dS = -w, dS/dp_k = -sphi (F - b)
+        dfde = w * sphi * abs(pk) * bb * beta
+        a_r = P[ACYC] + (P[AMON] - P[ACYC]) * alpha_domain(P, r)
+        denom = max(1.0 - (m1 * nr1 + m2 * nr2), 1e-3)
+        drdl = (1.0 - r) ** 2 / (a_r * denom)
+        H = S * (1.0 - r) ** 2 / a_r
+        proj = s1 * m1 + s2 * m2
+        lam = -P[DILA] * alpha_domain(P, r) * (P[SPSI] - proj / abs(pk))
+    # gradient: df = m . ds + dfdp dp_k ; ds1 = (dsii - dsjj)/2, ds2 = dsij, dp_k = (dsii+dsjj)/2
+    n[i, i] = 0.5 * m1 + 0.5 * dfdp
+    n[j, j] = -0.5 * m1 + 0.5 * dfdp
+    n[i, j] = 0.5 * m2
+    n[j, i] = 0.5 * m2
+    psi[i, i] = 0.5 * m1 + 0.5 * lam
+    psi[j, j] = -0.5 * m1 + 0.5 * lam
+    psi[i, j] = 0.5 * m2
+    psi[j, i] = 0.5 * m2
+    return f, dfde, H, drdl, S, True
+
+
+@jit
+def solve_small(A, b, m, x):
+    """Solve the leading m x m block A x = b by Gaussian elimination with partial pivoting."""
+    M = A[:m, :m].copy()
+    y = b[:m].copy()
+    for c in range(m):
+        piv = c
+        for r in range(c + 1, m):
+            if abs(M[r, c]) > abs(M[piv, c]):
+                piv = r
+        if abs(M[piv, c]) < 1e-300:
+            return False
+        if piv != c:
+            for q in range(m):
+                t = M[c, q]
+                M[c, q] = M[piv, q]
+                M[piv, q] = t
+            t = y[c]
+            y[c] = y[piv]
+            y[piv] = t
+        for r in range(c + 1, m):
+            fac = M[r, c] / M[c, c]
+            for q in range(c, m):
+                M[r, q] -= fac * M[c, q]
+            y[r] -= fac * y[c]
+    for c in range(m - 1, -1, -1):
+        s = y[c]
+        for q in range(c + 1, m):
+            s -= M[c, q] * x[q]
+        x[c] = s / M[c, c]
+    return True
+
+
+@jit
+def _trace(X):
+    return X[0, 0] + X[1, 1] + X[2, 2]
+
+
+@jit
+def _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok):
+    """Evaluate all four mechanisms at (sig, st): fills the per-mechanism arrays."""
+    for k in range(4):
+        fk, dk, hk, rk, sk, okk = mechanism(P, sig, st, k, pc, False, Nm[k], PSI[k])
+        f[k] = fk
+        dfde[k] = dk
+        H[k] = hk
+        drdl[k] = rk
+        scale[k] = sk
+        ok[k] = okk
+        c_apply(K, G, PSI[k], CPSI[k])
+
+
+@jit
+def _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A):
+    """Consistency matrix A_ab = n_a : C : Psi_b - df_a/deps_v^p tr(Psi_b) + delta_ab H_a."""
+    for a in range(m):
+        ka = idx[a]
+        for b in range(m):
+            kb = idx[b]
+            A[a, b] = ddot(Nm[ka], CPSI[kb]) - dfde[ka] * _trace(PSI[kb])
+        A[a, a] += H[ka]
+
+
+@jit
+def _harden(P, st, k, dl, drdl):
+    """Increment the radius of mechanism k's current surface by dl * dr/dlambda (cap 1)."""
+    if k == 3:
+        slot = R4 if st[MODE4] < 0.5 else R4C
+    else:
+        slot = RM + k if st[MODE + k] < 0.5 else RC + k
+    st[slot] = min(st[slot] + dl * drdl, 1.0)
+
+
+@jit
+def _reverse(P, st, k, sig0, pc0):
+    """Load reversal of mechanism k at the stress sig0: start a cyclic surface (§5)."""
+    if k == 3:
+        p = _trace(sig0) / 3.0 - P[PTRAC]
+        x = abs(p) / (P[D_] * abs(pc0))
+        if st[MODE4] < 0.5:
+            st[S4] = -1.0
+        else:
+            st[S4] = -st[S4]
+        st[X4R] = x
+        st[R4C] = P[RICYC]
+        st[MODE4] = 1.0
+        return
+    i, j, pk, s1, s2, F, S = plane(P, sig0, k, pc0)
+    if S <= 0.0:
+        return
+    x1 = s1 / S
+    x2 = s2 / S
+    if st[MODE + k] < 0.5:
+        nx = math.sqrt(x1 * x1 + x2 * x2)
+        if nx <= 0.0:
+            return
+        n1 = x1 / nx
+        n2 = x2 / nx
+        st[RM + k] = max(st[RM + k], min(nx, 1.0))
+        st[HASP + k] = 0.0
+    else:
+        r = st[RC + k]
+        c1 = st[XIR + 2 * k] - r * st[NR + 2 * k]
+        c2 = st[XIR + 2 * k + 1] - r * st[NR + 2 * k + 1]
+        v1 = x1 - c1
+        v2 = x2 - c2
+        nv = math.sqrt(v1 * v1 + v2 * v2)
+        if nv <= 0.0:
+            return
+        n1 = v1 / nv
+        n2 = v2 / nv
+        st[XIP + 2 * k] = st[XIR + 2 * k]
+        st[XIP + 2 * k + 1] = st[XIR + 2 * k + 1]
+        st[NPV + 2 * k] = st[NR + 2 * k]
+        st[NPV + 2 * k + 1] = st[NR + 2 * k + 1]
+        st[RCP + k] = r
+        st[HASP + k] = 1.0
+    st[XIR + 2 * k] = x1
+    st[XIR + 2 * k + 1] = x2
+    st[NR + 2 * k] = n1
+    st[NR + 2 * k + 1] = n2
+    st[RC + k] = P[RDCYC]
+    st[MODE + k] = 1.0
+
+
+@jit
+def _tension(P, sig, st):
+    """Tension cut-off: reset to a tiny isotropic compression (code_aster hujela)."""
+    p = _trace(sig) / 3.0 - P[PTRAC]
+    if p < -1e-7 * abs(P[PREF]):
+        return False
+    for a in range(3):
+        for b in range(3):
+            sig[a, b] = 0.0
+        sig[a, a] = P[PTRAC] + 1.01e-7 * P[PREF]
+    for k in range(4):
+        st[ACT + k] = 0.0
+    st[TENS] = 1.0
+    return True
+
+
+@jit
+def substep(P, sig, st, de, W):
+    """One explicit sub-step: elastic predictor, active-set consistency solve, drift check."""
+    Nm, PSI, CPSI, Nm2, PSI2, A = W
+    f = np.zeros(4)
+    dfde = np.zeros(4)
+    H = np.zeros(4)
+    drdl = np.zeros(4)
+    scale = np.ones(4)
+    ok = np.zeros(4, dtype=np.bool_)
+    cand = np.zeros(4, dtype=np.bool_)
+    idx = np.zeros(4, dtype=np.int64)
+    rhs = np.zeros(4)
+    x = np.zeros(4)
+    dl = np.zeros(4)
+    dse = np.zeros((3, 3))
+    dsig = np.zeros((3, 3))
+    sig0 = sig.copy()
+    beta = P[BETA]
+    pc = P[PCO] * math.exp(-beta * st[EVP])
+    K, G = elastic_moduli(P, sig)
+    c_apply(K, G, de, dse)
+    # cyclic surfaces that the stress would push through the monotonic one: back to monotonic
+    for k in range(4):
+        cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
+        if cyc:
+            fm, _, _, _, sm, okm = mechanism(P, sig, st, k, pc, True, Nm2[0], PSI2[0])
+            if okm and fm + ddot(Nm2[0], dse) > 1e-10 * sm:
+                if k == 3:
+                    st[MODE4] = 0.0
+                else:
+                    st[MODE + k] = 0.0
+                    st[HASP + k] = 0.0
+    _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok)
+    ftr = np.zeros(4)
+    for k in range(4):
+        ftr[k] = f[k] + ddot(Nm[k], dse)
+        cand[k] = ok[k] and ftr[k] > 1e-10 * scale[k]
+    for _it in range(12):
+        m = 0
+        for k in range(4):
+            if cand[k]:
+                idx[m] = k
+                rhs[m] = ftr[k]
+                m += 1
+        for k in range(4):
+            dl[k] = 0.0
+        if m > 0:
+            _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A)
+            if not solve_small(A, rhs, m, x):
+                break
+            for a in range(m):
+                dl[idx[a]] = x[a]
+        changed = False
+        for a in range(m):
+            if x[a] < 0.0:
+                cand[idx[a]] = False
+                changed = True
+        if changed:
+            continue
+        devp = 0.0
+        for a in range(3):
+            for b in range(3):
+                dsig[a, b] = dse[a, b]
+        for k in range(4):
+            if dl[k] > 0.0:
+                devp += dl[k] * _trace(PSI[k])
+                for a in range(3):
+                    for b in range(3):
+                        dsig[a, b] -= dl[k] * CPSI[k, a, b]
+        for k in range(4):
+            if ok[k] and not cand[k]:
+                if f[k] + ddot(Nm[k], dsig) + dfde[k] * devp > 1e-10 * scale[k]:
+                    cand[k] = True
+                    changed = True
+        if not changed:
+            break
+    # update
+    devp = 0.0
+    for k in range(4):
+        if cand[k] and dl[k] > 0.0:
+            devp += dl[k] * _trace(PSI[k])
+    for a in range(3):
+        for b in range(3):
+            s = dse[a, b]
+            for k in range(4):
+                if cand[k] and dl[k] > 0.0:
+                    s -= dl[k] * CPSI[k, a, b]
+            sig[a, b] += s
+    evp0 = st[EVP]
+    st[EVP] += devp
+    for k in range(4):
+        if cand[k] and dl[k] > 0.0:
+            _harden(P, st, k, dl[k], drdl[k])
+    # reversals: mechanisms plastic before, elastic now (stress at the sub-step start)
+    pc0 = P[PCO] * math.exp(-beta * evp0)
+    for k in range(4):
+        now = cand[k] and dl[k] > 0.0
+        if st[ACT + k] > 0.5 and not now:
+            _reverse(P, st, k, sig0, pc0)
+        st[ACT + k] = 1.0 if now else 0.0
+    # cyclic deviatoric surfaces: double memory and return to the monotonic surface
+    for k in range(3):
+        if st[MODE + k] > 0.5:
+            if st[HASP + k] > 0.5 and st[RC + k] >= st[RCP + k]:
+                st[XIR + 2 * k] = st[XIP + 2 * k]
+                st[XIR + 2 * k + 1] = st[XIP + 2 * k + 1]
+                st[NR + 2 * k] = st[NPV + 2 * k]
+                st[NR + 2 * k + 1] = st[NPV + 2 * k + 1]
+                st[HASP + k] = 0.0
+            if st[RC + k] >= st[RM + k]:
+                st[MODE + k] = 0.0
+    # drift check and consistent correction (Potts & Gens) on the active set
+    drift = 0.0
+    for _it in range(4):
+        if _tension(P, sig, st):
+            return
+        pc = P[PCO] * math.exp(-beta * st[EVP])
+        K, G = elastic_moduli(P, sig)
+        _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok)
+        m = 0
+        drift = 0.0
+        for k in range(4):
+            if st[ACT + k] > 0.5 and ok[k]:
+                idx[m] = k
+                rhs[m] = f[k]
+                m += 1
+                drift = max(drift, abs(f[k]) / scale[k])
+        if drift <= P[DRIFTTOL] or m == 0 or _it == 3:
+            break
+        _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A)
+        if not solve_small(A, rhs, m, x):
+            break
+        for a in range(m):
+            k = idx[a]
+            st[EVP] += x[a] * _trace(PSI[k])
+            for b in range(3):
+                for c in range(3):
+                    sig[b, c] -= x[a] * CPSI[k, b, c]
+            _harden(P, st, k, x[a], drdl[k])
+    st[DRIFT] = max(st[DRIFT], drift)
+
+
+@jit
+def tangent(P, sig, st, mode, D, W):
+    """Elastic (mode 0) or continuum elastoplastic (mode 1) tangent at the final state."""
+    Nm, PSI, CPSI, Nm2, PSI2, A = W
+    K, G = elastic_moduli(P, sig)
+    for i in range(3):
+        for j in range(3):
+            for k in range(3):
+                for m in range(3):
+                    D[i, j, k, m] = (
+                        (K - 2.0 * G / 3.0) * (i == j) * (k == m)
+                        + G * ((i == k) * (j == m) + (i == m) * (j == k))
+                    )
+    if mode == 0:
+        return
+    f = np.zeros(4)
+    dfde = np.zeros(4)
+    H = np.zeros(4)
+    drdl = np.zeros(4)
+    scale = np.ones(4)
+    ok = np.zeros(4, dtype=np.bool_)
+    idx = np.zeros(4, dtype=np.int64)
+    pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
+    _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok)
+    m = 0
+    for k in range(4):
+        if st[ACT + k] > 0.5 and ok[k]:
+            idx[m] = k
+            m += 1
+    if m == 0:
+        return
+    _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A)
+    CN = np.zeros((4, 3, 3))
+    for a in range(m):
+        c_apply(K, G, Nm[idx[a]], CN[a])
+    e = np.zeros(4)
+    col = np.zeros(4)
+    Ainv = np.zeros((4, 4))
+    for b in range(m):
+        for a in range(4):
+            e[a] = 1.0 if a == b else 0.0
+        if not solve_small(A, e, m, col):
+            return
+        for a in range(m):
+            Ainv[a, b] = col[a]
+    for a in range(m):
+        for b in range(m):
+            w = Ainv[a, b]
+            ka = idx[a]
+            for i in range(3):
+                for j in range(3):
+                    cp = CPSI[ka, i, j] * w
+                    for k in range(3):
+                        for q in range(3):
+                            D[i, j, k, q] -= cp * CN[b, k, q]
+
+
+@jit
+def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode):
+    """Hujeux update at one point: sub-step count, sub-steps, tangent (outputs in place)."""
+    W = (np.zeros((4, 3, 3)), np.zeros((4, 3, 3)), np.zeros((4, 3, 3)),
+         np.zeros((1, 3, 3)), np.zeros((1, 3, 3)), np.zeros((4, 4)))
+    for a in range(3):
+        for b in range(3):
+            sig[a, b] = sig_n[a, b]
+    for a in range(NS):
+        st[a] = st_n[a]
+    st[TENS] = 0.0
+    st[DRIFT] = 0.0
+    pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
+    K, G = elastic_moduli(P, sig)
+    dse = np.zeros((3, 3))
+    c_apply(K, G, deps, dse)
+    p = _trace(sig) / 3.0 - P[PTRAC]
+    dp = abs(_trace(dse)) / 3.0
+    ratio = dp / max(abs(p), 1e-3 * abs(P[PREF]))
+    ratio = max(ratio, dp / (P[D_] * abs(pc)))
+    for k in range(3):
+        i, j, pk, s1, s2, F, S = plane(P, sig, k, pc)
+        if S > 0.0:
+            d1 = 0.5 * (dse[i, i] - dse[j, j])
+            d2 = dse[i, j]
+            ratio = max(ratio, math.sqrt(d1 * d1 + d2 * d2) / S)
+    nsub = int(min(max(1.0, math.ceil(ratio / P[SUBTOL])), P[MAXSUB]))
+    de = deps / nsub
+    for _s in range(nsub):
+        substep(P, sig, st, de, W)
+    st[NSUB] = nsub
+    tangent(P, sig, st, tangent_mode, D, W)
+
+
+@jit
+def update_points(P, sig_n, st_n, deps, tangent_mode):
+    """Loop of :func:`update_point` over points: (nq,3,3), (nq,NS), (nq,3,3) -> new arrays."""
+    nq = sig_n.shape[0]
+    sig = np.empty_like(sig_n)
+    st = np.empty_like(st_n)
+    D = np.empty((nq, 3, 3, 3, 3))
+    for q in range(nq):
+        update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode)
+    return sig, st, D

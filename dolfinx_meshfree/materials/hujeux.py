@@ -1,0 +1,373 @@
+"""Hujeux (ECP) elastoplastic multi-mechanism law: three plane deviatoric + one isotropic.
+
+Equations (``shared/reference/hujeux-law.md``, code_aster signs: compression negative;
+phi, psi, beta > 0; p, p_c, p_ref < 0; tensor shear strains):
+
+* elasticity (§1): K = K_i (p/p_ref)^n, G = G_i (p/p_ref)^n, p = tr(sigma)/3, integrated
+  explicitly per sub-step (code_aster solves p+ implicitly; both converge to the same rate);
+* critical state (§2): p_c = p_c0 exp(-beta eps_v^p);
+* deviatoric mechanism k in plane (i, j) = (y, z), (z, x), (x, y) (§2):
+  f_k = q_k + sin(phi) p_k F_k r_k, F_k = 1 - b ln(p_k / p_c), p_k = (s_ii + s_jj)/2 - ptrac;
+* isotropic mechanism (§2): f_4 = |p| - d |p_c| r_4;
+* hardening (§3): dr_k = (1 - r_k)^2 / a(r_k) dlambda_k, a = a_cyc + (a_mon - a_cyc) alpha(r),
+  dr_4 = (1 - r_4)^2 / (c_mon p_c / p_ref) dlambda_4 (floored at ``xkimin``);
+* Roscoe flow (§4.1): deviatoric part along the in-plane normal, volumetric part
+  dlambda_k * (-dila alpha(r_k) (sin psi - q_k/|p_k|)); isotropic flow -I/3 (§4.2);
+* cyclic double memory (§5): at a reversal a cyclic circle of radius ``rd_cyc`` (in the plane
+  reduced by sin(phi)|p_k|F_k) is pinned, internally tangent, at the reversal point; it grows
+  with dr^c = (1 - r^c)^2 / (a(r^c)(1 - n^c . n_R)) dlambda; one previous cyclic surface is
+  remembered and restored when the current one reaches it; the mechanism returns to its
+  monotonic surface when the stress reaches it or r^c reaches r_k. Isotropic: a one-sided
+  cyclic segment pinned at the reversal point (reduced |p_R|/(d|p_c|), so it scales with p_c),
+  flow +-I/3 (swelling on unloading), hardening with c_cyc' = ``ccyc_factor`` * ``ccyc``.
+  **ccyc_factor = 2** (code_aster's ``deux*mater(11,2)``) is the default: it is what the T2
+  isotropic load-unload-reload reference (LAWYER) requires (tests/materials/test_hujeux_t2.py).
+
+Integration: explicit sub-stepping (psd/GEFDYN style): the number of sub-steps keeps the
+elastic-predictor change of p/|p|, |dp|/(d|p_c|) and of each reduced in-plane deviator below
+``substep_tol``; per sub-step the consistency system H dlambda = f_trial is solved on the
+active set (drop dlambda < 0, add mechanisms violated after coupling through eps_v^p);
+then a **drift check** evaluates every active criterion and applies up to three consistent
+corrections when |f|/scale > ``drift_tol`` (the psd code has none). Tangent: ``elastic``
+(C(p) at the end state) or ``continuum`` (elastoplastic, active set of the last sub-step).
+
+Tension: when p - ptrac >= -1e-7 |p_ref| the stress is reset to a tiny isotropic compression
+(code_aster ``hujela``); planes in tension skip their mechanism.
+
+Fixed axes: the mechanism planes are tied to the global axes (§0). A rigidly rotated stress
+(Jaumann) keeps its invariants only while the point stays elastic; at yield a pure rotation
+changes the in-plane q_k/p_k and can load a mechanism (plastic flow without strain).
+
+Performance: the point kernel (``_hujeux_kernel.py``) is numba-compiled; the same source run
+as plain Python is the slow reference (``backend="reference"``) used by the tests.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.materials import _hujeux_kernel as _K
+
+__all__ = [
+    "HUJEUX_KEYS",
+    "Hujeux",
+    "hujeux_data_path",
+    "hujeux_radii",
+    "load_hujeux_params",
+    "reference_kernel",
+]
+
+Array = npt.NDArray[np.float64]
+
+#: TOML keys: lower-cased code_aster keywords (Pa, degrees, code_aster signs).
+HUJEUX_KEYS = (
+    "k", "g", "n", "beta", "d", "b", "phi", "angdil", "pco", "pref", "amon", "acyc", "cmon",
+    "ccyc", "rd_ela", "ri_ela", "rd_cyc", "ri_cyc", "rhys", "rmob", "xm", "dila", "ptrac",
+    "xkimin",
+)  # fmt: skip
+_META_KEYS = ("name", "source", "notes")
+
+
+def hujeux_data_path(name: str) -> Path:
+    """Path of a shipped parameter set: ``core``, ``filters``, ``rockfill``, ``hostun``."""
+    path = Path(__file__).resolve().parent.parent / "data" / "hujeux" / f"{name}.toml"
+    if not path.is_file():
+        have = sorted(p.stem for p in path.parent.glob("*.toml"))
+        raise InputError(f"no Hujeux parameter set {name!r}; shipped sets: {', '.join(have)}")
+    return path
+
+
+def reference_kernel():
+    """The pure-Python copy of the point kernel (same source, no numba)."""
+    name = "dolfinx_meshfree.materials._hujeux_kernel_py"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, _K.__file__)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+@dataclass(frozen=True)
+class Hujeux:
+    """Hujeux law parameters (code_aster keywords, lower case; Pa, degrees) and options.
+
+    Attributes:
+        k, g: bulk and shear moduli at p_ref [Pa] (> 0).
+        n: elastic exponent [-]. beta: plastic compressibility [-] (> 0).
+        d: ICL-CSL distance [-]. b: yield-surface shape, 0 (MC) .. 1 (Cam-clay-like).
+        phi, angdil: friction and characteristic angles [deg] (> 0).
+        pco, pref: initial critical and reference pressures [Pa] (< 0).
+        amon, acyc, cmon, ccyc: hardening parameters [-].
+        rd_ela, ri_ela, rd_cyc, ri_cyc, rhys, rmob: domain radii [-];
+            need r_el < r_hys < r_mob <= 1.
+        xm: exponent of alpha(r). dila: alpha_psi. ptrac: tension shift [Pa].
+        xkimin: floor on (1 - r_4)^2.
+        ccyc_factor: c_cyc' = ccyc_factor * ccyc in the cyclic isotropic branch (2: code_aster,
+            fitted to T2).
+        substep_tol: max relative change per sub-step. max_substeps: cap on sub-steps.
+        drift_tol: relative yield drift that triggers a correction.
+        tangent: ``"continuum"`` or ``"elastic"``. backend: ``"numba"`` or ``"reference"``.
+        init_pc: where the initial |p| > d |p_c0|: ``"error"`` or ``"harden"`` (eps_v^p set so
+            that d |p_c| = |p|, i.e. r_4 = 1, normally consolidated).
+    """
+
+    k: float
+    g: float
+    n: float
+    beta: float
+    d: float
+    b: float
+    phi: float
+    angdil: float
+    pco: float
+    pref: float
+    amon: float
+    acyc: float
+    cmon: float
+    ccyc: float
+    rd_ela: float
+    ri_ela: float
+    rd_cyc: float
+    ri_cyc: float
+    rhys: float
+    rmob: float
+    xm: float
+    dila: float
+    ptrac: float
+    xkimin: float
+    ccyc_factor: float = 2.0
+    substep_tol: float = 0.01
+    max_substeps: int = 500
+    drift_tol: float = 1e-8
+    tangent: str = "continuum"
+    backend: str = "numba"
+    init_pc: str = "error"
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    @property
+    def packed(self) -> Array:
+        """Parameters packed for the kernel (indices of ``_hujeux_kernel``)."""
+        P = np.zeros(_K.NP)
+        P[_K.K_], P[_K.G_], P[_K.N_], P[_K.BETA] = self.k, self.g, self.n, self.beta
+        P[_K.D_], P[_K.B_] = self.d, self.b
+        P[_K.SPHI], P[_K.SPSI] = math.sin(math.radians(self.phi)), math.sin(
+            math.radians(self.angdil)
+        )
+        P[_K.PCO], P[_K.PREF] = self.pco, self.pref
+        P[_K.AMON], P[_K.ACYC], P[_K.CMON] = self.amon, self.acyc, self.cmon
+        P[_K.CCYC] = self.ccyc_factor * self.ccyc
+        P[_K.RDELA], P[_K.RIELA], P[_K.RDCYC], P[_K.RICYC] = (
+            self.rd_ela, self.ri_ela, self.rd_cyc, self.ri_cyc)  # fmt: skip
+        P[_K.RHYS], P[_K.RMOB], P[_K.XM], P[_K.DILA] = self.rhys, self.rmob, self.xm, self.dila
+        P[_K.PTRAC], P[_K.XKIMIN] = self.ptrac, self.xkimin
+        P[_K.SUBTOL], P[_K.MAXSUB], P[_K.DRIFTTOL] = (
+            self.substep_tol, self.max_substeps, self.drift_tol)  # fmt: skip
+        return P
+
+    def initial_state(self, sigma0: Array) -> dict[str, Array]:
+        """Internal variables consistent with an existing stress (hujeux-law.md §6).
+
+        r_k = max(rd_ela, rho_k) (capped at 1), rho_k = q_k / (sin phi |p_k| F_k) at p_c0;
+        r_4 = max(ri_ela, |p| / (d |p_c0|)); cyclic radii at rd_cyc / ri_cyc; no memory.
+
+        Args:
+            sigma0: Initial effective stress (nq, 3, 3) [Pa], compression negative.
+
+        Returns:
+            ``{"hujeux": (nq, NS)}`` packed internal variables (see ``hujeux_radii``).
+
+        Raises:
+            InputError: A point is in tension, or |p| > d |p_c0| with ``init_pc="error"``.
+        """
+        sigma0 = np.asarray(sigma0, dtype=np.float64)
+        nq = len(sigma0)
+        st = np.zeros((nq, _K.NS))
+        p = np.trace(sigma0, axis1=1, axis2=2) / 3.0 - self.ptrac
+        bad = np.flatnonzero(p >= -1e-7 * abs(self.pref))
+        if bad.size:
+            raise InputError(
+                f"Hujeux initial state: {bad.size} points (first {bad[0]}, p = {p[bad[0]]:.4g} Pa)"
+                " are not in compression; give a compressive initial effective stress."
+            )
+        ratio = np.abs(p) / (self.d * abs(self.pco))
+        over = ratio > 1.0
+        if np.any(over) and self.init_pc == "error":
+            first = np.flatnonzero(over)[0]
+            raise InputError(
+                f"Hujeux initial state: {over.sum()} points have |p| > d |pco| (first {first}: "
+                f"|p| = {abs(p[first]):.4g} Pa > {self.d * abs(self.pco):.4g} Pa); raise |pco| or "
+                "pass init_pc='harden' to start them normally consolidated."
+            )
+        evp = np.where(over, -np.log(np.maximum(ratio, 1.0)) / self.beta, 0.0)
+        pc = self.pco * np.exp(-self.beta * evp)
+        st[:, _K.EVP] = evp
+        st[:, _K.R4] = np.maximum(self.ri_ela, np.minimum(np.abs(p) / (self.d * np.abs(pc)), 1.0))
+        sphi = math.sin(math.radians(self.phi))
+        for k in range(3):
+            i, j = (k + 1) % 3, (k + 2) % 3
+            pk = 0.5 * (sigma0[:, i, i] + sigma0[:, j, j]) - self.ptrac
+            qk = np.hypot(0.5 * (sigma0[:, i, i] - sigma0[:, j, j]), sigma0[:, i, j])
+            F = 1.0 - self.b * np.log(np.maximum(pk / pc, 1e-300))
+            S = sphi * np.abs(pk) * F
+            rho = np.where(S > 0, qk / np.where(S > 0, S, 1.0), 1.0)
+            st[:, _K.RM + k] = np.clip(rho, self.rd_ela, 1.0)
+            st[:, _K.RC + k] = self.rd_cyc
+        st[:, _K.R4C] = self.ri_cyc
+        st[:, _K.S4] = 1.0
+        return {"hujeux": st}
+
+    def update(
+        self, sigma_n: Array, state_n: dict[str, Array], d_eps: Array
+    ) -> tuple[Array, Array, dict[str, Array]]:
+        """Explicit sub-stepped update (module docstring).
+
+        Args:
+            sigma_n: Effective stress at the start (nq, 3, 3) [Pa], already rotated.
+            state_n: ``{"hujeux": (nq, NS)}`` from ``initial_state``/``update``; not modified.
+            d_eps: Symmetric strain increment (nq, 3, 3), tensor shear.
+
+        Returns:
+            sigma (nq, 3, 3), tangent (nq, 3, 3, 3, 3), new state.
+        """
+        sig = np.ascontiguousarray(sigma_n, dtype=np.float64)
+        st = np.ascontiguousarray(state_n["hujeux"], dtype=np.float64)
+        de = np.ascontiguousarray(0.5 * (d_eps + np.swapaxes(d_eps, 1, 2)), dtype=np.float64)
+        if sig.shape != de.shape or sig.shape[1:] != (3, 3) or st.shape != (len(sig), _K.NS):
+            raise InputError(
+                f"Hujeux.update: shapes sigma {sig.shape}, d_eps {de.shape}, state {st.shape}; "
+                f"need (nq, 3, 3), (nq, 3, 3), (nq, {_K.NS})."
+            )
+        mode = 1 if self.tangent == "continuum" else 0
+        kernel = _K if self.backend == "numba" else reference_kernel()
+        sigma, st_new, D = kernel.update_points(self.packed, sig, st, de, mode)
+        return sigma, D, {"hujeux": st_new}
+
+
+def hujeux_radii(state: dict[str, Array]) -> dict[str, Array]:
+    """Named views of the packed state: r (nq, 4) monotonic r1..r4, rc (nq, 4) cyclic
+    r1c..r4c, eps_v_p (nq,), mode (nq, 4) (1 = cyclic), nsub (nq,), drift (nq,)."""
+    st = state["hujeux"]
+    return {
+        "r": st[:, [_K.RM, _K.RM + 1, _K.RM + 2, _K.R4]],
+        "rc": st[:, [_K.RC, _K.RC + 1, _K.RC + 2, _K.R4C]],
+        "eps_v_p": st[:, _K.EVP],
+        "mode": st[:, [_K.MODE, _K.MODE + 1, _K.MODE + 2, _K.MODE4]],
+        "nsub": st[:, _K.NSUB],
+        "drift": st[:, _K.DRIFT],
+    }
+
+
+def _validate(law: Hujeux) -> None:
+    """Check values and sign conventions; raise InputError naming the value and the fix."""
+
+    def bad(msg: str) -> None:
+        raise InputError(f"Hujeux parameters: {msg}")
+
+    for key in HUJEUX_KEYS:
+        v = getattr(law, key)
+        if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
+            bad(f"{key} = {v!r} is not a finite number.")
+    if law.phi < 0 or law.angdil < 0 or law.beta < 0:
+        bad(
+            f"phi = {law.phi}, angdil = {law.angdil}, beta = {law.beta}: negative values look like "
+            "the psd sign convention; give code_aster signs (phi, angdil, beta > 0)."
+        )
+    if law.pco >= 0 or law.pref >= 0:
+        bad(
+            f"pco = {law.pco} Pa, pref = {law.pref} Pa: give code_aster signs, pressures negative "
+            "in compression (e.g. pref = -1e6)."
+        )
+    if law.k <= 0 or law.g <= 0:
+        bad(f"k = {law.k}, g = {law.g}: moduli must be > 0 (Pa, at p_ref).")
+    if law.k < 1e3 or law.g < 1e3:
+        bad(f"k = {law.k}, g = {law.g}: moduli look like MPa; the files are in Pa.")
+    if abs(law.pref) < 1e2:
+        bad(f"pref = {law.pref}: looks like MPa; give Pa (e.g. -1e6).")
+    if not 0.0 <= law.n < 1.0:
+        bad(f"n = {law.n}: give 0 <= n < 1.")
+    if not 0.0 < law.phi < 90.0 or not 0.0 <= law.angdil < 90.0:
+        bad(f"phi = {law.phi}, angdil = {law.angdil}: give angles in degrees in (0, 90).")
+    if not 0.0 <= law.b <= 1.0:
+        bad(f"b = {law.b}: give 0 <= b <= 1.")
+    if law.beta == 0 or law.d <= 0:
+        bad(f"beta = {law.beta}, d = {law.d}: both must be > 0.")
+    for key in ("amon", "acyc", "cmon", "ccyc", "xm"):
+        if getattr(law, key) <= 0:
+            bad(f"{key} = {getattr(law, key)} must be > 0.")
+    if law.acyc > law.amon:
+        bad(f"acyc = {law.acyc} > amon = {law.amon}: the cyclic modulus must be <= monotonic.")
+    for key in ("rd_ela", "ri_ela", "rd_cyc", "ri_cyc"):
+        if not 0.0 < getattr(law, key) < 1.0:
+            bad(f"{key} = {getattr(law, key)}: give a radius in (0, 1).")
+    for key in ("rd_ela", "rd_cyc"):
+        if getattr(law, key) >= law.rhys:
+            bad(f"{key} = {getattr(law, key)} >= rhys = {law.rhys}: need r_el < r_hys.")
+    if not law.rhys < law.rmob <= 1.0:
+        bad(f"rhys = {law.rhys}, rmob = {law.rmob}: need r_hys < r_mob <= 1.")
+    if law.dila < 0:
+        bad(f"dila = {law.dila} must be >= 0.")
+    if not 0.0 <= law.xkimin < 1.0:
+        bad(f"xkimin = {law.xkimin}: give 0 <= xkimin < 1.")
+    if law.ptrac < 0 or law.ptrac >= abs(law.pco):
+        bad(f"ptrac = {law.ptrac} Pa: give 0 <= ptrac < |pco|.")
+    if law.ccyc_factor <= 0 or law.substep_tol <= 0 or law.max_substeps < 1 or law.drift_tol <= 0:
+        bad("ccyc_factor, substep_tol, drift_tol must be > 0 and max_substeps >= 1.")
+    if law.tangent not in ("continuum", "elastic"):
+        bad(f"tangent = {law.tangent!r}: use 'continuum' or 'elastic'.")
+    if law.backend not in ("numba", "reference"):
+        bad(f"backend = {law.backend!r}: use 'numba' or 'reference'.")
+    if law.init_pc not in ("error", "harden"):
+        bad(f"init_pc = {law.init_pc!r}: use 'error' or 'harden'.")
+
+
+def load_hujeux_params(path: str | Path, **options: object) -> Hujeux:
+    """Read a TOML parameter file and validate it before any computation.
+
+    Args:
+        path: TOML file with exactly the keys ``HUJEUX_KEYS`` (plus optional ``name``,
+            ``source``, ``notes`` strings), Pa and degrees, code_aster signs.
+        options: Non-TOML options of :class:`Hujeux` (``tangent``, ``substep_tol``, ...).
+
+    Raises:
+        InputError: missing file, TOML syntax error, missing or unknown key, non-numeric
+            value, wrong sign convention, inconsistent radii (r_el >= r_hys ...).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"Hujeux parameter file {str(path)!r} not found.")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc}).") from exc
+    missing = [k for k in HUJEUX_KEYS if k not in data]
+    if missing:
+        raise InputError(f"{path}: missing keys {', '.join(missing)} (all of {HUJEUX_KEYS}).")
+    unknown = sorted(set(data) - set(HUJEUX_KEYS) - set(_META_KEYS))
+    if unknown:
+        raise InputError(
+            f"{path}: unknown keys {', '.join(unknown)}; valid keys: {', '.join(HUJEUX_KEYS)}."
+        )
+    opt_names = {f.name for f in fields(Hujeux)} - set(HUJEUX_KEYS)
+    wrong = sorted(set(options) - opt_names)
+    if wrong:
+        raise InputError(f"unknown Hujeux options {wrong}; valid: {sorted(opt_names)}.")
+    values = {k: data[k] for k in HUJEUX_KEYS}
+    for k, v in values.items():
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise InputError(f"{path}: {k} = {v!r} is not a number.")
+    try:
+        return Hujeux(**{k: float(v) for k, v in values.items()}, **options)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from exc
