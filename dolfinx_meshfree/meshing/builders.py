@@ -128,16 +128,16 @@ def plate_hole(gmsh, radius: float, length: float, mesh_size: float, cell: str) 
 
 
 def patch_from_nodes(gmsh, nodes: npt.NDArray[np.float64]) -> None:
-    """Unit-square patch whose mesh vertices are exactly ``nodes`` (N, 2) (Delaunay triangles).
+    """Rectangular patch whose mesh vertices are exactly ``nodes`` (N, 2) (Delaunay triangles).
 
-    The four corners must be among the nodes; every node on the boundary x=0, x=1, y=0, y=1 is
-    a boundary vertex. Physical groups: ``domain`` (2), ``bottom``, ``right``, ``top``,
+    The rectangle is the bounding box of the nodes; its four corners must be among them. Physical groups: ``domain`` (2), ``bottom``, ``right``, ``top``,
     ``left`` (1). Used for the patch tests, whose node layouts are data (``meshes/``).
     """
     from scipy.spatial import Delaunay
 
     nodes = np.asarray(nodes, dtype=float)
-    corners = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float)
+    (x0, y0), (x1, y1) = nodes.min(axis=0), nodes.max(axis=0)
+    corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
     for c in corners:
         if not np.any(np.all(np.isclose(nodes, c), axis=1)):
             raise InputError(f"patch node layout lacks the corner {tuple(c)}; add it to the file")
@@ -159,10 +159,10 @@ def patch_from_nodes(gmsh, nodes: npt.NDArray[np.float64]) -> None:
     boundary = uniq[count == 1]
     mid = nodes[boundary].mean(axis=1)
     sides = {
-        "bottom": np.isclose(mid[:, 1], 0),
-        "right": np.isclose(mid[:, 0], 1),
-        "top": np.isclose(mid[:, 1], 1),
-        "left": np.isclose(mid[:, 0], 0),
+        "bottom": np.isclose(mid[:, 1], y0),
+        "right": np.isclose(mid[:, 0], x1),
+        "top": np.isclose(mid[:, 1], y1),
+        "left": np.isclose(mid[:, 0], x0),
     }
     for name, sel in sides.items():
         curve = gmsh.model.addDiscreteEntity(1)

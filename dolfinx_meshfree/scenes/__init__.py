@@ -21,8 +21,14 @@ from dolfinx_meshfree.errors import InputError
 __all__ = ["SCENES", "load_scene", "run_scene", "split_overrides"]
 
 SCENES = {
+    "patch5": "dolfinx_meshfree.scenes.patch5",
+    "patch36": "dolfinx_meshfree.scenes.patch36",
     "plate-hole": "dolfinx_meshfree.scenes.plate_hole",
 }
+
+
+# radial-basis methods need an RBF, not an MLS window: the thesis's Wendland C2 by default
+RBF_DEFAULT_KERNEL = {"rpim": "wendland-c2", "mlsrbf": "wendland-c2", "csrbf": "wendland-c2"}
 
 
 def load_scene(name: str) -> ModuleType:
@@ -126,6 +132,8 @@ def run_scene(name: str, method: str, overrides: dict[str, str], out: Path | Non
     if method not in all_methods():
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(all_methods())}")
     params, settings = split_overrides(scene, overrides)
+    if "kernel" not in overrides and method in RBF_DEFAULT_KERNEL:
+        settings = dataclasses.replace(settings, kernel=RBF_DEFAULT_KERNEL[method])
     runner = getattr(scene, "run", None)
     if runner is None:
         result = run_elastostatic(scene, params, method, settings, out)

@@ -1,0 +1,70 @@
+"""Shared code of the linear patch tests P5, P15, P36 (thesis §2.3.2).
+
+Plane-strain elasticity with lambda = 0.75 Pa, mu = 0.5 Pa (E = 1.3 Pa, nu = 0.3), u = (x, y)
+prescribed on the whole boundary (2.21); the exact solution is u = (x, y) everywhere. The
+integration mesh is the Delaunay triangulation of the node layout (the thesis's "maillage"),
+so the meshfree nodes are its vertices.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.meshing import build, builders
+
+REQUIRED_GROUPS = ("domain", "bottom", "right", "top", "left")
+E_PATCH, NU_PATCH = 1.3, 0.3  # from lambda = 0.75, mu = 0.5 (thesis §2.3.2.1)
+MESHES = Path(__file__).resolve().parents[2] / "meshes"
+
+
+def grid_nodes(x0: float, y0: float, lx: float, ly: float, n: int) -> np.ndarray:
+    """Regular n x n node grid on [x0, x0 + lx] x [y0, y0 + ly]."""
+    X, Y = np.meshgrid(np.linspace(x0, x0 + lx, n), np.linspace(y0, y0 + ly, n))
+    return np.c_[X.ravel(), Y.ravel()]
+
+
+def perturb_interior(nodes: np.ndarray, spacing: float, amount: float, seed: int) -> np.ndarray:
+    """Move interior nodes by up to ``amount * spacing`` in each direction (seeded, reproducible)."""
+    lo, hi = nodes.min(axis=0), nodes.max(axis=0)
+    interior = np.all((nodes > lo + 1e-12) & (nodes < hi - 1e-12), axis=1)
+    rng = np.random.default_rng(seed)
+    out = nodes.copy()
+    out[interior] += rng.uniform(-amount, amount, (interior.sum(), 2)) * spacing
+    return out
+
+
+def read_nodes(path: str | Path) -> np.ndarray:
+    """Node layout from a CSV file with columns x, y (header line allowed)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"node file {str(path)!r} not found; give an existing x,y CSV file")
+    nodes = np.loadtxt(path, delimiter=",", comments="#", ndmin=2, skiprows=1)
+    if nodes.shape[1] != 2 or not np.all(np.isfinite(nodes)):
+        raise InputError(f"node file {path}: expected finite x,y columns")
+    return nodes
+
+
+def mesh_from_nodes(nodes: np.ndarray, msh_path=None):
+    """Delaunay integration mesh with the nodes as vertices."""
+    return build(builders.patch_from_nodes, nodes=nodes, msh_path=msh_path)
+
+
+def problem(p):
+    """u = (x, y) on the whole boundary."""
+    from dolfinx_meshfree.solvers.static import Dirichlet
+
+    lin = lambda x: np.array(x[:, :2], dtype=float)  # noqa: E731
+    return [Dirichlet(g, (0, 1), lin) for g in ("bottom", "right", "top", "left")], []
+
+
+def exact_displacement(x, p):
+    """u = (x, y)."""
+    return np.array(x[:, :2], dtype=float)
+
+
+def exact_gradient(x, p):
+    """Grad u = I."""
+    return np.broadcast_to(np.eye(2), (len(x), 2, 2)).copy()

@@ -1,0 +1,54 @@
+"""Patch test P36: 6 x 6 nodes on [0, 2]^2, regular or irregular (thesis §2.3.2.4)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from dolfinx_meshfree.scenes._patch import (  # noqa: F401  (scene interface)
+    E_PATCH,
+    MESHES,
+    NU_PATCH,
+    REQUIRED_GROUPS,
+    exact_displacement,
+    exact_gradient,
+    grid_nodes,
+    mesh_from_nodes,
+    perturb_interior,
+    problem,
+    read_nodes,
+)
+
+NAME = "patch36"
+SUMMARY = "36-node linear patch test on [0,2]^2, --set layout=regular|irregular (§2.3.2.4)"
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """Scene parameters (``--set`` keys)."""
+
+    layout: Literal["regular", "irregular"] = "regular"
+    nodes_file: str = ""  # CSV x,y node layout overriding `layout` (default: meshes/patch36-*.csv)
+    cell: Literal["triangle"] = "triangle"
+    quad_degree: int = 0
+    E: float = E_PATCH
+    nu: float = NU_PATCH
+    dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"
+    nitsche_alpha: float = 100.0
+
+
+def generate_nodes(layout: str, seed: int = 36):
+    """Regular 6 x 6 grid (spacing 0.4), or its interior moved by up to 0.3 spacing (seeded)."""
+    g = grid_nodes(0.0, 0.0, 2.0, 2.0, 6)
+    return g if layout == "regular" else perturb_interior(g, 0.4, 0.3, seed)
+
+
+def nodes(p: Parameters):
+    """The node layout: the shipped file of the layout, or ``nodes_file``."""
+    path = p.nodes_file or MESHES / f"patch36-{p.layout}.csv"
+    return read_nodes(path)
+
+
+def mesh(p: Parameters, msh_path=None):
+    """Delaunay mesh of the layout."""
+    return mesh_from_nodes(nodes(p), msh_path)
