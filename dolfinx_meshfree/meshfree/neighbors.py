@@ -58,23 +58,35 @@ def node_spacing(
     Args:
         nodes: Node coordinates, shape (N, d).
         k: Which neighbour (1 = nearest other node).
-        per_axis: If True return per-axis scales c_Ij = max_J |x_Jj - x_Ij| over the k nearest
-            nodes J, floored at c_I / 2 so that a support never collapses along an axis.  This
-            sizes rectangular supports to the local anisotropy of a regular grid.
+        per_axis: If True return per-axis scales for rectangular supports: c_Ij is the
+            ceil(k/d)-th smallest |x_Jj - x_Ij| among the nodes J "along axis j" (those whose
+            offset is largest in component j), searched among the 8 k d nearest nodes, and
+            falls back to the largest |x_Jj - x_Ij| among them if there are too few.  On a
+            regular grid of spacings (h_1, .., h_d) this gives c_Ij = h_j (our construction;
+            the thesis sizes rectangular supports to the nodal anisotropy by hand).
 
     Returns:
         c, shape (N,) or (N, d) if ``per_axis``.
     """
-    n = nodes.shape[0]
+    n, d = nodes.shape
     if n < 2:
         raise InputError(f"need at least 2 nodes to size supports, got {n}")
-    k = min(k, n - 1)
-    dist, idx = cKDTree(nodes).query(nodes, k=k + 1)
-    c = dist[:, k]
+    kk = min(k, n - 1)
+    tree = cKDTree(nodes)
     if not per_axis:
-        return c
-    delta = np.abs(nodes[idx[:, 1:]] - nodes[:, None, :])  # (N, k, d)
-    return np.maximum(delta.max(axis=1), 0.5 * c[:, None])
+        dist, _ = tree.query(nodes, k=kk + 1)
+        return dist[:, kk]
+    many = min(8 * k * d, n - 1)
+    _, idx = tree.query(nodes, k=many + 1)
+    delta = np.abs(nodes[idx[:, 1:]] - nodes[:, None, :])  # (N, many, d)
+    dominant = delta.argmax(axis=-1)  # (N, many)
+    kj = -(-k // d)  # ceil(k / d)
+    out = np.empty((n, d))
+    for j in range(d):  # d <= 3
+        along = np.sort(np.where(dominant == j, delta[..., j], np.inf), axis=1)
+        pick = along[:, min(kj, many) - 1]
+        out[:, j] = np.where(np.isfinite(pick), pick, delta[..., j].max(axis=1))
+    return out
 
 
 def support_radii(
