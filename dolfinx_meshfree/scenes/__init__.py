@@ -21,6 +21,8 @@ from dolfinx_meshfree.errors import InputError
 __all__ = ["SCENES", "load_scene", "run_scene", "split_overrides"]
 
 SCENES = {
+    "column-consolidation": "dolfinx_meshfree.scenes.column_consolidation",
+    "column-dynamic": "dolfinx_meshfree.scenes.column_dynamic",
     "patch5": "dolfinx_meshfree.scenes.patch5",
     "patch36": "dolfinx_meshfree.scenes.patch36",
     "plate-hole": "dolfinx_meshfree.scenes.plate_hole",
@@ -70,7 +72,21 @@ def _quad_degree(params: Any, method: str, settings: Any) -> int:
     return 2 * settings.basis_order + 2
 
 
-def run_elastostatic(scene: ModuleType, params: Any, method: str, settings: Any, out: Path | None):
+def scene_mesh(scene: ModuleType, params: Any, mesh_file: str | None):
+    """The scene's own mesh, or ``mesh_file`` (a .msh with the scene's physical groups)."""
+    from dolfinx_meshfree.meshing import read_msh
+
+    if mesh_file:
+        return read_msh(mesh_file, required=scene.REQUIRED_GROUPS)
+    tm = scene.mesh(params)
+    tm.require(scene.REQUIRED_GROUPS)
+    return tm
+
+
+def run_elastostatic(
+    scene: ModuleType, params: Any, method: str, settings: Any, out: Path | None,
+    mesh_file: str | None = None,
+):
     """Mesh, space, solve and errors for a linear elastostatic scene; returns the JSON dict."""
     from dolfinx_meshfree.metrics import elastic_error_indicators
     from dolfinx_meshfree.quadrature import cell_quadrature
@@ -79,8 +95,7 @@ def run_elastostatic(scene: ModuleType, params: Any, method: str, settings: Any,
 
     t_start = time.perf_counter()
     t0 = time.perf_counter()
-    tm = scene.mesh(params)
-    tm.require(scene.REQUIRED_GROUPS)
+    tm = scene_mesh(scene, params, mesh_file)
     t_mesh = time.perf_counter() - t0
     t0 = time.perf_counter()
     space = make_space(method, tm.mesh, settings)
@@ -129,6 +144,8 @@ def run_scene(name: str, method: str, overrides: dict[str, str], out: Path | Non
     from dolfinx_meshfree.spaces import FE_METHODS, all_methods
 
     scene = load_scene(name)
+    overrides = dict(overrides)
+    mesh_file = overrides.pop("mesh_file", None)  # any scene: run on a given .msh
     if method not in all_methods():
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(all_methods())}")
     params, settings = split_overrides(scene, overrides)
@@ -136,10 +153,14 @@ def run_scene(name: str, method: str, overrides: dict[str, str], out: Path | Non
         settings = dataclasses.replace(settings, kernel=RBF_DEFAULT_KERNEL[method])
     runner = getattr(scene, "run", None)
     if runner is None:
-        result = run_elastostatic(scene, params, method, settings, out)
+        result = run_elastostatic(scene, params, method, settings, out, mesh_file)
+    elif mesh_file:
+        raise InputError(f"scene {name} builds its own mesh; mesh_file is not supported")
     else:
         result = runner(params, method, settings, out)
     parameters = to_jsonable(params)
+    if mesh_file:
+        parameters["mesh_file"] = mesh_file
     if method not in FE_METHODS:
         parameters.update({k: v for k, v in to_jsonable(settings).items() if k != "method"})
     return {
