@@ -81,7 +81,7 @@ def run_controlled(
     G: Array,
     targets: Array,
     state0: dict[str, Array] | None = None,
-    tol: float = 1e-6,
+    tol: float = 1e-5,
     max_iter: int = 30,
 ) -> dict[str, Array]:
     """Run a controlled path at one point (module docstring).
@@ -94,7 +94,9 @@ def run_controlled(
         b_incs: (nsteps, 6) prescribed part of each strain increment (row 0 unused).
         G: (m, 6) stress conditions; targets (nsteps, m) [Pa] (row 0 unused).
         state0: Initial internal variables (default ``law.initial_state``).
-        tol: Newton tolerance on |G sigma - target| relative to max(|sigma|, 1 Pa).
+        tol: Newton tolerance on |G sigma - target| relative to max(|sigma|, 1 Pa); explicit
+            sub-stepping makes sigma(d_eps) jump by ~1e-6 relative where the sub-step count
+            changes, so do not ask for much less than 1e-5.
         max_iter: Newton iterations before the step is halved.
 
     Returns:
