@@ -1,0 +1,68 @@
+"""Optimal convergence of FE solves through the custom assembler; plate-hole refinement."""
+
+import numpy as np
+import pytest
+
+from dolfinx_meshfree.materials.hooke import lame_parameters
+from dolfinx_meshfree.meshing import build, builders
+from dolfinx_meshfree.metrics import elastic_error_indicators
+from dolfinx_meshfree.quadrature import cell_quadrature
+from dolfinx_meshfree.scenes import run_scene
+from dolfinx_meshfree.solvers.static import Dirichlet, solve_elasticity
+from dolfinx_meshfree.spaces import make_space
+
+E, NU = 1000.0, 0.3
+LMBDA, MU = lame_parameters(E, NU)
+PI = np.pi
+
+
+def u_exact(x):
+    s = np.sin(PI * x[:, 0]) * np.sin(PI * x[:, 1])
+    return np.stack([s, s], axis=1)
+
+
+def grad_exact(x):
+    cs = PI * np.cos(PI * x[:, 0]) * np.sin(PI * x[:, 1])
+    sc = PI * np.sin(PI * x[:, 0]) * np.cos(PI * x[:, 1])
+    g = np.stack([np.stack([cs, sc], -1), np.stack([cs, sc], -1)], -2)
+    return g
+
+
+def body(x):
+    """b = -div sigma = -[(lambda + mu) grad div u + mu lap u] for u = (s, s)."""
+    s = np.sin(PI * x[:, 0]) * np.sin(PI * x[:, 1])
+    cc = np.cos(PI * x[:, 0]) * np.cos(PI * x[:, 1])
+    comp = (LMBDA + MU) * PI**2 * (cc - s) - 2 * MU * PI**2 * s
+    return -np.stack([comp, comp], axis=1)
+
+
+def l2_error(method, cell, n):
+    tm = build(builders.rectangle, lx=1.0, ly=1.0, nx=n, ny=n, cell=cell)
+    space = make_space(method, tm.mesh)
+    zero = lambda x: np.zeros((len(x), 2))  # noqa: E731
+    bcs = [Dirichlet(g, (0, 1), zero) for g in ("bottom", "right", "top", "left")]
+    degree = 2 if method.endswith("2") else 1
+    sol = solve_elasticity(tm, space, E, NU, bcs, quad_degree=2 * degree + 1, body=body)
+    q = cell_quadrature(tm.mesh, 2 * degree + 3)
+    err = elastic_error_indicators(space.operators(q), q.x, sol.coefficients, u_exact, grad_exact, E, NU)
+    return err["e_u"], err["e_energy"]
+
+
+@pytest.mark.parametrize(
+    "method, cell, rate",
+    [("fem-p1", "triangle", 1.9), ("fem-q1", "quadrilateral", 1.9),
+     ("fem-p2", "triangle", 2.9), ("fem-q2", "quadrilateral", 2.9)],
+)
+def test_manufactured_l2_rate(method, cell, rate):
+    ns = [8, 16, 32] if method.endswith("1") else [4, 8, 16]
+    errs = np.array([l2_error(method, cell, n)[0] for n in ns])
+    slope = np.polyfit(np.log(1.0 / np.array(ns)), np.log(errs), 1)[0]
+    assert slope >= rate, (errs, slope)
+
+
+def test_plate_hole_fem_p2_decreases_under_refinement():
+    e = [run_scene("plate-hole", "fem-p2", {"mesh_size": str(h)}, None)["errors"] for h in (1.0, 0.5, 0.25)]
+    eu = [x["e_u"] for x in e]
+    een = [x["e_energy"] for x in e]
+    assert eu[0] > eu[1] > eu[2] and een[0] > een[1] > een[2]
+    assert eu[2] < 0.05  # percent
