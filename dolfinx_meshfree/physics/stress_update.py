@@ -30,9 +30,13 @@ Rates (``rate=``):
   ``S'_n = J_n F_n^-1 sigma'_n F_n^-T``, ``S' = law(S'_n, E - E_n)``, ``P' = F S'``. With Hooke this
   is St Venant-Kirchhoff (see the Sidoroff caveat, L8760-8767).
 
-Tangent note: the laws return ``d sigma / d d_eps`` at fixed start stress. The chain rule here
-takes ``d law / d sigma_n = identity`` for the rotated start stress; this is exact for Hooke
-(and for any elastic step) and an approximation inside plastic steps.
+Tangent note: the laws return ``T = d sigma / d d_eps`` at fixed start stress, but the rotated
+start stress of the objective rates depends on Grad u too. The chain rule needs
+``d sigma / d sigma_start``: when the law exposes a constant elastic tensor ``law.C``
+(Hooke, Drucker-Prager) we use ``T : C^-1``, exact for every law whose result depends on
+(sigma_start, d_eps) only through the trial stress sigma_start + C : d_eps (elastic and
+perfectly plastic return mappings); otherwise (e.g. Hujeux) the identity, exact in elastic
+steps and an approximation in plastic ones.
 """
 
 from __future__ import annotations
@@ -146,6 +150,15 @@ def _first_piola(F: Array, sigma: Array, dsigma: Array) -> tuple[Array, Array]:
     return P, A
 
 
+def _start_sensitivity(law: Law, T: Array, dsig_start: Array) -> Array:
+    """Stress change from a change of the rotated start stress: (T : C^-1) : dsig or identity."""
+    C = getattr(law, "C", None)
+    if C is None:
+        return dsig_start
+    Cinv = np.linalg.pinv(np.asarray(C).reshape(9, 9)).reshape(3, 3, 3, 3)  # on sym tensors
+    return _ddot(np.einsum("qijab,abkl->qijkl", T, Cinv), dsig_start)
+
+
 def _jaumann(F_n, F, sigma_n, state_n, law):
     h, d_eps, d_omega = start_of_step_increment(F_n, F)
     dh = _right_factor(np.linalg.inv(F_n))
@@ -154,7 +167,7 @@ def _jaumann(F_n, F, sigma_n, state_n, law):
     sig_rot = sigma_n + d_omega @ sigma_n - sigma_n @ d_omega
     dsig_rot = _rmul(dd_omega, sigma_n) - _lmul(sigma_n, dd_omega)
     sigma, T, state = law.update(sig_rot, state_n, d_eps)
-    return sigma, _ddot(T, dd_eps) + dsig_rot, state
+    return sigma, _ddot(T, dd_eps) + _start_sensitivity(law, T, dsig_rot), state
 
 
 def _mid_step(F_n, F):
@@ -172,7 +185,7 @@ def _hughes_winget(F_n, F, sigma_n, state_n, law):
     d_eps, Q, dd_eps, dQ = _mid_step(F_n, F)
     X = _rmul(dQ, sigma_n @ _t(Q))
     sigma, T, state = law.update(Q @ sigma_n @ _t(Q), state_n, d_eps)
-    return sigma, _ddot(T, dd_eps) + X + _tr(X), state
+    return sigma, _ddot(T, dd_eps) + _start_sensitivity(law, T, X + _tr(X)), state
 
 
 def _green_naghdi(F_n, F, sigma_n, state_n, law):
@@ -191,7 +204,7 @@ def _green_naghdi(F_n, F, sigma_n, state_n, law):
     deps_rot = Y + _tr(Y) + _rmul(_lmul(Qh, dd_eps), _t(Qh))
     X = _rmul(ddRot, sigma_n @ _t(dRot))
     sigma, T, state = law.update(dRot @ sigma_n @ _t(dRot), state_n, eps_rot)
-    return sigma, _ddot(T, deps_rot) + X + _tr(X), state
+    return sigma, _ddot(T, deps_rot) + _start_sensitivity(law, T, X + _tr(X)), state
 
 
 def _ul_plain(F_n, F, sigma_n, state_n, law):

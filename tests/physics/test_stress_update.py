@@ -84,3 +84,33 @@ def test_unknown_rate_is_rejected():
     grad_u_n, grad_u, s = _state(2)
     with pytest.raises(ValueError, match="Unknown stress rate 'truesdell'"):
         update_stress(grad_u_n, grad_u, s, {}, Hooke(1.0, 0.0), "truesdell")
+
+
+@pytest.mark.parametrize("rate", RATES)
+def test_consistent_tangent_in_plastic_steps_of_drucker_prager(rate):
+    """The start-stress sensitivity T : C^-1 keeps the objective-rate tangents exact."""
+    from dolfinx_meshfree.materials.drucker_prager import DruckerPrager
+
+    law = DruckerPrager(E=1170e3, nu=0.3, phi=33.0, c=5e3, psi=10.0)
+    rng = np.random.default_rng(0)
+    nq, d = 6, 2
+    grad_u_n = 0.02 * rng.standard_normal((nq, d, d))
+    grad_u = grad_u_n + 0.05 * rng.standard_normal((nq, d, d))
+    s = np.broadcast_to(-1e5 * np.eye(3), (nq, 3, 3)).copy()
+    s[:, 0, 1] = s[:, 1, 0] = 3.5e4 * np.sign(rng.standard_normal(nq))
+    state = law.initial_state(s)
+
+    def P(h):
+        return update_stress(grad_u_n, h, s, state, law, rate).P
+
+    up = update_stress(grad_u_n, grad_u, s, state, law, rate)
+    assert np.count_nonzero(up.state["gamma"] > 0) >= 2  # plastic points present
+    A_fd = np.zeros((nq, 3, 3, d, d))
+    eps = 1e-8
+    for k in range(d):
+        for m in range(d):
+            hp, hm = grad_u.copy(), grad_u.copy()
+            hp[:, k, m] += eps
+            hm[:, k, m] -= eps
+            A_fd[..., k, m] = (P(hp) - P(hm)) / (2 * eps)
+    assert np.abs(up.A[..., :d, :d] - A_fd).max() < 1e-6 * np.abs(A_fd).max()
