@@ -156,3 +156,26 @@ def test_shipped_msh_loads_with_groups():
 def test_bad_input_raises(kwargs):
     with pytest.raises(InputError):
         meshing.build(infiernillo, **kwargs)
+
+
+def test_materials_toml_matches_zones_and_is_consistent():
+    import tomllib
+    from importlib import resources
+
+    data = resources.files("dolfinx_meshfree") / "data"
+    mat = tomllib.loads((data / "infiernillo_materials.toml").read_text())
+    unit = mat["meta"]["stiffness_unit"]
+    assert unit in mat["meta"]["stiffness_unit_candidates"]
+    assert set(mat["zones"]) == set(ZONES)
+    for name, z in mat["zones"].items():
+        assert z["material"] == ZONES[name]
+        assert (data / z["hujeux"]).is_file()
+        lo, hi = z["density_range"]
+        assert lo <= z["density"] <= hi and 1500 < z["density"] < 2500  # kg/m^3
+        lo, hi = z["hydraulic_conductivity_range"]
+        assert lo <= z["hydraulic_conductivity"] <= hi < 1.0  # m/s
+        k, g = z["bulk_modulus"], z["shear_modulus"]
+        assert k == pytest.approx(unit * z["table41_K_i"]) and g == pytest.approx(
+            unit * z["table41_G_i"]
+        )
+        assert z["poisson_ratio"] == pytest.approx((3 * k - 2 * g) / (2 * (3 * k + g)), abs=1e-4)
