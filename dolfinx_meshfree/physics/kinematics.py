@@ -179,9 +179,11 @@ def polar_rotation_derivative(R: Array, V: Array, s: Array) -> Array:
         s: Eigenvalues of U (singular values of F), (nq, 3).
     """
     # X[ij, kL] = 2 skew(R^T E_kL)_ij with (R^T E_kL)_ij = R_ki delta_jL
-    RtE = np.einsum("qki,jl->qijkl", R, _I3)
-    X = RtE - np.swapaxes(RtE, 1, 2)
-    Xp = np.einsum("qia,qijkl,qjb->qabkl", V, X, V)
-    Wp = Xp / (s[:, :, None, None, None] + s[:, None, :, None, None])
-    W = np.einsum("qia,qabkl,qjb->qijkl", V, Wp, V)
-    return np.einsum("qia,qajkl->qijkl", R, W)
+    nq = R.shape[0]
+    RtE = np.einsum("qki,jl->qklij", R, _I3).reshape(nq, 9, 3, 3)  # (kL) leading
+    X = RtE - np.swapaxes(RtE, 2, 3)
+    Vt = np.swapaxes(V, 1, 2)[:, None]
+    Xp = Vt @ X @ V[:, None]  # V^T X V per (k, L)
+    Wp = Xp / (s[:, None, :, None] + s[:, None, None, :])
+    dR = R[:, None] @ (V[:, None] @ Wp @ Vt)  # R W, W = V W' V^T
+    return dR.reshape(nq, 3, 3, 3, 3).transpose(0, 3, 4, 1, 2)

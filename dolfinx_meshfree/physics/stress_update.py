@@ -98,18 +98,23 @@ class StressUpdate:
 
 
 def _lmul(M: Array, X: Array) -> Array:
-    """(M X)_ij,kl = M_ia X_aj,kl."""
-    return np.einsum("qia,qajkl->qijkl", M, X)
+    """(M X)_ij,kl = M_ia X_aj,kl (batched matmul)."""
+    nq = X.shape[0]
+    return (M @ X.reshape(nq, 3, 27)).reshape(nq, 3, 3, 3, 3)
 
 
 def _rmul(X: Array, M: Array) -> Array:
-    """(X M)_ij,kl = X_ia,kl M_aj."""
-    return np.einsum("qiakl,qaj->qijkl", X, M)
+    """(X M)_ij,kl = X_ia,kl M_aj (batched matmul)."""
+    nq = X.shape[0]
+    Xt = np.ascontiguousarray(X.transpose(0, 1, 3, 4, 2)).reshape(nq, 27, 3)
+    return (Xt @ M).reshape(nq, 3, 3, 3, 3).transpose(0, 1, 4, 2, 3)
 
 
 def _ddot(T: Array, X: Array) -> Array:
-    """(T : X)_ij,kl = T_ijab X_ab,kl."""
-    return np.einsum("qijab,qabkl->qijkl", T, X)
+    """(T : X)_ij,kl = T_ijab X_ab,kl (batched matmul)."""
+    nq = X.shape[0]
+    T9 = np.broadcast_to(T, (nq, 3, 3, 3, 3)).reshape(nq, 9, 9)
+    return (T9 @ X.reshape(nq, 9, 9)).reshape(nq, 3, 3, 3, 3)
 
 
 def _tr(X: Array) -> Array:
@@ -131,7 +136,10 @@ def _t(M: Array) -> Array:
 
 def _right_factor(M: Array) -> Array:
     """d(dH M)_ij/dH_kL = delta_ik M_Lj, (nq, 3, 3, 3, 3)."""
-    return np.einsum("ik,qlj->qijkl", _I3, M)
+    out = np.zeros((M.shape[0], 3, 3, 3, 3))
+    for i in range(3):  # fixed tensor axis, not a point loop
+        out[:, i, :, i, :] = _t(M)
+    return out
 
 
 def _first_piola(F: Array, sigma: Array, dsigma: Array) -> tuple[Array, Array]:
@@ -144,7 +152,7 @@ def _first_piola(F: Array, sigma: Array, dsigma: Array) -> tuple[Array, Array]:
     P = J[:, None, None] * sigma @ _t(Fi)
     A = (
         np.einsum("qij,qlk->qijkl", P, Fi)
-        + J[:, None, None, None, None] * np.einsum("qimkl,qjm->qijkl", dsigma, Fi)
+        + J[:, None, None, None, None] * _rmul(dsigma, _t(Fi))
         - np.einsum("qil,qjk->qijkl", P, Fi)
     )
     return P, A
