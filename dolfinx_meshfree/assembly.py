@@ -33,6 +33,7 @@ __all__ = [
     "assemble_matrix",
     "assemble_matrix_reference",
     "assemble_vector",
+    "assemble_vector_reference",
     "block_dofs",
     "sparsity",
 ]
@@ -47,6 +48,13 @@ def assemble_vector(op: PointOperators, f: Array) -> Array:
             f"integrand shape {f.shape} does not match the operators: expected "
             f"({len(op.w)}, c, {op.values.shape[2]})"
         )
+    out = np.zeros((op.n, f.shape[1]))
+    _scatter_vector(op.index, np.ascontiguousarray(op.values), np.ascontiguousarray(f), op.w, out)
+    return out.ravel()
+
+
+def assemble_vector_reference(op: PointOperators, f: Array) -> Array:
+    """Pure numpy version of :func:`assemble_vector` (einsum + bincount), for tests."""
     c = f.shape[1]
     contrib = np.einsum("qmk,qik,q->qmi", op.values, f, op.w)  # (nq, m, c)
     mask = op.index >= 0
@@ -56,6 +64,23 @@ def assemble_vector(op: PointOperators, f: Array) -> Array:
     for i in range(c):  # c <= 3 components: a small fixed axis
         out[:, i] = np.bincount(idx, weights=vals[:, i], minlength=op.n)
     return out.ravel()
+
+
+@numba.njit(cache=True)
+def _scatter_vector(index, values, f, w, out):  # noqa: D103
+    # out (N, c) is added into in place
+    nq, m, nk = values.shape
+    c = f.shape[1]
+    for q in range(nq):
+        for a in range(m):
+            row = index[q, a]
+            if row < 0:
+                continue
+            for i in range(c):
+                s = 0.0
+                for k in range(nk):
+                    s += values[q, a, k] * f[q, i, k]
+                out[row, i] += s * w[q]
 
 
 def sparsity(test: PointOperators, trial: PointOperators) -> sp.csr_array:

@@ -9,6 +9,7 @@ from dolfinx_meshfree.assembly import (
     assemble_matrix,
     assemble_matrix_reference,
     assemble_vector,
+    assemble_vector_reference,
 )
 from dolfinx_meshfree.physics.elastic import (
     elasticity_tangent,
@@ -78,6 +79,7 @@ def test_poisson_matrix_and_vector(cell, degree):
     assert rel(assemble_matrix(op, op, a), K_ref) <= 1e-12
     assert rel(assemble_matrix_reference(op, op, a), K_ref) <= 1e-12
     assert relv(assemble_vector(op, f), b_ref) <= 1e-12
+    assert relv(assemble_vector_reference(op, f), b_ref) <= 1e-12
 
 
 def eps(u):
