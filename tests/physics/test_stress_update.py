@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.physics.stress_update import RATES, update_stress
@@ -114,3 +116,48 @@ def test_consistent_tangent_in_plastic_steps_of_drucker_prager(rate):
             hm[:, k, m] -= eps
             A_fd[..., k, m] = (P(hp) - P(hm)) / (2 * eps)
     assert np.abs(up.A[..., :d, :d] - A_fd).max() < 1e-6 * np.abs(A_fd).max()
+
+
+def _rot(axis, angle):
+    a = np.asarray(axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+_vec = st.lists(st.floats(-1, 1), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) > 0.1)
+
+
+@settings(max_examples=25, deadline=None)
+@given(axis=_vec, angle=st.floats(-3.0, 3.0), seed=st.integers(0, 10_000))
+def test_rigid_increment_rotates_the_stress(axis, angle, seed):
+    """Incremental objectivity [HUG 80b]: F = Q F_n with Q a rotation gives Q sigma_n Q^T."""
+    rng = np.random.default_rng(seed)
+    F_n = np.eye(3) + 0.2 * rng.standard_normal((1, 3, 3))
+    assume(np.linalg.det(F_n[0]) > 0.2)
+    s = rng.standard_normal((1, 3, 3))
+    s = s + s.transpose(0, 2, 1)
+    Q = _rot(axis, angle)
+    for rate in ("hughes-winget", "green-naghdi", "ul-plain", "tl-incremental"):
+        up = update_stress(F_n - np.eye(3), Q @ F_n - np.eye(3), s, {}, Hooke(10.0, 0.3), rate)
+        assert np.allclose(up.sigma, Q @ s @ Q.T, atol=1e-10), rate
+
+
+@settings(max_examples=25, deadline=None)
+@given(axis=_vec, a0=st.floats(-3.0, 3.0), a1=st.floats(-3.0, 3.0), seed=st.integers(0, 10_000))
+def test_frame_indifference_of_ul_plain_and_tl(axis, a0, a1, seed):
+    """Superposed rotations Q_n, Q on F_n, F: sigma* = Q sigma Q^T (exact for these two)."""
+    rng = np.random.default_rng(seed)
+    F_n = np.eye(3) + 0.2 * rng.standard_normal((1, 3, 3))
+    F = F_n + 0.1 * rng.standard_normal((1, 3, 3))
+    assume(min(np.linalg.det(F_n[0]), np.linalg.det(F[0])) > 0.2)
+    s = rng.standard_normal((1, 3, 3))
+    s = s + s.transpose(0, 2, 1)
+    Q_n, Q = _rot(axis, a0), _rot(axis[::-1], a1)
+    law = Hooke(10.0, 0.3)
+    for rate in ("ul-plain", "tl-incremental"):
+        ref = update_stress(F_n - np.eye(3), F - np.eye(3), s, {}, law, rate)
+        rot = update_stress(
+            Q_n @ F_n - np.eye(3), Q @ F - np.eye(3), Q_n @ s @ Q_n.T, {}, law, rate
+        )
+        assert np.allclose(rot.sigma, Q @ ref.sigma @ Q.T, atol=1e-9), rate
