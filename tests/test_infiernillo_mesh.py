@@ -25,7 +25,7 @@ MSH = Path(__file__).resolve().parents[1] / "meshes" / "infiernillo.msh"
 
 
 def _gmsh_counts(**kwargs):
-    """(nodes, {gmsh element type: count}, min corner cross product / area) from gmsh."""
+    """(nodes, {gmsh element type: count}, min sine of a corner angle) from gmsh."""
     import gmsh
 
     gmsh.initialize(interruptible=False)
@@ -46,7 +46,8 @@ def _gmsh_counts(**kwargs):
             e_next = np.roll(p, -1, axis=1) - p
             e_prev = p - np.roll(p, 1, axis=1)
             cross = e_prev[..., 0] * e_next[..., 1] - e_prev[..., 1] * e_next[..., 0]
-            worst = min(worst, float(cross.min()))  # > 0 at every corner: convex, CCW
+            norm = np.linalg.norm(e_prev, axis=2) * np.linalg.norm(e_next, axis=2)
+            worst = min(worst, float((cross / norm).min()))  # sin(corner angle) > 0: convex
         return len(tags), counts, worst
     finally:
         gmsh.finalize()
@@ -70,7 +71,7 @@ def test_quadrilateral_mesh_all_quad_and_valid():
     for h in (level_mesh_size(0), level_mesh_size(1), 9.0):
         _, counts, worst = _gmsh_counts(cell="quadrilateral", mesh_size=h)
         assert set(counts) == {3}, f"triangles left at mesh_size={h}: {counts}"
-        assert worst > 0, f"non-convex or inverted quadrilateral at mesh_size={h}"
+        assert worst > 0.05, f"non-convex, inverted or degenerate cell at mesh_size={h}"
 
 
 def test_finer_level_has_about_four_times_the_cells():

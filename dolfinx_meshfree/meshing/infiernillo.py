@@ -40,15 +40,18 @@ the mesh is conforming. Every curve gets ``max(1, round(length / h))`` segments.
 Cells (``cell``):
 
 * ``"triangle"``: Frontal-Delaunay triangles of size ``mesh_size``.
-* ``"mixed"``: Frontal-Delaunay-for-quads triangles recombined by Blossom: quad-dominant, with
-  a few triangles left, like the thesis's 311 quadrilaterals + 78 triangles. gmsh writes it
-  fine; dolfinx 0.11 can build a mixed-topology mesh but gives no cell or facet tags for it,
-  so use it through ``write_msh`` only.
-* ``"quadrilateral"``: the same Blossom recombination at size ``2 * mesh_size`` followed by one
-  uniform subdivision (``Mesh.SubdivisionAlgorithm = 1``: each quadrilateral into 4, each
-  left-over triangle into 3). The result is all-quadrilateral by construction, with edge length
-  about ``mesh_size``. Blossom alone leaves isolated triangles on this geometry at every size
-  tried (8 % of the cells), hence the subdivision.
+* ``"mixed"``: Frontal-Delaunay triangles recombined by Blossom: quad-dominant with about 20 %
+  triangles left, like the thesis's 311 quadrilaterals + 78 triangles. gmsh writes it fine
+  (``write_msh``), but ``meshing.build`` fails on it: dolfinx 0.11 builds mixed-topology
+  meshes without cell or facet tags and ``TaggedMesh`` needs a single cell type.
+* ``"quadrilateral"``: Frontal-Delaunay-for-quads triangles recombined by Blossom at size
+  ``2 * mesh_size``, then one uniform subdivision (``Mesh.SubdivisionAlgorithm = 1``: each
+  quadrilateral into 4, each left-over triangle into 3), then 5 Laplace smoothing passes.
+  The result is all-quadrilateral by construction, with edge length about ``mesh_size``.
+  Blossom alone leaves isolated triangles on this geometry at every size tried (about 8 % of
+  the cells), hence the subdivision. The transition strips are 2 cells across; the worst cells
+  (min scaled Jacobian 0.07 at the default size, 0.15 / 0.25 at levels 1 / 2) are the thin
+  ones under the 2 m crest layer.
 
 ``mesh_size=None`` selects :data:`DEFAULT_MESH_SIZE` for the cell type, calibrated to the
 thesis's 384 nodes (Fig. 4.31). An all-quadrilateral mesh with that many nodes has about 330
@@ -399,3 +402,7 @@ def _mesh(gmsh, h: float, cell: str) -> None:
     gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 1)  # Blossom
     gmsh.option.setNumber("Mesh.SubdivisionAlgorithm", 1 if cell == "quadrilateral" else 0)
     gmsh.model.mesh.generate(2)
+    if cell == "quadrilateral":
+        # smooth the subdivided mesh (surface nodes only; curve nodes stay on their lines):
+        # raises the worst scaled Jacobian at the default size from 0.04 to 0.07
+        gmsh.model.mesh.optimize("Laplace2D", niter=5)
