@@ -30,6 +30,21 @@ Rates (``rate=``):
   ``S'_n = J_n F_n^-1 sigma'_n F_n^-T``, ``S' = law(S'_n, E - E_n)``, ``P' = F S'``. With Hooke this
   is St Venant-Kirchhoff (see the Sidoroff caveat, L8760-8767).
 
+Measured behaviour (tests/physics/test_material_point.py, E = 250 kPa, nu = 0):
+
+* rigid full turn in 50 steps, stress-free: every finite rate stays at round-off (<= 1e-15 E);
+  ``"small"`` does not (rotation read as strain).
+* rigid turn with a pre-stress: hughes-winget, green-naghdi, ul-plain and tl-incremental rotate
+  it exactly; the explicit first-order rotation of (3.54) (``"jaumann"``) is not
+  norm-preserving and amplifies the pre-stress ~4.3x over a turn at 7.2 deg/step (first-order
+  convergent: 17 % error at 400 steps/turn). Prefer ``"hughes-winget"`` when large rotations
+  meet large initial stresses (e.g. gravity).
+* biaxial / isochoric: jaumann and ul-plain converge at first order, hughes-winget and
+  green-naghdi at second order; simple shear: jaumann -> mu sin(gamma) (oscillates),
+  green-naghdi -> Dienes's monotone solution.
+* hughes-winget and green-naghdi need a rotation increment below 180 deg per step (Cayley
+  transform, F_n + F invertible).
+
 Tangent note: the laws return ``T = d sigma / d d_eps`` at fixed start stress, but the rotated
 start stress of the objective rates depends on Grad u too. The chain rule needs
 ``d sigma / d sigma_start``: when the law exposes a constant elastic tensor ``law.C``
