@@ -4,9 +4,12 @@ u^h(x) = sum_I phi_I(x) [d_I + sum_k L_Ik(x) d_Ik], with phi_I the EFGM function
 ``basis_order`` and L_I the monomials of total degree basis_order+1 .. ``hp_order`` (so that
 m_I = (hp_order+1)(hp_order+2)/2 - m in 2D, (1.20)).
 
-Deviation: we write L_Ik in the node-centred, scaled coordinates ((x - x_I)/h_I)^alpha
-instead of the global monomials of Fig. 1.5; this keeps the extra DOFs O(1) and well
-conditioned.  The enriched space reproduces all polynomials of degree <= hp_order.  As the
+L_Ik are the global monomials of Fig. 1.5 written in a centred, scaled frame,
+((x - x_c)/H)^alpha with x_c the centre and H the half-extent of the node set's bounding box
+(for conditioning).  The shift only adds terms of degree <= basis_order, which the primary
+DOFs d_I reproduce, so the enriched space contains every polynomial of degree <= hp_order.
+(Node-centred monomials ((x - x_I)/h_I)^alpha would not: the dropped low-degree terms then
+have node-dependent coefficients.)  As the
 literature warns (and the thesis does not discuss), PU times polynomials can be linearly
 dependent, so a stiffness matrix built on these DOFs may be singular.
 
@@ -26,7 +29,7 @@ from dolfinx_meshfree.meshfree.neighbors import Neighbors
 if TYPE_CHECKING:
     from dolfinx_meshfree.meshfree.api import MeshfreeSettings
 
-__all__ = ["METHODS", "hpclouds", "secondary_exponents"]
+__all__ = ["METHODS", "hpclouds", "secondary_exponents", "secondary_frame"]
 
 Array = npt.NDArray[np.float64]
 
@@ -34,6 +37,12 @@ Array = npt.NDArray[np.float64]
 def secondary_exponents(order: int, hp_order: int, d: int) -> npt.NDArray[np.int64]:
     """Exponents of the secondary basis L_I: degrees order+1 .. hp_order, shape (m_I, d)."""
     return exponents(hp_order, d)[exponents(order, d).shape[0] :]
+
+
+def secondary_frame(nodes: Array) -> tuple[Array, float]:
+    """Centre x_c (d,) and half-extent H of the nodes' bounding box for L_I."""
+    lo, hi = nodes.min(axis=0), nodes.max(axis=0)
+    return 0.5 * (lo + hi), float(max(0.5 * np.max(hi - lo), np.finfo(float).tiny))
 
 
 def hpclouds(
@@ -45,12 +54,12 @@ def hpclouds(
         phi (nb, m, p), dphi (nb, m, p, d) with p = 1 + m_I, and the MLS condition (nb,).
     """
     phi, dphi, cond = efgm(points, nodes, nbr, radii, settings)
-    h = radii[nbr.safe_index]
-    h = h if h.ndim == 3 else h[..., None]  # (nb, m, 1 | d)
-    y = np.where(nbr.mask[..., None], (points[:, None, :] - nodes[nbr.safe_index]) / h, 0.0)
-    L, dLy = basis(y, settings.hp_order)
+    centre, half = secondary_frame(nodes)
+    L, dLy = basis((points - centre) / half, settings.hp_order)  # (nb, k), (nb, k, d)
     k0 = exponents(settings.basis_order, points.shape[1]).shape[0]
-    L, dL = L[..., k0:], dLy[..., k0:, :] / h[..., None, :]
+    shape = phi.shape + (L.shape[1] - k0,)
+    L = np.broadcast_to(L[:, None, k0:], shape)
+    dL = np.broadcast_to((dLy[:, None, k0:, :] / half), shape + (points.shape[1],))
     one = np.ones(phi.shape + (1,))
     Lfull = np.concatenate([one, L], axis=-1)  # (nb, m, p)
     dLfull = np.concatenate([np.zeros(dphi.shape[:2] + (1, dphi.shape[2])), dL], axis=2)
