@@ -327,9 +327,9 @@ def mlsrbf(
     for i in range(d):  # d <= 3: (1.61) M V_,i = p_,i - M_,i V ; (1.62)
         dm_v = np.einsum("qm,qmi,qmj,qj->qi", dw[..., i], pm, pm, v)
         vi = np.einsum("qij,qj->qi", minv, p0[..., 1 + i] - dm_v)
-        dphi[..., i] = w * np.einsum("qmi,qi->qm", pm, vi) + dw[..., i] * (pm @ v[..., None])[
-            ..., 0
-        ]
+        dphi[..., i] = (
+            w * np.einsum("qmi,qi->qm", pm, vi) + dw[..., i] * (pm @ v[..., None])[..., 0]
+        )
     return phi, dphi, cond
 
 
