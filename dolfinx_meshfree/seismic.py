@@ -31,6 +31,7 @@ __all__ = [
     "G",
     "Record",
     "VERTICAL_SCALES",
+    "arias_intensity",
     "base_motion",
     "baseline_correct",
     "fourier_spectrum",
@@ -42,6 +43,7 @@ __all__ = [
     "saragoni_hart",
     "sdof_response",
     "shipped_record",
+    "significant_duration",
     "synthetic_infiernillo",
     "write_record",
     "write_synthetic_csv",
@@ -130,7 +132,9 @@ def load_record(
     try:
         data = np.array([[float(v) for v in r] for _, r in rows])
     except ValueError as exc:
-        raise InputError(f"record {path}: {exc}; the file must hold numbers 't a'") from None
+        raise InputError(
+            f"record {path}: {exc}; the file must hold numbers 't a' (start header lines with '#')"
+        ) from None
     finite = np.isfinite(data).all(axis=1)
     if not finite.all():
         k = int(np.flatnonzero(~finite)[0])
@@ -301,6 +305,20 @@ def _integrate(a: Array, dt: float) -> tuple[Array, Array]:
 def integrate(record: Record) -> tuple[Array, Array]:
     """Ground velocity [m/s] and displacement [m] (n,) from rest, exact for piecewise-linear a."""
     return _integrate(record.a, record.dt)
+
+
+def arias_intensity(record: Record) -> Array:
+    """Cumulative Arias intensity I_A(t) = pi / (2 g) int_0^t a^2 dt' (n,) [m/s], trapezoidal."""
+    a2 = record.a**2
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * record.dt * (a2[1:] + a2[:-1]))])
+    return np.pi / (2.0 * G) * cum
+
+
+def significant_duration(record: Record, lo: float = 0.05, hi: float = 0.95) -> float:
+    """Time [s] between ``lo`` and ``hi`` fractions of the final Arias intensity (D5-95)."""
+    ia = arias_intensity(record)
+    t_lo, t_hi = np.interp([lo * ia[-1], hi * ia[-1]], ia, record.t)
+    return float(t_hi - t_lo)
 
 
 def sdof_response(a: Array, dt: float, periods: Array, damping: float = 0.05) -> Array:

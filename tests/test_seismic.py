@@ -152,3 +152,17 @@ def test_loader_errors(tmp_path, text, unit, match):
 def test_loader_missing_file(tmp_path):
     with pytest.raises(InputError, match="not found"):
         seismic.load_record(tmp_path / "nope.csv", "g")
+
+
+def test_arias_and_significant_duration():
+    dt = 0.01
+    t = dt * np.arange(1001)
+    a = np.where((t >= 2) & (t <= 8), 1.0, 0.0)  # box of unit acceleration, 6 s long
+    r = seismic.Record(t, a)
+    assert seismic.arias_intensity(r)[-1] == pytest.approx(np.pi / (2 * G) * 6.0, rel=1e-2)
+    assert seismic.significant_duration(r) == pytest.approx(0.9 * 6.0, rel=1e-2)
+
+
+def test_shipped_strong_part(shipped):
+    # reference note §4.4: strong part about 10-15 s within 20 s
+    assert 6.0 <= seismic.significant_duration(shipped) <= 15.0
