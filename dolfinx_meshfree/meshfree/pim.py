@@ -20,16 +20,22 @@ singular** (condition > ``max_condition``); without a remedy the point is report
 condition number and the dispatcher raises SingularMomentError:
 
 * ``"rpim"``: switch to RPIM at that point (all its neighbours, ``settings.kernel`` if it is an
-  RBF, else MQ, the thesis's best choice; augmentation ``rbf_augment``).
+  RBF, else MQ, the thesis's best choice), augmented with the PIM basis (``basis_order``) so
+  that the remedy keeps the reproduction order (``rbf_augment`` for the ``pascal`` basis).
 * ``"perturb"``: move each selected node I by d_I = eps * min_J ||x_I - x_J|| (2.20) in a
   random direction (one seeded unit vector per node, so the result does not depend on
   batching).  P is built on the moved nodes, so the functions interpolate and reproduce span(p)
-  *at the moved positions*: linear reproduction at the true nodes is lost to O(eps h) -- the
-  thesis's "very sensitive to eps".
+  *at the moved positions* only.  On an exactly singular layout the defect at the true nodes
+  does **not** vanish as eps -> 0 (the coefficient of the offending monomial grows like 1/eps
+  while the move shrinks like eps; cond(P) ~ 1/eps): tests/meshfree/test_pim.py measures an
+  O(1) linear-reproduction defect on the P5 corners -- the thesis's "very sensitive to eps",
+  and why it found rotation better.
 * ``"rotate"``: build P in axes rotated about the evaluation point (random seeded angles, up to
   8 tries, the first that gives a regular P is kept); derivatives through the rotation.  It can
   only help incomplete (``pascal``) bases: a complete basis spans a rotation-invariant space, so
-  e.g. collinear nodes stay singular, and 1D has no rotation.
+  e.g. collinear nodes stay singular, and 1D has no rotation.  Even then it may fail at every
+  angle (3 x 3 grid nodes with the 9 Pascal terms: a product of three grid lines of each
+  family combines into a cubic without the y^3 term that vanishes at all 9 nodes).
 * ``"mta"``: matrix triangularisation algorithm (Tabl. 2.2, as rebuilt in the digest): Gaussian
   elimination of P (rows = all neighbours by distance, columns = monomials in Pascal order) with
   threshold pivoting that prefers near nodes; a column whose pivot vanishes is deleted (that
@@ -235,9 +241,10 @@ def pim(
         if remedy == "rpim":
             name = settings.kernel if settings.kernel in RBF_KERNELS else "mq"
             sub = Neighbors(index=nbr.index[b], mask=nbr.mask[b])
+            aug = settings.basis_order if settings.pim_basis == "complete" else settings.rbf_augment
             ph, dph, cb = rpim_local(
                 points[b], nodes, sub, radii, get_kernel(name, settings, dim=d),
-                name in COMPACT_RBFS, settings.rbf_augment,
+                name in COMPACT_RBFS, aug,
             )  # fmt: skip
             ob = order[b]  # RPIM works in neighbour-slot order; go to sorted-slot order
             phi_s[b] = np.take_along_axis(ph, ob, 1)
