@@ -134,7 +134,7 @@ class MeshfreeSettings:
     pim_epsilon: float = 0.1  # random node displacement factor (2.20)
     seed: int = 0  # random generator seed (PIM remedies)
     pim_basis: Literal["complete", "pascal"] = "complete"  # basis_order on m nearest | m = N_xi
-    cpum_ratio: float = 0.5  # C-PUM Shepard and star radius / support radius (see cpum.py)
+    cpum_ratio: float = 0.35  # C-PUM Shepard radius / support radius (see cpum.py)
     cpum_alpha: Literal["thesis", "minnorm"] = "thesis"  # extra star coefficients (1.151) | lsq
     cpum_scale: Literal["star", "pair"] = "star"  # one scale per star | |x_J - x_I| (1.145)
 
