@@ -384,16 +384,20 @@ def shape_functions(
         radii = enlarge_to_cover(nodes, points[bad], radii, k + d + 2 * attempt)
     ndof = nodes.shape[0] * ndpn
     nq = points.shape[0]
+    # rows come out grouped by point and, within a row, in neighbour-slot (node index) order,
+    # so the CSR arrays are built directly (no COO sort)
     r, c = np.concatenate(rows), np.concatenate(cols)
+    indptr = np.zeros(nq + 1, np.int64)
+    np.cumsum(np.bincount(r, minlength=nq), out=indptr[1:])
 
     def csr(v: Array) -> sp.csr_array:
-        return sp.csr_array(sp.coo_array((v, (r, c)), shape=(nq, ndof)).tocsr())
+        return sp.csr_array((v, c, indptr), shape=(nq, ndof))
 
     phi = csr(np.concatenate(vals))
     dphi: tuple[sp.csr_array, ...] = ()
     if gradient:
         dv = np.concatenate(dvals)
-        dphi = tuple(csr(dv[:, j]) for j in range(d))
+        dphi = tuple(csr(np.ascontiguousarray(dv[:, j])) for j in range(d))
     return ShapeFunctions(phi=phi, dphi=dphi, ndof=ndof, neighbor_count=counts, condition=cond)
 
 

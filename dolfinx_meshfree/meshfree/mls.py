@@ -43,6 +43,7 @@ __all__ = [
     "moment_terms",
     "shepard",
     "solve_moments",
+    "weighted_moments",
     "weights",
     "window_kernel",
 ]
@@ -87,16 +88,27 @@ def basis(y: Array, order: int) -> tuple[Array, Array]:
     d = y.shape[-1]
     e = exponents(order, d)
     k = e.shape[0]
-    # powers[..., j, n] = y_j^n for n = 0..order (no 0**-1 issue)
-    powers = y[..., None] ** np.arange(order + 1)
-    cols = powers[..., np.arange(d)[None, :], e]  # (..., k, d): y_j^{e_ij}
-    p = np.prod(cols, axis=-1)
-    dp = np.zeros(y.shape[:-1] + (k, d))
-    for j in range(d):  # d <= 3
-        ej = e[:, j]
-        lower = powers[..., j, np.maximum(ej - 1, 0)] * ej  # e y^{e-1}
-        others = np.prod(np.delete(cols, j, axis=-1), axis=-1) if d > 1 else 1.0
-        dp[..., j] = lower * others
+    lead = y.shape[:-1]
+    # powers[j][n] = y_j^n, built by multiplication (loops over d <= 3 and n <= order)
+    one = np.ones(lead)
+    powers = [[one] for _ in range(d)]
+    for j in range(d):
+        for _ in range(order):
+            powers[j].append(powers[j][-1] * y[..., j])
+    p = np.empty(lead + (k,))
+    dp = np.zeros(lead + (k, d))
+    for i, ei in enumerate(e):  # basis terms: a small fixed axis (k <= 35)
+        nz = [j for j in range(d) if ei[j]]
+        term = one
+        for j in nz:
+            term = term * powers[j][ei[j]]
+        p[..., i] = term
+        for j in nz:
+            g = ei[j] * powers[j][ei[j] - 1]
+            for l in nz:
+                if l != j:
+                    g = g * powers[l][ei[l]]
+            dp[..., i, j] = g
     return p, dp
 
 
@@ -249,10 +261,21 @@ def moment_terms(
     d = points.shape[1]
     y = np.where(nbr.mask[..., None], nodes[nbr.safe_index] - points[:, None, :], 0.0)
     P, _ = basis(y, order)
-    M = np.einsum("qm,qmi,qmj->qij", w, P, P)
-    dM = np.einsum("qmd,qmi,qmj->qdij", dw, P, P)
+    M, dM = weighted_moments(P, w, dw)
     p0, dp0 = basis(np.zeros((1, d)), order)
     return P, M, dM, p0[0], dp0[0]
+
+
+def weighted_moments(P: Array, w: Array, dw: Array) -> tuple[Array, Array]:
+    """M = sum_I W_I P_I P_I^T (nb, k, k) and sum_I W_{I,j} P_I P_I^T (nb, d, k, k).
+
+    One outer-product tensor (nb, m, k*k) contracted by batched matmul with w and dw.
+    """
+    nb, m, k = P.shape
+    PP = (P[..., :, None] * P[..., None, :]).reshape(nb, m, k * k)
+    M = np.matmul(w[:, None, :], PP).reshape(nb, k, k)
+    dM = np.matmul(dw.transpose(0, 2, 1), PP).reshape(nb, -1, k, k)
+    return M, dM
 
 
 def efgm(
@@ -270,11 +293,12 @@ def efgm(
     Minv, cond = solve_moments(M)
     b = w[..., None] * P  # (nb, m, k)
     V = Minv @ p0  # (nb, k)
-    phi = np.einsum("qmi,qi->qm", b, V)
+    PV = np.matmul(P, V[..., None])  # (nb, m, 1) = p(x_I)^T V
+    phi = w * PV[..., 0]
     if settings.derivatives == "fast":
-        rhs = dp0.T[None] - np.einsum("qdij,qj->qdi", dM, V)  # (1.61)
-        Vd = np.einsum("qij,qdj->qdi", Minv, rhs)
-        dphi = np.einsum("qmi,qdi->qmd", b, Vd) + dw * (P @ V[..., None])  # (1.62)
+        rhs = dp0.T[None] - np.matmul(dM, V[:, None, :, None])[..., 0]  # (1.61): (nb, d, k)
+        Vd = np.matmul(rhs, Minv.transpose(0, 2, 1))  # rows: M^-1 rhs_i
+        dphi = np.matmul(b, Vd.transpose(0, 2, 1)) + dw * PV  # (1.62)
     else:
         dMinv = -np.einsum("qij,qdjk,qkl->qdil", Minv, dM, Minv)  # (1.56)
         dphi = (

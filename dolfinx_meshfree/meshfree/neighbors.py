@@ -29,8 +29,8 @@ class Neighbors:
     """Padded neighbour lists of a batch of evaluation points.
 
     Attributes:
-        index: Node indices, shape (nq, m), int64, -1 in padded slots.  Within a row the nodes
-            are sorted by increasing index.
+        index: Node indices, shape (nq, m), int64, -1 in padded slots.  Used slots come
+            first in each row, sorted by increasing node index.
         mask: True in used slots, shape (nq, m), bool.
     """
 

@@ -22,6 +22,7 @@ from dolfinx_meshfree.meshfree.mls import (
     basis,
     modified_weights,
     solve_moments,
+    weighted_moments,
     weights,
     window_kernel,
 )
@@ -65,9 +66,10 @@ def corrected_moments(
     P, dPz = basis(z, order)
     s = np.asarray(scale, float)
     dP = dPz / (s[:, None, None, None] if s.ndim else s)
-    M = np.einsum("qm,qmi,qmj->qij", w, P, P)
-    PdP = np.einsum("qm,qmid,qmj->qdij", w, dP, P)
-    dM = PdP + PdP.transpose(0, 1, 3, 2) + np.einsum("qmd,qmi,qmj->qdij", dw, P, P)
+    M, dMw = weighted_moments(P, w, dw)
+    A = w[..., None] * P  # (nb, m, k)
+    PdP = np.matmul(dP.transpose(0, 3, 2, 1), A[:, None])  # (nb, d, k, k)
+    dM = PdP + PdP.transpose(0, 1, 3, 2) + dMw
     return P, dP, M, dM
 
 
@@ -86,19 +88,20 @@ def derivative_coefficients(
     Returns:
         b (nb, k) and db (nb, d, k).
     """
-    b = Minv @ rhs if rhs.ndim == 1 else np.einsum("qij,qj->qi", Minv, rhs)
-    r = -np.einsum("qdij,qj->qdi", dM, b)
+    b = Minv @ rhs if rhs.ndim == 1 else np.matmul(Minv, rhs[..., None])[..., 0]
+    r = -np.matmul(dM, b[:, None, :, None])[..., 0]  # (nb, d, k)
     if drhs is not None:
         r = r + drhs
-    return b, np.einsum("qij,qdj->qdi", Minv, r)
+    return b, np.matmul(r, Minv.transpose(0, 2, 1))
 
 
 def _rk_shape(
     P: Array, dP: Array, w: Array, dw: Array, b: Array, db: Array
 ) -> tuple[Array, Array]:
     """phi_I = C_I W_I with C_I = p^T(z_I) b and its gradient, (1.100)-(1.102)."""
-    C = np.einsum("qmi,qi->qm", P, b)
-    dC = np.einsum("qmid,qi->qmd", dP, b) + np.einsum("qmi,qdi->qmd", P, db)
+    C = np.matmul(P, b[..., None])[..., 0]  # (nb, m)
+    dC = np.matmul(dP.transpose(0, 1, 3, 2), b[:, None, :, None])[..., 0]  # (nb, m, d)
+    dC += np.matmul(P, db.transpose(0, 2, 1))
     return C * w, dC * w[..., None] + C[..., None] * dw
 
 
