@@ -1,4 +1,4 @@
-"""Consolidation column with the pointwise u-p forms: 1D Taylor-Hood FE vs the Terzaghi series.
+"""Columns from the pointwise u-p forms: 1D FE vs Terzaghi, and the drained dynamic column.
 
 A plane-strain column (u = (0, u_y(y)), base at y = 0 fixed and impermeable, top y = H drained
 and loaded by a total traction -P) assembled in a few lines from :func:`momentum_forms` and
@@ -13,16 +13,23 @@ from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.physics import closed_forms as cf
 from dolfinx_meshfree.physics.biot import BiotParameters, mass_forms, momentum_forms
 from dolfinx_meshfree.physics.stress_update import update_stress
-from dolfinx_meshfree.solvers.newmark import Newmark, gn11_correct, gn11_predict
+from dolfinx_meshfree.solvers.newmark import (
+    Newmark,
+    gn11_correct,
+    gn11_predict,
+    gn22_correct,
+    gn22_predict,
+    tangent_coefficients,
+)
 
 H, E, NU, N0, BETA_W, K_HAT = 30.0, 30e6, 0.2, 0.3, 4.5e-10, 1e-6  # K^ read as k/mu
 
 
-def _operators(n_el):
+def _operators(n_el, height=H):
     """P2 (u) and P1 (p) values/derivatives at 3 Gauss points per element, with dof maps."""
     xg, wg = np.polynomial.legendre.leggauss(3)
     s = 0.5 * (xg + 1)  # reference coordinate in [0, 1]
-    h = H / n_el
+    h = height / n_el
     y = (np.arange(n_el)[:, None] + s[None, :]) * h  # (n_el, 3)
     w = np.broadcast_to(0.5 * wg * h, y.shape).ravel()
     n2 = np.stack([(1 - s) * (1 - 2 * s), 4 * s * (1 - s), s * (2 * s - 1)], axis=1)
@@ -168,3 +175,60 @@ def test_finite_strain_column_dissipates_faster_with_quadratic_newton():
     r = np.array([res for k, it, res in newton if k == 0])
     assert 2 <= len(r) <= 6 and r[-1] <= 1e-10
     assert r[2] < 10 * r[1] ** 2 / r[0]
+
+
+def test_drained_dynamic_column_period():
+    """Thesis §4.3.1.1: drained elastic column, step load at the top, Newmark (1/4, 1/2),
+    dt = 0.01 s. The top displacement oscillates about P H / M with period 4 H / c."""
+    Hd, Ed, nud, rho, P, dt, n_el = 10.0, 1e6, 0.4, 1820.0, 200.0, 0.01, 20
+    y, w, (n2, d2, du_), _ = _operators(n_el, Hd)
+    nu_, nq, nqe = 2 * n_el + 1, y.size, n2.shape[0]
+    law, scheme = Hooke(Ed, nud), Newmark(0.25, 0.5)
+    params = BiotParameters(rho=rho, gravity=(0.0, 0.0))
+    co = tangent_coefficients(dt, scheme)
+    free = np.arange(1, nu_)
+
+    def grad2(e_yy):
+        g = np.zeros((nq, 2, 2))
+        g[:, 1, 1] = e_yy
+        return g
+
+    def at(U, basis):
+        return np.einsum("qa,ea->eq", basis, U[du_]).ravel()
+
+    U, V, A = np.zeros(nu_), np.zeros(nu_), np.zeros(nu_)
+    sigma_n = np.zeros((nq, 3, 3))
+    top = []
+    for _ in range(300):
+        Ut, Vt = gn22_predict(U, V, A, dt)
+        U_new = Ut.copy()
+        for _it in range(3):
+            V_new, A_new = gn22_correct(U_new, Ut, Vt, A, dt, scheme)
+            st = update_stress(grad2(at(U, d2)), grad2(at(U_new, d2)), sigma_n, {}, law, "small")
+            accel = np.stack([0 * y, at(A_new, n2)], axis=1)
+            mom = momentum_forms(st, params, accel=accel, c_mass=co.mass, finite=False)
+            f0 = (mom.f0[:, 1] * w).reshape(-1, nqe)
+            f1 = (mom.f1[:, 1, 1] * w).reshape(-1, nqe)
+            R = _scatter(nu_, du_, f0[:, :, None] * n2[None] + f1[:, :, None] * d2[None])
+            R[-1] -= -P
+            a0 = (mom.du.d0[:, 1, 1] * w).reshape(-1, nqe)
+            a1 = (mom.du.d1g[:, 1, 1, 1, 1] * w).reshape(-1, nqe)
+            Ke = np.einsum("eq,qa,qb->eab", a0, n2, n2) + np.einsum("eq,qa,qb->eab", a1, d2, d2)
+            K = np.zeros((nu_, nu_))
+            np.add.at(K, (du_[:, :, None], du_[:, None, :]), Ke)
+            if np.abs(R[free]).max() <= 1e-9 * P:
+                break
+            U_new[free] -= np.linalg.solve(K[np.ix_(free, free)], R[free])
+        V, A = gn22_correct(U_new, Ut, Vt, A, dt, scheme)
+        U, sigma_n = U_new, st.sigma
+        top.append(U[-1])
+    top = np.array(top)
+    M = Ed * (1 - nud) / ((1 + nud) * (1 - 2 * nud))
+    u_static, T = -P * Hd / M, 4 * Hd / np.sqrt(M / rho)  # compression: downward
+    t = dt * np.arange(1, top.size + 1)
+    x = top - u_static
+    i = np.flatnonzero(np.sign(x[:-1]) != np.sign(x[1:]))
+    tz = t[i] + x[i] / (x[i] - x[i + 1]) * dt
+    period = 2 * np.mean(np.diff(tz))
+    assert abs(period / T - 1) < 0.02
+    assert abs(top.min() / (2 * u_static) - 1) < 0.1  # undamped step response peaks at 2x
