@@ -20,10 +20,14 @@ h_J = ||x_J - x_I|| (1.145), exact for the linear basis only; ``"star"`` uses on
 (pitfall 11).  Interpolating: phi_K(x_L) = delta_KL, since C^(L)(x_L) = 0.
 
 **Supports (a choice the thesis leaves open).** phi_K is non-zero wherever some phi~_I with
-K in star(I) is, so the Shepard window and the star of node I use the radius
-rho_I = ``cpum_ratio`` * h_I (default 1/2), star(I) = nodes within rho_I of x_I.  With equal
-radii every node that contributes at x is then within h of x, i.e. in x's neighbour list; if
-not (very uneven radii), a MeshfreeError says so.  ``basis_order`` is the order reproduced.
+K in star(I) is, so it must be in the neighbour list there.  The Shepard window of node I has
+radius rho_I = ``cpum_ratio`` * h_I (default 0.35; the smallest half-width for rectangular
+supports), and star(I) is the set of nodes J != I with ||x_J - x_I|| + rho_I <= h_J, which
+guarantees exactly that.  A smaller ratio gives larger stars (needed for ``basis_order=2``: a
+star must hold m - 1 nodes in general position, e.g. not only the 4 axis neighbours of a grid
+node, on which xy vanishes) but narrower Shepard windows, which must still cover every point.
+``basis_order`` is the order reproduced.  cond is inf at points whose stars are degenerate or
+that no Shepard window covers.
 """
 
 from __future__ import annotations
@@ -96,19 +100,33 @@ class StarCoefficients:
     cond: Array
 
 
-def _stars(nodes: Array, which: IntArray, rho: Array) -> tuple[IntArray, Array]:
-    """Nodes within rho_I of x_I (I excluded), sorted by distance: (index (nu, ns), dist)."""
+def _stars(nodes: Array, which: IntArray, rho: Array, hmin: Array) -> tuple[IntArray, Array]:
+    """Stars: nodes J != I with ||x_J - x_I|| + rho_I <= h_J, sorted by distance.
+
+    The condition guarantees that J's support contains the whole Shepard support of I, so J is
+    in the neighbour list of every point where phi~_I acts.
+
+    Args:
+        nodes: All nodes (N, d).
+        which: Nodes whose stars are wanted (nu,).
+        rho: Shepard radius of every node (N,).
+        hmin: Smallest support half-width of every node (N,).
+
+    Returns:
+        Star indices (nu, ns), -1 padded, and distances (inf padded).
+    """
     tree = cKDTree(nodes)
     n = nodes.shape[0]
     k = min(n, 16)
-    rmax = float(rho[which].max())
+    bound = float(hmin.max())
     while True:  # grow k until every star is complete (a few passes, vectorised over nodes)
-        dist, idx = tree.query(nodes[which], k=k, distance_upper_bound=rmax)
+        dist, idx = tree.query(nodes[which], k=k, distance_upper_bound=bound)
         dist, idx = dist.reshape(which.size, k), idx.reshape(which.size, k)
-        if k == n or not np.any(dist[:, -1] < rho[which]):
+        if k == n or not np.any(dist[:, -1] < bound):
             break
         k = min(n, 2 * k)
-    keep = (dist < rho[which][:, None]) & (idx != which[:, None]) & (idx < n)
+    safe = np.minimum(idx, n - 1)
+    keep = (idx < n) & (idx != which[:, None]) & (dist + rho[which][:, None] <= hmin[safe])
     order = np.argsort(~keep, axis=1, kind="stable")
     idx, dist, keep = (np.take_along_axis(a, order, 1) for a in (idx, dist, keep))
     ns = max(int(keep.sum(axis=1).max(initial=0)), 1)
@@ -116,24 +134,32 @@ def _stars(nodes: Array, which: IntArray, rho: Array) -> tuple[IntArray, Array]:
 
 
 def star_coefficients(
-    nodes: Array, which: IntArray, rho: Array, order: int, alpha_rule: str, scale_rule: str
+    nodes: Array,
+    which: IntArray,
+    rho: Array,
+    hmin: Array,
+    order: int,
+    alpha_rule: str,
+    scale_rule: str,
 ) -> StarCoefficients:
     """Stars and coefficients alpha of nodes ``which``, thesis (1.146)-(1.155).
 
     Args:
         nodes: All nodes, shape (N, d).
         which: Sorted unique node indices whose stars are needed, shape (nu,).
-        rho: Star radius of every node, shape (N,).
+        rho: Shepard radius of every node, shape (N,).
+        hmin: Smallest support half-width of every node, shape (N,) (see :func:`_stars`).
         order: Basis order reproduced (m - 1 = number of non-constant monomials).
         alpha_rule: "thesis" ((1.151) for extra nodes, square solve for m - 1 close nodes) or
             "minnorm" (alpha = P (P^T P)^-1).
-        scale_rule: "star" (h = rho_I) or "pair" (h_J = ||x_J - x_I||, order 1 only).
+        scale_rule: "star" (h = hmin_I, one scale per star) or "pair" (h_J = ||x_J - x_I||,
+            order 1 only).
 
     Returns:
         The star coefficients.
     """
     d = nodes.shape[1]
-    star, dist = _stars(nodes, which, rho)
+    star, dist = _stars(nodes, which, rho, hmin)
     valid = star >= 0
     exps = pascal_exponents(d, complete_size(order, d))[1:]  # drop the constant (1.149)
     k = exps.shape[0]
@@ -187,7 +213,8 @@ def cpum(
     n = nodes.shape[0]
     kernel = get_kernel(settings.kernel, settings, d)
     w0 = float(kernel(np.zeros(1))[0][0])
-    rho = settings.cpum_ratio * (radii if radii.ndim == 1 else radii.max(axis=1))
+    hmin = radii if radii.ndim == 1 else radii.min(axis=1)
+    rho = settings.cpum_ratio * hmin
     idx, mask = nbr.safe_index, nbr.mask
     delta = points[:, None, :] - nodes[idx]  # x - x_I
     dist = np.linalg.norm(delta, axis=-1)
@@ -202,7 +229,7 @@ def cpum(
 
     which = np.unique(idx[act])
     coef = star_coefficients(
-        nodes, which, rho, settings.basis_order, settings.cpum_alpha, settings.cpum_scale
+        nodes, which, rho, hmin, settings.basis_order, settings.cpum_alpha, settings.cpum_scale
     )
     exps = pascal_exponents(d, complete_size(settings.basis_order, d))[1:]
     q, s = np.nonzero(act)  # acting (point, node I) pairs
@@ -231,8 +258,8 @@ def cpum(
         miss = int(np.flatnonzero(~found)[0])
         raise MeshfreeError(
             f"C-PUM: at point {q[pt[miss]]} node {idx[q[pt[miss]], s[pt[miss]]]} acts but its "
-            f"star node {star[pt[miss], t[miss]]} is not among the point's neighbours; lower "
-            f"cpum_ratio (now {settings.cpum_ratio}) or use equal support radii"
+            f"star node {star[pt[miss], t[miss]]} is not among the point's neighbours (the "
+            "stars are built to prevent this; please report it)"
         )
     slot = sort[pos]
     np.add.at(phi, slot, wq[pt] * c[pt, t])
