@@ -10,7 +10,7 @@ import numpy.typing as npt
 from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
 from dolfinx_meshfree.spaces.base import PointOperators
 
-__all__ = ["elastic_error_indicators"]
+__all__ = ["elastic_error_indicators", "scalar_error_indicators"]
 
 Array = npt.NDArray[np.float64]
 
@@ -52,3 +52,19 @@ def elastic_error_indicators(
         np.einsum("qij,ijkl,qkl->q", de, C, de), np.einsum("qij,ijkl,qkl->q", eps, C, eps), w
     )
     return out
+
+
+def scalar_error_indicators(
+    op: PointOperators,
+    x: Array,
+    coefficients: Array,
+    exact_u: Callable[[Array], Array],
+    exact_grad: Callable[[Array], Array],
+) -> dict[str, float]:
+    """Scalar field (Poisson): e_u = relative L2 error, e_energy = relative H1-seminorm error [%]."""
+    uh, gh = op.interpolate(np.asarray(coefficients).reshape(-1))
+    u, g = exact_u(x), exact_grad(x)
+    return {
+        "e_u": _rel((u - uh) ** 2, u**2, op.w),
+        "e_energy": _rel(np.sum((g - gh) ** 2, axis=1), np.sum(g**2, axis=1), op.w),
+    }

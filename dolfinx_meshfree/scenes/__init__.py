@@ -88,9 +88,9 @@ def run_elastostatic(
     mesh_file: str | None = None,
 ):
     """Mesh, space, solve and errors for a linear elastostatic scene; returns the JSON dict."""
-    from dolfinx_meshfree.metrics import elastic_error_indicators
+    from dolfinx_meshfree.metrics import elastic_error_indicators, scalar_error_indicators
     from dolfinx_meshfree.quadrature import cell_quadrature
-    from dolfinx_meshfree.solvers.static import solve_elasticity
+    from dolfinx_meshfree.solvers.static import solve_elasticity, solve_poisson
     from dolfinx_meshfree.spaces import make_space
 
     t_start = time.perf_counter()
@@ -102,19 +102,26 @@ def run_elastostatic(
     t_space = time.perf_counter() - t0
     dirichlet, tractions = scene.problem(params)
     qdeg = _quad_degree(params, method, settings)
-    sol = solve_elasticity(
-        tm, space, params.E, params.nu, dirichlet, tractions, quad_degree=qdeg,
-        technique=params.dirichlet, nitsche_alpha=params.nitsche_alpha,
-    )
+    scalar = getattr(params, "field", "elasticity") == "poisson"
+    options = {
+        "quad_degree": qdeg, "technique": params.dirichlet, "nitsche_alpha": params.nitsche_alpha
+    }
+    if scalar:
+        sol = solve_poisson(tm, space, dirichlet, tractions, **options)
+    else:
+        sol = solve_elasticity(tm, space, params.E, params.nu, dirichlet, tractions, **options)
     errors = None
     if hasattr(scene, "exact_displacement"):
         quad_err = cell_quadrature(tm.mesh, qdeg + 2)
         op_err = space.operators(quad_err)
-        errors = elastic_error_indicators(
-            op_err, quad_err.x, sol.coefficients,
-            lambda x: scene.exact_displacement(x, params),
-            lambda x: scene.exact_gradient(x, params), params.E, params.nu,
-        )
+        exact_u = lambda x: scene.exact_displacement(x, params)  # noqa: E731
+        exact_g = lambda x: scene.exact_gradient(x, params)  # noqa: E731
+        if scalar:
+            errors = scalar_error_indicators(op_err, quad_err.x, sol.coefficients, exact_u, exact_g)
+        else:
+            errors = elastic_error_indicators(
+                op_err, quad_err.x, sol.coefficients, exact_u, exact_g, params.E, params.nu
+            )
     metrics = scene.metrics(params, tm, sol) if hasattr(scene, "metrics") else {}
     if out is not None:
         from dolfinx_meshfree.io.output import write_elastic_results

@@ -52,19 +52,33 @@ def mesh_from_nodes(nodes: np.ndarray, msh_path=None):
     return build(builders.patch_from_nodes, nodes=nodes, msh_path=msh_path)
 
 
+SIDES = ("bottom", "right", "top", "left")
+
+
 def problem(p):
-    """u = (x, y) on the whole boundary."""
+    """Elasticity: u = (x, y) on the whole boundary; Poisson: u = 1 + x + 2 y."""
     from dolfinx_meshfree.solvers.static import Dirichlet
 
+    if p.field == "poisson":
+        return [Dirichlet(g, (0,), lambda x: exact_scalar(x)[:, None]) for g in SIDES], []
     lin = lambda x: np.array(x[:, :2], dtype=float)  # noqa: E731
-    return [Dirichlet(g, (0, 1), lin) for g in ("bottom", "right", "top", "left")], []
+    return [Dirichlet(g, (0, 1), lin) for g in SIDES], []
+
+
+def exact_scalar(x):
+    """Poisson patch field u = 1 + x + 2 y (harmonic, linear)."""
+    return 1.0 + x[:, 0] + 2.0 * x[:, 1]
 
 
 def exact_displacement(x, p):
-    """u = (x, y)."""
+    """u = (x, y) (elasticity) or 1 + x + 2 y (Poisson)."""
+    if p.field == "poisson":
+        return exact_scalar(x)
     return np.array(x[:, :2], dtype=float)
 
 
 def exact_gradient(x, p):
-    """Grad u = I."""
+    """Grad u = I (elasticity) or (1, 2) (Poisson)."""
+    if p.field == "poisson":
+        return np.broadcast_to([1.0, 2.0], (len(x), 2)).copy()
     return np.broadcast_to(np.eye(2), (len(x), 2, 2)).copy()

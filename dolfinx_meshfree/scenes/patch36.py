@@ -29,6 +29,7 @@ class Parameters:
 
     layout: Literal["regular", "irregular"] = "regular"
     nodes_file: str = ""  # CSV x,y node layout overriding `layout` (default: meshes/patch36-*.csv)
+    field: Literal["elasticity", "poisson"] = "elasticity"  # vector elasticity or scalar Poisson
     cell: Literal["triangle"] = "triangle"
     quad_degree: int = 0
     E: float = E_PATCH

@@ -27,6 +27,7 @@ class Parameters:
     """Scene parameters (``--set`` keys)."""
 
     interior: tuple[float, ...] = (0.5, 0.6)  # interior node (x_i, y_i) [m]
+    field: Literal["elasticity", "poisson"] = "elasticity"  # vector elasticity or scalar Poisson
     cell: Literal["triangle"] = "triangle"  # 5 nodes triangulate only
     quad_degree: int = 0
     E: float = E_PATCH

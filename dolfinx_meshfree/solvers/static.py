@@ -1,4 +1,7 @@
-"""Linear elastostatics on any space: assemble, impose boundary data, solve.
+"""Linear static problems on any space: elasticity and Poisson; assemble, impose data, solve.
+
+Both are ``-div(D : grad u) = b`` with a constant flux tensor D (c, d, c, d): the isotropic
+elasticity tensor (c = d) or the identity (Poisson, c = 1).
 
 Essential data are imposed
 
@@ -28,18 +31,16 @@ from dolfinx_meshfree.assembly import (
     apply_dirichlet,
     assemble_matrix,
     assemble_vector,
-    block_dofs,
 )
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
 from dolfinx_meshfree.meshing import TaggedMesh
-from dolfinx_meshfree.physics.elastic import elasticity_tangent
 from dolfinx_meshfree.quadrature import cell_quadrature, facet_quadrature
 from dolfinx_meshfree.solvers.linear import solve
 from dolfinx_meshfree.spaces import FESpace, is_interpolating
 from dolfinx_meshfree.spaces.base import PointOperators
 
-__all__ = ["Dirichlet", "ElasticSolution", "Traction", "solve_elasticity"]
+__all__ = ["Dirichlet", "ElasticSolution", "Traction", "solve_elasticity", "solve_linear", "solve_poisson"]
 
 Array = npt.NDArray[np.float64]
 TECHNIQUES = ("auto", "strong", "nitsche", "penalty")
@@ -83,16 +84,17 @@ def _boundary_nodes(tm: TaggedMesh, space: Any, group: str) -> npt.NDArray[np.in
 
 
 def _nitsche_terms(
-    op: PointOperators, normal: Array, C: Array, comps: Sequence[int], g: Array, beta: float,
+    op: PointOperators, normal: Array, D: Array, comps: Sequence[int], g: Array, beta: float,
     penalty_only: bool,
 ) -> tuple[Array, Array]:
-    """Pointwise tangent (nq, d, 1+d, d, 1+d) and right-hand side (nq, d, 1+d) of Nitsche."""
+    """Pointwise tangent (nq, c, 1+d, c, 1+d) and right-hand side (nq, c, 1+d) of Nitsche."""
     nq, d = normal.shape
-    Pr = np.zeros(d)
+    c = D.shape[0]
+    Pr = np.zeros(c)
     Pr[list(comps)] = 1.0
-    Cn = np.einsum("ikjl,qk->qijl", C[:d, :d, :d, :d], normal)  # (sigma(u) n)_i per u_j,l
-    a = np.zeros((nq, d, 1 + d, d, 1 + d))
-    f = np.zeros((nq, d, 1 + d))
+    Cn = np.einsum("ikjl,qk->qijl", D, normal)  # (flux(u) n)_i per u_j,l
+    a = np.zeros((nq, c, 1 + d, c, 1 + d))
+    f = np.zeros((nq, c, 1 + d))
     a[:, :, 0, :, 0] = beta * np.diag(Pr)
     f[:, :, 0] = beta * Pr * g
     if not penalty_only:
@@ -104,10 +106,30 @@ def _nitsche_terms(
 
 
 def solve_elasticity(
+    tm: TaggedMesh, space: Any, E: float, nu: float, dirichlet: Sequence[Dirichlet],
+    tractions: Sequence[Traction] = (), **kwargs: Any,
+) -> ElasticSolution:
+    """Small-strain elastostatics (plane strain for d = 2); see :func:`solve_linear`."""
+    d = tm.mesh.geometry.dim
+    C = isotropic_tensor(*lame_parameters(E, nu))[:d, :d, :d, :d]
+    return solve_linear(tm, space, C, E, dirichlet, tractions, **kwargs)
+
+
+def solve_poisson(
+    tm: TaggedMesh, space: Any, dirichlet: Sequence[Dirichlet],
+    fluxes: Sequence[Traction] = (), **kwargs: Any,
+) -> ElasticSolution:
+    """-Laplace(u) = b with u = g on Dirichlet groups and grad u . n = q on flux groups."""
+    d = tm.mesh.geometry.dim
+    D = np.eye(d)[None, :, None, :]  # (1, d, 1, d)
+    return solve_linear(tm, space, D, 1.0, dirichlet, fluxes, **kwargs)
+
+
+def solve_linear(
     tm: TaggedMesh,
     space: Any,
-    E: float,
-    nu: float,
+    D: Array,
+    stiffness: float,
     dirichlet: Sequence[Dirichlet],
     tractions: Sequence[Traction] = (),
     quad_degree: int = 2,
@@ -115,15 +137,28 @@ def solve_elasticity(
     nitsche_alpha: float = 100.0,
     body: Callable[[Array], Array] | None = None,
 ) -> ElasticSolution:
-    """Small-strain plane-strain (d = 2) or 3D elastostatics with the one assembler.
+    """Solve -div(D : grad u) = b with the one assembler.
+
+    Args:
+        tm: Tagged integration mesh.
+        space: Scalar space (FE or meshfree); the field has c = D.shape[0] components.
+        D: Flux tensor (c, d, c, d): flux_ik = D_ikjl du_j/dx_l.
+        stiffness: Scale of D for the Nitsche parameter beta = alpha * stiffness / h.
+        dirichlet: Essential data; ``value(x)`` returns (n, c).
+        tractions: Natural data (flux . n = value(x, n), (n, c)).
+        quad_degree: Cell quadrature degree (facets: + 1).
+        technique: ``auto``, ``strong``, ``nitsche`` or ``penalty`` (module docstring).
+        nitsche_alpha: Nitsche / penalty factor.
+        body: Source b(x) (n, c).
 
     Returns:
-        The solution coefficients (N, d) (nodal values only for interpolating spaces).
+        The solution coefficients (N, c) (nodal values only for interpolating spaces).
     """
     if technique not in TECHNIQUES:
         raise InputError(f"dirichlet={technique!r}: choose one of {', '.join(TECHNIQUES)}")
     mesh = tm.mesh
     d = mesh.geometry.dim
+    c = D.shape[0]
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     quad = cell_quadrature(mesh, quad_degree)
@@ -131,16 +166,18 @@ def solve_elasticity(
     timings["shape_functions"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    K = assemble_matrix(op, op, elasticity_tangent(quad.size, d, E, nu))
-    b = np.zeros(space.n * d)
+    a = np.zeros((quad.size, c, 1 + d, c, 1 + d))
+    a[:, :, 1:, :, 1:] = D
+    K = assemble_matrix(op, op, a)
+    b = np.zeros(space.n * c)
     if body is not None:
-        f = np.zeros((quad.size, d, 1 + d))
+        f = np.zeros((quad.size, c, 1 + d))
         f[:, :, 0] = body(quad.x)
         b += assemble_vector(op, f)
     for tr in tractions:
         fq = facet_quadrature(mesh, tm.facets(tr.group), quad_degree + 1)
         fop = space.operators(fq)
-        f = np.zeros((fq.size, d, 1 + d))
+        f = np.zeros((fq.size, c, 1 + d))
         f[:, :, 0] = tr.value(fq.x, fq.normal)
         b += assemble_vector(fop, f)
     if technique == "auto":
@@ -153,18 +190,17 @@ def solve_elasticity(
             nodes = _boundary_nodes(tm, space, bc.group)
             vals = bc.value(coords[nodes])
             for i in bc.components:
-                strong_dofs.append(nodes * d + i)
+                strong_dofs.append(nodes * c + i)
                 strong_vals.append(vals[:, i])
     else:
-        C = isotropic_tensor(*lame_parameters(E, nu))
         ncells = mesh.topology.index_map(mesh.topology.dim).size_local
         h = (quad.w.sum() / ncells) ** (1.0 / d)
-        beta = nitsche_alpha * E / h
+        beta = nitsche_alpha * stiffness / h
         for bc in dirichlet:
             fq = facet_quadrature(mesh, tm.facets(bc.group), quad_degree + 1)
             fop = space.operators(fq)
             a, f = _nitsche_terms(
-                fop, fq.normal, C, bc.components, bc.value(fq.x), beta, technique == "penalty"
+                fop, fq.normal, D, bc.components, bc.value(fq.x), beta, technique == "penalty"
             )
             K = K + assemble_matrix(fop, fop, a)
             b += assemble_vector(fop, f)
@@ -175,7 +211,4 @@ def solve_elasticity(
     t0 = time.perf_counter()
     x = solve(K, b)
     timings["solve"] = time.perf_counter() - t0
-    return ElasticSolution(x.reshape(-1, d), space, op, timings)
-
-
-_ = block_dofs
+    return ElasticSolution(x.reshape(-1, c), space, op, timings)
