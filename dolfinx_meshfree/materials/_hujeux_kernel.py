@@ -27,7 +27,7 @@ else:
 
     def jit(f):
         """Compile with numba, cached on disk."""
-        return numba.njit(cache=True)(f)
+        return numba.njit(cache=True, error_model="numpy")(f)
 
 
 # packed parameter indices
@@ -210,9 +210,9 @@ def mechanism(P, sig, st, k, pc, mono, n, psi):
 
 @jit
 def solve_small(A, b, m, x):
-    """Solve the leading m x m block A x = b by Gaussian elimination with partial pivoting."""
-    M = A[:m, :m].copy()
-    y = b[:m].copy()
+    """Solve the leading m x m block A x = b (partial pivoting); A and b are overwritten."""
+    M = A
+    y = b
     for c in range(m):
         piv = c
         for r in range(c + 1, m):
@@ -350,23 +350,17 @@ def _tension(P, sig, st):
 
 
 @jit
-def substep(P, sig, st, de, W):
-    """One explicit sub-step: elastic predictor, active-set consistency solve, drift check."""
-    Nm, PSI, CPSI, Nm2, PSI2, A = W
-    f = np.zeros(4)
-    dfde = np.zeros(4)
-    H = np.zeros(4)
-    drdl = np.zeros(4)
-    scale = np.ones(4)
-    ok = np.zeros(4, dtype=np.bool_)
-    cand = np.zeros(4, dtype=np.bool_)
-    idx = np.zeros(4, dtype=np.int64)
-    rhs = np.zeros(4)
-    x = np.zeros(4)
-    dl = np.zeros(4)
-    dse = np.zeros((3, 3))
-    dsig = np.zeros((3, 3))
-    sig0 = sig.copy()
+def substep(P, sig, st, de, WT, WV, WB, WI, A):
+    """One explicit sub-step: elastic predictor, active-set consistency solve, drift check.
+
+    WT (16, 3, 3), WV (12, 4), WB (2, 4) bool, WI (4,) int, A (4, 4): scratch arrays.
+    """
+    Nm, PSI, CPSI, Nm2, PSI2 = WT[0:4], WT[4:8], WT[8:12], WT[12:13], WT[13:14]
+    dse, dsig, sig0 = WT[14], WT[15], WT[13]  # PSI2 slot is free again after use below
+    f, dfde, H, drdl, scale, rhs, x, dl, ftr = WV[0], WV[1], WV[2], WV[3], WV[4], WV[5], WV[6], \
+        WV[7], WV[8]
+    ok, cand = WB[0], WB[1]
+    idx = WI
     beta = P[BETA]
     pc = P[PCO] * math.exp(-beta * st[EVP])
     K, G = elastic_moduli(P, sig)
@@ -383,7 +377,9 @@ def substep(P, sig, st, de, W):
                     st[MODE + k] = 0.0
                     st[HASP + k] = 0.0
     _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok)
-    ftr = np.zeros(4)
+    for a in range(3):
+        for b in range(3):
+            sig0[a, b] = sig[a, b]
     for k in range(4):
         ftr[k] = f[k] + ddot(Nm[k], dse)
         cand[k] = ok[k] and ftr[k] > 1e-10 * scale[k]
@@ -463,12 +459,23 @@ def substep(P, sig, st, de, W):
                 st[MODE + k] = 0.0
     # drift check and consistent correction (Potts & Gens) on the active set
     drift = 0.0
+    nact = 0
+    for k in range(4):
+        if st[ACT + k] > 0.5:
+            nact += 1
     for _it in range(4):
         if _tension(P, sig, st):
             return
+        if nact == 0:
+            break
         pc = P[PCO] * math.exp(-beta * st[EVP])
         K, G = elastic_moduli(P, sig)
-        _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok)
+        for k in range(4):
+            ok[k] = False
+            if st[ACT + k] > 0.5:
+                fk, dk, hk, rk, sk, okk = mechanism(P, sig, st, k, pc, False, Nm[k], PSI[k])
+                f[k], dfde[k], H[k], drdl[k], scale[k], ok[k] = fk, dk, hk, rk, sk, okk
+                c_apply(K, G, PSI[k], CPSI[k])
         m = 0
         drift = 0.0
         for k in range(4):
@@ -493,9 +500,9 @@ def substep(P, sig, st, de, W):
 
 
 @jit
-def tangent(P, sig, st, mode, D, W):
+def tangent(P, sig, st, mode, D, WT, WV, WB, WI, A):
     """Elastic (mode 0) or continuum elastoplastic (mode 1) tangent at the final state."""
-    Nm, PSI, CPSI, Nm2, PSI2, A = W
+    Nm, PSI, CPSI, CN = WT[0:4], WT[4:8], WT[8:12], WT[12:16]
     K, G = elastic_moduli(P, sig)
     for i in range(3):
         for j in range(3):
@@ -507,13 +514,16 @@ def tangent(P, sig, st, mode, D, W):
                     )
     if mode == 0:
         return
-    f = np.zeros(4)
-    dfde = np.zeros(4)
-    H = np.zeros(4)
-    drdl = np.zeros(4)
-    scale = np.ones(4)
-    ok = np.zeros(4, dtype=np.bool_)
-    idx = np.zeros(4, dtype=np.int64)
+    nact = 0
+    for k in range(4):
+        if st[ACT + k] > 0.5:
+            nact += 1
+    if nact == 0:
+        return
+    f, dfde, H, drdl, scale, e, col = WV[0], WV[1], WV[2], WV[3], WV[4], WV[5], WV[6]
+    Ainv = WV[8:12]
+    ok = WB[0]
+    idx = WI
     pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
     _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok)
     m = 0
@@ -523,16 +533,12 @@ def tangent(P, sig, st, mode, D, W):
             m += 1
     if m == 0:
         return
-    _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A)
-    CN = np.zeros((4, 3, 3))
     for a in range(m):
         c_apply(K, G, Nm[idx[a]], CN[a])
-    e = np.zeros(4)
-    col = np.zeros(4)
-    Ainv = np.zeros((4, 4))
     for b in range(m):
         for a in range(4):
             e[a] = 1.0 if a == b else 0.0
+        _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A)
         if not solve_small(A, e, m, col):
             return
         for a in range(m):
@@ -550,10 +556,8 @@ def tangent(P, sig, st, mode, D, W):
 
 
 @jit
-def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode):
+def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI, A):
     """Hujeux update at one point: sub-step count, sub-steps, tangent (outputs in place)."""
-    W = (np.zeros((4, 3, 3)), np.zeros((4, 3, 3)), np.zeros((4, 3, 3)),
-         np.zeros((1, 3, 3)), np.zeros((1, 3, 3)), np.zeros((4, 4)))
     for a in range(3):
         for b in range(3):
             sig[a, b] = sig_n[a, b]
@@ -563,7 +567,7 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode):
     st[DRIFT] = 0.0
     pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
     K, G = elastic_moduli(P, sig)
-    dse = np.zeros((3, 3))
+    dse = WT[14]
     c_apply(K, G, deps, dse)
     p = _trace(sig) / 3.0 - P[PTRAC]
     dp = abs(_trace(dse)) / 3.0
@@ -578,9 +582,9 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode):
     nsub = int(min(max(1.0, math.ceil(ratio / P[SUBTOL])), P[MAXSUB]))
     de = deps / nsub
     for _s in range(nsub):
-        substep(P, sig, st, de, W)
+        substep(P, sig, st, de, WT, WV, WB, WI, A)
     st[NSUB] = nsub
-    tangent(P, sig, st, tangent_mode, D, W)
+    tangent(P, sig, st, tangent_mode, D, WT, WV, WB, WI, A)
 
 
 @jit
@@ -590,6 +594,12 @@ def update_points(P, sig_n, st_n, deps, tangent_mode):
     sig = np.empty_like(sig_n)
     st = np.empty_like(st_n)
     D = np.empty((nq, 3, 3, 3, 3))
+    WT = np.zeros((16, 3, 3))
+    WV = np.zeros((12, 4))
+    WB = np.zeros((2, 4), dtype=np.bool_)
+    WI = np.zeros(4, dtype=np.int64)
+    A = np.zeros((4, 4))
     for q in range(nq):
-        update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode)
+        update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode,
+                     WT, WV, WB, WI, A)  # fmt: skip
     return sig, st, D

@@ -146,7 +146,7 @@ class Hujeux:
     ptrac: float
     xkimin: float
     ccyc_factor: float = 2.0
-    substep_tol: float = 0.01
+    substep_tol: float = 0.05
     max_substeps: int = 500
     drift_tol: float = 1e-8
     tangent: str = "continuum"

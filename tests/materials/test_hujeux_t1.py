@@ -7,7 +7,8 @@ from _hujeux_refs import T1
 from dolfinx_meshfree.materials.driver import TriaxialDrained, triaxial_drained
 from dolfinx_meshfree.materials.hujeux import hujeux_data_path, hujeux_radii, load_hujeux_params
 
-# Measured with steps=400 (5e-4 axial strain per step): worst |dq|/q = 1.1 % (50 kPa, 1 %),
+# Measured with steps=400 (5e-4 axial strain per step), substep_tol=0.05: worst |dq|/q = 0.94 %
+# (50 kPa, 1 %),
 # worst eps_v error 4.3 % relative / 3.6e-5 absolute (100 kPa, 10 %). The acceptance is 3 % in q
 # and 5 % (or 2e-4 absolute) in eps_v.
 Q_TOL = 0.03
