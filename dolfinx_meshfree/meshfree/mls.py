@@ -267,15 +267,16 @@ def moment_terms(
 
 
 def weighted_moments(P: Array, w: Array, dw: Array) -> tuple[Array, Array]:
-    """M = sum_I W_I P_I P_I^T (nb, k, k) and sum_I W_{I,j} P_I P_I^T (nb, d, k, k).
+    """M = sum_I W_I P_I P_I^T (nb, k, k) and M_{,j} = sum_I W_{I,j} P_I P_I^T (nb, d, k, k).
 
-    One outer-product tensor (nb, m, k*k) contracted by batched matmul with w and dw.
+    One batched matmul of the stacked weights [w; dw] (nb, 1+d, m) with the outer products
+    P_I P_I^T (nb, m, k*k) (the fastest of the numpy formulations we timed).
     """
     nb, m, k = P.shape
     PP = (P[..., :, None] * P[..., None, :]).reshape(nb, m, k * k)
-    M = np.matmul(w[:, None, :], PP).reshape(nb, k, k)
-    dM = np.matmul(dw.transpose(0, 2, 1), PP).reshape(nb, -1, k, k)
-    return M, dM
+    stacked = np.concatenate([w[:, None, :], dw.transpose(0, 2, 1)], axis=1)
+    A = np.matmul(stacked, PP).reshape(nb, -1, k, k)
+    return A[:, 0], A[:, 1:]
 
 
 def efgm(

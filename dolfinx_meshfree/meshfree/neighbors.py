@@ -198,7 +198,7 @@ def find_neighbors(
     else:
         inside = pairs["v"] < radii[node]
     node, pt = node[inside], pt[inside]
-    order = np.lexsort((node, pt))
+    order = np.argsort(pt * nodes.shape[0] + node)  # by point, then node index
     node, pt = node[order], pt[order]
     counts = np.bincount(pt, minlength=nq)
     width = int(counts.max()) if nq and counts.size else 0

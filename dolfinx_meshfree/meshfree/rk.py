@@ -20,6 +20,7 @@ import numpy.typing as npt
 from dolfinx_meshfree.meshfree.kernels import Kernel, window
 from dolfinx_meshfree.meshfree.mls import (
     basis,
+    exponents,
     modified_weights,
     solve_moments,
     weighted_moments,
@@ -35,6 +36,7 @@ __all__ = [
     "METHODS",
     "corrected_moments",
     "derivative_coefficients",
+    "derivative_matrices",
     "dilation_window_1d",
     "kernel_volume",
     "mlsrk",
@@ -49,10 +51,28 @@ __all__ = [
 Array = npt.NDArray[np.float64]
 
 
+def derivative_matrices(order: int, d: int) -> Array:
+    """D (d, k, k) with d p(z) / d z_j = D[j] p(z): the complete basis is closed under
+    differentiation, so D[j][i, l] = e_ij where exponent l = exponent i - unit_j."""
+    e = exponents(order, d)
+    index = {tuple(row): i for i, row in enumerate(e)}
+    D = np.zeros((d, len(e), len(e)))
+    for i, row in enumerate(e):  # basis terms: a small fixed axis
+        for j in range(d):
+            if row[j]:
+                lower = list(row)
+                lower[j] -= 1
+                D[j, i, index[tuple(lower)]] = row[j]
+    return D
+
+
 def corrected_moments(
     z: Array, w: Array, dw: Array, order: int, scale: Array | float = 1.0
 ) -> tuple[Array, Array, Array, Array]:
     """RKPM discrete moments M = sum_I p(z_I) p(z_I)^T W_I, z_I = (x - x_I)/scale, (1.89).
+
+    With d p(z)/dx_j = D_j p(z) / scale (:func:`derivative_matrices`),
+    M_{,j} = (D_j M + M D_j^T) / scale + sum_I W_{I,j} p p^T.
 
     Args:
         z: Shifted (and scaled) coordinates (x - x_I)/scale, shape (nb, m, d); 0 in padding.
@@ -61,16 +81,15 @@ def corrected_moments(
         scale: Per-point constant scale, shape (nb,) or scalar (dz/dx = 1/scale).
 
     Returns:
-        P (nb, m, k), dP (nb, m, k, d) = d p(z_I)/dx, M (nb, k, k), dM (nb, d, k, k).
+        P (nb, m, k), D (nb | 1, d, k, k) = D_j / scale, M (nb, k, k), dM (nb, d, k, k).
     """
-    P, dPz = basis(z, order)
+    P, _ = basis(z, order)
     s = np.asarray(scale, float)
-    dP = dPz / (s[:, None, None, None] if s.ndim else s)
+    D = derivative_matrices(order, z.shape[-1])[None] / (s[:, None, None, None] if s.ndim else s)
     M, dMw = weighted_moments(P, w, dw)
-    A = w[..., None] * P  # (nb, m, k)
-    PdP = np.matmul(dP.transpose(0, 3, 2, 1), A[:, None])  # (nb, d, k, k)
-    dM = PdP + PdP.transpose(0, 1, 3, 2) + dMw
-    return P, dP, M, dM
+    DM = np.matmul(D, M[:, None])  # (nb, d, k, k)
+    dM = DM + DM.transpose(0, 1, 3, 2) + dMw
+    return P, D, M, dM
 
 
 def derivative_coefficients(
@@ -96,12 +115,15 @@ def derivative_coefficients(
 
 
 def _rk_shape(
-    P: Array, dP: Array, w: Array, dw: Array, b: Array, db: Array
+    P: Array, D: Array, w: Array, dw: Array, b: Array, db: Array
 ) -> tuple[Array, Array]:
-    """phi_I = C_I W_I with C_I = p^T(z_I) b and its gradient, (1.100)-(1.102)."""
+    """phi_I = C_I W_I with C_I = p^T(z_I) b and its gradient, (1.100)-(1.102).
+
+    C_{I,j} = p^T(z_I) (D_j^T b + b_{,j}).
+    """
     C = np.matmul(P, b[..., None])[..., 0]  # (nb, m)
-    dC = np.matmul(dP.transpose(0, 1, 3, 2), b[:, None, :, None])[..., 0]  # (nb, m, d)
-    dC += np.matmul(P, db.transpose(0, 2, 1))
+    Dtb = np.matmul(b[:, None, None, :], D)[:, :, 0, :]  # (nb, d, k) = (D_j^T b)^T
+    dC = np.matmul(P, (Dtb + db).transpose(0, 2, 1))  # (nb, m, d)
     return C * w, dC * w[..., None] + C[..., None] * dw
 
 
@@ -115,11 +137,11 @@ def _rkpm_general(points, nodes, nbr, radii, settings, scaled: bool):  # noqa: A
         scale = np.where(nbr.mask, h, 0.0).max(axis=1)
         scale = np.where(scale > 0, scale, 1.0)
         z = z / scale[:, None, None]
-    P, dP, M, dM = corrected_moments(z, w, dw, settings.basis_order, scale)
+    P, D, M, dM = corrected_moments(z, w, dw, settings.basis_order, scale)
     Minv, cond = solve_moments(M)
     p0 = basis(np.zeros((1, points.shape[1])), settings.basis_order)[0][0]
     b, db = derivative_coefficients(Minv, dM, p0)
-    phi, dphi = _rk_shape(P, dP, w, dw, b, db)
+    phi, dphi = _rk_shape(P, D, w, dw, b, db)
     return phi, dphi, cond
 
 
@@ -247,13 +269,14 @@ def rki(
     else:
         N, dN = modified_weights(w, dw, w0)
     z = np.where(nbr.mask[..., None], points[:, None, :] - nodes[nbr.safe_index], 0.0)
-    P, dP, M, dM = corrected_moments(z, w, dw, settings.basis_order)
+    P, D, M, dM = corrected_moments(z, w, dw, settings.basis_order)
     Minv, cond = solve_moments(M)
     p0 = basis(np.zeros((1, d)), settings.basis_order)[0][0]
-    g = p0[None] - np.einsum("qmi,qm->qi", P, N)
-    dg = -np.einsum("qmid,qm->qdi", dP, N) - np.einsum("qmi,qmd->qdi", P, dN)
+    PN = np.einsum("qmi,qm->qi", P, N)
+    g = p0[None] - PN
+    dg = -np.matmul(D, PN[:, None, :, None])[..., 0] - np.einsum("qmi,qmd->qdi", P, dN)
     c, dc = derivative_coefficients(Minv, dM, g, dg)
-    enr, denr = _rk_shape(P, dP, w, dw, c, dc)
+    enr, denr = _rk_shape(P, D, w, dw, c, dc)
     return N + enr, dN + denr, cond
 
 
