@@ -29,10 +29,6 @@ SCENES = {
 }
 
 
-# radial-basis methods need an RBF, not an MLS window: the thesis's Wendland C2 by default
-RBF_DEFAULT_KERNEL = {"rpim": "wendland-c2", "mlsrbf": "wendland-c2", "csrbf": "wendland-c2"}
-
-
 def load_scene(name: str) -> ModuleType:
     """Import the module of scene ``name``; InputError lists the scenes if unknown."""
     if name not in SCENES:
@@ -156,6 +152,8 @@ def run_scene(name: str, method: str, overrides: dict[str, str], out: Path | Non
     if method not in all_methods():
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(all_methods())}")
     params, settings = split_overrides(scene, overrides)
+    from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL
+
     if "kernel" not in overrides and method in RBF_DEFAULT_KERNEL:
         settings = dataclasses.replace(settings, kernel=RBF_DEFAULT_KERNEL[method])
     runner = getattr(scene, "run", None)

@@ -22,6 +22,8 @@ __all__ = [
     "mesh_nodes",
 ]
 
+# radial-basis methods need an RBF, not an MLS window: the thesis's Wendland C2 by default
+RBF_DEFAULT_KERNEL = {"rpim": "wendland-c2", "mlsrbf": "wendland-c2", "csrbf": "wendland-c2"}
 INTERPOLATING = {"rki", "cpum", "pim", "rpim", "csrbf"}  # Kronecker property without modification
 
 
@@ -56,7 +58,9 @@ def make_space(method: str, mesh: Any, settings: Any = None, nodes: np.ndarray |
 
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(all_methods())}")
-    settings = replace(settings or MeshfreeSettings(), method=method)
+    if settings is None:  # RBF methods need an RBF kernel: the thesis's Wendland C2
+        settings = MeshfreeSettings(kernel=RBF_DEFAULT_KERNEL.get(method, "spline2"))
+    settings = replace(settings, method=method)
     return meshfree_space(mesh_nodes(mesh) if nodes is None else nodes, settings)
 
 
