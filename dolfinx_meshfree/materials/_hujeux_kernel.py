@@ -365,12 +365,13 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
     pc = P[PCO] * math.exp(-beta * st[EVP])
     K, G = elastic_moduli(P, sig)
     c_apply(K, G, de, dse)
-    # cyclic surfaces that the stress would push through the monotonic one: back to monotonic
+    # a cyclic mechanism whose stress has reached its monotonic surface and loads it: back to
+    # monotonic (the elastic trial alone must not decide: the cyclic surface is softer)
     for k in range(4):
         cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
         if cyc:
             fm, _, _, _, sm, okm = mechanism(P, sig, st, k, pc, True, Nm2[0], PSI2[0])
-            if okm and fm + ddot(Nm2[0], dse) > 1e-10 * sm:
+            if okm and fm > -1e-6 * sm and ddot(Nm2[0], dse) > 0.0:
                 if k == 3:
                     st[MODE4] = 0.0
                 else:
