@@ -33,7 +33,7 @@ from scipy.spatial import cKDTree
 
 from dolfinx_meshfree.errors import InputError, SingularMomentError
 from dolfinx_meshfree.meshfree import hpclouds, mls, rk
-from dolfinx_meshfree.meshfree.kernels import KERNELS, get_kernel
+from dolfinx_meshfree.meshfree.kernels import KERNELS
 from dolfinx_meshfree.meshfree.neighbors import (
     Neighbors,
     enlarge_to_cover,
@@ -173,7 +173,9 @@ class MeshfreeSettings:
         if self.conic_k < 1:
             raise bad("conic_k", "give an exponent >= 1")
         if self.method == "hpclouds" and not self.basis_order < self.hp_order <= 4:
-            raise bad("hp_order", f"give basis_order < hp_order <= 4 (basis_order={self.basis_order})")
+            raise bad(
+                "hp_order", f"give basis_order < hp_order <= 4 (basis_order={self.basis_order})"
+            )
         if self.singular_weights not in ("none", "laouar"):
             raise bad("singular_weights", "choose none or laouar")
         if not self.laouar_power > 0:

@@ -1,6 +1,7 @@
-"""MLS family: Shepard (1.29), EFGM (1.14)-(1.18) with full (1.54)-(1.56) or LU-fast
-(1.58)-(1.62) derivatives, DEM diffuse derivatives (1.57), and the weight modifications
-(Breitkopf 1.44 on all nodes, Laouar 1.43 on boundary nodes).
+"""MLS family: Shepard (1.29), EFGM (1.14)-(1.18), DEM (1.57) and the weight modifications.
+
+EFGM has full (1.54)-(1.56) or LU-fast (1.58)-(1.62) derivatives, DEM diffuse derivatives
+(1.57); weights may be modified by Breitkopf (1.44, all nodes) or Laouar (1.43, boundary nodes).
 
 Shared helpers used by the other method modules: the Pascal-ordered monomial basis
 (:func:`exponents`, :func:`basis`), the batched moment solve (:func:`solve_moments`) and the
@@ -105,9 +106,9 @@ def basis(y: Array, order: int) -> tuple[Array, Array]:
         p[..., i] = term
         for j in nz:
             g = ei[j] * powers[j][ei[j] - 1]
-            for l in nz:
-                if l != j:
-                    g = g * powers[l][ei[l]]
+            for other in nz:
+                if other != j:
+                    g = g * powers[other][ei[other]]
             dp[..., i, j] = g
     return p, dp
 
@@ -146,8 +147,10 @@ def solve_moments(M: Array) -> tuple[Array, Array]:
 
 
 def boundary_nodes(nodes: Array, tol: float = 1e-9) -> npt.NDArray[np.bool_]:
-    """Nodes on the boundary of the convex hull of the node set (the thesis's domains are
-    convex, L954), shape (N,) bool."""
+    """Nodes on the boundary of the node set's convex hull, shape (N,) bool.
+
+    The thesis's domains are convex (L954), so these are the boundary nodes.
+    """
     n, d = nodes.shape
     span = float(np.ptp(nodes, axis=0).max()) or 1.0
     if d == 1:
@@ -202,7 +205,8 @@ def laouar_weights(
     sets phi_I(x_I) directly, L1778).
 
     Args:
-        w, dw: Weights (nb, m) and gradients (nb, m, d).
+        w: Weights (nb, m).
+        dw: Their gradients (nb, m, d).
         delta: x - x_I, shape (nb, m, d).
         h: Radii of the neighbours, (nb, m) or (nb, m, d).
         on_boundary: Boundary flag of each slot, (nb, m).
@@ -235,8 +239,10 @@ def window_kernel(settings: MeshfreeSettings, dim: int) -> Kernel:
 def weights(
     points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
 ) -> tuple[Array, Array]:
-    """Method weights W_I(x_q): the kernel window, then the optional Laouar (1.43) and
-    Breitkopf (1.44) modifications.  Returns (w (nb, m), dw (nb, m, d))."""
+    """Method weights W_I(x_q) and gradients: (w (nb, m), dw (nb, m, d)).
+
+    The kernel window, then the optional Laouar (1.43) and Breitkopf (1.44) modifications.
+    """
     kernel = window_kernel(settings, points.shape[1])
     w, dw = window(points, nodes, nbr, radii, kernel)
     if settings.singular_weights == "laouar":
@@ -366,7 +372,10 @@ def linear_closed_form(points: Array, nodes: Array, nbr: Neighbors, w: Array) ->
     (nb, m^d) tensors: a test oracle, O(m^(d+1)) per point.
 
     Args:
-        points: (nb, d). nodes: (N, d). nbr: padded neighbours (nb, m). w: weights (nb, m).
+        points: Evaluation points (nb, d).
+        nodes: Nodes (N, d).
+        nbr: Padded neighbours (nb, m).
+        w: Weights (nb, m).
 
     Returns:
         phi (nb, m).

@@ -173,8 +173,10 @@ def find_neighbors(
     *,
     tree: cKDTree | None = None,
 ) -> Neighbors:
-    """Nodes whose support contains each point: ||x_q - x_I|| < h_I (radial, thesis 1.2) or
-    |x_qj - x_Ij| < h_Ij for all j (rectangular, tensor product (1.8)).
+    """Nodes whose support contains each point.
+
+    Radial: ||x_q - x_I|| < h_I (thesis section 1.2); rectangular: |x_qj - x_Ij| < h_Ij for
+    all j (tensor product (1.8)).
 
     Args:
         nodes: Node coordinates, shape (N, d).

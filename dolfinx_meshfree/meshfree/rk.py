@@ -1,6 +1,8 @@
-"""RKM family: SPH (1.85)-(1.96), RKPM (1.97)-(1.102) with derivative reproduction
-(1.80)-(1.84), MLS/RK (Tabl. 1.3), RKI (1.112)-(1.115), the modified 1D windows
-(1.108)-(1.111) and the Gosz-Liu dilation window (1.103)-(1.107).
+"""RKM family: SPH, RKPM, MLS/RK, RKI and the rest of the thesis's RK toolbox.
+
+SPH (1.85)-(1.96), RKPM (1.97)-(1.102) with derivative reproduction (1.80)-(1.84), MLS/RK
+(Tabl. 1.3), RKI (1.112)-(1.115), the modified 1D windows (1.108)-(1.111) and the Gosz-Liu
+dilation window (1.103)-(1.107).
 
 The multi-scale (wavelet) decomposition (1.116)-(1.121) of an RK approximation is the utility
 :func:`multiscale_decomposition`.
@@ -52,8 +54,11 @@ Array = npt.NDArray[np.float64]
 
 
 def derivative_matrices(order: int, d: int) -> Array:
-    """D (d, k, k) with d p(z) / d z_j = D[j] p(z): the complete basis is closed under
-    differentiation, so D[j][i, l] = e_ij where exponent l = exponent i - unit_j."""
+    """Differentiation matrices D (d, k, k) with d p(z) / d z_j = D[j] p(z).
+
+    The complete basis is closed under differentiation: D[j][i, l] = e_ij where exponent
+    l = exponent i - unit_j.
+    """
     e = exponents(order, d)
     index = {tuple(row): i for i, row in enumerate(e)}
     D = np.zeros((d, len(e), len(e)))
@@ -76,7 +81,8 @@ def corrected_moments(
 
     Args:
         z: Shifted (and scaled) coordinates (x - x_I)/scale, shape (nb, m, d); 0 in padding.
-        w, dw: Weights (nb, m) and x-gradients (nb, m, d).
+        w: Weights (nb, m).
+        dw: Their x-gradients (nb, m, d).
         order: Basis order.
         scale: Per-point constant scale, shape (nb,) or scalar (dz/dx = 1/scale).
 
@@ -102,7 +108,10 @@ def derivative_coefficients(
     reproducing conditions (1.83) of the first derivatives).
 
     Args:
-        Minv: (nb, k, k). dM: (nb, d, k, k). rhs: g, (k,) or (nb, k). drhs: g_{,j}, (nb, d, k).
+        Minv: Inverse moment matrices (nb, k, k).
+        dM: Their derivatives M_{,j} (nb, d, k, k).
+        rhs: g, (k,) or (nb, k).
+        drhs: g_{,j}, (nb, d, k), or None for zero.
 
     Returns:
         b (nb, k) and db (nb, d, k).
@@ -114,9 +123,7 @@ def derivative_coefficients(
     return b, np.matmul(r, Minv.transpose(0, 2, 1))
 
 
-def _rk_shape(
-    P: Array, D: Array, w: Array, dw: Array, b: Array, db: Array
-) -> tuple[Array, Array]:
+def _rk_shape(P: Array, D: Array, w: Array, dw: Array, b: Array, db: Array) -> tuple[Array, Array]:
     """phi_I = C_I W_I with C_I = p^T(z_I) b and its gradient, (1.100)-(1.102).
 
     C_{I,j} = p^T(z_I) (D_j^T b + b_{,j}).
@@ -249,8 +256,9 @@ def sph(
 def rki(
     points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
 ) -> tuple[Array, Array, Array]:
-    """RKI [CHE 03]: phi_I = N_I + W_I p^T(x - x_I) M^-1 [p(0) - sum_J p(x - x_J) N_J], (1.112)
-    -(1.115), M as in RKPM.
+    """RKI [CHE 03], thesis (1.112)-(1.115), M as in RKPM.
+
+    phi_I = N_I + W_I p^T(x - x_I) M^-1 [p(0) - sum_J p(x - x_J) N_J].
 
     Primitive N_I (``rki_primitive``): "breitkopf" (the thesis's proposal, L3146): the modified
     weights (1.44) of the same window; "chen" (1.113): W_I / W(0) on a support of radius the
@@ -317,7 +325,8 @@ def dilation_window_1d(
     Args:
         x: Sorted abscissae covering the support, shape (n,).
         xI: Node position.
-        h, dh: h_I(x) and dh_I/dx at ``x`` (from (1.103)-(1.104) interpolation of dilations).
+        h: h_I(x) at ``x`` (from the (1.103)-(1.104) interpolation of dilations).
+        dh: dh_I/dx at ``x``.
         kernel: r -> (W, dW/dr).
 
     Returns:
@@ -344,7 +353,8 @@ def multiscale_decomposition(
     P^h u = P^{2^levels h} u + sum_{i=1..levels} Q^{2^i h} u exactly.
 
     Args:
-        nodes: (N, d). values: nodal parameters u_I, shape (N,).
+        nodes: Nodes (N, d).
+        values: Nodal parameters u_I, shape (N,).
         points: Where to evaluate, (nq, d).
         settings: The RK method settings at the finest scale h.
         levels: Number of dilations k.

@@ -16,8 +16,19 @@ from dolfinx_meshfree.params import apply_overrides, parse_value
 
 def test_method_names_contract():
     assert METHODS == (
-        "shepard", "dem", "efgm", "hpclouds", "sph", "rkpm", "mlsrk", "rki", "cpum", "pim",
-        "rpim", "mlsrbf", "csrbf",
+        "shepard",
+        "dem",
+        "efgm",
+        "hpclouds",
+        "sph",
+        "rkpm",
+        "mlsrk",
+        "rki",
+        "cpum",
+        "pim",
+        "rpim",
+        "mlsrbf",
+        "csrbf",
     )
     assert {"shepard", "dem", "efgm", "hpclouds", "sph", "rkpm", "mlsrk", "rki"} <= set(_REGISTRY)
 
@@ -65,5 +76,7 @@ def test_every_field_is_settable_from_a_string():
         else:
             text = sample[ann]
         parse_value(text, ann, f.name)  # must not raise
-    s = apply_overrides(MeshfreeSettings(), {"method": "efgm", "support": "1.5", "interpolating": "true"})
+    s = apply_overrides(
+        MeshfreeSettings(), {"method": "efgm", "support": "1.5", "interpolating": "true"}
+    )
     assert s.method == "efgm" and s.support == 1.5 and s.interpolating is True

@@ -71,5 +71,8 @@ def test_modified_windows_reproduce_moments(name, order):
         assert np.sum(w * r ** (2 * k) * Wb) == pytest.approx(target, abs=1e-10 * W0)
     h = 1e-6
     rr = np.array([0.21, 0.37, 0.73]) * a
-    fd = (modified_window_1d(rr + h, kernel, name, order)[0] - modified_window_1d(rr - h, kernel, name, order)[0]) / (2 * h)
+    fd = (
+        modified_window_1d(rr + h, kernel, name, order)[0]
+        - modified_window_1d(rr - h, kernel, name, order)[0]
+    ) / (2 * h)
     assert np.allclose(fd, modified_window_1d(rr, kernel, name, order)[1], rtol=1e-6, atol=1e-8)
