@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dolfinx_meshfree import meshing
-from dolfinx_meshfree._host import dolfinx
+from dolfinx_meshfree._host import MPI, dolfinx
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.meshing.infiernillo import (
     BOUNDARIES,
@@ -94,10 +94,11 @@ def test_zones_areas_boundaries_points(cell):
     x0, x1 = -5.0 - 1.9 * 145.0, 5.0 + 1.9 * 145.0
     outer = polygon_area(np.array([[x0, 0], [x1, 0], [5.0, 145.0], [-5.0, 145.0]]))
     assert outer == pytest.approx(0.5 * (x1 - x0 + 10.0) * 145.0)
+    comm = tm.mesh.comm
     total = 0.0
     for name, tag in ZONES.items():
-        assert tm.cells(name).size > 0
-        area = dolfinx.fem.assemble_scalar(dolfinx.fem.form(1.0 * dx(tag)))
+        assert comm.allreduce(tm.cells(name).size) > 0
+        area = comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(1.0 * dx(tag))))
         assert area == pytest.approx(exact[name], rel=1e-10)
         total += area
     assert total == pytest.approx(outer, rel=1e-12)
@@ -106,8 +107,6 @@ def test_zones_areas_boundaries_points(cell):
     assert exact["filter"] == pytest.approx(2 * (10 + 2) / 2 * 143)
     # boundary facets lie where their names say
     x = tm.mesh.geometry.x
-    tm.mesh.topology.create_connectivity(1, 0)
-    f2v = tm.mesh.topology.connectivity(1, 0)
     for name, test in {
         "base": lambda p: np.isclose(p[:, 1], 0),
         "crest": lambda p: np.isclose(p[:, 1], 145),
@@ -115,32 +114,43 @@ def test_zones_areas_boundaries_points(cell):
         "downstream_face": lambda p: np.isclose(p[:, 0], 5 + 1.9 * (145 - p[:, 1])),
     }.items():
         facets = tm.facets(name)
-        assert facets.size > 0
-        verts = np.concatenate([f2v.links(f) for f in facets])
+        assert comm.allreduce(facets.size) > 0
+        verts = dolfinx.mesh.entities_to_geometry(tm.mesh, 1, facets).ravel()  # geometry nodes
         assert np.all(test(x[verts])), name
     lengths = {"base": x1 - x0, "crest": 10.0}
     for name, length in lengths.items():
         ds = ufl.Measure("ds", domain=tm.mesh, subdomain_data=tm.facet_tags)
-        got = dolfinx.fem.assemble_scalar(dolfinx.fem.form(1.0 * ds(BOUNDARIES[name])))
+        got = comm.allreduce(
+            dolfinx.fem.assemble_scalar(dolfinx.fem.form(1.0 * ds(BOUNDARIES[name])))
+        )
         assert got == pytest.approx(length)
     # monitoring points are mesh vertices at the documented coordinates
     pts = monitoring_points()
     assert pts == {"CC": (0.0, 145.0), "DM": (5.0, 145.0)}
-    idx = locate_vertices(x, pts)
-    assert np.allclose(x[idx["CC"], :2], [0, 145]) and np.allclose(x[idx["DM"], :2], [5, 145])
+    assert _found_on_some_rank(tm, pts) == {"CC": True, "DM": True}
+    if comm.size == 1:
+        idx = locate_vertices(x, pts)
+        assert np.allclose(x[idx["CC"], :2], [0, 145]) and np.allclose(x[idx["DM"], :2], [5, 145])
+
+
+def _found_on_some_rank(tm, pts):
+    """Whether each point is a mesh node on at least one rank."""
+    x = tm.mesh.geometry.x[:, :2]
+    here = {n: bool(np.any(np.all(np.isclose(x, p, atol=1e-9), axis=1))) for n, p in pts.items()}
+    return {n: tm.mesh.comm.allreduce(v, op=MPI.LOR) for n, v in here.items()}
 
 
 def test_dm_on_face_is_a_vertex():
     pts = monitoring_points(dm="face")
     assert pts["DM"] == pytest.approx((5 + 1.9 * 72.5, 72.5))
     tm = meshing.build(infiernillo, cell="triangle", dm="face")
-    locate_vertices(tm.mesh.geometry.x, pts)
+    assert _found_on_some_rank(tm, pts) == {"CC": True, "DM": True}
 
 
 def test_shipped_msh_loads_with_groups():
     tm = meshing.read_msh(MSH, required=[*ZONES, *BOUNDARIES, *POINTS])
     assert tm.mesh.topology.cell_type == dolfinx.mesh.CellType.quadrilateral
-    assert abs(tm.mesh.geometry.x.shape[0] - 384) <= 0.05 * 384
+    assert abs(tm.mesh.geometry.index_map().size_global - 384) <= 0.05 * 384
 
 
 @pytest.mark.parametrize(
