@@ -50,7 +50,8 @@ def _parser() -> argparse.ArgumentParser:
 def _studies() -> list[str]:
     import dolfinx_meshfree.studies as studies
 
-    return sorted(m.name for m in pkgutil.iter_modules(studies.__path__) if not m.name.startswith("_"))
+    mods = pkgutil.iter_modules(studies.__path__)
+    return sorted(m.name.replace("_", "-") for m in mods if not m.name.startswith("_"))
 
 
 def _cmd_list() -> int:
@@ -122,7 +123,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     names = _studies()
     if args.study not in names:
         raise InputError(f"unknown study {args.study!r}; choose one of {', '.join(names)}")
-    module = importlib.import_module(f"dolfinx_meshfree.studies.{args.study}")
+    module = importlib.import_module(f"dolfinx_meshfree.studies.{args.study.replace('-', '_')}")
     return int(module.main(list(args.args)) or 0)
 
 
