@@ -1,0 +1,91 @@
+"""Boundary data of the dynamic u-p driver: what is prescribed where, and its constant operators.
+
+Mechanical (Gamma_u | Gamma_sigma) and hydraulic (Gamma_p | Gamma_phi) partitions are
+independent, thesis (3.24)-(3.28). Values are functions of the reference point X (n, d) and the
+time t [s]; multiply by a :mod:`~dolfinx_meshfree.solvers.time_curves` curve inside ``value``
+for a load history.
+
+* :class:`Displacement` u_i = g_i(X, t) on a group (strong for interpolating spaces, Nitsche or
+  penalty otherwise, see :mod:`dolfinx_meshfree.solvers.static` whose terms are reused).
+* :class:`Traction` total nominal traction T(X, N, t) per unit reference area (3.26) [Pa].
+* :class:`Pressure` p = p^(X, t) (drained boundary) [Pa].
+* :class:`Flux` inflow Phi = -Q.N per unit reference area (3.27) [m/s]; impermeable = omit it.
+* :class:`Absorbing` Lysmer-Kuhlemeyer dashpots t = -rho (c_p (v.N) N + c_s (v - (v.N) N))
+  (beyond the thesis; reference configuration, exact for small strain).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+
+from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
+from dolfinx_meshfree.spaces.base import PointOperators
+
+__all__ = ["Absorbing", "Displacement", "Flux", "Pressure", "Traction", "absorbing_matrix"]
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Displacement:
+    """u_i = value(X, t)[:, i] for i in ``components`` on boundary group ``group`` [m]."""
+
+    group: str
+    components: tuple[int, ...]
+    value: Callable[[Array, float], Array]  # (n, d), t -> (n, d)
+
+
+@dataclass(frozen=True)
+class Traction:
+    """Total nominal traction value(X, N, t) (n, d) [Pa] on ``group`` (3.26)."""
+
+    group: str
+    value: Callable[[Array, Array, float], Array]
+
+
+@dataclass(frozen=True)
+class Pressure:
+    """Pore pressure p = value(X, t) (n,) [Pa] on ``group`` (3.25): a drained boundary."""
+
+    group: str
+    value: Callable[[Array, float], Array]
+
+
+@dataclass(frozen=True)
+class Flux:
+    """Inflow value(X, N, t) (n,) [m/s] per unit reference area on ``group`` (3.27)."""
+
+    group: str
+    value: Callable[[Array, Array, float], Array]
+
+
+@dataclass(frozen=True)
+class Absorbing:
+    """Lysmer-Kuhlemeyer viscous boundary on ``group``: density [kg/m^3], wave speeds [m/s]."""
+
+    group: str
+    rho: float
+    cp: float
+    cs: float
+
+
+def absorbing_matrix(op: PointOperators, normal: Array, bc: Absorbing) -> sp.csr_array:
+    """Dashpot matrix C_ab = int rho (c_p N N + c_s (1 - N N)) phi_a phi_b dGamma_0 (blocked)."""
+    nq, d = normal.shape
+    nn = np.einsum("qi,qj->qij", normal, normal)
+    a = np.zeros((nq, d, 1 + d, d, 1 + d))
+    a[:, :, 0, :, 0] = bc.rho * (bc.cp * nn + bc.cs * (np.eye(d) - nn))
+    return assemble_matrix(op, op, a)
+
+
+def facet_load(op: PointOperators, values: Array) -> Array:
+    """Vector int phi_a value dGamma_0 of pointwise values (nq, c) (tractions, inflow)."""
+    nq, c = values.shape
+    f = np.zeros((nq, c, op.values.shape[2]))
+    f[:, :, 0] = values
+    return assemble_vector(op, f)
