@@ -123,7 +123,7 @@ def plate_hole(gmsh, radius: float, length: float, mesh_size: float, cell: str) 
     if cell == "quadrilateral":
         gmsh.option.setNumber("Mesh.RecombineAll", 1)
         gmsh.option.setNumber("Mesh.Algorithm", 8)  # frontal-Delaunay for quads
-        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 2)  # blossom full-quad
+        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 2)  # simple full-quad
     gmsh.model.mesh.generate(2)
 
 
