@@ -55,7 +55,7 @@ NPV = 40  # 40..45 previous n_R
 RCP = 46  # 46..48 previous cyclic radius
 NSUB = 49  # sub-steps used in the last update (diagnostic)
 DRIFT = 50  # max relative yield drift after correction (diagnostic)
-TENS = 51  # 1 if the stress was reset by the tension cut-off
+TENS = 51  # 1: stress reset by the tension cut-off; 0.5: a plane was capped (traction_cap)
 NS = 52
 
 
@@ -350,6 +350,61 @@ def _tension(P, sig, st):
 
 
 @jit
+def traction_cap(P, sig, K, G, T, A, g, x):
+    """Keep every plane in compression: p_k - ptrac <= -1e-6 |p_ref| (code_aster's traction
+    mechanisms, perfectly plastic, flow (e_i e_i + e_j e_j)/2; not counted in eps_v^p).
+
+    T (6, 3, 3) scratch: T[0:3] flows, T[3:6] C : flows. Returns True if it acted.
+    """
+    ptol = P[PTRAC] - 1e-6 * abs(P[PREF])
+    act = np.zeros(3, dtype=np.bool_)
+    any_v = False
+    for k in range(3):
+        i = (k + 1) % 3
+        j = (k + 2) % 3
+        act[k] = 0.5 * (sig[i, i] + sig[j, j]) - ptol > 0.0
+        any_v = any_v or act[k]
+        for a in range(3):
+            for b in range(3):
+                T[k, a, b] = 0.0
+        T[k, i, i] = 0.5
+        T[k, j, j] = 0.5
+        c_apply(K, G, T[k], T[3 + k])
+    if not any_v:
+        return False
+    idx = np.zeros(3, dtype=np.int64)
+    for _it in range(4):
+        m = 0
+        for k in range(3):
+            if act[k]:
+                idx[m] = k
+                i = (k + 1) % 3
+                j = (k + 2) % 3
+                g[m] = 0.5 * (sig[i, i] + sig[j, j]) - ptol
+                m += 1
+        if m == 0:
+            return True
+        for a in range(m):
+            for b in range(m):
+                A[a, b] = ddot(T[idx[a]], T[3 + idx[b]])
+        if not solve_small(A, g, m, x):
+            return True
+        neg = False
+        for a in range(m):
+            if x[a] < 0.0:
+                act[idx[a]] = False
+                neg = True
+        if neg:
+            continue
+        for a in range(m):
+            for b in range(3):
+                for c in range(3):
+                    sig[b, c] -= x[a] * T[3 + idx[a], b, c]
+        return True
+    return True
+
+
+@jit
 def substep(P, sig, st, de, WT, WV, WB, WI, A):
     """One explicit sub-step: elastic predictor, active-set consistency solve, drift check.
 
@@ -464,6 +519,9 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
     for k in range(4):
         if st[ACT + k] > 0.5:
             nact += 1
+    K, G = elastic_moduli(P, sig)
+    if traction_cap(P, sig, K, G, WT[10:16], A, WV[9], WV[10]):
+        st[TENS] = max(st[TENS], 0.5)
     for _it in range(4):
         if _tension(P, sig, st):
             return

@@ -127,6 +127,10 @@ def run_controlled(
                 x = x - np.linalg.solve(J, res)
             except np.linalg.LinAlgError:
                 break
+        if m == 1:  # one unknown: safeguarded bracketing (kinks, softening, liquefaction)
+            found = _bracket(law, sig, state, A, b, G, target, tol * scale)
+            if found is not None:
+                return found
         if depth >= 6:
             raise NewtonDivergence(
                 f"material driver: no convergence (residual {np.abs(res).max():.3g} Pa) after "
@@ -149,6 +153,54 @@ def run_controlled(
         "sig": np.array(out_sig),
         "states": states,
     }
+
+
+def _bracket(law, sig, state, A, b, G, target, atol, x_max=0.05):
+    """Solve a one-unknown step by bracketing then Illinois regula falsi; None if no root.
+
+    The unknown x (a strain increment) is searched in +-1e-7 * 2^k up to ``x_max``.
+    """
+
+    def res(x):
+        s_new, _, st_new = law.update(sig, state, _to_tensor(A[:, 0] * x + b)[None])
+        return (G @ _to_voigt(s_new[0]) - target)[0], s_new, st_new, A[:, 0] * x + b
+
+    r0 = res(0.0)
+    if abs(r0[0]) <= atol:
+        return r0[1], r0[2], r0[3]
+    lo = hi = None
+    step = 1e-7
+    while step <= x_max and lo is None:
+        for x in (step, -step):
+            rx = res(x)
+            if abs(rx[0]) <= atol:
+                return rx[1], rx[2], rx[3]
+            if np.sign(rx[0]) != np.sign(r0[0]):
+                lo, hi = (0.0, r0[0]), (x, rx[0])
+                break
+        step *= 2.0
+    if lo is None:
+        return None
+    (xa, fa), (xb, fb) = lo, hi
+    side = 0
+    for _ in range(200):
+        xc = (xa * fb - xb * fa) / (fb - fa)
+        rc = res(xc)
+        if abs(rc[0]) <= atol:
+            return rc[1], rc[2], rc[3]
+        if np.sign(rc[0]) == np.sign(fb):
+            xb, fb = xc, rc[0]
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            xa, fa = xc, rc[0]
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        if abs(xb - xa) < 1e-15:
+            break
+    return None
 
 
 # --------------------------------------------------------------------------- paths (T1-T6)
