@@ -210,10 +210,10 @@ def window(
     mask = nbr.mask
     if radii.ndim == 1:
         h = radii[idx]
-        r = np.linalg.norm(delta, axis=-1) / h
+        r = np.sqrt(np.einsum("qmd,qmd->qm", delta, delta)) / h
         w, dw = kernel(r)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            fac = np.where(r > 0, dw / (h * h * np.where(r > 0, r, 1.0)), 0.0)
+        # at r = 0, delta = 0, so any finite factor gives the (sub)gradient 0
+        fac = dw / (h * h * np.where(r > 0, r, 1.0))
         grad = fac[..., None] * delta
     else:
         h = radii[idx]  # (nq, m, d)
@@ -225,6 +225,6 @@ def window(
         for i in range(d):  # d <= 3
             others = np.prod(np.delete(wj, i, axis=-1), axis=-1) if d > 1 else 1.0
             grad[..., i] = dwj[..., i] * np.sign(delta[..., i]) / h[..., i] * others
-    w = np.where(mask, w, 0.0)
-    grad = np.where(mask[..., None], grad, 0.0)
+    w = w * mask
+    grad *= mask[..., None]
     return w, grad
