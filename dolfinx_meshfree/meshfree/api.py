@@ -134,7 +134,7 @@ class MeshfreeSettings:
     pim_epsilon: float = 0.1  # random node displacement factor (2.20)
     seed: int = 0  # random generator seed (PIM remedies)
     pim_basis: Literal["complete", "pascal"] = "complete"  # basis_order on m nearest | m = N_xi
-    cpum_ratio: float = 0.35  # C-PUM Shepard radius / support radius (see cpum.py)
+    cpum_ratio: float = 0.4  # C-PUM Shepard radius / support radius (see cpum.py)
     cpum_alpha: Literal["thesis", "minnorm"] = "thesis"  # extra star coefficients (1.151) | lsq
     cpum_scale: Literal["star", "pair"] = "star"  # one scale per star | |x_J - x_I| (1.145)
 
@@ -311,20 +311,19 @@ def _evaluate(nodes, points, radii, settings, method):  # noqa: ANN001, ANN202
         if len(out) > 2:
             cond[sl] = out[2]
         ndpn = phi.shape[2] if phi.ndim == 3 else 1
-        used = nbr.mask  # row-major boolean indexing: grouped by point, slot order
-        q = np.repeat(np.arange(start, sl.stop), nbr.count)
-        node = nbr.index[used]
+        q, slot = np.nonzero(nbr.mask)
+        node = nbr.index[q, slot]
         if ndpn == 1:
-            rows.append(q)
+            rows.append(q + start)
             cols.append(node)
-            vals.append(phi[used])
-            dvals.append(dphi[used])
+            vals.append(phi[q, slot])
+            dvals.append(dphi[q, slot])
         else:
             kk = np.arange(ndpn)
-            rows.append(np.repeat(q, ndpn))
+            rows.append(np.repeat(q + start, ndpn))
             cols.append((node[:, None] * ndpn + kk).ravel())
-            vals.append(phi[used].reshape(-1))
-            dvals.append(dphi[used].reshape(-1, d))
+            vals.append(phi[q, slot].reshape(-1))
+            dvals.append(dphi[q, slot].reshape(-1, d))
     return rows, cols, vals, dvals, counts, cond, ndpn
 
 
