@@ -311,19 +311,20 @@ def _evaluate(nodes, points, radii, settings, method):  # noqa: ANN001, ANN202
         if len(out) > 2:
             cond[sl] = out[2]
         ndpn = phi.shape[2] if phi.ndim == 3 else 1
-        q, slot = np.nonzero(nbr.mask)
-        node = nbr.index[q, slot]
+        used = nbr.mask  # row-major boolean indexing: grouped by point, slot order
+        q = np.repeat(np.arange(start, sl.stop), nbr.count)
+        node = nbr.index[used]
         if ndpn == 1:
-            rows.append(q + start)
+            rows.append(q)
             cols.append(node)
-            vals.append(phi[q, slot])
-            dvals.append(dphi[q, slot])
+            vals.append(phi[used])
+            dvals.append(dphi[used])
         else:
             kk = np.arange(ndpn)
-            rows.append(np.repeat(q + start, ndpn))
+            rows.append(np.repeat(q, ndpn))
             cols.append((node[:, None] * ndpn + kk).ravel())
-            vals.append(phi[q, slot].reshape(-1))
-            dvals.append(dphi[q, slot].reshape(-1, d))
+            vals.append(phi[used].reshape(-1))
+            dvals.append(dphi[used].reshape(-1, d))
     return rows, cols, vals, dvals, counts, cond, ndpn
 
 
