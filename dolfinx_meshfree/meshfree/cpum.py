@@ -16,16 +16,20 @@ Thesis Ch. 1 section 1.5, (1.141)-(1.157), Tabl. 1.5.  u^h = sum_I phi~_I(x) V_I
 The star coefficients are constant per node and computed once per call for the nodes the batch
 needs (vectorised over nodes).  Scales (``cpum_scale``): ``"pair"`` is Krysl-Belytschko's
 h_J = ||x_J - x_I|| (1.145), exact for the linear basis only; ``"star"`` uses one scale per star
-(the Shepard radius), which the digest shows is needed for exact reproduction at order >= 2
-(pitfall 11).  Interpolating: phi_K(x_L) = delta_KL, since C^(L)(x_L) = 0.
+(the node's smallest support half-width h_I), which the digest shows is needed for exact
+reproduction at order >= 2 (pitfall 11).  Interpolating: phi_K(x_L) = delta_KL, since
+C^(L)(x_L) = 0.
 
 **Supports (a choice the thesis leaves open).** phi_K is non-zero wherever some phi~_I with
 K in star(I) is, so it must be in the neighbour list there.  The Shepard window of node I has
-radius rho_I = ``cpum_ratio`` * h_I (default 0.35; the smallest half-width for rectangular
-supports), and star(I) is the set of nodes J != I with ||x_J - x_I|| + rho_I <= h_J, which
-guarantees exactly that.  A smaller ratio gives larger stars (needed for ``basis_order=2``: a
-star must hold m - 1 nodes in general position, e.g. not only the 4 axis neighbours of a grid
-node, on which xy vanishes) but narrower Shepard windows, which must still cover every point.
+radius rho_I = ``cpum_ratio`` * min(h_I, mean h_J for J near I) (default ratio 0.4; the
+smallest half-width for rectangular supports), and star(I) is the set of nodes J != I with
+||x_J - x_I|| + rho_I <= h_J, which guarantees exactly that.  A smaller ratio gives larger
+stars (needed for ``basis_order=2``: a star must hold m - 1 nodes in general position, e.g. not
+only the 4 axis neighbours of a grid node, on which xy vanishes) but narrower Shepard windows,
+which must still cover every point.  Tested settings: support=2.6 (ratio 0.4) for the linear
+basis and support=4.0, cpum_ratio=0.3 for the quadratic one (support factor of c_I, the
+distance to the 3rd nearest node).
 ``basis_order`` is the order reproduced.  cond is inf at points whose stars are degenerate or
 that no Shepard window covers.
 """
@@ -100,6 +104,44 @@ class StarCoefficients:
     cond: Array
 
 
+def _within(nodes: Array, which: IntArray, bound: Array) -> tuple[IntArray, Array, Array]:
+    """Nodes J != I with ||x_J - x_I|| < bound[k] for each I = which[k], sorted by distance.
+
+    Returns:
+        idx (nu, k) (N where unused), dist (nu, k) and keep (nu, k).
+    """
+    tree = cKDTree(nodes)
+    n = nodes.shape[0]
+    k = min(n, 16)
+    top = float(bound.max(initial=0.0))
+    while True:  # grow k until every ball is complete (a few passes, vectorised over nodes)
+        dist, idx = tree.query(nodes[which], k=k, distance_upper_bound=top)
+        dist, idx = dist.reshape(which.size, k), idx.reshape(which.size, k)
+        if k == n or not np.any(dist[:, -1] < top):
+            break
+        k = min(n, 2 * k)
+    keep = (idx < n) & (idx != which[:, None]) & (dist < bound[:, None])
+    return idx, dist, keep
+
+
+def shepard_radii(nodes: Array, which: IntArray, hmin: Array, ratio: float) -> Array:
+    """Shepard radius rho_I = ratio * min(h_I, mean h_J over the nodes J within h_I of x_I).
+
+    Capping by the supports around the node keeps rho_I moderate where a node with a large
+    support (a corner) sits among nodes with small ones, so that its star (:func:`_stars`) is
+    not starved; the mean (not the minimum) keeps the windows wide enough to cover the domain.
+
+    Returns:
+        rho for every node, shape (N,); only the entries of ``which`` are meaningful.
+    """
+    idx, _, keep = _within(nodes, which, hmin[which])
+    near = np.where(keep, hmin[np.minimum(idx, nodes.shape[0] - 1)], 0.0)
+    local = np.where(keep.any(axis=1), near.sum(axis=1) / np.maximum(keep.sum(axis=1), 1), np.inf)
+    rho = np.full(nodes.shape[0], np.inf)
+    rho[which] = ratio * np.minimum(hmin[which], local)
+    return rho
+
+
 def _stars(nodes: Array, which: IntArray, rho: Array, hmin: Array) -> tuple[IntArray, Array]:
     """Stars: nodes J != I with ||x_J - x_I|| + rho_I <= h_J, sorted by distance.
 
@@ -115,18 +157,9 @@ def _stars(nodes: Array, which: IntArray, rho: Array, hmin: Array) -> tuple[IntA
     Returns:
         Star indices (nu, ns), -1 padded, and distances (inf padded).
     """
-    tree = cKDTree(nodes)
     n = nodes.shape[0]
-    k = min(n, 16)
-    bound = float(hmin.max())
-    while True:  # grow k until every star is complete (a few passes, vectorised over nodes)
-        dist, idx = tree.query(nodes[which], k=k, distance_upper_bound=bound)
-        dist, idx = dist.reshape(which.size, k), idx.reshape(which.size, k)
-        if k == n or not np.any(dist[:, -1] < bound):
-            break
-        k = min(n, 2 * k)
-    safe = np.minimum(idx, n - 1)
-    keep = (idx < n) & (idx != which[:, None]) & (dist + rho[which][:, None] <= hmin[safe])
+    idx, dist, keep = _within(nodes, which, np.full(which.size, float(hmin.max())))
+    keep &= dist + rho[which][:, None] <= hmin[np.minimum(idx, n - 1)]
     order = np.argsort(~keep, axis=1, kind="stable")
     idx, dist, keep = (np.take_along_axis(a, order, 1) for a in (idx, dist, keep))
     ns = max(int(keep.sum(axis=1).max(initial=0)), 1)
@@ -214,7 +247,7 @@ def cpum(
     kernel = get_kernel(settings.kernel, settings, d)
     w0 = float(kernel(np.zeros(1))[0][0])
     hmin = radii if radii.ndim == 1 else radii.min(axis=1)
-    rho = settings.cpum_ratio * hmin
+    rho = shepard_radii(nodes, np.unique(nbr.index[nbr.mask]), hmin, settings.cpum_ratio)
     idx, mask = nbr.safe_index, nbr.mask
     delta = points[:, None, :] - nodes[idx]  # x - x_I
     dist = np.linalg.norm(delta, axis=-1)

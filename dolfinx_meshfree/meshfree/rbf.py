@@ -187,6 +187,52 @@ def _rbf_kernel(settings: MeshfreeSettings, d: int):  # noqa: ANN202
 
 
 # --------------------------------------------------------------------------- RPIM and CSRBF
+def _rpim_dense(
+    points: Array,
+    xn: Array,
+    h: Array,
+    kernel,
+    compact: bool,
+    aug_order: int,  # noqa: ANN001
+) -> tuple[Array, Array, Array]:
+    """RPIM (1.167)-(1.173) for points that all have exactly c neighbours xn (nb, c, d)."""
+    nb, c, d = xn.shape
+    a = h if compact else np.ones(nb)
+    delta = xn - points[:, None, :]  # x_I - x
+    y = delta / h[:, None, None]  # O(1) local coordinates
+    sq = np.einsum("qid,qid->qi", y, y)
+    gram = np.maximum(sq[:, :, None] + sq[:, None, :] - 2.0 * (y @ np.swapaxes(y, 1, 2)), 0.0)
+    gram[:, np.arange(c), np.arange(c)] = 0.0
+    bmat, _ = kernel(np.sqrt(gram) * (h / a)[:, None, None])  # B_IJ = B(||x_I - x_J|| / a)
+    dist = np.sqrt(sq) * h[:, None]
+    b, db = kernel(dist / a[:, None])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fac = np.where(dist > 0, -db / (a[:, None] * dist), 0.0)  # dB_I/dx = fac * delta
+    rhs_b = np.concatenate([b[..., None], fac[..., None] * delta], axis=-1)  # (nb, c, 1 + d)
+    exps = pascal_exponents(d, complete_size(aug_order, d))
+    k = exps.shape[0]
+    if k == 0:  # plain RBF interpolation, B z = rhs
+        binv, cond = inverse_with_condition(bmat)
+        z = np.einsum("qji,qjc->qic", binv, rhs_b)
+        return z[..., 0], z[..., 1:], cond
+    if c < k:  # fewer nodes than polynomial terms: G is singular
+        return np.zeros((nb, c)), np.zeros((nb, c, d)), np.full(nb, np.inf)
+    # Null-space solution of the saddle system G^T z = [b; p]: P^T z = p exactly (to rounding),
+    # whatever the conditioning of B.  P = Q1 R1, Q2 spans null(P^T); z = Q1 R1^-T p + Q2 w,
+    # (Q2^T B Q2) w = Q2^T (b - B Q1 R1^-T p).  Equal to (1.172)-(1.173) in exact arithmetic.
+    q, r = np.linalg.qr(monomials(y, exps), mode="complete")  # P (nb, c, k)
+    q1, q2 = q[..., :k], q[..., k:]
+    rinv, cond_r = inverse_with_condition(r[:, :k, :])
+    z = q1 @ np.einsum("qji,qjc->qic", rinv, basis_at_origin(exps, h))  # Q1 R1^-T p
+    cond = cond_r**2
+    if c > k:
+        q2t = np.swapaxes(q2, 1, 2)
+        ainv, cond_a = inverse_with_condition(q2t @ bmat @ q2)
+        z = z + q2 @ (ainv @ (q2t @ (rhs_b - bmat @ z)))
+        cond = np.maximum(cond, cond_a)
+    return z[..., 0], z[..., 1:], cond
+
+
 def rpim_local(
     points: Array,
     nodes: Array,
@@ -197,6 +243,9 @@ def rpim_local(
     aug_order: int,
 ) -> tuple[Array, Array, Array]:
     """Local RPIM shape functions, thesis (1.167)-(1.173), G built per evaluation point.
+
+    The batch is split into groups of points with the same neighbour count (a handful of
+    groups, each fully vectorised), so no matrix is padded.
 
     Args:
         points: Evaluation points, shape (nb, d).
@@ -213,43 +262,20 @@ def rpim_local(
     """
     nb, d = points.shape
     m = nbr.index.shape[1]
-    mask = nbr.mask
-    xn = nodes[nbr.safe_index]  # (nb, m, d)
     h = point_scale(radii, nbr)
-    a = h if compact else np.ones(nb)
-    delta = xn - points[:, None, :]  # x_I - x
-    pair = np.linalg.norm(xn[:, :, None, :] - xn[:, None, :, :], axis=-1) / a[:, None, None]
-    bmat, _ = kernel(pair)
-    both = mask[:, :, None] & mask[:, None, :]
-    bmat = np.where(both, bmat, np.eye(m))  # identity in padded rows / columns
-    dist = np.linalg.norm(delta, axis=-1)
-    b, db = kernel(dist / a[:, None])
-    b = np.where(mask, b, 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        fac = np.where(mask & (dist > 0), -db / (a[:, None] * dist), 0.0)  # dB/dx = fac*delta
-    rhs_b = np.concatenate([b[..., None], fac[..., None] * delta], axis=-1)  # (nb, m, 1 + d)
-    exps = pascal_exponents(d, complete_size(aug_order, d))
-    k = exps.shape[0]
-    if k == 0:  # plain RBF interpolation, B z = rhs
-        binv, cond = inverse_with_condition(bmat)
-        z = np.einsum("qji,qjc->qic", binv, rhs_b)
-        return z[..., 0], z[..., 1:], cond
-    # Null-space solution of the saddle system G^T z = [b; p]: P^T z = p exactly (to rounding),
-    # whatever the conditioning of B.  P = Q1 R1, Q2 spans null(P^T); z = Q1 R1^-T p + Q2 w,
-    # (Q2^T B Q2) w = Q2^T (b - B Q1 R1^-T p).  Equal to (1.172)-(1.173) in exact arithmetic.
-    pmat = monomials(delta / h[:, None, None], exps) * mask[..., None]  # (nb, m, k)
-    q, r = np.linalg.qr(pmat, mode="complete")
-    q1, q2 = q[..., :k], q[..., k:]
-    rinv, cond_r = inverse_with_condition(r[:, :k, :])
-    zp = q1 @ np.einsum("qji,qjc->qic", rinv, basis_at_origin(exps, h))  # Q1 R1^-T p
-    z = zp
-    cond = cond_r**2
-    if m > k:
-        amat = np.swapaxes(q2, 1, 2) @ bmat @ q2
-        ainv, cond_a = inverse_with_condition(amat)
-        z = zp + q2 @ (ainv @ (np.swapaxes(q2, 1, 2) @ (rhs_b - bmat @ zp)))
-        cond = np.maximum(cond, cond_a)
-    return z[..., 0], z[..., 1:], cond
+    slots = np.argsort(~nbr.mask, axis=1, kind="stable")  # used slots first
+    count = nbr.count
+    phi = np.zeros((nb, m))
+    dphi = np.zeros((nb, m, d))
+    cond = np.full(nb, np.inf)
+    for c in np.unique(count[count > 0]):  # neighbour counts: a small set, not the points
+        rows = np.flatnonzero(count == c)
+        sl = slots[rows, :c]
+        xn = nodes[nbr.index[rows[:, None], sl]]
+        phi[rows[:, None], sl], dphi[rows[:, None], sl], cond[rows] = _rpim_dense(
+            points[rows], xn, h[rows], kernel, compact, aug_order
+        )
+    return phi, dphi, cond
 
 
 def rpim(

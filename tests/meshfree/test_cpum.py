@@ -17,7 +17,7 @@ from dolfinx_meshfree.meshfree.neighbors import find_neighbors
 def cpum_settings(order=1, **kw):
     """Supports that give every star m - 1 independent nodes (see cpum.py)."""
     kw.setdefault("support", 2.6 if order == 1 else 4.0)
-    kw.setdefault("cpum_ratio", 0.35 if order == 1 else 0.3)
+    kw.setdefault("cpum_ratio", 0.4 if order == 1 else 0.3)
     return mf(method="cpum", basis_order=order, **kw)
 
 
