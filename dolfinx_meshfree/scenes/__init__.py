@@ -52,9 +52,8 @@ def split_overrides(scene: ModuleType, overrides: dict[str, str]) -> tuple[Any, 
     params = apply_overrides(
         scene.Parameters(), {k: v for k, v in overrides.items() if k in scene_keys}
     )
-    settings = apply_overrides(
-        MeshfreeSettings(), {k: v for k, v in overrides.items() if k in mf_keys}
-    )
+    base = dataclasses.replace(MeshfreeSettings(), **getattr(scene, "MESHFREE_DEFAULTS", {}))
+    settings = apply_overrides(base, {k: v for k, v in overrides.items() if k in mf_keys})
     return params, settings
 
 
@@ -102,6 +101,8 @@ def run_elastostatic(
     options = {
         "quad_degree": qdeg, "technique": params.dirichlet, "nitsche_alpha": params.nitsche_alpha
     }
+    # optional solver keys of issue 4 (integration, grid_cells, ramp, fe_exclude)
+    options.update(scene.solver_options(params, method) if hasattr(scene, "solver_options") else {})
     if scalar:
         sol = solve_poisson(tm, space, dirichlet, tractions, **options)
     else:
@@ -109,7 +110,7 @@ def run_elastostatic(
     errors = None
     if hasattr(scene, "exact_displacement"):
         quad_err = cell_quadrature(tm.mesh, qdeg + 2)
-        op_err = space.operators(quad_err)
+        op_err = sol.space.operators(quad_err)
         exact_u = lambda x: scene.exact_displacement(x, params)  # noqa: E731
         exact_g = lambda x: scene.exact_gradient(x, params)  # noqa: E731
         if scalar:
