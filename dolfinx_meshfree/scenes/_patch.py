@@ -9,6 +9,7 @@ so the meshfree nodes are its vertices.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -53,6 +54,27 @@ def mesh_from_nodes(nodes: np.ndarray, msh_path=None):
 
 
 SIDES = ("bottom", "right", "top", "left")
+
+#: ``--set dirichlet=`` values (dolfinx_meshfree.solvers.static) and ``--set integration=``
+#: values (dolfinx_meshfree.integration); ``auto`` = the scene's thesis setting.
+Dirichlet = Literal["auto", "strong", "nitsche", "penalty", "lagrange", "fe-line", "fe-row"]
+Integration = Literal["auto", "gauss", "grid", "nodal", "stress-points", "scni", "vci"]
+
+
+def solver_options(p, method: str, auto_integration: str = "gauss") -> dict:
+    """Solver keywords of the issue-4 keys; ``integration=auto`` -> ``auto_integration``
+    for meshfree methods, ``gauss`` for FE."""
+    from dolfinx_meshfree.spaces import FE_METHODS
+
+    integration = p.integration
+    if integration == "auto":
+        integration = "gauss" if method in FE_METHODS else auto_integration
+    return {
+        "integration": integration,
+        "grid_cells": tuple(p.grid_cells),
+        "ramp": p.ramp,
+        "fe_exclude": p.fe_exclude,
+    }
 
 
 def problem(p):

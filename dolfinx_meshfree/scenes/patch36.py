@@ -18,6 +18,8 @@ from dolfinx_meshfree.scenes._patch import (  # noqa: F401  (scene interface)
     problem,
     read_nodes,
 )
+from dolfinx_meshfree.scenes._patch import Dirichlet, Integration
+from dolfinx_meshfree.scenes._patch import solver_options as _solver_options
 
 NAME = "patch36"
 SUMMARY = "36-node linear patch test on [0,2]^2, --set layout=regular|irregular (§2.3.2.4)"
@@ -34,8 +36,17 @@ class Parameters:
     quad_degree: int = 0
     E: float = E_PATCH
     nu: float = NU_PATCH
-    dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"
-    nitsche_alpha: float = 100.0
+    dirichlet: Dirichlet = "auto"  # essential-BC technique (solvers/static.py)
+    nitsche_alpha: float = 100.0  # Nitsche/penalty factor: beta = alpha E / h
+    integration: Integration = "auto"  # auto: gauss on the Delaunay "maillage"
+    grid_cells: tuple[int, ...] = (5,)  # background grid cells per direction (integration=grid)
+    ramp: Literal["linear", "smooth"] = "smooth"  # FE-coupling ramp R (1.48) or R~ (1.52)
+    fe_exclude: bool = False  # FE couplings: exclude FE nodes from meshfree neighbourhoods
+
+
+def solver_options(p: Parameters, method: str) -> dict:
+    """Issue-4 solver keys (integration, grid, coupling options)."""
+    return _solver_options(p, method)
 
 
 def generate_nodes(layout: str, seed: int = 36):

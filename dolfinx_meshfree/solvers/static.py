@@ -11,9 +11,14 @@ Essential data are imposed
 * ``nitsche``: symmetric Nitsche terms on the facet quadrature, for every space:
   ``-<Pr sigma(u) n, v> - <Pr sigma(v) n, u - g> + beta <Pr (u - g), v>``,
   beta = ``nitsche_alpha * E / h`` (Pr projects onto the constrained components);
-* ``penalty``: the last term alone.
+* ``penalty``: the last term alone;
+* ``lagrange``: multipliers on the Dirichlet facets (P1 / Q1 line elements), saddle-point
+  system (:func:`dolfinx_meshfree.boundary.lagrange_system`);
+* ``fe-line`` / ``fe-row``: coupling with finite elements at the Dirichlet boundary, thesis
+  (1.46)-(1.53) (:mod:`dolfinx_meshfree.boundary`), then strong imposition at the FE nodes.
 
-``auto`` picks strong for interpolating spaces and Nitsche otherwise.
+``auto`` picks strong for interpolating spaces and Nitsche otherwise. The integration
+technique (``integration=``) is any of :mod:`dolfinx_meshfree.integration`.
 """
 
 from __future__ import annotations
@@ -32,10 +37,12 @@ from dolfinx_meshfree.assembly import (
     assemble_matrix,
     assemble_vector,
 )
+from dolfinx_meshfree.boundary import coupled_space, lagrange_system
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.integration import integration_operators
 from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
 from dolfinx_meshfree.meshing import TaggedMesh
-from dolfinx_meshfree.quadrature import cell_quadrature, facet_quadrature
+from dolfinx_meshfree.quadrature import facet_quadrature
 from dolfinx_meshfree.solvers.linear import solve
 from dolfinx_meshfree.spaces import FESpace, is_interpolating
 from dolfinx_meshfree.spaces.base import PointOperators
@@ -43,7 +50,8 @@ from dolfinx_meshfree.spaces.base import PointOperators
 __all__ = ["Dirichlet", "ElasticSolution", "Traction", "solve_elasticity", "solve_linear", "solve_poisson"]
 
 Array = npt.NDArray[np.float64]
-TECHNIQUES = ("auto", "strong", "nitsche", "penalty")
+TECHNIQUES = ("auto", "strong", "nitsche", "penalty", "lagrange", "fe-line", "fe-row")
+COUPLINGS = ("fe-line", "fe-row")
 
 
 @dataclass(frozen=True)
@@ -136,6 +144,10 @@ def solve_linear(
     technique: str = "auto",
     nitsche_alpha: float = 100.0,
     body: Callable[[Array], Array] | None = None,
+    integration: str = "gauss",
+    grid_cells: tuple[int, ...] = (),
+    ramp: str = "smooth",
+    fe_exclude: bool = False,
 ) -> ElasticSolution:
     """Solve -div(D : grad u) = b with the one assembler.
 
@@ -145,35 +157,54 @@ def solve_linear(
         D: Flux tensor (c, d, c, d): flux_ik = D_ikjl du_j/dx_l.
         stiffness: Scale of D for the Nitsche parameter beta = alpha * stiffness / h.
         dirichlet: Essential data; ``value(x)`` returns (n, c).
-        tractions: Natural data (flux . n = value(x, n), (n, c)).
-        quad_degree: Cell quadrature degree (facets: + 1).
-        technique: ``auto``, ``strong``, ``nitsche`` or ``penalty`` (module docstring).
+        tractions: Natural data (flux . n = value(x, n), (n, c)), by facet quadrature.
+        quad_degree: Cell quadrature degree (facets: + 1); per grid cell for ``grid``.
+        technique: ``auto``, ``strong``, ``nitsche``, ``penalty``, ``lagrange``, ``fe-line``
+            or ``fe-row`` (module docstring).
         nitsche_alpha: Nitsche / penalty factor.
         body: Source b(x) (n, c).
+        integration: ``gauss``, ``grid``, ``nodal``, ``stress-points``, ``scni`` or ``vci``
+            (:mod:`dolfinx_meshfree.integration`).
+        grid_cells: Background-grid cells per direction (``grid``; () = about the node spacing).
+        ramp: ``linear`` (1.48) or ``smooth`` (1.52) ramp of the FE couplings.
+        fe_exclude: FE couplings: exclude FE nodes from the meshfree neighbourhoods.
 
     Returns:
-        The solution coefficients (N, c) (nodal values only for interpolating spaces).
+        The solution coefficients (N, c) (nodal values only for interpolating spaces); its
+        ``space`` is the coupled space for the FE couplings.
     """
     if technique not in TECHNIQUES:
         raise InputError(f"dirichlet={technique!r}: choose one of {', '.join(TECHNIQUES)}")
+    if ramp not in ("linear", "smooth"):
+        raise InputError(f"ramp={ramp!r}: choose linear or smooth")
     mesh = tm.mesh
     d = mesh.geometry.dim
     c = D.shape[0]
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    quad = cell_quadrature(mesh, quad_degree)
-    op = space.operators(quad)
+    if technique in COUPLINGS:
+        space = coupled_space(tm, space, [bc.group for bc in dirichlet], technique,
+                              smooth=ramp == "smooth", exclude=fe_exclude)
+    strong_like = technique in ("strong", *COUPLINGS) or (
+        technique == "auto" and is_interpolating(space)
+    )
+    # VCI: the test functions of strongly imposed (all-component) Dirichlet facets vanish there
+    full = [tm.facets(bc.group) for bc in dirichlet if len(bc.components) == c]
+    vci_exclude = np.concatenate(full) if strong_like and full else ()
+    test_op, op, quad = integration_operators(
+        integration, mesh, space, quad_degree, grid_cells, vci_exclude
+    )
     timings["shape_functions"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     a = np.zeros((quad.size, c, 1 + d, c, 1 + d))
     a[:, :, 1:, :, 1:] = D
-    K = assemble_matrix(op, op, a)
+    K = assemble_matrix(test_op, op, a)
     b = np.zeros(space.n * c)
     if body is not None:
         f = np.zeros((quad.size, c, 1 + d))
         f[:, :, 0] = body(quad.x)
-        b += assemble_vector(op, f)
+        b += assemble_vector(test_op, f)
     for tr in tractions:
         fq = facet_quadrature(mesh, tm.facets(tr.group), quad_degree + 1)
         fop = space.operators(fq)
@@ -184,7 +215,8 @@ def solve_linear(
         technique = "strong" if is_interpolating(space) else "nitsche"
     strong_dofs: list[np.ndarray] = []
     strong_vals: list[np.ndarray] = []
-    if technique == "strong":
+    n_lagrange = 0
+    if technique in ("strong", *COUPLINGS):
         coords = space.node_coordinates()
         for bc in dirichlet:
             nodes = _boundary_nodes(tm, space, bc.group)
@@ -192,6 +224,8 @@ def solve_linear(
             for i in bc.components:
                 strong_dofs.append(nodes * c + i)
                 strong_vals.append(vals[:, i])
+    elif technique == "lagrange":
+        K, b, n_lagrange = lagrange_system(K, b, tm, space, dirichlet, c, quad_degree + 1)
     else:
         ncells = mesh.topology.index_map(mesh.topology.dim).size_local
         h = (quad.w.sum() / ncells) ** (1.0 / d)
@@ -211,4 +245,5 @@ def solve_linear(
     t0 = time.perf_counter()
     x = solve(K, b)
     timings["solve"] = time.perf_counter() - t0
+    x = x[: space.n * c]
     return ElasticSolution(x.reshape(-1, c), space, op, timings)

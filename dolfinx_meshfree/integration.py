@@ -1,0 +1,304 @@
+"""Integration techniques of thesis §2.2.2 (and VCI), all as :class:`PointOperators`.
+
+Every technique hands the one assembler a *test* and a *trial* operator set at some points
+with some weights (the assembler does not care where they come from):
+
+* ``gauss``: Gauss points of the integration mesh (the thesis's "maillage"), any degree;
+* ``grid``: Gauss points of an independent background grid of rectangles (cells not tied to
+  the nodes, [BEL 94]); points outside Omega are dropped, cells cut by a curved boundary are
+  therefore integrated inexactly (that is the technique's known defect);
+* ``nodal``: the nodes, weights of Beissel & Belytschko (2.6); f_{Omega,I} h_I^2 is computed as
+  the area of the support inside Omega, so ``dV_I = A_Omega * a_I / sum_J a_J`` (equivalent
+  to (2.6), exact for the fractions 1, 1/2, 1/4 the thesis quotes);
+* ``stress-points``: the nodes plus one stress point at each cell centre; weights of the
+  vertex + centre rule, A/12 per vertex and 3A/4 at the centre of a triangle (A/12 and 2A/3
+  for a quadrilateral), exact for quadratics on affine cells. This is the "slave node" idea of
+  (2.8) on the integration mesh, not Belytschko's Voronoi/hexagonal lattice;
+* ``scni``: stabilised conforming nodal integration, strain smoothing (2.15)-(2.16) on the
+  median-dual cells of the integration mesh (centroid-edge-midpoint cells; a Voronoi diagram
+  is the thesis's choice, any partition whose cell boundaries are integrated exactly keeps
+  the integration constraint (2.17)-(2.18)). Points: the nodes; weights: the dual-cell areas;
+  gradient slots: the smoothed gradients; value slots: phi_J(x_I);
+* ``vci``: variationally consistent integration, linear order (Chen, Hillman & Rueter 2013;
+  not in the thesis): the *test* gradients get a constant correction xi_I on their support so
+  that the discrete divergence theorem sum_q w_q grad(phi_I)(x_q) = int_dOmega phi_I n holds
+  for every I; the trial operators are unchanged (Petrov-Galerkin), which makes the linear
+  patch test pass with any Gauss rule.
+
+FE spaces support ``gauss`` only (their tabulation needs the owning cell of each point);
+the other techniques are for meshfree spaces.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+
+from dolfinx_meshfree._host import basix, dolfinx
+from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.quadrature import Quadrature, cell_quadrature, facet_quadrature
+from dolfinx_meshfree.spaces.base import PointOperators
+
+__all__ = [
+    "INTEGRATIONS",
+    "boundary_quadrature",
+    "cell_areas",
+    "grid_quadrature",
+    "integration_operators",
+    "nodal_weights",
+    "point_quadrature",
+    "scni_operators",
+    "stress_point_quadrature",
+    "union_operators",
+    "vci_correct",
+]
+
+Array = npt.NDArray[np.float64]
+INTEGRATIONS = ("gauss", "grid", "nodal", "stress-points", "scni", "vci")
+
+
+def point_quadrature(x: Array, w: Array, degree: int = 0) -> Quadrature:
+    """A quadrature at arbitrary points (no owning cell: meshfree spaces only)."""
+    n = len(w)
+    return Quadrature(
+        x=np.ascontiguousarray(x, dtype=float), w=np.asarray(w, dtype=float),
+        cell=np.full(n, -1, dtype=np.int32), X=np.zeros((n, x.shape[1])), degree=degree,
+    )
+
+
+def union_operators(phi: sp.csr_array, dphi: tuple[sp.csr_array, ...], w: Array) -> PointOperators:
+    """Padded operators whose pattern is the union of the patterns of ``phi`` and ``dphi``.
+
+    :func:`~dolfinx_meshfree.spaces.base.from_csr` keeps phi's pattern only; smoothed or
+    corrected gradients can be non-zero where phi vanishes (e.g. phi_J(x_I) = delta_IJ).
+    """
+    mats = [sp.csr_array(m) for m in (phi, *dphi)]
+    ones = [sp.csr_array((np.ones(m.nnz), m.indices, m.indptr), shape=m.shape) for m in mats]
+    pattern = sum(ones[1:], ones[0]).tocsr()
+    pattern.sort_indices()
+    nq, n = pattern.shape
+    counts = np.diff(pattern.indptr)
+    m = int(counts.max(initial=0))
+    rows = np.repeat(np.arange(nq), counts)
+    slot = np.arange(pattern.nnz) - pattern.indptr[rows]
+    index = np.full((nq, m), -1, dtype=np.int64)
+    index[rows, slot] = pattern.indices
+    values = np.zeros((nq, m, len(mats)))
+    for k, mat in enumerate(mats):
+        values[rows, slot, k] = np.asarray(mat[rows, pattern.indices]).ravel()
+    return PointOperators(index=index, values=values, w=np.asarray(w, dtype=float), n=n)
+
+
+def _cells_vertices(mesh: Any) -> tuple[npt.NDArray[np.int64], Array]:
+    """Geometry-node indices (nc, k) of the owned cells in cyclic order, and coordinates."""
+    tdim = mesh.topology.dim
+    nc = mesh.topology.index_map(tdim).size_local
+    dm = mesh.geometry.dofmaps[0][:nc].astype(np.int64)
+    if mesh.geometry.cmaps[0].degree != 1:
+        raise InputError("nodal/SCNI/stress-point integration needs an affine/bilinear mesh")
+    if dm.shape[1] == 4:  # dolfinx quadrilateral vertices are tensor-ordered: 0 1 3 2 is a cycle
+        dm = dm[:, [0, 1, 3, 2]]
+    return dm, mesh.geometry.x[:, : mesh.geometry.dim]
+
+
+def cell_areas(mesh: Any) -> Array:
+    """Areas of the owned cells (shoelace on the cyclic vertex order)."""
+    dm, xg = _cells_vertices(mesh)
+    v = xg[dm]
+    x, y = v[..., 0], v[..., 1]
+    return 0.5 * np.abs(np.sum(x * np.roll(y, -1, 1) - np.roll(x, -1, 1) * y, axis=1))
+
+
+def grid_quadrature(mesh: Any, degree: int, cells: tuple[int, ...] = ()) -> Quadrature:
+    """Gauss points of a background grid of rectangles over the bounding box, inside Omega.
+
+    Args:
+        mesh: The integration mesh (only to bound and locate).
+        degree: Gauss-Legendre degree per grid cell (degree 3: 2 x 2 points).
+        cells: Grid cells per direction; ``()`` or ``(0,)``: about one per node spacing.
+    """
+    xg = mesh.geometry.x[:, :2]
+    lo, hi = xg.min(axis=0), xg.max(axis=0)
+    size = hi - lo
+    if not cells or cells == (0,):
+        spacing = np.sqrt(cell_areas(mesh).sum() / len(xg))
+        n = np.maximum(1, np.round(size / spacing)).astype(int)
+    else:
+        n = np.array((cells * 2)[:2] if len(cells) == 1 else cells[:2], dtype=int)
+        if np.any(n < 1):
+            raise InputError(f"grid_cells={cells}: give positive cell counts per direction")
+    Xr, wr = basix.make_quadrature(basix.CellType.quadrilateral, degree)
+    ix, iy = np.meshgrid(np.arange(n[0]), np.arange(n[1]), indexing="ij")
+    origin = lo + np.c_[ix.ravel(), iy.ravel()] * (size / n)  # (ncells, 2)
+    h = size / n
+    x = (origin[:, None, :] + Xr[None, :, :] * h).reshape(-1, 2)
+    w = np.tile(wr * h[0] * h[1], len(origin))
+    tree = dolfinx.geometry.bb_tree(mesh, mesh.topology.dim)
+    p3 = np.c_[x, np.zeros(len(x))]
+    cand = dolfinx.geometry.compute_collisions_points(tree, p3)
+    hit = dolfinx.geometry.compute_colliding_cells(mesh, cand, p3)
+    inside = np.diff(hit.offsets) > 0
+    return point_quadrature(x[inside], w[inside], degree)
+
+
+def stress_point_quadrature(mesh: Any) -> Quadrature:
+    """Nodes + cell centres, weights A/12 per vertex and 3A/4 (tri) or 2A/3 (quad) per centre."""
+    dm, xg = _cells_vertices(mesh)
+    area = cell_areas(mesh)
+    k = dm.shape[1]
+    vertex_w = np.bincount(dm.ravel(), weights=np.repeat(area / 12.0, k), minlength=len(xg))
+    centre_w = area * (1.0 - k / 12.0)
+    x = np.concatenate([xg, xg[dm].mean(axis=1)])
+    return point_quadrature(x, np.concatenate([vertex_w, centre_w]), 2)
+
+
+def nodal_weights(mesh: Any, nodes: Array, radii: Array, degree: int = 4) -> Array:
+    """Beissel-Belytschko nodal volumes (2.6): dV_I = A * a_I / sum_J a_J.
+
+    a_I = area of (support of I) inside Omega = f_{Omega,I} * |support|; computed with the
+    cell quadrature of the integration mesh (``degree``), so any domain shape works.
+    """
+    from dolfinx_meshfree.meshfree import find_neighbors
+
+    q = cell_quadrature(mesh, degree)
+    nbr = find_neighbors(nodes, q.x, radii)
+    idx = nbr.index[nbr.mask]
+    wq = np.broadcast_to(q.w[:, None], nbr.mask.shape)[nbr.mask]
+    a = np.bincount(idx, weights=wq, minlength=len(nodes))
+    return q.w.sum() * a / a.sum()
+
+
+def _median_dual_segments(mesh: Any, npts: int) -> tuple[Array, Array, Array, npt.NDArray[np.int64], Array]:
+    """Gauss points on the boundaries of the median-dual cells.
+
+    Returns:
+        x (ns, 2), weights (ns,) [m], outward normals (ns, 2), owner node (ns,), dual-cell
+        areas (N,).
+    """
+    dm, xg = _cells_vertices(mesh)
+    v = xg[dm]  # (nc, k, 2)
+    nc, k, _ = v.shape
+    c = v.mean(axis=1)  # centroid (vertex average: the centroid for triangles, centre for quads)
+    mid = 0.5 * (v + np.roll(v, -1, axis=1))  # m_i between v_i and v_{i+1}
+    mprev = np.roll(mid, 1, axis=1)  # m_{i-1}
+    C = np.broadcast_to(c[:, None, :], v.shape)
+    poly = np.stack([v, mid, C, mprev], axis=2)  # subcell of vertex i: (nc, k, 4, 2)
+    px, py = poly[..., 0], poly[..., 1]
+    signed = 0.5 * np.sum(px * np.roll(py, -1, 2) - np.roll(px, -1, 2) * py, axis=2)  # (nc, k)
+    a = poly
+    b = np.roll(poly, -1, axis=2)
+    t, wt = np.polynomial.legendre.leggauss(npts)
+    t = 0.5 * (t + 1.0)
+    wt = 0.5 * wt
+    d = b - a  # (nc, k, 4, 2)
+    length = np.linalg.norm(d, axis=-1)
+    sign = np.sign(signed)[..., None]
+    normal = sign[..., None] * np.stack([d[..., 1], -d[..., 0]], -1) / length[..., None]
+    x = a[..., None, :] + t[:, None] * d[..., None, :]  # (nc, k, 4, npts, 2)
+    w = length[..., None] * wt
+    owner = np.broadcast_to(dm[:, :, None, None], w.shape)
+    nrm = np.broadcast_to(normal[..., None, :], x.shape)
+    areas = np.bincount(dm.ravel(), weights=np.abs(signed).ravel(), minlength=len(xg))
+    return x.reshape(-1, 2), w.ravel(), nrm.reshape(-1, 2), owner.ravel(), areas
+
+
+def scni_operators(mesh: Any, space: Any, npts: int = 2) -> PointOperators:
+    """SCNI operators (2.15)-(2.16) at the nodes: smoothed gradients, dual-cell weights.
+
+    grad~ phi_J(x_I) = (1/A_I) oint_{dOmega_I} phi_J n dGamma, with ``npts`` Gauss points per
+    dual-cell edge (exact for the linear field: the patch test is passed to round-off).
+    """
+    x, w, n, owner, areas = _median_dual_segments(mesh, npts)
+    nodes = space.node_coordinates()
+    if len(areas) != len(nodes):
+        raise InputError("SCNI needs the meshfree nodes to be the mesh vertices (default nodes)")
+    phi_s = space.operators(point_quadrature(x, w)).phi  # (ns, N)
+    grads = []
+    for k in range(2):  # d = 2
+        S = sp.csr_array((w * n[:, k] / areas[owner], (owner, np.arange(len(w)))),
+                         shape=(len(nodes), len(w)))
+        grads.append(sp.csr_array(S @ phi_s))
+    return union_operators(space.nodal_matrix(), tuple(grads), areas)
+
+
+def boundary_quadrature(mesh: Any, degree: int, exclude: Any = ()) -> Quadrature:
+    """Facet quadrature on the exterior facets of the mesh, minus the facets ``exclude``."""
+    tdim = mesh.topology.dim
+    mesh.topology.create_connectivity(tdim - 1, tdim)
+    facets = dolfinx.mesh.exterior_facet_indices(mesh.topology)
+    facets = np.setdiff1d(facets, np.asarray(exclude, dtype=np.int32)).astype(np.int32)
+    return facet_quadrature(mesh, facets, degree)
+
+
+def vci_correct(op: PointOperators, boundary: PointOperators, normal: Array) -> PointOperators:
+    """Linear VCI: test gradients + xi_I on supp(phi_I) so that sum_q w grad phi_I = oint phi_I n.
+
+    xi_Ik = (oint phi_I n_k - sum_q w_q d_k phi_I(x_q)) / sum_{q in supp I} w_q.
+    """
+    d = op.gdim
+    mask = op.index >= 0
+    idx = op.index[mask]
+    wq = np.broadcast_to(op.w[:, None], mask.shape)[mask]
+    cover = np.bincount(idx, weights=wq, minlength=op.n)
+    bmask = boundary.index >= 0
+    bidx = boundary.index[bmask]
+    values = op.values.copy()
+    for k in range(d):  # d <= 3
+        domain = np.bincount(idx, weights=(op.values[..., 1 + k] * op.w[:, None])[mask],
+                             minlength=op.n)
+        bterm = (boundary.values[..., 0] * (boundary.w * normal[:, k])[:, None])[bmask]
+        surface = np.bincount(bidx, weights=bterm, minlength=op.n)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            xi = np.where(cover > 0, (surface - domain) / cover, 0.0)
+        values[..., 1 + k][mask] += xi[idx]
+    return PointOperators(index=op.index, values=values, w=op.w, n=op.n)
+
+
+def integration_operators(
+    technique: str, mesh: Any, space: Any, degree: int, grid_cells: tuple[int, ...] = (),
+    vci_exclude: Any = (),
+) -> tuple[PointOperators, PointOperators, Quadrature]:
+    """Test and trial operators of an integration ``technique`` (module docstring).
+
+    ``vci_exclude``: facets left out of the VCI boundary integral -- those where the test
+    functions are taken to vanish (strongly imposed Dirichlet facets): the constraint is then
+    the one of the discrete weak form, sum_q w grad phi_I = int_{Gamma_t} phi_I n.
+
+    Returns:
+        (test, trial, quadrature); test is trial except for VCI.
+    """
+    from dolfinx_meshfree.spaces import FESpace
+
+    if technique not in INTEGRATIONS:
+        raise InputError(f"integration={technique!r}: choose one of {', '.join(INTEGRATIONS)}")
+    if technique not in ("gauss", "vci") and (isinstance(space, FESpace) or not hasattr(space, "settings")):
+        raise InputError(
+            f"integration={technique} is for meshfree spaces; FE and coupled spaces use "
+            "integration=gauss (or vci)"
+        )
+    if technique in ("gauss", "vci"):
+        quad = cell_quadrature(mesh, degree)
+    elif technique == "grid":
+        quad = grid_quadrature(mesh, degree, grid_cells)
+    elif technique == "stress-points":
+        quad = stress_point_quadrature(mesh)
+    elif technique == "nodal":
+        from dolfinx_meshfree.meshfree import settings_radii
+
+        nodes = space.node_coordinates()
+        quad = point_quadrature(nodes, nodal_weights(mesh, nodes, settings_radii(nodes, nodes, space.settings)))
+    else:  # scni
+        op = scni_operators(mesh, space)
+        return op, op, point_quadrature(space.node_coordinates(), op.w)
+    op = space.operators(quad)
+    if technique == "vci":
+        bq = boundary_quadrature(mesh, degree + 1, vci_exclude)
+        if bq.size == 0:  # every facet strongly constrained: sum_q w grad phi_I = 0
+            bq = point_quadrature(quad.x[:1], np.zeros(1))
+            bq = dataclasses.replace(bq, normal=np.zeros((1, quad.x.shape[1])))
+        return vci_correct(op, space.operators(bq), bq.normal), op, quad
+    return op, op, quad
