@@ -231,7 +231,7 @@ def cpum(
         nodes acting at the point, inf where no Shepard window covers it.
 
     Raises:
-        InputError: cpum_scale="pair" with basis_order > 1.
+        InputError: cpum_scale="pair" with basis_order > 1, or cpum_ratio outside (0, 1).
         MeshfreeError: a star node of an acting node is missing from the point's neighbours.
     """
     from dolfinx_meshfree.meshfree.kernels import get_kernel  # A1's registry (windows + RBFs)
@@ -240,6 +240,11 @@ def cpum(
         raise InputError(
             "cpum_scale='pair' (Krysl-Belytschko h_J = |x_J - x_I|) reproduces only linear "
             f"fields, but basis_order={settings.basis_order}; use cpum_scale='star'"
+        )
+    if not 0.0 < settings.cpum_ratio < 1.0:
+        raise InputError(
+            f"cpum_ratio={settings.cpum_ratio} must lie in (0, 1): it is the C-PUM Shepard "
+            "radius as a fraction of the support radius (e.g. 0.4)"
         )
     nb, d = points.shape
     m = nbr.index.shape[1]

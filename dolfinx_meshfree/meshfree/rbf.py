@@ -59,6 +59,7 @@ __all__ = [
     "point_scale",
     "rpim",
     "rpim_local",
+    "rpim_matrix_condition",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -362,7 +363,10 @@ def mlsrbf(
 # --------------------------------------------------------------------------- multilevel CSRBF
 @dataclass(frozen=True)
 class MultilevelCSRBF:
-    """Multilevel CSRBF interpolant of Tabl. 1.2: u^h = sum_k sum_{I in S_k} a_kI B(r/rho_k).
+    """Multilevel CSRBF interpolant of Tabl. 1.2: u^h = sum_k sum_{I in S_k} a_kI B_k(x).
+
+    B_k(x) is B(||x - x_I|| / rho_k) ("csrbf" variant) or the MLS/RBF shape function of node I
+    on S_k with support rho_k ("mls" variant, then a_kI = r_k(x_I)).
 
     Attributes:
         centres: Node coordinates of each level S_k, shapes (N_k, d).
@@ -370,6 +374,8 @@ class MultilevelCSRBF:
         radii: CSRBF support radius rho_k of each level.
         kernel: Name of the compactly supported RBF.
         dim: Space dimension used for the Wendland exponent.
+        variant: "csrbf" (interpolation) or "mls" (MLS/RBF quasi-interpolation).
+        basis_order: MLS/RBF basis order of the "mls" variant.
     """
 
     centres: tuple[Array, ...]
@@ -377,6 +383,8 @@ class MultilevelCSRBF:
     radii: tuple[float, ...]
     kernel: str
     dim: int
+    variant: str = "csrbf"
+    basis_order: int = 1
 
 
 def _kernel_matrix(
@@ -399,13 +407,25 @@ def _kernel_matrix(
     return mat, grads
 
 
+def _level_operator(fit: MultilevelCSRBF, x: Array, c: Array, rho: float):  # noqa: ANN202
+    """Values (nq, N_k) and gradients (d arrays) of level functions B_k at x."""
+    if fit.variant == "csrbf":
+        return _kernel_matrix(x, c, rho, get_kernel_by_name(fit.kernel, fit.dim))
+    from dolfinx_meshfree.meshfree.api import MeshfreeSettings, shape_functions
+
+    s = MeshfreeSettings(
+        method="mlsrbf", kernel=fit.kernel, radius=rho, basis_order=fit.basis_order
+    )
+    sf = shape_functions(c, x, s)
+    return sf.phi, sf.dphi
+
+
 def multilevel_csrbf_eval(fit: MultilevelCSRBF, x: Array) -> tuple[Array, Array]:
-    """Evaluate a multilevel CSRBF interpolant and its gradient at points x (nq, d)."""
-    kernel = get_kernel_by_name(fit.kernel, fit.dim)
+    """Evaluate a multilevel CSRBF approximant and its gradient at points x (nq, d)."""
     u = np.zeros(x.shape[0])
     du = np.zeros(x.shape)
     for c, a, rho in zip(fit.centres, fit.coefficients, fit.radii, strict=True):  # levels
-        mat, grads = _kernel_matrix(x, c, rho, kernel)
+        mat, grads = _level_operator(fit, x, c, rho)
         u += mat @ a
         for j, g in enumerate(grads):  # d <= 3
             du[:, j] += g @ a
@@ -426,12 +446,17 @@ def multilevel_csrbf_fit(
     levels: Sequence[npt.NDArray[np.int64]],
     radii: Sequence[float],
     kernel: str = "wendland-c2",
+    variant: str = "csrbf",
+    basis_order: int = 1,
 ) -> MultilevelCSRBF:
     """Hierarchical (multilevel) CSRBF interpolation, thesis Tabl. 1.2 (Floater-Iske, Fasshauer).
 
-    For k = 1..K, on the nested set S_k: interpolate the residual r_k = u - u_{k-1}^h at the
-    nodes of S_k by a CSRBF of support rho_k (sparse SPD system, solved with scipy's sparse LU),
-    then u_k^h = u_{k-1}^h + r_k.  The thesis does not say how rho_k varies; the usual choice
+    For k = 1..K, on the nested set S_k: approximate the residual r_k = u - u_{k-1}^h from its
+    values at the nodes of S_k, then u_k^h = u_{k-1}^h + r_k.  Variant "csrbf": interpolate
+    with a CSRBF of support rho_k (sparse SPD system, solved with scipy's sparse LU).  Variant
+    "mls" (the table's second line, read as Fasshauer's multilevel quasi-interpolation):
+    r_k(x) = sum_I r_k(x_I) phi_I(x) with MLS/RBF shape functions of support rho_k on S_k.
+    The thesis does not say how rho_k varies; the usual choice
     (and the recommendation here) is to halve it per level with the node spacing.
 
     Args:
@@ -440,13 +465,18 @@ def multilevel_csrbf_fit(
         levels: Index arrays into ``nodes`` of S_1 ⊂ S_2 ⊂ ... (the last should be all nodes).
         radii: Support radius rho_k of each level.
         kernel: Compactly supported RBF name.
+        variant: "csrbf" or "mls".
+        basis_order: MLS/RBF basis order ("mls" only).
 
     Returns:
-        The fitted interpolant; it interpolates ``values`` exactly at the last level's nodes.
+        The fitted approximant; with "csrbf" it interpolates ``values`` exactly at the last
+        level's nodes.
 
     Raises:
         InputError: levels and radii differ in length, or the sets are not nested.
     """
+    if variant not in ("csrbf", "mls"):
+        raise InputError(f"multilevel variant {variant!r}: choose 'csrbf' or 'mls'")
     if len(levels) != len(radii) or not levels:
         raise InputError(f"give one radius per level: {len(levels)} levels, {len(radii)} radii")
     for a, b in zip(levels[:-1], levels[1:], strict=True):
@@ -459,12 +489,63 @@ def multilevel_csrbf_fit(
     for idx, rho in zip(levels, radii, strict=True):  # levels, not points
         c = nodes[np.asarray(idx)]
         done = len(centres)
-        partial_fit = MultilevelCSRBF(tuple(centres), tuple(coefs), tuple(radii[:done]), kernel, d)
+        partial_fit = MultilevelCSRBF(
+            tuple(centres), tuple(coefs), tuple(radii[:done]), kernel, d, variant, basis_order
+        )
         prev = multilevel_csrbf_eval(partial_fit, c)[0] if centres else 0.0
-        mat, _ = _kernel_matrix(c, c, float(rho), fn)
-        coefs.append(spla.spsolve(sp.csc_matrix(mat), values[np.asarray(idx)] - prev))
+        residual = values[np.asarray(idx)] - prev
+        if variant == "csrbf":
+            mat, _ = _kernel_matrix(c, c, float(rho), fn)
+            coefs.append(spla.spsolve(sp.csc_matrix(mat), residual))
+        else:
+            coefs.append(residual)
         centres.append(c)
-    return MultilevelCSRBF(tuple(centres), tuple(coefs), tuple(float(r) for r in radii), kernel, d)
+    return MultilevelCSRBF(
+        tuple(centres),
+        tuple(coefs),
+        tuple(float(r) for r in radii),
+        kernel,
+        d,
+        variant,
+        basis_order,
+    )
+
+
+def rpim_matrix_condition(
+    points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
+) -> Array:
+    """2-norm condition number of the full local RPIM matrix G = [[B, P], [P^T, 0]] (1.171).
+
+    For stability studies (the thesis's "ill-conditioned GSRBF matrices", L5319-5325): the
+    methods report the condition of the matrix they actually factorise (see :func:`rpim_local`),
+    this is the textbook G of each point, in the scaled local frame.  Not for hot paths (SVD).
+
+    Returns:
+        cond, shape (nb,); inf where G is singular.
+    """
+    kernel, compact = _rbf_kernel(settings, points.shape[1])
+    d = points.shape[1]
+    exps = pascal_exponents(d, complete_size(settings.rbf_augment, d))
+    k = exps.shape[0]
+    h = point_scale(radii, nbr)
+    count = nbr.count
+    slots = np.argsort(~nbr.mask, axis=1, kind="stable")
+    cond = np.full(points.shape[0], np.inf)
+    for c in np.unique(count[count > 0]):  # neighbour counts, not points
+        rows = np.flatnonzero(count == c)
+        xn = nodes[nbr.index[rows[:, None], slots[rows, :c]]]
+        y = (xn - points[rows, None, :]) / h[rows, None, None]
+        a = h[rows] if compact else np.ones(rows.size)
+        pair = np.linalg.norm(y[:, :, None] - y[:, None], axis=-1) * (h[rows] / a)[:, None, None]
+        g = np.zeros((rows.size, c + k, c + k))
+        g[:, :c, :c] = kernel(pair)[0]
+        if k:
+            pm = monomials(y, exps)
+            g[:, :c, c:] = pm
+            g[:, c:, :c] = np.swapaxes(pm, 1, 2)
+        with np.errstate(divide="ignore"):
+            cond[rows] = np.linalg.cond(g)
+    return np.where(np.isfinite(cond), cond, np.inf)
 
 
 #: Methods of this module for the dispatcher (api.py).

@@ -135,3 +135,9 @@ def test_uncovered_points_are_reported():
     s = cpum_settings(1, cpum_ratio=0.05)
     with pytest.raises(SingularMomentError):
         shape_functions(nodes, np.array([[0.5, 0.5]]), s)  # midway between grid nodes
+
+
+@pytest.mark.parametrize("ratio", [0.0, 1.0, 1.5])
+def test_cpum_ratio_is_validated(ratio):
+    with pytest.raises(InputError, match="cpum_ratio"):
+        shape_functions(cloud(2, 0), interior_points(2, 0), cpum_settings(1, cpum_ratio=ratio))

@@ -16,6 +16,7 @@ from dolfinx_meshfree.meshfree.rbf import (
     multilevel_csrbf_eval,
     multilevel_csrbf_fit,
     pascal_exponents,
+    rpim_matrix_condition,
 )
 
 RBFS = ["wendland-c0", "wendland-c2", "wendland-c4", "wendland-c6", "buhmann", "mq", "imq",
@@ -213,3 +214,44 @@ def test_multilevel_needs_nested_sets():
     nodes = np.random.default_rng(1).random((20, 2))
     with pytest.raises(InputError, match="nested"):
         multilevel_csrbf_fit(nodes, nodes[:, 0], [np.arange(5, 10), np.arange(8)], [0.5, 0.3])
+
+
+def test_multilevel_mls_variant_improves_with_levels():
+    """Tabl. 1.2, MLS line: multilevel quasi-interpolation with MLS/RBF shape functions."""
+    rng = np.random.default_rng(2)
+    nodes = rng.random((700, 2))
+    u = np.sin(3 * nodes[:, 0]) * np.cos(2 * nodes[:, 1])
+    levels = [np.arange(80), np.arange(300), np.arange(700)]
+    radii = [0.5, 0.28, 0.18]
+    test = rng.uniform(0.15, 0.85, (200, 2))
+    exact = np.sin(3 * test[:, 0]) * np.cos(2 * test[:, 1])
+    errs = []
+    for k in range(1, 4):
+        fit = multilevel_csrbf_fit(nodes, u, levels[:k], radii[:k], variant="mls")
+        errs.append(np.abs(multilevel_csrbf_eval(fit, test)[0] - exact).max())
+    assert errs[2] < errs[1] < errs[0]
+
+
+@pytest.mark.parametrize("d", [1, 2, 3])
+def test_full_rpim_matrix_condition_exceeds_the_factorised_one(d):
+    """rpim_matrix_condition reports cond(G) (1.171); GSRBF G is worse than CSRBF G."""
+    nodes = cloud(d, 9, "irregular")
+    pts = interior_points(d, 9)
+    out = {}
+    for kernel in ("mq", "wendland-c2"):
+        s = rbf_settings(method="rpim", kernel=kernel, rbf_c=0.5)
+        radii = settings_radii(nodes, pts, s)
+        nbr = find_neighbors(nodes, pts, radii)
+        out[kernel] = rpim_matrix_condition(pts, nodes, nbr, radii, s)
+        assert np.all(np.isfinite(out[kernel])) and np.all(out[kernel] >= 1)
+    assert np.median(out["mq"]) > 10 * np.median(out["wendland-c2"])
+
+
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("method", ["rpim", "mlsrbf"])
+def test_rectangular_supports(d, method):
+    nodes = cloud(d, 6, "irregular")
+    pts = interior_points(d, 6)
+    s = rbf_settings(method=method, kernel="wendland-c2", support_shape="rectangular")
+    e0, e1 = reproduction_error(nodes, pts, s, 1)
+    assert e0 < 1e-10 and e1 < 1e-10
