@@ -78,12 +78,15 @@ def test_per_pair_scales_break_quadratic_reproduction():
     assert _star_defect(nodes, bad) > 1e-6
 
 
-@pytest.mark.parametrize("d", [1, 2, 3])
-@pytest.mark.parametrize("order", [1, 2])
-def test_cpum_derivatives_match_central_differences(d, order):
+@pytest.mark.parametrize(
+    "d, order, kernel",
+    [(d, o, "spline2") for d in (1, 2, 3) for o in (1, 2)]
+    + [(2, 1, k) for k in ("quartic", "spline1", "sinusoidal", "wendland-c2", "wendland-c4")],
+)
+def test_cpum_derivatives_match_central_differences(d, order, kernel):
     nodes = cloud(d, 31, "irregular")
     pts = interior_points(d, 31, n=15)
-    s = cpum_settings(order)
+    s = cpum_settings(order, kernel=kernel)
     radii = settings_radii(nodes, pts, s)
     nbr = find_neighbors(nodes, pts, radii)
     _, dphi, cond = cpum(pts, nodes, nbr, radii, s)

@@ -196,3 +196,19 @@ def test_mta_select_on_known_matrices():
     rows, cols = mta_select(p, np.ones((1, 4), bool))
     assert cols.tolist() == [[True, True, False]]
     assert rows.sum() == 2 and rows[0, 0] and rows[0, 1]
+
+
+@pytest.mark.parametrize("remedy", ["rpim", "rotate", "mta", "perturb"])
+def test_remedy_derivatives_match_central_differences(remedy):
+    """Derivatives of the remedied functions (rotation: through the rotation's Jacobian)."""
+    s = _corner_settings(pim_remedy=remedy)
+    radii = np.full(4, 2.0)
+    pts = GP + np.array([0.013, -0.021])
+    nbr = find_neighbors(CORNERS, pts, radii)
+    _, dphi, cond = pim(pts, CORNERS, nbr, radii, s)
+    assert np.all(cond < 1e12)
+    for j in range(2):
+        e = np.zeros(2)
+        e[j] = 1e-6
+        fd = pim(pts + e, CORNERS, nbr, radii, s)[0] - pim(pts - e, CORNERS, nbr, radii, s)[0]
+        assert np.abs(fd / 2e-6 - dphi[..., j]).max() < 1e-6 * np.abs(dphi).max()
