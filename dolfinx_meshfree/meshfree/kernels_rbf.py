@@ -63,6 +63,19 @@ def wendland_l(s: int, dim: int) -> int:
     return dim // 2 + s + 1
 
 
+def _ipow(t: Array, n: int) -> Array:
+    """t**n for a small integer n >= 0 by repeated squaring."""
+    out = np.ones_like(t)
+    base = t
+    while n:
+        if n & 1:
+            out = out * base
+        n >>= 1
+        if n:
+            base = base * base
+    return out
+
+
 def wendland(r: Array, s: int, l: int) -> tuple[Array, Array]:  # noqa: E741
     """Wendland CSRBF B_{l,s}(r) and dB/dr, thesis (1.186)-(1.193); zero for r >= 1.
 
@@ -76,23 +89,24 @@ def wendland(r: Array, s: int, l: int) -> tuple[Array, Array]:  # noqa: E741
     """
     r = np.minimum(np.asarray(r, dtype=float), 1.0)
     t = 1.0 - r
-    inside = r < 1.0
     if s == 0:  # (1.186), (1.190)
-        return t**l, np.where(inside, -l * t ** (l - 1), 0.0)
+        tl1 = _ipow(t, l - 1)
+        return tl1 * t, -l * tl1 if l > 1 else np.where(r < 1.0, -1.0, 0.0)
+    tl = _ipow(t, l)  # integer powers by multiplication (numpy's float ** int is slow)
     if s == 1:  # (1.187), (1.191)
-        return t ** (l + 1) * ((l + 1) * r + 1.0), -(l + 1) * (l + 2) * r * t**l
+        return tl * t * ((l + 1) * r + 1.0), -(l + 1) * (l + 2) * r * tl
+    p1 = (l + 1) * r + 1.0
+    p2 = 1.0 + (l + 2) * r + (l * l + 4 * l + 3) * r * r / 3.0
     if s == 2:  # (1.188), (1.192) read as dB_{l,2}/dr = -(l+3)(l+4)/3 r B_{l,1}
-        poly = 1.0 + (l + 2) * r + (l * l + 4 * l + 3) * r * r / 3.0
-        return t ** (l + 2) * poly, -(l + 3) * (l + 4) / 3.0 * r * t ** (l + 1) * ((l + 1) * r + 1)
+        tl1 = tl * t
+        return tl1 * t * p2, -(l + 3) * (l + 4) / 3.0 * r * tl1 * p1
     if s == 3:  # (1.189), (1.193) read as dB_{l,3}/dr = -(l+5)(l+6)/5 r B_{l,2}
-        poly = (
-            1.0
-            + (l + 3) * r
-            + (2 * l * l + 12 * l + 15) * r**2 / 5.0
-            + (l**3 + 9 * l * l + 23 * l + 15) * r**3 / 15.0
+        p3 = 1.0 + r * (
+            (l + 3)
+            + r * ((2 * l * l + 12 * l + 15) / 5.0 + r * (l**3 + 9 * l * l + 23 * l + 15) / 15.0)
         )
-        p2 = 1.0 + (l + 2) * r + (l * l + 4 * l + 3) * r * r / 3.0
-        return t ** (l + 3) * poly, -(l + 5) * (l + 6) / 5.0 * r * t ** (l + 2) * p2
+        tl2 = tl * t * t
+        return tl2 * t * p3, -(l + 5) * (l + 6) / 5.0 * r * tl2 * p2
     raise InputError(f"Wendland smoothness s={s} is not available; choose 0, 1, 2 or 3")
 
 
