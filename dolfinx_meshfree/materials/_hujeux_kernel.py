@@ -537,12 +537,12 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
                 c_apply(K, G, PSI[k], CPSI[k])
         m = 0
         drift = 0.0
-        for k in range(4):
-            if st[ACT + k] > 0.5 and ok[k]:
+        for k in range(4):  # only outward drift is corrected (radii never decrease)
+            if st[ACT + k] > 0.5 and ok[k] and f[k] > 0.0:
                 idx[m] = k
                 rhs[m] = f[k]
                 m += 1
-                drift = max(drift, abs(f[k]) / scale[k])
+                drift = max(drift, f[k] / scale[k])
         if drift <= P[DRIFTTOL] or m == 0 or _it == 3:
             break
         _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A)
@@ -550,6 +550,8 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
             break
         for a in range(m):
             k = idx[a]
+            if x[a] <= 0.0:
+                continue
             st[EVP] += x[a] * _trace(PSI[k])
             for b in range(3):
                 for c in range(3):
@@ -639,10 +641,48 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI,
             d2 = dse[i, j]
             ratio = max(ratio, math.sqrt(d1 * d1 + d2 * d2) / S)
     nsub = int(min(max(1.0, math.ceil(ratio / P[SUBTOL])), P[MAXSUB]))
-    de = deps / nsub
-    for _s in range(nsub):
+    # sub-steps of the elastic-predictor size h0, refined (never enlarged) when the actual
+    # change of p or of any in-plane deviator exceeds 4 substep_tol * max(|p|, 1e-5 |p_ref|):
+    # near p = 0 the plastic dilatancy, invisible to the predictor, is stiff.
+    h0 = 1.0 / nsub
+    h = h0
+    done = 0.0
+    count = 0
+    de = np.empty((3, 3))
+    sb = np.empty((3, 3))
+    stb = np.empty(NS)
+    hmin = 1.0 / (8.0 * P[MAXSUB])
+    while done < 1.0 - 1e-12 and count < 8 * P[MAXSUB]:
+        h = min(h, 1.0 - done)
+        for a in range(3):
+            for b in range(3):
+                de[a, b] = deps[a, b] * h
+                sb[a, b] = sig[a, b]
+        for a in range(NS):
+            stb[a] = st[a]
         substep(P, sig, st, de, WT, WV, WB, WI, A)
-    st[NSUB] = nsub
+        count += 1
+        p_old = _trace(sb) / 3.0
+        meas = abs(_trace(sig) / 3.0 - p_old)
+        for k in range(3):
+            i = (k + 1) % 3
+            j = (k + 2) % 3
+            d1 = 0.5 * ((sig[i, i] - sig[j, j]) - (sb[i, i] - sb[j, j]))
+            d2 = sig[i, j] - sb[i, j]
+            meas = max(meas, math.sqrt(d1 * d1 + d2 * d2))
+        meas /= max(abs(p_old - P[PTRAC]), 1e-5 * abs(P[PREF]))
+        if meas > 4.0 * P[SUBTOL] and h > hmin:
+            for a in range(3):
+                for b in range(3):
+                    sig[a, b] = sb[a, b]
+            for a in range(NS):
+                st[a] = stb[a]
+            h = max(0.25 * h, hmin)
+            continue
+        done += h
+        if meas < P[SUBTOL]:
+            h = min(2.0 * h, h0)
+    st[NSUB] = count
     tangent(P, sig, st, tangent_mode, D, WT, WV, WB, WI, A)
 
 

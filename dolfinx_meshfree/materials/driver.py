@@ -11,6 +11,7 @@ tangent; a step that does not converge is halved, up to 6 times). Every law of
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -18,6 +19,8 @@ import numpy as np
 import numpy.typing as npt
 
 from dolfinx_meshfree.errors import InputError, NewtonDivergence
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "PATHS",
@@ -83,6 +86,7 @@ def run_controlled(
     state0: dict[str, Array] | None = None,
     tol: float = 1e-5,
     max_iter: int = 30,
+    accept_tol: float = 1e-3,
 ) -> dict[str, Array]:
     """Run a controlled path at one point (module docstring).
 
@@ -94,14 +98,20 @@ def run_controlled(
         b_incs: (nsteps, 6) prescribed part of each strain increment (row 0 unused).
         G: (m, 6) stress conditions; targets (nsteps, m) [Pa] (row 0 unused).
         state0: Initial internal variables (default ``law.initial_state``).
-        tol: Newton tolerance on |G sigma - target| relative to max(|sigma|, 1 Pa); explicit
+        tol: Newton tolerance on |G sigma - target| relative to the path's stress scale (max of
+            |sigma0|, |targets|, current |sigma|); explicit
             sub-stepping makes sigma(d_eps) jump by ~1e-6 relative where the sub-step count
             changes, so do not ask for much less than 1e-5.
         max_iter: Newton iterations before the step is halved.
+        accept_tol: a step that still misses ``tol`` after 6 halvings (sigma(d_eps) jumps
+            where the traction cap acts, near p' = 0) is accepted if its best residual is
+            below ``accept_tol`` * scale, with a logged warning; the largest accepted relative
+            residual is returned as ``max_residual``.
 
     Returns:
-        ``{"t": (nsteps,), "eps": (nsteps, 6), "sig": (nsteps, 6), "states": list}`` with
-        Voigt tensor components; ``states`` holds each step's committed state.
+        ``{"t": (nsteps,), "eps": (nsteps, 6), "sig": (nsteps, 6), "states": list,
+        "max_residual": float}`` with Voigt tensor components; ``states`` holds each step's
+        committed state.
 
     Raises:
         NewtonDivergence: a step did not converge after 6 halvings.
@@ -113,14 +123,21 @@ def run_controlled(
     eps = np.zeros(6)
     out_eps, out_sig, states = [eps.copy()], [_to_voigt(sig[0])], [state]
 
+    worst = [0.0]
+    path_scale = max(np.abs(sigma0).max(), np.abs(targets).max() if targets.size else 0.0, 1.0)
+
     def solve(sig, state, b, target, depth):
         x = np.zeros(m)
-        scale = max(np.abs(sig).max(), np.abs(target).max() if m else 0.0, 1.0)
+        scale = max(np.abs(sig).max(), np.abs(target).max() if m else 0.0, path_scale)
+        best = (np.inf, None)
         for _ in range(max_iter):
             d_eps = _to_tensor(A @ x + b)[None]
             s_new, D, st_new = law.update(sig, state, d_eps)
             res = G @ _to_voigt(s_new[0]) - target
-            if m == 0 or np.abs(res).max() <= tol * scale:
+            r_max = np.abs(res).max() if m else 0.0
+            if r_max < best[0]:
+                best = (r_max, (s_new, st_new, A @ x + b))
+            if m == 0 or r_max <= tol * scale:
                 return s_new, st_new, A @ x + b
             J = G @ voigt_tangent(D[0]) @ A
             try:
@@ -132,6 +149,10 @@ def run_controlled(
             if found is not None:
                 return found
         if depth >= 6:
+            if best[0] <= accept_tol * scale:
+                log.warning("material driver: step accepted at residual %.3g Pa", best[0])
+                worst[0] = max(worst[0], best[0] / scale)
+                return best[1]
             raise NewtonDivergence(
                 f"material driver: no convergence (residual {np.abs(res).max():.3g} Pa) after "
                 "6 step halvings; use more --set steps."
@@ -152,6 +173,7 @@ def run_controlled(
         "eps": np.array(out_eps),
         "sig": np.array(out_sig),
         "states": states,
+        "max_residual": worst[0],
     }
 
 
@@ -237,7 +259,7 @@ class TriaxialUndrainedCyclic:
     period: float = 20.0
     t_peak: float = 10.0
     t_end: float = 55.0
-    steps: int = 2200
+    steps: int = 4400
 
 
 @dataclass(frozen=True)
