@@ -219,7 +219,7 @@ class Result:
     times: list[float]
     records: list[Any]
     iterations: list[int]  # Newton iterations (solves) per accepted step
-    residuals: list[list[float]]  # per accepted step: scaled residual norm per iteration
+    residuals: list[list[tuple[float, float]]]  # per step: (||R_u||, ||R_p||) per iteration
     state: State
     setup: Setup
     timings: dict[str, float]
@@ -539,7 +539,7 @@ def _norms(v_free: Array, is_u: npt.NDArray[np.bool_]) -> Array:
     return np.array([np.linalg.norm(v_free[is_u]), np.linalg.norm(v_free[~is_u])])
 
 
-def _step(s: Setup, state: State, dt: float, scales: _Scales) -> tuple[State, int, list[float]]:
+def _step(s: Setup, state: State, dt: float, scales: _Scales) -> tuple[State, int, list[tuple[float, float]]]:
     """One Newton-Newmark step from ``state``; raises _NoConvergence on failure."""
     o = s.options
     t = state.t + dt
@@ -560,7 +560,7 @@ def _step(s: Setup, state: State, dt: float, scales: _Scales) -> tuple[State, in
     is_u = free < nu
     x_n = np.concatenate([state.U.ravel(), state.P])
     factor = None
-    history: list[float] = []
+    history: list[tuple[float, float]] = []
     r0 = None
     dx_norm = None
     try:
@@ -571,30 +571,38 @@ def _step(s: Setup, state: State, dt: float, scales: _Scales) -> tuple[State, in
             r = _norms(ev.R[free], is_u)
             if not np.all(np.isfinite(r)):
                 raise _NoConvergence(f"non-finite residual at iteration {it}")
+            history.append((float(r[0]), float(r[1])))
+            step_change = _norms((x - x_n)[free], is_u)
+            scales.x = np.maximum(scales.x, step_change)
             if r0 is None:
                 r0 = r
                 scales.r = np.maximum(scales.r, r0)
-            step_change = _norms((x - x_n)[free], is_u)
-            scales.x = np.maximum(scales.x, step_change)
-            res_ok = np.all(r <= o.tol_residual * r0 + o.atol * scales.r + 1e-300)
-            history.append(float(np.max(r / np.maximum(scales.r, 1e-300))))
-            if it > 0:
+                if not np.any(scales.r > 0):
+                    break  # nothing to solve: zero residual since the start of the run
+                if np.all(r <= o.atol * scales.r):
+                    break  # the predictor is already the solution
+            else:
+                res_ok = np.all(r <= o.tol_residual * r0 + o.atol * scales.r)
                 inc_ok = np.all(dx_norm <= o.tol_increment * step_change + o.atol * scales.x)
                 if res_ok and inc_ok:
                     break
-            elif np.all(r <= o.atol * scales.r) and np.any(scales.r > 0):
-                break  # the predictor is already the solution
-            elif not np.any(scales.r > 0):
-                break  # nothing to solve: zero residual from the start of the run
             if it == o.max_iterations:
                 raise _NoConvergence(f"no convergence in {o.max_iterations} iterations")
             if need_K:
                 if factor is not None:
                     factor.destroy()
-                factor = _Factor(_restrict(ev.K, free))
+                Kf = _restrict(ev.K, free)
+                factor = _Factor(Kf)
             dx = factor.solve(-ev.R[free])
             if not np.all(np.isfinite(dx)):
                 raise _NoConvergence("non-finite Newton increment")
+            if it == 0:
+                # residual references (3.152): the first residual, or the size of the linear
+                # change the first increment makes in each equation (a field whose own residual
+                # starts at zero, e.g. the mass equation under a mechanical load)
+                for part in (is_u, ~is_u):
+                    r0 = np.maximum(r0, _norms(Kf[:, part] @ dx[part], is_u))
+                scales.r = np.maximum(scales.r, r0)
             x[free] += dx
             dx_norm = _norms(dx, is_u)
     except (np.linalg.LinAlgError, FloatingPointError) as err:
