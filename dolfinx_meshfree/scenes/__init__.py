@@ -24,6 +24,7 @@ SCENES = {
     "column-consolidation": "dolfinx_meshfree.scenes.column_consolidation",
     "column-dynamic": "dolfinx_meshfree.scenes.column_dynamic",
     "patch5": "dolfinx_meshfree.scenes.patch5",
+    "patch15": "dolfinx_meshfree.scenes.patch15",
     "patch36": "dolfinx_meshfree.scenes.patch36",
     "plate-hole": "dolfinx_meshfree.scenes.plate_hole",
 }
