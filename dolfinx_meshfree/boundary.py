@@ -45,7 +45,7 @@ from dolfinx_meshfree._host import dolfinx
 from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.integration import point_quadrature, union_operators
-from dolfinx_meshfree.quadrature import Quadrature, facet_quadrature
+from dolfinx_meshfree.quadrature import Quadrature
 from dolfinx_meshfree.spaces.base import PointOperators
 
 __all__ = ["CoupledSpace", "coupled_space", "lagrange_system", "vertex_space"]
@@ -189,9 +189,12 @@ def coupled_space(
 
 
 def lagrange_system(
-    K: sp.csr_array, b: Array, tm: Any, space: Any, dirichlet: Sequence[Any], c: int, degree: int,
+    K: sp.csr_array, b: Array, tm: Any, space: Any, dirichlet: Sequence[Any], c: int,
+    boundary_rule: Any,
 ) -> tuple[sp.csr_array, Array, int]:
     """Saddle-point system of the Lagrange-multiplier technique (module docstring).
+
+    ``boundary_rule(facets)`` gives the facet quadrature (facet-major point order).
 
     Returns:
         (A, rhs, n_multipliers); the unknowns are [coefficients (N c); multipliers].
@@ -199,7 +202,7 @@ def lagrange_system(
     mesh = tm.mesh
     blocks, rhs = [], []
     for bc in dirichlet:
-        fq = facet_quadrature(mesh, tm.facets(bc.group), degree)
+        fq = boundary_rule(tm.facets(bc.group))
         nf = len(tm.facets(bc.group))
         nr = fq.size // max(nf, 1)
         facet = np.repeat(np.arange(nf), nr)  # facet_quadrature is facet-major

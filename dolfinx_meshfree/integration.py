@@ -52,6 +52,9 @@ __all__ = [
     "nodal_weights",
     "point_quadrature",
     "scni_operators",
+    "scni_points",
+    "sparsity_pattern",
+    "split_facet_quadrature",
     "stress_point_quadrature",
     "union_operators",
     "vci_correct",
@@ -91,6 +94,27 @@ def union_operators(phi: sp.csr_array, dphi: tuple[sp.csr_array, ...], w: Array)
     for k, mat in enumerate(mats):
         values[rows, slot, k] = np.asarray(mat[rows, pattern.indices]).ravel()
     return PointOperators(index=index, values=values, w=np.asarray(w, dtype=float), n=n)
+
+
+def sparsity_pattern(test: PointOperators, trial: PointOperators) -> sp.csr_array:
+    """Node-pair pattern (N_test, N_trial), counted in int64.
+
+    Workaround for :func:`dolfinx_meshfree.assembly.sparsity`, whose int8 incidence product
+    wraps around: a node pair sharing a multiple of 256 points drops out of the pattern and
+    the scatter then adds its block to a wrong entry (seen with 16 x 16-point grid cells).
+    """
+    nq = len(test.w)
+
+    def incidence(op: PointOperators) -> sp.csr_array:
+        mask = op.index >= 0
+        rows = np.broadcast_to(np.arange(nq)[:, None], op.index.shape)[mask]
+        return sp.csr_array((np.ones(rows.size, dtype=np.int64), (rows, op.index[mask])),
+                            shape=(nq, op.n))
+
+    pattern = sp.csr_array(incidence(test).T @ incidence(trial))
+    pattern.sum_duplicates()
+    pattern.sort_indices()
+    return pattern
 
 
 def _cells_vertices(mesh: Any) -> tuple[npt.NDArray[np.int64], Array]:
@@ -206,6 +230,11 @@ def _median_dual_segments(mesh: Any, npts: int) -> tuple[Array, Array, Array, np
     return x.reshape(-1, 2), w.ravel(), nrm.reshape(-1, 2), owner.ravel(), areas
 
 
+def scni_points(degree: int) -> int:
+    """Gauss points per dual-cell edge of SCNI for a quadrature degree."""
+    return max(2, (degree + 2) // 2)
+
+
 def scni_operators(mesh: Any, space: Any, npts: int = 2) -> PointOperators:
     """SCNI operators (2.15)-(2.16) at the nodes: smoothed gradients, dual-cell weights.
 
@@ -223,6 +252,28 @@ def scni_operators(mesh: Any, space: Any, npts: int = 2) -> PointOperators:
                          shape=(len(nodes), len(w)))
         grads.append(sp.csr_array(S @ phi_s))
     return union_operators(space.nodal_matrix(), tuple(grads), areas)
+
+
+def split_facet_quadrature(mesh: Any, facets: Any, npts: int) -> Quadrature:
+    """Gauss points on the two halves of each facet (``npts`` each): the boundary rule of SCNI.
+
+    The boundary edges of the median-dual cells are facet halves; integrating the weak
+    form's boundary terms (Nitsche, Lagrange, tractions) at the same points keeps the SCNI
+    integration constraint (2.17)-(2.19) exact with respect to them.
+    """
+    facets = np.asarray(facets, dtype=np.int32)
+    fq1 = facet_quadrature(mesh, facets, 1)  # one point per facet: its normal
+    ends = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, mesh.topology.dim - 1, facets)]
+    a, b = ends[:, 0, :2], ends[:, 1, :2]
+    m = 0.5 * (a + b)
+    t, wt = np.polynomial.legendre.leggauss(npts)
+    t, wt = 0.5 * (t + 1.0), 0.5 * wt
+    x = np.concatenate([a[:, None] + t[:, None] * (m - a)[:, None], m[:, None] + t[:, None] * (b - m)[:, None]], axis=1)
+    half = 0.5 * np.linalg.norm(b - a, axis=1)
+    w = np.repeat(half, 2 * npts) * np.tile(np.concatenate([wt, wt]), len(facets))
+    n = np.repeat(fq1.normal, 2 * npts, axis=0)
+    q = point_quadrature(x.reshape(-1, 2), w, 2 * npts - 1)
+    return dataclasses.replace(q, normal=n)
 
 
 def boundary_quadrature(mesh: Any, degree: int, exclude: Any = ()) -> Quadrature:
@@ -292,7 +343,7 @@ def integration_operators(
         nodes = space.node_coordinates()
         quad = point_quadrature(nodes, nodal_weights(mesh, nodes, settings_radii(nodes, nodes, space.settings)))
     else:  # scni
-        op = scni_operators(mesh, space)
+        op = scni_operators(mesh, space, scni_points(degree))
         return op, op, point_quadrature(space.node_coordinates(), op.w)
     op = space.operators(quad)
     if technique == "vci":

@@ -39,7 +39,12 @@ from dolfinx_meshfree.assembly import (
 )
 from dolfinx_meshfree.boundary import coupled_space, lagrange_system
 from dolfinx_meshfree.errors import InputError
-from dolfinx_meshfree.integration import integration_operators
+from dolfinx_meshfree.integration import (
+    integration_operators,
+    scni_points,
+    sparsity_pattern,
+    split_facet_quadrature,
+)
 from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
 from dolfinx_meshfree.meshing import TaggedMesh
 from dolfinx_meshfree.quadrature import facet_quadrature
@@ -195,18 +200,23 @@ def solve_linear(
         integration, mesh, space, quad_degree, grid_cells, vci_exclude
     )
     timings["shape_functions"] = time.perf_counter() - t0
+    if integration == "scni":  # boundary terms at the dual cells' boundary points
+        npts = scni_points(quad_degree)
+        boundary_rule = lambda f: split_facet_quadrature(mesh, f, npts)  # noqa: E731
+    else:
+        boundary_rule = lambda f: facet_quadrature(mesh, f, quad_degree + 1)  # noqa: E731
 
     t0 = time.perf_counter()
     a = np.zeros((quad.size, c, 1 + d, c, 1 + d))
     a[:, :, 1:, :, 1:] = D
-    K = assemble_matrix(test_op, op, a)
+    K = assemble_matrix(test_op, op, a, sparsity_pattern(test_op, op))
     b = np.zeros(space.n * c)
     if body is not None:
         f = np.zeros((quad.size, c, 1 + d))
         f[:, :, 0] = body(quad.x)
         b += assemble_vector(test_op, f)
     for tr in tractions:
-        fq = facet_quadrature(mesh, tm.facets(tr.group), quad_degree + 1)
+        fq = boundary_rule(tm.facets(tr.group))
         fop = space.operators(fq)
         f = np.zeros((fq.size, c, 1 + d))
         f[:, :, 0] = tr.value(fq.x, fq.normal)
@@ -225,18 +235,18 @@ def solve_linear(
                 strong_dofs.append(nodes * c + i)
                 strong_vals.append(vals[:, i])
     elif technique == "lagrange":
-        K, b, n_lagrange = lagrange_system(K, b, tm, space, dirichlet, c, quad_degree + 1)
+        K, b, n_lagrange = lagrange_system(K, b, tm, space, dirichlet, c, boundary_rule)
     else:
         ncells = mesh.topology.index_map(mesh.topology.dim).size_local
         h = (quad.w.sum() / ncells) ** (1.0 / d)
         beta = nitsche_alpha * stiffness / h
         for bc in dirichlet:
-            fq = facet_quadrature(mesh, tm.facets(bc.group), quad_degree + 1)
+            fq = boundary_rule(tm.facets(bc.group))
             fop = space.operators(fq)
             a, f = _nitsche_terms(
                 fop, fq.normal, D, bc.components, bc.value(fq.x), beta, technique == "penalty"
             )
-            K = K + assemble_matrix(fop, fop, a)
+            K = K + assemble_matrix(fop, fop, a, sparsity_pattern(fop, fop))
             b += assemble_vector(fop, f)
     if strong_dofs:
         dofs, idx = np.unique(np.concatenate(strong_dofs), return_index=True)
