@@ -21,12 +21,18 @@ from dolfinx_meshfree.errors import InputError
 __all__ = ["SCENES", "load_scene", "run_scene", "split_overrides"]
 
 SCENES = {
+    "cantilever": "dolfinx_meshfree.scenes.cantilever",
+    "biaxial": "dolfinx_meshfree.scenes.biaxial",
     "column-consolidation": "dolfinx_meshfree.scenes.column_consolidation",
     "column-dynamic": "dolfinx_meshfree.scenes.column_dynamic",
+    "infiernillo": "dolfinx_meshfree.scenes.infiernillo",
+    "isochoric": "dolfinx_meshfree.scenes.isochoric",
     "patch5": "dolfinx_meshfree.scenes.patch5",
     "patch15": "dolfinx_meshfree.scenes.patch15",
     "patch36": "dolfinx_meshfree.scenes.patch36",
     "plate-hole": "dolfinx_meshfree.scenes.plate_hole",
+    "rotation": "dolfinx_meshfree.scenes.rotation",
+    "simple-shear": "dolfinx_meshfree.scenes.simple_shear",
 }
 
 
