@@ -49,6 +49,7 @@ __all__ = [
     "cell_areas",
     "grid_quadrature",
     "integration_operators",
+    "located_quadrature",
     "nodal_weights",
     "point_quadrature",
     "scni_operators",
@@ -71,6 +72,27 @@ def point_quadrature(x: Array, w: Array, degree: int = 0) -> Quadrature:
         x=np.ascontiguousarray(x, dtype=float), w=np.asarray(w, dtype=float),
         cell=np.full(n, -1, dtype=np.int32), X=np.zeros((n, x.shape[1])), degree=degree,
     )
+
+
+def located_quadrature(mesh: Any, x: Array) -> Quadrature:
+    """Unit-weight "quadrature" at physical points ``x`` (n, 2), located in their cells.
+
+    Works for every space (FE tabulation needs the owning cell and reference point).
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    p3 = np.c_[x, np.zeros((len(x), 3 - x.shape[1]))]
+    tree = dolfinx.geometry.bb_tree(mesh, mesh.topology.dim)
+    hit = dolfinx.geometry.compute_colliding_cells(
+        mesh, dolfinx.geometry.compute_collisions_points(tree, p3), p3
+    )
+    if np.any(np.diff(hit.offsets) == 0):
+        raise InputError(f"points {x[np.diff(hit.offsets) == 0]} are outside the mesh")
+    cells = hit.array[hit.offsets[:-1]].astype(np.int32)
+    cmap = mesh.geometry.cmaps[0]
+    dm = mesh.geometry.dofmaps[0]
+    X = np.vstack([cmap.pull_back(p3[i : i + 1], mesh.geometry.x[dm[c]])  # a few points only
+                   for i, c in enumerate(cells)])
+    return Quadrature(x=x, w=np.ones(len(x)), cell=cells, X=X[:, : mesh.topology.dim], degree=0)
 
 
 def union_operators(phi: sp.csr_array, dphi: tuple[sp.csr_array, ...], w: Array) -> PointOperators:
