@@ -318,6 +318,12 @@ def csrbf(
 
 
 # --------------------------------------------------------------------------- MLS/RBF
+def _refined_solve(a: Array, inv: Array, b: Array) -> Array:
+    """Solve a x = b for stacks: x = inv b plus one step of iterative refinement."""
+    x = np.einsum("qij,qj->qi", inv, b)
+    return x + np.einsum("qij,qj->qi", inv, b - np.einsum("qij,qj->qi", a, x))
+
+
 def mlsrbf(
     points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
 ) -> tuple[Array, Array, Array]:
@@ -329,7 +335,7 @@ def mlsrbf(
     frozen.  Equal to RKPM (Tabl. 1.3) with the same window.
 
     Returns:
-        phi (nb, m), dphi (nb, m, d), cond (nb,) of M.
+        phi (nb, m), dphi (nb, m, d), cond (nb,) of the Jacobi-scaled M.
     """
     from dolfinx_meshfree.meshfree.kernels import window  # A1's window, shared with RKPM
 
@@ -345,15 +351,20 @@ def mlsrbf(
     exps = pascal_exponents(d, complete_size(settings.basis_order, d))
     pm = monomials((nodes[nbr.safe_index] - points[:, None, :]) / h[:, None, None], exps)
     pm = pm * nbr.mask[..., None]
+    # Jacobi scaling p_j -> D_j p_j (D = diag(M)^-1/2): the same span, so the same phi, but a
+    # much better conditioned M for fast-decaying windows and quadratic bases.
+    diag = np.einsum("qm,qmi->qi", w, pm * pm)
+    jac = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))
+    pm = pm * jac[:, None, :]
     mmat = np.einsum("qm,qmi,qmj->qij", w, pm, pm)
     minv, cond = inverse_with_condition(mmat)
-    p0 = basis_at_origin(exps, h)  # (nb, k, 1 + d)
-    v = np.einsum("qij,qj->qi", minv, p0[..., 0])
+    p0 = basis_at_origin(exps, h) * jac[..., None]  # (nb, k, 1 + d)
+    v = _refined_solve(mmat, minv, p0[..., 0])
     phi = w * np.einsum("qmi,qi->qm", pm, v)
     dphi = np.empty(w.shape + (d,))
     for i in range(d):  # d <= 3: (1.61) M V_,i = p_,i - M_,i V ; (1.62)
         dm_v = np.einsum("qm,qmi,qmj,qj->qi", dw[..., i], pm, pm, v)
-        vi = np.einsum("qij,qj->qi", minv, p0[..., 1 + i] - dm_v)
+        vi = _refined_solve(mmat, minv, p0[..., 1 + i] - dm_v)
         dphi[..., i] = (
             w * np.einsum("qmi,qi->qm", pm, vi) + dw[..., i] * (pm @ v[..., None])[..., 0]
         )
