@@ -231,9 +231,32 @@ class Result:
 
 
 def _boundary_nodes(tm: Any, space: Any, group: str) -> npt.NDArray[np.int64]:
-    from dolfinx_meshfree.solvers import static
+    """Nodes of ``space`` on the facets of ``group`` (FE: DOFs; meshfree: nodes on the facets).
 
-    return static._boundary_nodes(tm, space, group)
+    Meshfree clouds need not be the mesh vertices, so nodes are found geometrically (distance
+    to the facet segments below 1e-9 of the mesh size; 2D meshes), not by vertex numbers.
+    """
+    from dolfinx_meshfree._host import dolfinx
+    from dolfinx_meshfree.spaces import FESpace
+
+    mesh = tm.mesh
+    fdim = mesh.topology.dim - 1
+    facets = tm.facets(group)
+    if isinstance(space, FESpace):
+        return dolfinx.fem.locate_dofs_topological(space.V, fdim, facets).astype(np.int64)
+    d = mesh.geometry.dim
+    if d != 2:
+        raise NotImplementedError("meshfree strong boundary nodes: 2D meshes only")
+    ends = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)][:, :, :d]
+    a, b = ends[:, 0], ends[:, -1]  # (nf, 2): straight facets
+    X = space.node_coordinates()
+    ab = b - a
+    s = np.einsum("nfk,fk->nf", X[:, None, :] - a[None], ab) / np.einsum("fk,fk->f", ab, ab)
+    s = np.clip(s, 0.0, 1.0)
+    closest = a[None] + s[..., None] * ab[None]
+    dist = np.linalg.norm(X[:, None, :] - closest, axis=2).min(axis=1)
+    scale = np.ptp(mesh.geometry.x[:, :d], axis=0).max()
+    return np.flatnonzero(dist <= 1e-9 * scale).astype(np.int64)
 
 
 def _cell_projection(op: Any, quad: Any) -> sp.csr_array:
