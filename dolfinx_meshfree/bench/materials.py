@@ -1,6 +1,7 @@
 """Constitutive-law throughput: ``python -m dolfinx_meshfree.bench materials [--json PATH]``.
 
-Measures point-updates per second on one core, after a JIT warm-up call:
+Measures point-updates per CPU-second on one core (best of ``--repeat`` calls, process CPU
+time, so other jobs on shared cores distort it less), after a JIT warm-up call:
 
 * Hujeux (HOSTUN set, numba kernel, explicit sub-stepping, continuum tangent) on points
   pre-loaded into a plastic anisotropic state, with random strain increments of size
@@ -29,11 +30,12 @@ def _random_increments(rng: np.random.Generator, nq: int, size: float) -> np.nda
 
 
 def _time(fn, repeat: int) -> float:
+    """Best CPU time (process_time: robust to other jobs sharing the cores) of ``repeat`` calls."""
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best
 
 

@@ -350,14 +350,14 @@ def _tension(P, sig, st):
 
 
 @jit
-def traction_cap(P, sig, K, G, T, A, g, x):
+def traction_cap(P, sig, K, G, T, A, g, x, act, idx):
     """Keep every plane in compression: p_k - ptrac <= -1e-6 |p_ref| (code_aster's traction
     mechanisms, perfectly plastic, flow (e_i e_i + e_j e_j)/2; not counted in eps_v^p).
 
-    T (6, 3, 3) scratch: T[0:3] flows, T[3:6] C : flows. Returns True if it acted.
+    T (6, 3, 3) scratch: T[0:3] flows, T[3:6] C : flows; act, idx scratch. Returns True if
+    it acted.
     """
     ptol = P[PTRAC] - 1e-6 * abs(P[PREF])
-    act = np.zeros(3, dtype=np.bool_)
     any_v = False
     for k in range(3):
         i = (k + 1) % 3
@@ -372,7 +372,6 @@ def traction_cap(P, sig, K, G, T, A, g, x):
         c_apply(K, G, T[k], T[3 + k])
     if not any_v:
         return False
-    idx = np.zeros(3, dtype=np.int64)
     for _it in range(4):
         m = 0
         for k in range(3):
@@ -520,11 +519,12 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
         if st[ACT + k] > 0.5:
             nact += 1
     K, G = elastic_moduli(P, sig)
-    if traction_cap(P, sig, K, G, WT[10:16], A, WV[9], WV[10]):
+    if traction_cap(P, sig, K, G, WT[10:16], A, WV[9], WV[10], WB[1], WI):
         st[TENS] = max(st[TENS], 0.5)
+    fresh = False
     for _it in range(4):
         if _tension(P, sig, st):
-            return
+            return False
         if nact == 0:
             break
         pc = P[PCO] * math.exp(-beta * st[EVP])
@@ -544,6 +544,7 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
                 m += 1
                 drift = max(drift, f[k] / scale[k])
         if drift <= P[DRIFTTOL] or m == 0 or _it == 3:
+            fresh = True  # Nm, PSI, CPSI, dfde, H hold the final state of the ACT mechanisms
             break
         _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A)
         if not solve_small(A, rhs, m, x):
@@ -558,11 +559,16 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
                     sig[b, c] -= x[a] * CPSI[k, b, c]
             _harden(P, st, k, x[a], drdl[k])
     st[DRIFT] = max(st[DRIFT], drift)
+    return fresh
 
 
 @jit
-def tangent(P, sig, st, mode, D, WT, WV, WB, WI, A):
-    """Elastic (mode 0) or continuum elastoplastic (mode 1) tangent at the final state."""
+def tangent(P, sig, st, mode, D, WT, WV, WB, WI, A, fresh):
+    """Elastic (mode 0) or continuum elastoplastic (mode 1) tangent at the final state.
+
+    fresh: the scratch arrays already hold the mechanisms at the final state (last drift
+    check), so they are not evaluated again.
+    """
     Nm, PSI, CPSI, CN = WT[0:4], WT[4:8], WT[8:12], WT[12:16]
     K, G = elastic_moduli(P, sig)
     for i in range(3):
@@ -585,8 +591,9 @@ def tangent(P, sig, st, mode, D, WT, WV, WB, WI, A):
     Ainv = WV[8:12]
     ok = WB[0]
     idx = WI
-    pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
-    _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok)
+    if not fresh:
+        pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
+        _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok)
     m = 0
     for k in range(4):
         if st[ACT + k] > 0.5 and ok[k]:
@@ -652,6 +659,7 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI,
     sb = np.empty((3, 3))
     stb = np.empty(NS)
     hmin = 1.0 / (8.0 * P[MAXSUB])
+    fresh = False
     while done < 1.0 - 1e-12 and count < 8 * P[MAXSUB]:
         h = min(h, 1.0 - done)
         for a in range(3):
@@ -660,7 +668,7 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI,
                 sb[a, b] = sig[a, b]
         for a in range(NS):
             stb[a] = st[a]
-        substep(P, sig, st, de, WT, WV, WB, WI, A)
+        fresh = substep(P, sig, st, de, WT, WV, WB, WI, A)
         count += 1
         p_old = _trace(sb) / 3.0
         meas = abs(_trace(sig) / 3.0 - p_old)
@@ -678,12 +686,13 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI,
             for a in range(NS):
                 st[a] = stb[a]
             h = max(0.25 * h, hmin)
+            fresh = False
             continue
         done += h
         if meas < P[SUBTOL]:
             h = min(2.0 * h, h0)
     st[NSUB] = count
-    tangent(P, sig, st, tangent_mode, D, WT, WV, WB, WI, A)
+    tangent(P, sig, st, tangent_mode, D, WT, WV, WB, WI, A, fresh)
 
 
 @jit
