@@ -113,6 +113,7 @@ class MeshfreeSettings:
     neighbor_mode: Literal["radius", "nearest"] = "radius"
     nearest_count: int = 0  # 0: number of basis terms + space dimension
     max_condition: float = 1e12  # Jacobi-scaled condition above which a point is singular
+    backend: Literal["auto", "numpy", "numba"] = "auto"  # EFGM-fast / RKPM / MLS-RK core
     # --- kernel parameters
     gauss_k: int = 1  # exponent k of gauss1/gauss2 (1.21)-(1.22)
     gauss_c: float = 0.6  # gauss1 width c_I relative to the radius (Fig. 1.6)
@@ -248,8 +249,8 @@ def _singular_message(points: Array, bad: npt.NDArray[np.int64], counts, cond, s
 
 
 #: Points closer than _SNAP * h to a node are evaluated there with singular weights; their
-#: gradient is the mean of the gradients at x +- _DELTA * h e_k (error O(_DELTA^2)).
-_SNAP, _DELTA = 1e-7, 1e-6
+#: gradient is extrapolated from symmetric means at x +- delta h e_k, delta = _DELTA, _DELTA/2.
+_SNAP, _DELTA = 1e-7, 2e-4
 
 
 def _singular_at_nodes(settings: MeshfreeSettings) -> bool:
@@ -266,9 +267,9 @@ def _call_method(method, points, nodes, nbr, radii, settings):  # noqa: ANN001, 
 
     The modified weights (1.44) and (1.43) are evaluated with 1 - W (or r^power) floored at
     1e-100: the values phi_I(x_J) = delta_IJ are exact, but the gradient formula there is 0/0.
-    The gradient at such points is the mean of the gradients at x +- delta h e_k (the
-    neighbour list of x is reused: only windows within delta of their edge change, where W
-    and W' vanish for the continuous kernels).
+    The gradient at such points is extrapolated (Richardson) from the means of the gradients
+    at x +- delta h e_k for two deltas (the neighbour list of x is reused: only windows within
+    delta h of their edge change, where W and W' vanish for the continuous kernels).
     """
     out = method(points, nodes, nbr, radii, settings)
     if not _singular_at_nodes(settings):
@@ -284,13 +285,17 @@ def _call_method(method, points, nodes, nbr, radii, settings):  # noqa: ANN001, 
     d = points.shape[1]
     phi, dphi = out[0], out[1].copy()
     sub = Neighbors(index=nbr.index[snap], mask=nbr.mask[snap])
-    for k in range(d):  # d <= 3
-        step = np.zeros(d)
-        step[k] = 1.0
-        off = _DELTA * h[snap, None] * step
+
+    def mean_gradient(k: int, delta: float) -> Array:
+        off = np.zeros((snap.size, d))
+        off[:, k] = delta * h[snap]
         plus = method(points[snap] + off, nodes, sub, radii, settings)[1]
         minus = method(points[snap] - off, nodes, sub, radii, settings)[1]
-        dphi[snap, ..., k] = 0.5 * (plus[..., k] + minus[..., k])
+        return 0.5 * (plus[..., k] + minus[..., k])
+
+    for k in range(d):  # d <= 3; Richardson: the symmetric mean is g + c delta^2 + O(delta^4)
+        coarse, fine = mean_gradient(k, _DELTA), mean_gradient(k, 0.5 * _DELTA)
+        dphi[snap, ..., k] = (4.0 * fine - coarse) / 3.0
     return (phi, dphi) + tuple(out[2:])
 
 

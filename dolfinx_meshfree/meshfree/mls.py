@@ -16,6 +16,7 @@ cancellation of p(x_I) with large coordinates.  Moment matrices are solved after
 
 from __future__ import annotations
 
+import importlib.util
 import itertools
 from functools import cache
 from typing import TYPE_CHECKING
@@ -44,6 +45,7 @@ __all__ = [
     "moment_terms",
     "shepard",
     "solve_moments",
+    "use_jit",
     "weighted_moments",
     "weights",
     "window_kernel",
@@ -256,6 +258,14 @@ def weights(
     return w, dw
 
 
+def use_jit(settings: MeshfreeSettings) -> bool:
+    """Use the numba back end (:mod:`_jit`) for this evaluation?"""
+    have = importlib.util.find_spec("numba") is not None
+    if settings.backend == "numba" and not have:
+        raise InputError("backend=numba but numba is not installed; use backend=numpy")
+    return settings.backend == "numba" or (settings.backend == "auto" and have)
+
+
 def moment_terms(
     points: Array, nodes: Array, nbr: Neighbors, w: Array, dw: Array, order: int
 ) -> tuple[Array, Array, Array, Array, Array]:
@@ -293,9 +303,17 @@ def efgm(
     Derivatives: ``settings.derivatives == "full"``: (1.54)-(1.56) with
     d(M^-1) = -M^-1 M_{,i} M^-1; ``"fast"``: Belytschko's technique (1.58)-(1.62),
     M V = p, M V_{,i} = p_{,i} - M_{,i} V, phi_{I,i} = V_{,i}^T b_I + V^T b_{I,i}, reusing the
-    factorisation of M (here its batched inverse).  Both give the same numbers.
+    factorisation of M (here its batched inverse).  Both give the same numbers.  The fast
+    mode runs in the numba back end (:mod:`_jit`) unless ``backend="numpy"``.
     """
     w, dw = weights(points, nodes, nbr, radii, settings)
+    if settings.derivatives == "fast" and use_jit(settings):
+        d = points.shape[1]
+        y = np.where(nbr.mask[..., None], nodes[nbr.safe_index] - points[:, None, :], 0.0)
+        p0, dp0 = basis(np.zeros((1, d)), settings.basis_order)
+        from dolfinx_meshfree.meshfree import _jit
+
+        return _jit.efgm_core(basis(y, settings.basis_order)[0], w, dw, p0[0], dp0[0])
     P, M, dM, p0, dp0 = moment_terms(points, nodes, nbr, w, dw, settings.basis_order)
     Minv, cond = solve_moments(M)
     b = w[..., None] * P  # (nb, m, k)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from dolfinx_meshfree.errors import InputError
@@ -200,12 +201,12 @@ def find_neighbors(
     else:
         inside = pairs["v"] < radii[node]
     node, pt = node[inside], pt[inside]
-    order = np.argsort(pt * nodes.shape[0] + node)  # by point, then node index
-    node, pt = node[order], pt[order]
-    counts = np.bincount(pt, minlength=nq)
+    # group by point with a C counting sort (COO -> CSR, indices sorted within rows)
+    grouped = sp.coo_array((np.ones(node.size), (pt, node)), shape=(nq, nodes.shape[0])).tocsr()
+    counts = np.diff(grouped.indptr)
     width = int(counts.max()) if nq and counts.size else 0
-    start = np.concatenate(([0], np.cumsum(counts)[:-1]))
-    slot = np.arange(pt.size) - start[pt]
+    row = np.repeat(np.arange(nq), counts)
+    slot = np.arange(row.size) - np.repeat(grouped.indptr[:-1], counts)
     index = np.full((nq, max(width, 1)), -1, dtype=np.int64)
-    index[pt, slot] = node
+    index[row, slot] = grouped.indices
     return Neighbors(index=index, mask=index >= 0)

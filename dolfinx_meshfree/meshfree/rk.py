@@ -25,6 +25,7 @@ from dolfinx_meshfree.meshfree.mls import (
     exponents,
     modified_weights,
     solve_moments,
+    use_jit,
     weighted_moments,
     weights,
     window_kernel,
@@ -144,6 +145,13 @@ def _rkpm_general(points, nodes, nbr, radii, settings, scaled: bool):  # noqa: A
         scale = np.where(nbr.mask, h, 0.0).max(axis=1)
         scale = np.where(scale > 0, scale, 1.0)
         z = z / scale[:, None, None]
+    if use_jit(settings):
+        from dolfinx_meshfree.meshfree import _jit
+
+        P, _ = basis(z, settings.basis_order)
+        D0 = derivative_matrices(settings.basis_order, points.shape[1])
+        s = np.broadcast_to(np.asarray(scale, float), (points.shape[0],))
+        return _jit.rk_core(P, w, dw, D0, s)
     P, D, M, dM = corrected_moments(z, w, dw, settings.basis_order, scale)
     Minv, cond = solve_moments(M)
     p0 = basis(np.zeros((1, points.shape[1])), settings.basis_order)[0][0]

@@ -41,6 +41,26 @@ def reproduction_error(nodes, points, settings, order) -> tuple[float, float]:
     return e0, e1
 
 
+def reproduction_error_scaled(nodes, points, settings, order) -> tuple[float, float]:
+    """Relative errors of sum phi p(x_I) = p(x) and sum dphi p(x_I) = dp(x).
+
+    Relative to the scale of the sums, max(|target|, sum_I |phi_I| |p(x_I)|), i.e. to the size
+    of the terms that cancel (not to |dp|, which may be ~0 while the terms are ~1/h).
+    """
+    sf = shape_functions(nodes, points, settings)
+    P, _ = basis(nodes, order)
+    Pq, dPq = basis(points, order)
+    absP = np.abs(P)
+
+    def rel(A, target):
+        scale = np.maximum(np.abs(target), abs(A) @ absP)
+        return float((np.abs(A @ P - target) / np.maximum(scale, 1e-300)).max())
+
+    e0 = rel(sf.phi, Pq)
+    e1 = max(rel(sf.dphi[j], dPq[..., j]) for j in range(nodes.shape[1]))
+    return e0, e1
+
+
 def fd_error(nodes, points, settings, step: float = 1e-6) -> float:
     """max |central FD - dphi| / max |dphi| over all points, nodes and directions."""
     sf = shape_functions(nodes, points, settings)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from meshfree_clouds import cloud, interior_points, reproduction_error
+from meshfree_clouds import cloud, interior_points
+from meshfree_clouds import reproduction_error_scaled as reproduction_error
 from meshfree_clouds import settings as mf
 
 CONSISTENT = ["efgm", "dem", "rkpm", "mlsrk", "rki"]

@@ -1,0 +1,215 @@
+"""Optional numba back end for the EFGM (fast derivatives) and RKPM/MLS-RK moment solves.
+
+Same arithmetic as the numpy path of :mod:`mls` and :mod:`rk` (moments, Jacobi-scaled inverse
+with its 1-norm condition, (1.58)-(1.62) resp. (1.100)-(1.102)), fused per point so that no
+(nb, m, k, k) temporaries are formed.  The numpy path remains the reference: the tests compare
+the two.  numba is a declared dependency; this module is imported only when it is installed
+(:func:`dolfinx_meshfree.meshfree.mls.use_jit`), and ``settings.backend="numpy"`` forces the
+numpy path.  Compiled code is cached on disk by numba (``cache=True``).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ["efgm_core", "rk_core"]
+
+Array = npt.NDArray[np.float64]
+
+
+@numba.njit(cache=True)
+def _scaled_inverse(M, Minv):  # noqa: ANN001, ANN202
+    """Minv = M^-1 by Jacobi-scaled Gauss-Jordan; returns the scaled 1-norm condition."""
+    k = M.shape[0]
+    s = np.empty(k)
+    for i in range(k):
+        if not (M[i, i] > 0.0) or not np.isfinite(M[i, i]):
+            for a in range(k):
+                for b in range(k):
+                    Minv[a, b] = 1.0 if a == b else 0.0
+            return np.inf
+        s[i] = 1.0 / np.sqrt(M[i, i])
+    A = np.empty((k, k))
+    X = np.zeros((k, k))
+    norm_a = 0.0
+    for j in range(k):
+        col = 0.0
+        for i in range(k):
+            A[i, j] = s[i] * M[i, j] * s[j]
+            col += abs(A[i, j])
+        norm_a = max(norm_a, col)
+        X[j, j] = 1.0
+    for c in range(k):  # Gauss-Jordan with partial pivoting
+        piv = c
+        for r in range(c + 1, k):
+            if abs(A[r, c]) > abs(A[piv, c]):
+                piv = r
+        if abs(A[piv, c]) <= 1e-300:
+            for a in range(k):
+                for b in range(k):
+                    Minv[a, b] = 1.0 if a == b else 0.0
+            return np.inf
+        if piv != c:
+            for j in range(k):
+                A[c, j], A[piv, j] = A[piv, j], A[c, j]
+                X[c, j], X[piv, j] = X[piv, j], X[c, j]
+        inv_p = 1.0 / A[c, c]
+        for j in range(k):
+            A[c, j] *= inv_p
+            X[c, j] *= inv_p
+        for r in range(k):
+            if r != c:
+                f = A[r, c]
+                if f != 0.0:
+                    for j in range(k):
+                        A[r, j] -= f * A[c, j]
+                        X[r, j] -= f * X[c, j]
+    norm_x = 0.0
+    for j in range(k):
+        col = 0.0
+        for i in range(k):
+            col += abs(X[i, j])
+            Minv[i, j] = s[i] * X[i, j] * s[j]
+        norm_x = max(norm_x, col)
+    c = norm_a * norm_x
+    return c if np.isfinite(c) else np.inf
+
+
+@numba.njit(cache=True)
+def _moments(P, w, dw, q, M, dM):  # noqa: ANN001, ANN202
+    m, k = P.shape[1], P.shape[2]
+    d = dw.shape[2]
+    M[:] = 0.0
+    dM[:] = 0.0
+    for a in range(m):
+        wa = w[q, a]
+        for i in range(k):
+            for j in range(i, k):
+                pp = P[q, a, i] * P[q, a, j]
+                M[i, j] += wa * pp
+                for l in range(d):  # noqa: E741
+                    dM[l, i, j] += dw[q, a, l] * pp
+    for i in range(k):
+        for j in range(i + 1, k):
+            M[j, i] = M[i, j]
+            for l in range(d):  # noqa: E741
+                dM[l, j, i] = dM[l, i, j]
+
+
+@numba.njit(cache=True)
+def _efgm(P, w, dw, p0, dp0, phi, dphi, cond):  # noqa: ANN001, ANN202
+    nb, m, k = P.shape
+    d = dw.shape[2]
+    M = np.empty((k, k))
+    dM = np.empty((d, k, k))
+    Minv = np.empty((k, k))
+    V = np.empty(k)
+    Vd = np.empty((d, k))
+    r = np.empty(k)
+    for q in range(nb):
+        _moments(P, w, dw, q, M, dM)
+        cond[q] = _scaled_inverse(M, Minv)
+        for i in range(k):
+            V[i] = 0.0
+            for j in range(k):
+                V[i] += Minv[i, j] * p0[j]
+        for l in range(d):  # (1.61): M V_l = p_l - M_l V  # noqa: E741
+            for i in range(k):
+                r[i] = dp0[i, l]
+                for j in range(k):
+                    r[i] -= dM[l, i, j] * V[j]
+            for i in range(k):
+                Vd[l, i] = 0.0
+                for j in range(k):
+                    Vd[l, i] += Minv[i, j] * r[j]
+        for a in range(m):  # (1.62)
+            pv = 0.0
+            for i in range(k):
+                pv += P[q, a, i] * V[i]
+            phi[q, a] = w[q, a] * pv
+            for l in range(d):  # noqa: E741
+                pvd = 0.0
+                for i in range(k):
+                    pvd += P[q, a, i] * Vd[l, i]
+                dphi[q, a, l] = w[q, a] * pvd + dw[q, a, l] * pv
+
+
+@numba.njit(cache=True)
+def _rk(P, w, dw, D, scale, phi, dphi, cond):  # noqa: ANN001, ANN202
+    nb, m, k = P.shape
+    d = dw.shape[2]
+    M = np.empty((k, k))
+    dM = np.empty((d, k, k))
+    Minv = np.empty((k, k))
+    b = np.empty(k)
+    g = np.empty((d, k))
+    r = np.empty(k)
+    for q in range(nb):
+        _moments(P, w, dw, q, M, dM)
+        inv_s = 1.0 / scale[q]
+        for l in range(d):  # M_{,l} += (D_l M + M D_l^T) / scale  # noqa: E741
+            for i in range(k):
+                for j in range(k):
+                    acc = 0.0
+                    for t in range(k):
+                        acc += D[l, i, t] * M[t, j] + M[i, t] * D[l, j, t]
+                    dM[l, i, j] += acc * inv_s
+        cond[q] = _scaled_inverse(M, Minv)
+        for i in range(k):
+            b[i] = Minv[i, 0]  # b = M^-1 p(0), p(0) = e_1
+        for l in range(d):  # noqa: E741 - g_l = D_l^T b / scale + b_{,l}
+            for i in range(k):
+                r[i] = 0.0
+                for j in range(k):
+                    r[i] -= dM[l, i, j] * b[j]
+            for i in range(k):
+                acc = 0.0
+                for j in range(k):
+                    acc += Minv[i, j] * r[j] + D[l, j, i] * b[j] * inv_s
+                g[l, i] = acc
+        for a in range(m):  # (1.100)-(1.102)
+            C = 0.0
+            for i in range(k):
+                C += P[q, a, i] * b[i]
+            phi[q, a] = C * w[q, a]
+            for l in range(d):  # noqa: E741
+                dC = 0.0
+                for i in range(k):
+                    dC += P[q, a, i] * g[l, i]
+                dphi[q, a, l] = dC * w[q, a] + C * dw[q, a, l]
+
+
+def efgm_core(P: Array, w: Array, dw: Array, p0: Array, dp0: Array) -> tuple[Array, Array, Array]:
+    """EFGM values and (1.58)-(1.62) derivatives from P (nb, m, k), w (nb, m), dw (nb, m, d)."""
+    nb, m, _ = P.shape
+    phi, dphi, cond = np.empty((nb, m)), np.empty((nb, m, dw.shape[2])), np.empty(nb)
+    _efgm(
+        np.ascontiguousarray(P),
+        np.ascontiguousarray(w),
+        np.ascontiguousarray(dw),
+        np.ascontiguousarray(p0),
+        np.ascontiguousarray(dp0),
+        phi,
+        dphi,
+        cond,
+    )
+    return phi, dphi, cond
+
+
+def rk_core(P: Array, w: Array, dw: Array, D: Array, scale: Array) -> tuple[Array, Array, Array]:
+    """RKPM values and derivatives from P = p(z_I) (nb, m, k), D (d, k, k), scale (nb,)."""
+    nb, m, _ = P.shape
+    phi, dphi, cond = np.empty((nb, m)), np.empty((nb, m, dw.shape[2])), np.empty(nb)
+    _rk(
+        np.ascontiguousarray(P),
+        np.ascontiguousarray(w),
+        np.ascontiguousarray(dw),
+        np.ascontiguousarray(D),
+        np.ascontiguousarray(scale, dtype=float),
+        phi,
+        dphi,
+        cond,
+    )
+    return phi, dphi, cond
