@@ -91,7 +91,7 @@ def sparsity(test: PointOperators, trial: PointOperators) -> sp.csr_array:
         mask = op.index >= 0
         rows = np.broadcast_to(np.arange(nq)[:, None], op.index.shape)[mask]
         return sp.csr_array(
-            (np.ones(rows.size, dtype=np.int8), (rows, op.index[mask])), shape=(nq, op.n)
+            (np.ones(rows.size, dtype=np.int64), (rows, op.index[mask])), shape=(nq, op.n)
         )
 
     pattern = (incidence(test).T @ incidence(trial)).tocsr()

@@ -180,3 +180,18 @@ def test_mixed_up_biot_like_blocks(cell):
     for key in ref:
         assert ours[key].shape == ref[key].shape
         assert rel(ours[key], ref[key]) <= 1e-12, key
+
+
+def test_sparsity_counts_many_shared_points():
+    """A node pair seen by 256 points must stay in the pattern (no small-integer wrap-around)."""
+    from dolfinx_meshfree.assembly import sparsity
+    from dolfinx_meshfree.spaces.base import PointOperators
+
+    nq = 256
+    index = np.tile([0, 1], (nq, 1)).astype(np.int64)
+    values = np.ones((nq, 2, 3))
+    op = PointOperators(index=index, values=values, w=np.ones(nq), n=2)
+    assert sparsity(op, op).nnz == 4
+    a = np.zeros((nq, 1, 3, 1, 3))
+    a[:, 0, 0, 0, 0] = 1.0
+    assert np.allclose(assemble_matrix(op, op, a).toarray(), nq)
