@@ -148,7 +148,7 @@ class Hujeux:
     ccyc_factor: float = 2.0
     substep_tol: float = 0.05
     max_substeps: int = 500
-    drift_tol: float = 1e-8
+    drift_tol: float = 1e-6
     tangent: str = "continuum"
     backend: str = "numba"
     init_pc: str = "error"

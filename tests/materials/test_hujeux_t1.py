@@ -7,18 +7,18 @@ from _hujeux_refs import T1
 from dolfinx_meshfree.materials.driver import TriaxialDrained, triaxial_drained
 from dolfinx_meshfree.materials.hujeux import hujeux_data_path, hujeux_radii, load_hujeux_params
 
-# Measured with steps=400 (5e-4 axial strain per step), substep_tol=0.05: worst |dq|/q = 0.94 %
-# (50 kPa, 1 %),
-# worst eps_v error 4.3 % relative / 3.6e-5 absolute (100 kPa, 10 %). The acceptance is 3 % in q
-# and 5 % (or 2e-4 absolute) in eps_v.
+# Measured (steps=400, i.e. 5e-4 axial strain per step; default substep_tol=0.05, drift_tol=1e-6):
+# worst |dq|/q = 0.94 % (50 kPa, 1 %); worst eps_v relative error 5.6 % at 100 kPa, 10 %, where
+# the reference is near zero (-8.2e-4; absolute error 4.6e-5, within the 2e-4 alternative);
+# worst absolute eps_v error 5.1e-4 at 50 kPa, 20 % (1.6 % relative). Acceptance: 3 % in q and
+# 5 % (or 2e-4 absolute) in eps_v at every tabulated strain; r1, r4 within 2 %, 3 %.
 Q_TOL = 0.03
 EV_REL, EV_ABS = 0.05, 2e-4
 
 
-@pytest.mark.parametrize("p0", sorted(T1))
-def test_t1_drained_triaxial(p0):
+def _check(p0, steps):
     law = load_hujeux_params(hujeux_data_path("hostun"))
-    h = triaxial_drained(law, TriaxialDrained(p0=p0, eps_max=0.2, steps=400))
+    h = triaxial_drained(law, TriaxialDrained(p0=p0, eps_max=0.2, steps=steps))
     ezz = -h["eps"][:, 2]
     q = h["sig"][:, 0] - h["sig"][:, 2]  # sigma_xx - sigma_zz > 0 in compression
     ev = h["eps"][:, :3].sum(axis=1)
@@ -33,3 +33,14 @@ def test_t1_drained_triaxial(p0):
         assert abs(r[0] - r1_ref) <= 0.02 * r1_ref and abs(r[1] - r[0]) < 1e-9
         assert abs(r[3] - r4_ref) <= 0.03 * r4_ref
         assert hujeux_radii(h["states"][i])["drift"][0] < 1e-6
+
+
+@pytest.mark.parametrize("p0", sorted(T1))
+def test_t1_drained_triaxial(p0):
+    _check(p0, 400)
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("p0", sorted(T1))
+def test_t1_drained_triaxial_fine(p0):
+    _check(p0, 4000)
