@@ -212,3 +212,13 @@ def test_remedy_derivatives_match_central_differences(remedy):
         e[j] = 1e-6
         fd = pim(pts + e, CORNERS, nbr, radii, s)[0] - pim(pts - e, CORNERS, nbr, radii, s)[0]
         assert np.abs(fd / 2e-6 - dphi[..., j]).max() < 1e-6 * np.abs(dphi).max()
+
+
+@pytest.mark.parametrize("remedy", ["perturb", "rotate", "mta", "rpim"])
+def test_remedies_do_not_depend_on_batching(remedy):
+    """Seeded remedies use per-node directions and per-try angles, not per-batch draws."""
+    pts = np.concatenate([GP, GP + 0.05, GP - 0.07])
+    a = shape_functions(CORNERS, pts, _corner_settings(pim_remedy=remedy, batch_size=2))
+    b = shape_functions(CORNERS, pts, _corner_settings(pim_remedy=remedy, batch_size=1000))
+    assert abs(a.phi - b.phi).max() < 1e-14
+    assert abs(a.dphi[1] - b.dphi[1]).max() < 1e-12
