@@ -21,9 +21,14 @@ functions do not depend on the frame; derivatives are taken with the frame froze
 single scale is the RBF width of compactly supported kernels in RPIM/CSRBF (so B is symmetric and
 positive definite); global RBFs use the absolute distance (kernels_rbf.py).
 
-Each method returns ``(phi (nb, m), dphi (nb, m, d), cond (nb,))`` in neighbour-slot order:
-``cond`` is the 1-norm condition number of the local matrix (G, B or M) in the scaled frame
-(np.inf if singular); the dispatcher (api.py) raises SingularMomentError above max_condition.
+RPIM solves the saddle system by the null-space method (QR of P), so the partition of unity
+and the polynomial reproduction hold to rounding even when B is badly conditioned (GSRBFs).
+
+Each method returns ``(phi (nb, m), dphi (nb, m, d), cond (nb,))`` in neighbour-slot order;
+``cond`` is the 1-norm condition number, in the scaled frame, of the matrix actually factorised
+(np.inf if singular): RPIM max(cond(Q2^T B Q2), cond(R1)^2), CSRBF cond(B), MLS/RBF the
+Jacobi-scaled M.  The dispatcher (api.py) raises SingularMomentError above ``max_condition``.
+:func:`rpim_matrix_condition` gives the textbook cond(G) of (1.171) for stability studies.
 """
 
 from __future__ import annotations
