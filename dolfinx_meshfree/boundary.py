@@ -22,7 +22,8 @@ region Ntilde_I = N_I, so essential data are imposed strongly at the FE nodes.
   that row of 2D cells is pure FE and the next row is the interface.
 
 ``exclude=True`` removes the FE nodes from the meshfree neighbourhoods (supports truncated at
-Gamma_F, thesis remark L2092-2114); meshfree functions are then evaluated only where R > 0.
+Gamma_F, thesis remark L2092-2114); meshfree functions are then evaluated only where R > 0,
+with ``auto_enlarge`` on (points near Gamma_F may otherwise see too few meshfree nodes).
 
 **Lagrange multipliers** [BEL 95]: lambda is piecewise constant on the Dirichlet facets
 (one value per facet and constrained component), so lambda = -sigma n may jump at corners
@@ -33,6 +34,7 @@ trace: singular saddle point); the saddle-point system is
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -180,7 +182,9 @@ def coupled_space(
         fe_nodes[np.unique(cells[touch])] = True
     if exclude:
         mf_nodes = np.flatnonzero(~fe_nodes)
-        mf = meshfree_space(nodes[mf_nodes], space.settings)
+        # truncated supports starve the points near Gamma_F: enlarge them there (logged)
+        settings = dataclasses.replace(space.settings, auto_enlarge=True)
+        mf = meshfree_space(nodes[mf_nodes], settings)
     else:
         mf_nodes = np.arange(len(nodes))
         mf = space

@@ -46,3 +46,22 @@ def test_patch5_symmetric_node_passes(tmp_path):
     r = run_json(tmp_path, "patch5", "--method", "rkpm", "--set", "interior=0.5,0.6",
                  "--set", "interpolating=true", "--set", "quad_degree=2")
     assert r["errors"]["e_ux"] < 1e-8 < r["errors"]["e_uy"]  # symmetry keeps u_x exact
+
+
+@pytest.mark.parametrize("scene", ["patch15", "cantilever"])
+def test_new_static_scenes_json(tmp_path, scene):
+    r = run_json(tmp_path, scene, "--method", "rkpm", "--set", "dirichlet=nitsche",
+                 "--set", "integration=vci")
+    assert set(r["errors"]) == {"e_u", "e_ux", "e_uy", "e_dux", "e_duy", "e_energy"}
+    assert set(r["timings"]) >= {"mesh", "shape_functions", "assembly", "solve", "total"}
+    assert r["parameters"]["integration"] == "vci" and r["parameters"]["dirichlet"] == "nitsche"
+    if scene == "patch15":
+        assert r["dofs"] == 30 and max(r["errors"].values()) < 1e-8
+        assert r["parameters"]["kernel"] == "sinusoidal"  # thesis setting (MESHFREE_DEFAULTS)
+    else:
+        assert r["metrics"]["tip_error"] < 0.5
+
+
+def test_bad_technique_exits_2(tmp_path):
+    assert main(["run", "patch36", "--method", "rkpm", "--set", "dirichlet=magic", "--quiet"]) == 2
+    assert main(["run", "patch36", "--method", "rkpm", "--set", "integration=magic", "--quiet"]) == 2

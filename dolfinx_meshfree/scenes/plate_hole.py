@@ -28,6 +28,8 @@ import numpy as np
 
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.meshing import build, builders
+from dolfinx_meshfree.scenes._patch import Dirichlet, Integration
+from dolfinx_meshfree.scenes._patch import solver_options as _solver_options
 
 NAME = "plate-hole"
 SUMMARY = "Kirsch plate with a hole, quarter model, plane strain (thesis §2.3.3)"
@@ -46,8 +48,12 @@ class Parameters:
     traction: float = 1.0  # far-field traction T_x [Pa]
     E: float = 1000.0  # Young's modulus [Pa]
     nu: float = 0.3  # Poisson's ratio
-    dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"
+    dirichlet: Dirichlet = "auto"  # essential-BC technique (solvers/static.py)
     nitsche_alpha: float = 100.0  # Nitsche/penalty factor: beta = alpha E / h
+    integration: Integration = "gauss"  # integration technique (dolfinx_meshfree/integration.py)
+    grid_cells: tuple[int, ...] = ()  # background grid cells per direction (integration=grid)
+    ramp: Literal["linear", "smooth"] = "smooth"  # FE-coupling ramp
+    fe_exclude: bool = False  # FE couplings: exclude FE nodes from meshfree neighbourhoods
 
     def check(self) -> None:
         """Validate values."""
@@ -123,6 +129,11 @@ def problem(p: Parameters):
     dirichlet = [Dirichlet("left", (0,), zero), Dirichlet("bottom", (1,), zero)]
     tractions = [Traction("right", traction), Traction("top", traction)]
     return dirichlet, tractions
+
+
+def solver_options(p: Parameters, method: str) -> dict:
+    """Issue-4 solver keys."""
+    return _solver_options(p, method)
 
 
 def exact_displacement(x, p: Parameters):
