@@ -392,14 +392,19 @@ def shape_functions(
         radii = enlarge_to_cover(nodes, points[bad], radii, k + d + 2 * attempt)
     ndof = nodes.shape[0] * ndpn
     nq = points.shape[0]
-    # rows come out grouped by point and, within a row, in neighbour-slot (node index) order,
-    # so the CSR arrays are built directly (no COO sort)
+    # rows come out grouped by point; sort the columns within rows once (C code, through the
+    # permutation carried as data) and give every array its own index arrays
     r, c = np.concatenate(rows), np.concatenate(cols)
     indptr = np.zeros(nq + 1, np.int64)
     np.cumsum(np.bincount(r, minlength=nq), out=indptr[1:])
+    order = sp.csr_array((np.arange(c.size), c, indptr), shape=(nq, ndof))
+    order.sort_indices()
+    perm, c = order.data, order.indices
 
     def csr(v: Array) -> sp.csr_array:
-        return sp.csr_array((v, c, indptr), shape=(nq, ndof))
+        out = sp.csr_array((v[perm], c.copy(), indptr.copy()), shape=(nq, ndof))
+        out.has_sorted_indices = True
+        return out
 
     phi = csr(np.concatenate(vals))
     dphi: tuple[sp.csr_array, ...] = ()

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from dolfinx_meshfree.errors import InputError
@@ -31,7 +30,7 @@ class Neighbors:
 
     Attributes:
         index: Node indices, shape (nq, m), int64, -1 in padded slots.  Used slots come
-            first in each row, sorted by increasing node index.
+            first in each row (in no particular order).
         mask: True in used slots, shape (nq, m), bool.
     """
 
@@ -186,7 +185,7 @@ def find_neighbors(
         tree: Optional prebuilt ``cKDTree(nodes)`` (reuse it across batches).
 
     Returns:
-        Padded neighbour lists (rows sorted by node index).
+        Padded neighbour lists (used slots first in each row).
     """
     tree = cKDTree(nodes) if tree is None else tree
     nq = points.shape[0]
@@ -195,18 +194,20 @@ def find_neighbors(
     pairs = tree.sparse_distance_matrix(
         cKDTree(points), rmax, p=np.inf if rect else 2.0, output_type="ndarray"
     )
-    node, pt = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+    node, pt = pairs["i"], pairs["j"]
     if rect:
         inside = np.all(np.abs(points[pt] - nodes[node]) < radii[node], axis=1)
     else:
         inside = pairs["v"] < radii[node]
-    node, pt = node[inside], pt[inside]
-    # group by point with a C counting sort (COO -> CSR, indices sorted within rows)
-    grouped = sp.coo_array((np.ones(node.size), (pt, node)), shape=(nq, nodes.shape[0])).tocsr()
-    counts = np.diff(grouped.indptr)
+    node, pt = node[inside].astype(np.int64), pt[inside]
+    # group by point (stable: rows keep sdm order) -- a radix sort when nq fits 16 bits
+    key = pt.astype(np.uint16) if nq < 2**16 else pt
+    order = np.argsort(key, kind="stable")
+    node, pt = node[order], pt[order]
+    counts = np.bincount(pt, minlength=nq)
     width = int(counts.max()) if nq and counts.size else 0
-    row = np.repeat(np.arange(nq), counts)
-    slot = np.arange(row.size) - np.repeat(grouped.indptr[:-1], counts)
+    start = np.cumsum(counts) - counts
+    slot = np.arange(pt.size) - start[pt]
     index = np.full((nq, max(width, 1)), -1, dtype=np.int64)
-    index[row, slot] = grouped.indices
+    index[pt, slot] = node
     return Neighbors(index=index, mask=index >= 0)

@@ -80,3 +80,19 @@ def test_every_field_is_settable_from_a_string():
         MeshfreeSettings(), {"method": "efgm", "support": "1.5", "interpolating": "true"}
     )
     assert s.method == "efgm" and s.support == 1.5 and s.interpolating is True
+
+
+def test_csr_arrays_are_canonical_and_independent():
+    nodes = cloud(2, 83, "irregular")
+    pts = interior_points(2, 83, n=30)
+    sf = shape_functions(nodes, pts, mf(method="rkpm"))
+    ref = [a.toarray() for a in (sf.phi, *sf.dphi)]
+    for a in (sf.phi, *sf.dphi):
+        assert a.indices is not sf.phi.indices or a is sf.phi
+        b = a.copy()
+        b.has_sorted_indices = False
+        b.sort_indices()
+        assert np.array_equal(b.indices, a.indices)  # already sorted within rows
+    sf.phi.data[:] = 0.0
+    sf.phi.eliminate_zeros()  # in place on phi only
+    assert all(np.array_equal(a.toarray(), r) for a, r in zip(sf.dphi, ref[1:], strict=True))
