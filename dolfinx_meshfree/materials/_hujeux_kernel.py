@@ -32,7 +32,8 @@ else:
 
 # packed parameter indices
 K_, G_, N_, BETA, D_, B_, SPHI, SPSI, PCO, PREF = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9
-AMON, ACYC, CMON, CCYC, RDELA, RIELA, RDCYC, RICYC, RHYS, RMOB = 10, 11, 12, 13, 14, 15, 16, 17, 18, 19
+AMON, ACYC, CMON, CCYC, RDELA = 10, 11, 12, 13, 14
+RIELA, RDCYC, RICYC, RHYS, RMOB = 15, 16, 17, 18, 19
 XM, DILA, PTRAC, XKIMIN, SUBTOL, MAXSUB, DRIFTTOL = 20, 21, 22, 23, 24, 25, 26
 NP = 27
 
@@ -80,7 +81,7 @@ def elastic_moduli(P, sig):
 
 @jit
 def c_apply(K, G, X, out):
-    """out = C : X for isotropic C(K, G); X symmetric (3, 3)."""
+    """Out = C : X for isotropic C(K, G); X symmetric (3, 3)."""
     tr = X[0, 0] + X[1, 1] + X[2, 2]
     for a in range(3):
         for b in range(3):
@@ -117,11 +118,14 @@ def mechanism(P, sig, st, k, pc, mono, n, psi):
     """Yield value, gradients and flow of mechanism k at (sig, st) (hujeux-law.md §2-§5).
 
     Args:
-        P, sig, st: parameters, stress (3, 3), state.
+        P: packed parameters.
+        sig: stress (3, 3).
+        st: state (NS,).
         k: 0, 1, 2 deviatoric planes (yz, zx, xy), 3 isotropic.
         pc: critical pressure p_c0 exp(-beta eps_v^p) (< 0).
         mono: evaluate the monotonic surface even if the mechanism is in cyclic mode.
-        n: out (3, 3) df/dsigma.  psi: out (3, 3) plastic flow direction.
+        n: out (3, 3) df/dsigma.
+        psi: out (3, 3) plastic flow direction.
 
     Returns:
         (f [Pa], df/deps_v^p [Pa], H = -df/dr * dr/dlambda [Pa], dr/dlambda, scale [Pa], ok)
@@ -351,8 +355,10 @@ def _tension(P, sig, st):
 
 @jit
 def traction_cap(P, sig, K, G, T, A, g, x, act, idx):
-    """Keep every plane in compression: p_k - ptrac <= -1e-6 |p_ref| (code_aster's traction
-    mechanisms, perfectly plastic, flow (e_i e_i + e_j e_j)/2; not counted in eps_v^p).
+    """Keep every plane in compression: p_k - ptrac <= -1e-6 |p_ref|.
+
+    As code_aster's traction mechanisms: perfectly plastic, flow (e_i e_i + e_j e_j)/2, not
+    counted in eps_v^p.
 
     T (6, 3, 3) scratch: T[0:3] flows, T[3:6] C : flows; act, idx scratch. Returns True if
     it acted.

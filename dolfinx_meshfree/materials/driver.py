@@ -54,7 +54,7 @@ def _to_voigt(t: Array) -> Array:
 
 
 def voigt_tangent(D: Array) -> Array:
-    """d sigma_voigt / d eps_voigt (6, 6) from D (3, 3, 3, 3); shear columns sum ij and ji."""
+    """D sigma_voigt / d eps_voigt (6, 6) from D (3, 3, 3, 3); shear columns sum ij and ji."""
     out = np.zeros((6, 6))
     for a, (i, j) in enumerate(_VOIGT):
         for b, (k, m) in enumerate(_VOIGT):
@@ -96,7 +96,8 @@ def run_controlled(
         times: Times of the load steps (nsteps,), the first is the initial state.
         A: (6, m) map of the m unknowns to the strain increment.
         b_incs: (nsteps, 6) prescribed part of each strain increment (row 0 unused).
-        G: (m, 6) stress conditions; targets (nsteps, m) [Pa] (row 0 unused).
+        G: (m, 6) stress conditions.
+        targets: (nsteps, m) stress targets [Pa] (row 0 unused).
         state0: Initial internal variables (default ``law.initial_state``).
         tol: Newton tolerance on |G sigma - target| relative to the path's stress scale (max of
             |sigma0|, |targets|, current |sigma|); explicit
@@ -105,7 +106,9 @@ def run_controlled(
         max_iter: Newton iterations before the step is halved.
         accept_tol: a step that still misses ``tol`` after 6 halvings (sigma(d_eps) jumps
             where the traction cap acts, near p' = 0) is accepted if its best residual is
-            below ``accept_tol`` * scale, with a logged warning; the largest accepted relative
+            below ``accept_tol`` * scale. With one unknown, a bracket that collapses onto a
+            jump of the response (snap-through at an undrained instability) is accepted at
+            once. Both are counted in one logged warning; the largest accepted relative
             residual is returned as ``max_residual``.
 
     Returns:
@@ -123,7 +126,7 @@ def run_controlled(
     eps = np.zeros(6)
     out_eps, out_sig, states = [eps.copy()], [_to_voigt(sig[0])], [state]
 
-    worst = [0.0]
+    worst = [0.0, 0]  # largest accepted relative residual, number of such steps
     path_scale = max(np.abs(sigma0).max(), np.abs(targets).max() if targets.size else 0.0, 1.0)
 
     def solve(sig, state, b, target, depth):
@@ -147,11 +150,16 @@ def run_controlled(
         if m == 1:  # one unknown: safeguarded bracketing (kinks, softening, liquefaction)
             found = _bracket(law, sig, state, A, b, G, target, tol * scale)
             if found is not None:
-                return found
+                if found[3] > tol * scale:  # sigma(x) jumps across the target: snap-through
+                    log.debug("material driver: snap-through, residual %.3g Pa", found[3])
+                    worst[0] = max(worst[0], found[3] / scale)
+                    worst[1] += 1
+                return found[:3]
         if depth >= 6:
             if best[0] <= accept_tol * scale:
-                log.warning("material driver: step accepted at residual %.3g Pa", best[0])
+                log.debug("material driver: step accepted at residual %.3g Pa", best[0])
                 worst[0] = max(worst[0], best[0] / scale)
+                worst[1] += 1
                 return best[1]
             raise NewtonDivergence(
                 f"material driver: no convergence (residual {np.abs(res).max():.3g} Pa) after "
@@ -168,6 +176,12 @@ def run_controlled(
         out_eps.append(eps.copy())
         out_sig.append(_to_voigt(sig[0]))
         states.append(state)
+    if worst[1]:
+        log.warning(
+            "material driver: %d steps missed the stress target (snap-through or jumps of the "
+            "sub-stepped response); largest residual %.2g of the stress scale %.3g Pa",
+            worst[1], worst[0], path_scale,
+        )  # fmt: skip
     return {
         "t": np.asarray(times, dtype=float),
         "eps": np.array(out_eps),
@@ -178,9 +192,13 @@ def run_controlled(
 
 
 def _bracket(law, sig, state, A, b, G, target, atol, x_max=0.05):
-    """Solve a one-unknown step by bracketing then Illinois regula falsi; None if no root.
+    """Solve a one-unknown step by bracketing then Illinois regula falsi.
 
-    The unknown x (a strain increment) is searched in +-1e-7 * 2^k up to ``x_max``.
+    The unknown x (a strain increment) is searched in +-1e-7 * 2^k up to ``x_max``. Returns
+    (sigma, state, d_eps, |residual|), or None without a sign change. When the bracket
+    collapses onto a jump of the response (a material instability under stress control:
+    the target stress cannot be reached continuously), the side with the smaller residual
+    is returned, its residual reported so the caller can flag the snap-through.
     """
 
     def res(x):
@@ -189,47 +207,54 @@ def _bracket(law, sig, state, A, b, G, target, atol, x_max=0.05):
 
     r0 = res(0.0)
     if abs(r0[0]) <= atol:
-        return r0[1], r0[2], r0[3]
+        return r0[1], r0[2], r0[3], abs(r0[0])
     lo = hi = None
     step = 1e-7
     while step <= x_max and lo is None:
         for x in (step, -step):
             rx = res(x)
             if abs(rx[0]) <= atol:
-                return rx[1], rx[2], rx[3]
+                return rx[1], rx[2], rx[3], abs(rx[0])
             if np.sign(rx[0]) != np.sign(r0[0]):
-                lo, hi = (0.0, r0[0]), (x, rx[0])
+                lo, hi = (0.0, r0), (x, rx)
                 break
         step *= 2.0
     if lo is None:
         return None
-    (xa, fa), (xb, fb) = lo, hi
+    (xa, ra), (xb, rb) = lo, hi
+    fa, fb = ra[0], rb[0]
     side = 0
     for _ in range(200):
         xc = (xa * fb - xb * fa) / (fb - fa)
+        if not (min(xa, xb) < xc < max(xa, xb)):
+            xc = 0.5 * (xa + xb)
         rc = res(xc)
         if abs(rc[0]) <= atol:
-            return rc[1], rc[2], rc[3]
-        if np.sign(rc[0]) == np.sign(fb):
-            xb, fb = xc, rc[0]
+            return rc[1], rc[2], rc[3], abs(rc[0])
+        if np.sign(rc[0]) == np.sign(rb[0]):
+            xb, rb, fb = xc, rc, rc[0]
             if side == -1:
                 fa *= 0.5
             side = -1
         else:
-            xa, fa = xc, rc[0]
+            xa, ra, fa = xc, rc, rc[0]
             if side == 1:
                 fb *= 0.5
             side = 1
-        if abs(xb - xa) < 1e-15:
+        if abs(xb - xa) <= 1e-12 * max(abs(xa), abs(xb), 1e-9):
             break
-    return None
+    best = ra if abs(ra[0]) <= abs(rb[0]) else rb
+    return best[1], best[2], best[3], abs(best[0])
 
 
 # --------------------------------------------------------------------------- paths (T1-T6)
 @dataclass(frozen=True)
 class TriaxialDrained:
-    """Drained triaxial compression (T1): isotropic p0, then eps_zz to -eps_max at sigma_xx =
-    sigma_yy = -p0. Keys: p0 [Pa, > 0 magnitude], eps_max [-], steps [-]."""
+    """Loading of the ``TriaxialDrained`` path (T1); fields are the ``--set`` keys.
+
+    Drained triaxial compression (T1): isotropic p0, then eps_zz to -eps_max at sigma_xx =
+    sigma_yy = -p0. Keys: p0 [Pa, > 0 magnitude], eps_max [-], steps [-].
+    """
 
     p0: float = 100e3
     eps_max: float = 0.2
@@ -238,9 +263,12 @@ class TriaxialDrained:
 
 @dataclass(frozen=True)
 class TriaxialUndrained:
-    """Undrained triaxial compression (T5, incompressible water: eps_v = 0): isotropic p0,
+    """Loading of the ``TriaxialUndrained`` path (T5); fields are the ``--set`` keys.
+
+    Undrained triaxial compression (T5, incompressible water: eps_v = 0): isotropic p0,
     then eps_zz to -eps_max with eps_xx = eps_yy = -eps_zz/2 (effective stresses written).
-    Keys: p0 [Pa], eps_max [-], steps [-]."""
+    Keys: p0 [Pa], eps_max [-], steps [-].
+    """
 
     p0: float = 50e3
     eps_max: float = 0.02
@@ -249,10 +277,13 @@ class TriaxialUndrained:
 
 @dataclass(frozen=True)
 class TriaxialUndrainedCyclic:
-    """Undrained cyclic triaxial (T6): isotropic p0, eps_v = 0, total lateral stress fixed,
+    """Loading of the ``TriaxialUndrainedCyclic`` path (T6); fields are the ``--set`` keys.
+
+    Undrained cyclic triaxial (T6): isotropic p0, eps_v = 0, total lateral stress fixed,
     axial stress increment amplitude * triangle(t): 0 at t=0, +amplitude (compression) at
     t_peak, then alternating every period/2, to t_end. Keys: p0 [Pa], amplitude [Pa],
-    period [s], t_peak [s], t_end [s], steps [-]."""
+    period [s], t_peak [s], t_end [s], steps [-].
+    """
 
     p0: float = 30e3
     amplitude: float = 15e3
@@ -264,8 +295,11 @@ class TriaxialUndrainedCyclic:
 
 @dataclass(frozen=True)
 class IsotropicCycle:
-    """Drained isotropic loading/unloading (T2): mean stress through the values of p_path
-    [Pa, magnitudes, first = initial state], steps per branch. Keys: p_path, steps."""
+    """Loading of the ``IsotropicCycle`` path (T2); fields are the ``--set`` keys.
+
+    Drained isotropic loading/unloading (T2): mean stress through the values of p_path
+    [Pa, magnitudes, first = initial state], steps per branch. Keys: p_path, steps.
+    """
 
     p_path: tuple[float, ...] = (100e3, 300e3, 100e3, 340e3)
     steps: int = 400
@@ -273,10 +307,13 @@ class IsotropicCycle:
 
 @dataclass(frozen=True)
 class SimpleShearCyclic:
-    """Drained cyclic simple shear at constant normal stresses -p0 (T3): tensor shear strain
+    """Loading of the ``SimpleShearCyclic`` path (T3); fields are the ``--set`` keys.
+
+    Drained cyclic simple shear at constant normal stresses -p0 (T3): tensor shear strain
     eps_xy = amplitude * triangle(t) with first peak first_sign*amplitude at t_peak, then
     alternating every period/2 (T3: 0 -> -A at t=10 -> +A at 30 -> -A at 50). Keys: p0 [Pa],
-    amplitude [-], period [s], t_peak [s], t_end [s], first_sign (-1 or 1), steps [-]."""
+    amplitude [-], period [s], t_peak [s], t_end [s], first_sign (-1 or 1), steps [-].
+    """
 
     p0: float = 50e3
     amplitude: float = 2e-3
@@ -289,8 +326,11 @@ class SimpleShearCyclic:
 
 @dataclass(frozen=True)
 class BiaxialPlaneStrain:
-    """Drained plane-strain biaxial compression (T4): isotropic p0, then eps_yy to -eps_max,
-    sigma_xx = -p0, eps_zz = 0 (sigma_zz free). Keys: p0 [Pa], eps_max [-], steps [-]."""
+    """Loading of the ``BiaxialPlaneStrain`` path (T4); fields are the ``--set`` keys.
+
+    Drained plane-strain biaxial compression (T4): isotropic p0, then eps_yy to -eps_max,
+    sigma_xx = -p0, eps_zz = 0 (sigma_zz free). Keys: p0 [Pa], eps_max [-], steps [-].
+    """
 
     p0: float = 100e3
     eps_max: float = 0.2
@@ -344,7 +384,7 @@ def isotropic_cycle(law, prm: IsotropicCycle) -> dict[str, Array]:
     _check_positive(steps=prm.steps)
     if len(prm.p_path) < 2 or min(prm.p_path) <= 0:
         raise InputError(f"--set p_path={prm.p_path}: give >= 2 positive pressures [Pa].")
-    levels = [np.linspace(a, c, prm.steps + 1)[1:] for a, c in zip(prm.p_path, prm.p_path[1:])]
+    levels = [np.linspace(a, c, prm.steps + 1)[1:] for a, c in zip(prm.p_path, prm.p_path[1:], strict=False)]
     p = np.concatenate([[prm.p_path[0]], *levels])
     t = np.arange(len(p), dtype=float) / prm.steps
     A = np.zeros((6, 3))

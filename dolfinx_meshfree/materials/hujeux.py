@@ -148,7 +148,7 @@ class Hujeux:
     ccyc_factor: float = 2.0
     substep_tol: float = 0.05
     max_substeps: int = 500
-    drift_tol: float = 1e-6
+    drift_tol: float = 1e-8
     tangent: str = "continuum"
     backend: str = "numba"
     init_pc: str = "error"
@@ -257,7 +257,8 @@ class Hujeux:
 
 def hujeux_radii(state: dict[str, Array]) -> dict[str, Array]:
     """Named views of the packed state: r (nq, 4) monotonic r1..r4, rc (nq, 4) cyclic
-    r1c..r4c, eps_v_p (nq,), mode (nq, 4) (1 = cyclic), nsub (nq,), drift (nq,)."""
+    r1c..r4c, eps_v_p (nq,), mode (nq, 4) (1 = cyclic), nsub (nq,), drift (nq,).
+    """
     st = state["hujeux"]
     return {
         "r": st[:, [_K.RM, _K.RM + 1, _K.RM + 2, _K.R4]],

@@ -16,8 +16,8 @@ from dolfinx_meshfree.materials.hujeux import hujeux_data_path, load_hujeux_para
 def _hughes_winget(axis, dtheta):
     a = np.asarray(axis, float) / np.linalg.norm(axis)
     W = dtheta * np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    I = np.eye(3)
-    return np.linalg.solve(I - 0.5 * W, I + 0.5 * W)
+    EYE = np.eye(3)
+    return np.linalg.solve(EYE - 0.5 * W, EYE + 0.5 * W)
 
 
 def _invariants(s):

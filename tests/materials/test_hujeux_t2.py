@@ -6,7 +6,6 @@ Decision: the cyclic isotropic hardening uses c_cyc' = 2 * CCYC (code_aster's co
 """
 
 import numpy as np
-import pytest
 from _hujeux_refs import T2
 
 from dolfinx_meshfree.materials.driver import IsotropicCycle, isotropic_cycle

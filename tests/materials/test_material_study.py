@@ -67,20 +67,22 @@ def test_biaxial_plane_strain_t4(tmp_path):
     out = tmp_path / "out"
     assert main(["biaxial-plane-strain", "--params", str(t4), "--out", str(out), "--quiet",
                  "--set", "steps=500"]) == 0  # fmt: skip
-    c = {k: v for k, v in zip(COLUMNS, _read(out).T)}
+    c = {k: v for k, v in zip(COLUMNS, _read(out).T, strict=True)}
     assert np.allclose(c["eps_zz"], 0.0) and np.allclose(c["sig_xx"], -100e3, rtol=1e-4)
     assert np.isclose(c["eps_yy"][-1], -0.2)
 
 
-@pytest.mark.parametrize("law, toml", [("drucker-prager", 'E = 30e6\nnu = 0.3\nphi = 33.0\nc = 1e3\n'),
-                                       ("hooke", "E = 30e6\nnu = 0.3\n")])  # fmt: skip
+DP_TOML = "E = 30e6\nnu = 0.3\nphi = 33.0\nc = 1e3\n"
+
+
+@pytest.mark.parametrize("law, toml", [("drucker-prager", DP_TOML), ("hooke", "E = 30e6\nnu = 0.3\n")])
 def test_other_laws(tmp_path, law, toml):
     f = tmp_path / "p.toml"
     f.write_text(toml)
     out = tmp_path / "o"
     assert main(["triaxial-drained", "--law", law, "--params", str(f), "--out", str(out),
                  "--quiet", "--set", "steps=100", "--set", "eps_max=0.02"]) == 0  # fmt: skip
-    c = {k: v for k, v in zip(COLUMNS, _read(out).T)}
+    c = {k: v for k, v in zip(COLUMNS, _read(out).T, strict=True)}
     assert np.all(np.isnan(c["r1"]))
     if law == "drucker-prager":
         assert c["eps_v_p"][-1] > 0  # associated: plastic dilation
