@@ -7,7 +7,7 @@ from _hujeux_refs import T1
 from dolfinx_meshfree.materials.driver import TriaxialDrained, triaxial_drained
 from dolfinx_meshfree.materials.hujeux import hujeux_data_path, hujeux_radii, load_hujeux_params
 
-# Measured (steps=400, i.e. 5e-4 axial strain per step; default substep_tol=0.05, drift_tol=1e-6):
+# Measured (steps=400, i.e. 5e-4 axial strain per step; default substep_tol=0.05, drift_tol=1e-8):
 # worst |dq|/q = 0.94 % (50 kPa, 1 %); worst eps_v relative error 5.6 % at 100 kPa, 10 %, where
 # the reference is near zero (-8.2e-4; absolute error 4.6e-5, within the 2e-4 alternative);
 # worst absolute eps_v error 5.1e-4 at 50 kPa, 20 % (1.6 % relative). Acceptance: 3 % in q and
