@@ -78,8 +78,22 @@ def _scaled_inverse(M, Minv):  # noqa: ANN001, ANN202
 
 
 @numba.njit(cache=True)
+def _fill_basis(y, q, e, P):  # noqa: ANN001, ANN202
+    """P[a, i] = prod_j y[q, a, j] ** e[i, j] (monomials (1.4) of the point's neighbours)."""
+    m, d = y.shape[1], y.shape[2]
+    k = e.shape[0]
+    for a in range(m):
+        for i in range(k):
+            v = 1.0
+            for j in range(d):
+                for _ in range(e[i, j]):
+                    v *= y[q, a, j]
+            P[a, i] = v
+
+
+@numba.njit(cache=True)
 def _moments(P, w, dw, q, M, dM):  # noqa: ANN001, ANN202
-    m, k = P.shape[1], P.shape[2]
+    m, k = P.shape[0], P.shape[1]
     d = dw.shape[2]
     M[:] = 0.0
     dM[:] = 0.0
@@ -87,7 +101,7 @@ def _moments(P, w, dw, q, M, dM):  # noqa: ANN001, ANN202
         wa = w[q, a]
         for i in range(k):
             for j in range(i, k):
-                pp = P[q, a, i] * P[q, a, j]
+                pp = P[a, i] * P[a, j]
                 M[i, j] += wa * pp
                 for l in range(d):  # noqa: E741
                     dM[l, i, j] += dw[q, a, l] * pp
@@ -99,9 +113,11 @@ def _moments(P, w, dw, q, M, dM):  # noqa: ANN001, ANN202
 
 
 @numba.njit(cache=True)
-def _efgm(P, w, dw, p0, dp0, phi, dphi, cond):  # noqa: ANN001, ANN202
-    nb, m, k = P.shape
+def _efgm(y, e, w, dw, p0, dp0, phi, dphi, cond):  # noqa: ANN001, ANN202
+    nb, m = w.shape
+    k = e.shape[0]
     d = dw.shape[2]
+    P = np.empty((m, k))
     M = np.empty((k, k))
     dM = np.empty((d, k, k))
     Minv = np.empty((k, k))
@@ -109,6 +125,7 @@ def _efgm(P, w, dw, p0, dp0, phi, dphi, cond):  # noqa: ANN001, ANN202
     Vd = np.empty((d, k))
     r = np.empty(k)
     for q in range(nb):
+        _fill_basis(y, q, e, P)
         _moments(P, w, dw, q, M, dM)
         cond[q] = _scaled_inverse(M, Minv)
         for i in range(k):
@@ -127,19 +144,21 @@ def _efgm(P, w, dw, p0, dp0, phi, dphi, cond):  # noqa: ANN001, ANN202
         for a in range(m):  # (1.62)
             pv = 0.0
             for i in range(k):
-                pv += P[q, a, i] * V[i]
+                pv += P[a, i] * V[i]
             phi[q, a] = w[q, a] * pv
             for l in range(d):  # noqa: E741
                 pvd = 0.0
                 for i in range(k):
-                    pvd += P[q, a, i] * Vd[l, i]
+                    pvd += P[a, i] * Vd[l, i]
                 dphi[q, a, l] = w[q, a] * pvd + dw[q, a, l] * pv
 
 
 @numba.njit(cache=True)
-def _rk(P, w, dw, D, scale, phi, dphi, cond):  # noqa: ANN001, ANN202
-    nb, m, k = P.shape
+def _rk(y, e, w, dw, D, scale, phi, dphi, cond):  # noqa: ANN001, ANN202
+    nb, m = w.shape
+    k = e.shape[0]
     d = dw.shape[2]
+    P = np.empty((m, k))
     M = np.empty((k, k))
     dM = np.empty((d, k, k))
     Minv = np.empty((k, k))
@@ -147,6 +166,7 @@ def _rk(P, w, dw, D, scale, phi, dphi, cond):  # noqa: ANN001, ANN202
     g = np.empty((d, k))
     r = np.empty(k)
     for q in range(nb):
+        _fill_basis(y, q, e, P)
         _moments(P, w, dw, q, M, dM)
         inv_s = 1.0 / scale[q]
         for l in range(d):  # M_{,l} += (D_l M + M D_l^T) / scale  # noqa: E741
@@ -172,44 +192,56 @@ def _rk(P, w, dw, D, scale, phi, dphi, cond):  # noqa: ANN001, ANN202
         for a in range(m):  # (1.100)-(1.102)
             C = 0.0
             for i in range(k):
-                C += P[q, a, i] * b[i]
+                C += P[a, i] * b[i]
             phi[q, a] = C * w[q, a]
             for l in range(d):  # noqa: E741
                 dC = 0.0
                 for i in range(k):
-                    dC += P[q, a, i] * g[l, i]
+                    dC += P[a, i] * g[l, i]
                 dphi[q, a, l] = dC * w[q, a] + C * dw[q, a, l]
 
 
-def efgm_core(P: Array, w: Array, dw: Array, p0: Array, dp0: Array) -> tuple[Array, Array, Array]:
-    """EFGM values and (1.58)-(1.62) derivatives from P (nb, m, k), w (nb, m), dw (nb, m, d)."""
-    nb, m, _ = P.shape
+def efgm_core(
+    y: Array, exps: npt.NDArray[np.int64], w: Array, dw: Array, p0: Array, dp0: Array
+) -> tuple[Array, Array, Array]:
+    """EFGM values and (1.58)-(1.62) derivatives.
+
+    Args:
+        y: x_I - x_q of the neighbours, (nb, m, d) (0 in padding).
+        exps: Basis exponents (k, d) (:func:`mls.exponents`).
+        w: Weights (nb, m).
+        dw: Their gradients (nb, m, d).
+        p0: p(0), (k,).
+        dp0: Gradient of p at 0, (k, d).
+
+    Returns:
+        phi (nb, m), dphi (nb, m, d), cond (nb,).
+    """
+    nb, m = w.shape
     phi, dphi, cond = np.empty((nb, m)), np.empty((nb, m, dw.shape[2])), np.empty(nb)
-    _efgm(
-        np.ascontiguousarray(P),
-        np.ascontiguousarray(w),
-        np.ascontiguousarray(dw),
-        np.ascontiguousarray(p0),
-        np.ascontiguousarray(dp0),
-        phi,
-        dphi,
-        cond,
-    )
+    c = np.ascontiguousarray
+    _efgm(c(y), c(exps, dtype=np.int64), c(w), c(dw), c(p0), c(dp0), phi, dphi, cond)
     return phi, dphi, cond
 
 
-def rk_core(P: Array, w: Array, dw: Array, D: Array, scale: Array) -> tuple[Array, Array, Array]:
-    """RKPM values and derivatives from P = p(z_I) (nb, m, k), D (d, k, k), scale (nb,)."""
-    nb, m, _ = P.shape
+def rk_core(
+    z: Array, exps: npt.NDArray[np.int64], w: Array, dw: Array, D: Array, scale: Array
+) -> tuple[Array, Array, Array]:
+    """RKPM / MLS-RK values and derivatives (1.100)-(1.102).
+
+    Args:
+        z: (x_q - x_I) / scale of the neighbours, (nb, m, d) (0 in padding).
+        exps: Basis exponents (k, d).
+        w: Weights (nb, m).
+        dw: Their gradients (nb, m, d).
+        D: Differentiation matrices (d, k, k) (:func:`rk.derivative_matrices`).
+        scale: Per-point basis scale (nb,).
+
+    Returns:
+        phi (nb, m), dphi (nb, m, d), cond (nb,).
+    """
+    nb, m = w.shape
     phi, dphi, cond = np.empty((nb, m)), np.empty((nb, m, dw.shape[2])), np.empty(nb)
-    _rk(
-        np.ascontiguousarray(P),
-        np.ascontiguousarray(w),
-        np.ascontiguousarray(dw),
-        np.ascontiguousarray(D),
-        np.ascontiguousarray(scale, dtype=float),
-        phi,
-        dphi,
-        cond,
-    )
+    c = np.ascontiguousarray
+    _rk(c(z), c(exps, dtype=np.int64), c(w), c(dw), c(D), c(scale, dtype=float), phi, dphi, cond)
     return phi, dphi, cond

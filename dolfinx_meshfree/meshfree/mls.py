@@ -313,7 +313,8 @@ def efgm(
         p0, dp0 = basis(np.zeros((1, d)), settings.basis_order)
         from dolfinx_meshfree.meshfree import _jit
 
-        return _jit.efgm_core(basis(y, settings.basis_order)[0], w, dw, p0[0], dp0[0])
+        exps = exponents(settings.basis_order, d)
+        return _jit.efgm_core(y, exps, w, dw, p0[0], dp0[0])
     P, M, dM, p0, dp0 = moment_terms(points, nodes, nbr, w, dw, settings.basis_order)
     Minv, cond = solve_moments(M)
     b = w[..., None] * P  # (nb, m, k)

@@ -148,10 +148,10 @@ def _rkpm_general(points, nodes, nbr, radii, settings, scaled: bool):  # noqa: A
     if use_jit(settings):
         from dolfinx_meshfree.meshfree import _jit
 
-        P, _ = basis(z, settings.basis_order)
+        exps = exponents(settings.basis_order, points.shape[1])
         D0 = derivative_matrices(settings.basis_order, points.shape[1])
         s = np.broadcast_to(np.asarray(scale, float), (points.shape[0],))
-        return _jit.rk_core(P, w, dw, D0, s)
+        return _jit.rk_core(z, exps, w, dw, D0, s)
     P, D, M, dM = corrected_moments(z, w, dw, settings.basis_order, scale)
     Minv, cond = solve_moments(M)
     p0 = basis(np.zeros((1, points.shape[1])), settings.basis_order)[0][0]
