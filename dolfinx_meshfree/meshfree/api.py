@@ -344,6 +344,7 @@ def shape_functions(
     settings: MeshfreeSettings,
     *,
     gradient: bool = True,
+    radii: Array | None = None,
 ) -> ShapeFunctions:
     """Shape functions of ``settings.method`` at ``points`` for ``nodes``.
 
@@ -355,6 +356,10 @@ def shape_functions(
         points: Evaluation points, shape (nq, d).
         settings: Method, kernel, support and options.
         gradient: Also return the d first derivatives.
+        radii: Optional support radii of ``nodes``, (N,) radial or (N, d) rectangular, e.g.
+            from :func:`settings_radii` on the global node set, so that an MPI rank that sees
+            only owned + ghost nodes uses the same supports as a serial run.  Default: from
+            ``settings`` and ``nodes``.
 
     Returns:
         CSR values and gradients with diagnostics.
@@ -376,7 +381,13 @@ def shape_functions(
     if points.ndim != 2 or points.shape[1] != nodes.shape[1]:
         raise InputError(f"points shape {points.shape} does not match nodes {nodes.shape}")
     method = method_function(settings.method)
-    radii = settings_radii(nodes, points, settings)
+    if radii is None:
+        radii = settings_radii(nodes, points, settings)
+    else:
+        radii = np.asarray(radii, dtype=float)
+        want = (nodes.shape[0],) if settings.support_shape == "radial" else nodes.shape
+        if radii.shape != want or not np.all(radii > 0):
+            raise InputError(f"radii must be positive with shape {want}, got {radii.shape}")
     d = nodes.shape[1]
     k = _basis_size(settings.basis_order, d)
     for attempt in range(6):

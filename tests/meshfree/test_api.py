@@ -96,3 +96,19 @@ def test_csr_arrays_are_canonical_and_independent():
     sf.phi.data[:] = 0.0
     sf.phi.eliminate_zeros()  # in place on phi only
     assert all(np.array_equal(a.toarray(), r) for a, r in zip(sf.dphi, ref[1:], strict=True))
+
+
+def test_given_radii_reproduce_the_serial_supports_on_a_subset():
+    """MPI use: radii from the global node set, passed with a local subset of nodes."""
+    from dolfinx_meshfree.meshfree import settings_radii
+
+    nodes = cloud(2, 84, "irregular")
+    pts = np.array([[0.2, 0.3], [0.25, 0.21]])
+    s = mf(method="rkpm")
+    full = shape_functions(nodes, pts, s).phi.toarray()
+    radii = settings_radii(nodes, pts, s)
+    keep = np.flatnonzero(np.linalg.norm(nodes - [0.22, 0.25], axis=1) < 0.6)  # "owned + ghost"
+    part = shape_functions(nodes[keep], pts, s, radii=radii[keep]).phi.toarray()
+    assert np.allclose(part, full[:, keep], atol=1e-14)
+    with pytest.raises(Exception, match="radii must be positive"):
+        shape_functions(nodes, pts, s, radii=radii[:3])
