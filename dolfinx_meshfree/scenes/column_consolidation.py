@@ -1,19 +1,70 @@
-"""Saturated elastic column, drained top, impermeable base: Terzaghi (thesis §4.3.1.2)."""
+# ---
+# jupytext:
+#   text_representation:
+#     extension: .py
+#     format_name: light
+# ---
+
+# # Saturated column: Terzaghi consolidation (thesis §4.3.1.2)
+#
+# This scene illustrates how to:
+# - run the quasi-static u-p model (3.115), (3.117) with GN11 (theta = 1) on any FE or
+#   meshfree space, equal order or mixed (``p_method``);
+# - compare the pore pressure at 0.1 H, 0.5 H and H with the Terzaghi series.
+#
+# Column H = 30 m (width 3 m), E = 30 MPa, nu = 0.2, rho_sat = 2190 kg/m^3, n0 = 0.3,
+# rho_w = 1000 kg/m^3, drained top (p = 0), impermeable base (no flux = natural), rollers on
+# the sides, surface load P applied at t = 0+ (a step), no gravity. The pressure is the
+# excess over the (zero) initial state; compression negative, p > 0.
+#
+# **Units resolved (the thesis's ambiguous values).** The thesis prints K^ = 1e-6 "m/s" and
+# beta_w = 4.5e-7 with garbled units, and uses dt = 0.1 s and a pressure that "dissipates
+# rapidly". Read physically (k_h = 1e-6 m/s, beta_w = 4.5e-10 1/Pa) the consolidation time
+# t_50 would be 5e4 s, i.e. 500 000 steps of 0.1 s: not what the thesis ran. We therefore
+# take K^ = k/mu = 1e-6 m^2/(Pa s) as printed (``mobility``) and beta_w = 4.5e-7 1/kPa =
+# 4.5e-10 1/Pa (water; the thesis works in kPa), giving c_v = K^ / (1/M + n0 beta_w) =
+# 33.2 m^2/s, B = p0/P = 0.996 and t_50 = 5.3 s, consistent with dt = 0.1 s. Set
+# ``conductivity`` (m/s, converted once with rho_w g) for the physical reading.
+#
+# **Time steps.** Backward Euler needs small steps while the drained boundary layer is
+# thinner than a cell; steps start at ``dt_first`` and grow by ``dt_growth`` up to ``dt``
+# (thesis 0.1 s). ``terzaghi_error`` is max over t >= error_from * t_50 and the three depths of
+# |p - p_T| / p0 (p0 = B P, the undrained pressure).
+#
+# **Stability.** Equal-order u/p (the thesis's choice) is not inf-sup stable: in the first,
+# nearly undrained steps P1/P1 (and Q1/Q1, meshfree equal order) oscillate near the drained
+# top. ``stabilization=auto`` adds the pressure-projection term (see
+# :mod:`dolfinx_meshfree.solvers.dynamic`) for equal order and nothing for Taylor-Hood
+# (``--method fem-q2 --set p_method=fem-q1``).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Literal
 
-from dolfinx_meshfree.scenes._column import REQUIRED_GROUPS, mesh, run  # noqa: F401
+import numpy as np
+
+from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.materials.hooke import Hooke
+from dolfinx_meshfree.physics import closed_forms as cf
+from dolfinx_meshfree.physics.biot import BiotParameters, darcy_mobility
+from dolfinx_meshfree.scenes import _column
+from dolfinx_meshfree.scenes._column import REQUIRED_GROUPS, mesh  # noqa: F401
+from dolfinx_meshfree.solvers.boundary import Pressure
+from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
+from dolfinx_meshfree.solvers.newmark import Newmark
 
 NAME = "column-consolidation"
-SUMMARY = "saturated column H=30 m, Terzaghi consolidation (§4.3.1.2) [mesh only for now]"
+SUMMARY = (
+    "saturated column H=30 m, Terzaghi (§4.3.1.2); load in kPa (thesis 1 MPa = 1000), E in Pa,"
+    " K^ as k/mu [m^2/(Pa s)]"
+)
 
 
 @dataclass(frozen=True)
 class Parameters:
-    """Scene parameters (``--set`` keys); thesis values."""
+    """Scene parameters (``--set`` keys); thesis values, units resolved as in the docstring."""
 
     height: float = 30.0  # H [m]
     width: float = 3.0  # [m]
@@ -24,4 +75,153 @@ class Parameters:
     rho_sat: float = 2190.0  # [kg/m^3]
     n0: float = 0.3  # initial porosity
     rho_w: float = 1000.0  # [kg/m^3]
-    conductivity: float = 1.0e-6  # hydraulic conductivity K [m/s] (converted once at input)
+    mobility: float = 1.0e-6  # K^ = k/mu [m^2/(Pa s)] (thesis "1e-6", see docstring)
+    conductivity: float = 0.0  # > 0: hydraulic conductivity [m/s], replaces mobility
+    beta_w: float = 4.5e-10  # fluid compressibility [1/Pa] (thesis 4.5e-7 1/kPa)
+    load: float = 1000.0  # surface load P [kPa] (thesis: 1 MPa)
+    strain: Literal["small", "finite"] = "small"
+    rate: str = "jaumann"  # stress rate when strain=finite
+    newton: Literal["full", "modified"] = "full"
+    theta: float = 1.0  # GN11 theta (thesis: 1)
+    dt: float = 0.1  # largest step [s] (thesis: 0.1 s)
+    dt_first: float = 1.0e-3  # first step [s]
+    dt_growth: float = 1.1  # step growth factor up to dt
+    t_end: float = 16.0  # [s] (~3 t_50)
+    error_from: float = 0.02  # terzaghi_error over t >= error_from * t_50
+    p_method: str = ""  # pressure space ("" = same as --method)
+    stabilization: Literal["auto", "none", "projection"] = "auto"
+    quad_degree: int = 0  # 0: 2 x the displacement degree
+    dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"  # auto: strong if interpolating
+    nitsche_alpha: float = 1000.0  # Nitsche factor (beta = alpha E / h, alpha K^ / h for p)
+
+
+MESHFREE_DEFAULTS = {"support": 2.0}
+
+
+def time_grid(p: Parameters) -> np.ndarray:
+    """Step end times: dt_first, growing by dt_growth up to dt, then dt, to t_end."""
+    if not (p.dt > 0 and 0 < p.dt_first <= p.dt and p.dt_growth >= 1 and p.t_end > 0):
+        raise InputError("need dt > 0, 0 < dt_first <= dt, dt_growth >= 1, t_end > 0")
+    steps = [p.dt_first]
+    while sum(steps) < p.t_end:
+        steps.append(min(p.dt, steps[-1] * p.dt_growth))
+    t = np.cumsum(steps)
+    t[-1] = min(t[-1], p.t_end) if t[-1] - p.t_end < 0.5 * steps[-1] else t[-1]
+    return t[t <= p.t_end + 1e-12]
+
+
+def run(p: Parameters, method: str, settings, out):
+    """Solve the consolidation column; the JSON dict with ``terzaghi_error``."""
+    return solve(p, method, settings, out)[0]
+
+
+def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
+    """Solve the column; (JSON dict, history dict of t, p at the probes, top settlement)."""
+    t_all = time.perf_counter()
+    t0 = time.perf_counter()
+    tm = mesh(p)
+    t_mesh = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    su, spp = _column.spaces(tm, method, settings, p.p_method)
+    t_space = time.perf_counter() - t0
+    K = p.mobility
+    if p.conductivity > 0:
+        K = darcy_mobility(hydraulic_conductivity=p.conductivity, rho_w=p.rho_w)
+    params = BiotParameters(
+        rho=p.rho_sat, gravity=(0.0, 0.0), n0=p.n0, beta_w=p.beta_w, mobility=K, rho_w=p.rho_w
+    )
+    P = p.load * 1e3
+    model = Model(
+        tm, su, Hooke(p.E, p.nu), params, p_space=spp,
+        displacements=_column.oedometric_supports(),
+        tractions=[_column.surface_load(P)],
+        pressures=[Pressure("top", lambda x, t: np.zeros(len(x)))],
+    )
+    equal = not p.p_method or p.p_method == method
+    stab = p.stabilization
+    if stab == "auto":
+        stab = "projection" if equal else "none"
+    opt = Options(
+        mode="quasi-static", rate="small" if p.strain == "small" else p.rate,
+        scheme=Newmark(theta=p.theta), newton=p.newton,
+        quad_degree=_column.quad_degree(p, method, settings), stabilization=stab,
+        dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha,
+    )
+    depths = np.array([0.1, 0.5, 1.0]) * p.height
+    probe = _column.nodes_at(spp, np.stack([np.full(3, p.width / 2), p.height - depths], 1))
+    top = _column.nodes_at(su, np.array([[p.width / 2, p.height]]))[0]
+    Np, Nu = spp.nodal_matrix(), su.nodal_matrix()
+
+    def record(state, s):
+        return (Np @ state.P)[probe], (Nu @ state.U)[top, 1], Np @ state.P
+
+    res = simulate(model, opt, time_grid(p), record=record)
+    t = np.array(res.times)
+    p_h = np.array([r[0] for r in res.records])
+    u_top = np.array([r[1] for r in res.records])
+    M = p.E * (1 - p.nu) / ((1 + p.nu) * (1 - 2 * p.nu))
+    cv = cf.consolidation_coefficient(K, M, p.n0, p.beta_w)
+    p0 = cf.terzaghi_initial_pressure(P, M, p.n0, p.beta_w)
+    t50 = 0.197 * p.height**2 / cv
+    z_nodes = p.height - spp.node_coordinates()[probe, 1]
+    window = t >= p.error_from * t50
+    exact = np.stack([cf.terzaghi_pressure(z, t[window], p.height, cv, p0) for z in z_nodes], 1)
+    err = float(np.abs(p_h[window] - exact).max() / p0) if window.any() else None
+    if out is not None:
+        _charts(out, p, method, t, p_h, u_top, z_nodes, res, spp, cv, p0)
+    timings = {
+        "mesh": t_mesh, "neighbors": None,
+        "shape_functions": t_space + res.timings["shape_functions"],
+        "assembly": res.timings["assembly_setup"], "solve": res.timings["steps"],
+        "total": time.perf_counter() - t_all,
+    }
+    result = {
+        "dofs": int(2 * su.n + spp.n),
+        "errors": None,
+        "metrics": {
+            "terzaghi_error": err,
+            "newton_iterations": res.newton_iterations,
+            "steps": len(res.iterations),
+        },
+        "timings": timings,
+    }
+    history = {"t": t, "p": p_h, "u_top": u_top, "depths": z_nodes, "p0": p0, "t50": t50,
+               "residuals": res.residuals, "iterations": res.iterations}
+    return result, history
+
+
+def _charts(out, p, method, t, p_h, u_top, z_nodes, res, spp, cv, p0) -> None:
+    """Pressure histories and isochrones against Terzaghi; top displacement history."""
+    fig, ax = _column.figure(out)
+    tt = np.linspace(t[1], t[-1], 300)
+    for k, z in enumerate(z_nodes):
+        line = ax.plot(t, p_h[:, k] / 1e3, "o", ms=2, label=f"{method}, z = {z:.1f} m")[0]
+        ax.plot(tt, cf.terzaghi_pressure(z, tt, p.height, cv, p0) / 1e3, "-",
+                color=line.get_color(), lw=1)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("p [kPa]")
+    ax.set_title(f"consolidation, {p.strain} strain (lines: Terzaghi, small strain)")
+    ax.legend(fontsize=7)
+    _column.save(fig, out, f"consolidation_history_{method}_{p.strain}.png")
+    fig, ax = _column.figure(out)
+    X = spp.node_coordinates()
+    col = np.flatnonzero(np.isclose(X[:, 0], X[np.argmin(np.abs(X[:, 0] - p.width / 2)), 0]))
+    col = col[np.argsort(X[col, 1])]
+    zz = np.linspace(0, p.height, 200)
+    for tk in (0.05, 0.2, 0.5, 1.0, 2.0):
+        i = int(np.argmin(np.abs(np.array(res.times) - tk * 0.197 * p.height**2 / cv)))
+        line = ax.plot(res.records[i][2][col] / p0, p.height - X[col, 1], "o", ms=3,
+                       label=f"t = {res.times[i]:.2f} s")[0]
+        ax.plot(cf.terzaghi_pressure(zz, res.times[i], p.height, cv, p0) / p0, zz, "-",
+                color=line.get_color(), lw=1)
+    ax.invert_yaxis()
+    ax.set_xlabel("p / p0")
+    ax.set_ylabel("depth z [m]")
+    ax.set_title(f"isochrones, {method}, {p.strain} strain (lines: Terzaghi)")
+    ax.legend(fontsize=7)
+    _column.save(fig, out, f"consolidation_isochrones_{method}_{p.strain}.png")
+    fig, ax = _column.figure(out)
+    ax.plot(t, -u_top, "-")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("settlement of the top [m]")
+    _column.save(fig, out, f"consolidation_settlement_{method}_{p.strain}.png")

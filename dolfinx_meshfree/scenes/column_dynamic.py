@@ -1,14 +1,48 @@
-"""Drained elastic column under a surface load: wave propagation (thesis §4.3.1.1)."""
+# ---
+# jupytext:
+#   text_representation:
+#     extension: .py
+#     format_name: light
+# ---
+
+# # Drained elastic column under a surface step load: a P wave (thesis §4.3.1.1)
+#
+# This scene illustrates how to:
+# - run the single-phase dynamic model (3.115 without pressure) with Newmark GN22
+#   (beta = 1/4, gamma = 1/2, dt = 0.01 s) on any FE or meshfree space;
+# - measure the period and the wave arrival against the 1D wave solution.
+#
+# H = 10 m (width 1 m, 1 m cells), E = 1 MPa, nu = 0.4, rho = 1820 kg/m^3, rigid base, rollers
+# on the sides (oedometric: P-wave speed c = sqrt(M / rho), M = lambda + 2 mu), a step load P
+# (thesis 0.2 and 10 kPa) on the top at t = 0+, no gravity, initial acceleration from
+# equilibrium. The top oscillates about -P H / M with period T = 4 H / c = 1.166 s.
+#
+# Metrics: ``period_error`` = |T_h / T - 1|, T_h = twice the mean spacing of the first three
+# crossings of u_top - u_static (the first period); ``arrival_error`` = |t_h / t_a - 1| with
+# t_a = (H - y_q) / c the arrival of the incident front at the quadrature points nearest to
+# mid-height y_q, and t_h the first time their mean |sigma'_yy| reaches P / 2 (linear
+# interpolation). Meshfree supports default to the thesis's h_max = 1.2 (``support``, in node
+# spacings); :func:`support_sweep` charts h_max = 1.2 ... 4.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, replace
 from typing import Literal
 
-from dolfinx_meshfree.scenes._column import REQUIRED_GROUPS, mesh, run  # noqa: F401
+import numpy as np
+
+from dolfinx_meshfree.materials.hooke import Hooke
+from dolfinx_meshfree.physics.biot import BiotParameters
+from dolfinx_meshfree.scenes import _column
+from dolfinx_meshfree.scenes._column import REQUIRED_GROUPS, mesh  # noqa: F401
+from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
+from dolfinx_meshfree.solvers.newmark import Newmark
 
 NAME = "column-dynamic"
-SUMMARY = "drained elastic column H=10 m, surface load, wave (§4.3.1.1) [mesh only for now]"
+SUMMARY = "drained elastic column H=10 m, surface step load, P wave (§4.3.1.1); load in kPa"
+
+MESHFREE_DEFAULTS = {"support": 1.2}
 
 
 @dataclass(frozen=True)
@@ -24,3 +58,150 @@ class Parameters:
     rho: float = 1820.0  # [kg/m^3]
     load: float = 0.2  # surface load P [kPa] (thesis: 0.2 and 10 kPa)
     dt: float = 0.01  # [s]
+    t_end: float = 2.5  # [s] (~2 periods)
+    beta: float = 0.25  # Newmark beta
+    gamma: float = 0.5  # Newmark gamma
+    strain: Literal["small", "finite"] = "small"
+    rate: str = "jaumann"  # stress rate when strain=finite
+    newton: Literal["full", "modified"] = "full"
+    rayleigh_alpha: float = 0.0  # Rayleigh C = alpha M + beta K0 [1/s]
+    rayleigh_beta: float = 0.0  # [s]
+    quad_degree: int = 0  # 0: 2 x the displacement degree
+    dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"
+    nitsche_alpha: float = 100.0
+
+
+def wave_speed(p: Parameters) -> float:
+    """P-wave (oedometric) speed c = sqrt(M / rho) [m/s]."""
+    M = p.E * (1 - p.nu) / ((1 + p.nu) * (1 - 2 * p.nu))
+    return float(np.sqrt(M / p.rho))
+
+
+def run(p: Parameters, method: str, settings, out):
+    """Solve the column; the JSON dict with ``period_error`` and ``arrival_error``."""
+    return solve(p, method, settings, out)[0]
+
+
+def _crossings(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    i = np.flatnonzero(np.sign(x[:-1]) * np.sign(x[1:]) < 0)
+    return t[i] + x[i] / (x[i] - x[i + 1]) * (t[i + 1] - t[i])
+
+
+def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
+    """Solve the column; (JSON dict, history of t, top displacement, mid-height stress)."""
+    t_all = time.perf_counter()
+    t0 = time.perf_counter()
+    tm = mesh(p)
+    t_mesh = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    from dolfinx_meshfree.spaces import make_space
+
+    su = make_space(method, tm.mesh, settings)
+    t_space = time.perf_counter() - t0
+    P = p.load * 1e3
+    model = Model(
+        tm, su, Hooke(p.E, p.nu), BiotParameters(rho=p.rho, gravity=(0.0, 0.0)),
+        displacements=_column.oedometric_supports(), tractions=[_column.surface_load(P)],
+    )
+    opt = Options(
+        mode="dynamic", rate="small" if p.strain == "small" else p.rate,
+        scheme=Newmark(p.beta, p.gamma), newton=p.newton,
+        quad_degree=_column.quad_degree(p, method, settings),
+        rayleigh=(p.rayleigh_alpha, p.rayleigh_beta), dirichlet=p.dirichlet,
+        nitsche_alpha=p.nitsche_alpha,
+    )
+    X = su.node_coordinates()
+    top = np.flatnonzero(np.isclose(X[:, 1], p.height))
+    Nu = su.nodal_matrix()
+    mid = None
+
+    def record(state, s):
+        nonlocal mid
+        if mid is None:
+            y = s.quad.x[:, 1]
+            mid = np.flatnonzero(np.isclose(y, y[np.argmin(np.abs(y - p.height / 2))]))
+        return (Nu @ state.U)[top, 1].mean(), state.sigma[mid, 1, 1].mean()
+
+    n = int(round(p.t_end / p.dt))
+    res = simulate(model, opt, p.dt * np.arange(1, n + 1), record=record)
+    t = np.array(res.times)
+    u_top = np.array([r[0] for r in res.records])
+    s_mid = np.array([r[1] for r in res.records])
+    c = wave_speed(p)
+    M = p.rho * c**2
+    u_static = -P * p.height / M
+    T = 4 * p.height / c
+    tz = _crossings(t, u_top - u_static)
+    period_error = float(abs(2 * np.mean(np.diff(tz[:3])) / T - 1)) if tz.size >= 3 else None
+    y_mid = res.setup.quad.x[mid[0], 1]
+    t_arr = (p.height - y_mid) / c
+    ta = _crossings(t, np.abs(s_mid) - 0.5 * P)
+    arrival_error = float(abs(ta[0] / t_arr - 1)) if ta.size else None
+    if out is not None:
+        fig, ax = _column.figure(out)
+        ax.plot(t, -u_top * 1e3, label=f"{method}, {p.strain} strain")
+        ax.axhline(-u_static * 1e3, color="k", lw=0.5, ls=":", label="static P H / M")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("settlement of the top [mm]")
+        ax.set_title(f"column-dynamic, P = {p.load} kPa (T = 4H/c = {T:.3f} s)")
+        ax.legend(fontsize=8)
+        _column.save(fig, out, f"column_dynamic_{method}_{p.strain}_{p.load:g}kPa.png")
+    timings = {
+        "mesh": t_mesh, "neighbors": None,
+        "shape_functions": t_space + res.timings["shape_functions"],
+        "assembly": res.timings["assembly_setup"], "solve": res.timings["steps"],
+        "total": time.perf_counter() - t_all,
+    }
+    result = {
+        "dofs": int(2 * su.n),
+        "errors": None,
+        "metrics": {
+            "period_error": period_error,
+            "arrival_error": arrival_error,
+            "newton_iterations": res.newton_iterations,
+            "steps": len(res.iterations),
+        },
+        "timings": timings,
+    }
+    history = {"t": t, "u_top": u_top, "sigma_mid": s_mid, "residuals": res.residuals,
+               "iterations": res.iterations, "state": res.state}
+    return result, history
+
+
+def support_sweep(out, methods=("rpim", "efgm", "rkpm"), supports=(1.2, 2.0, 3.0, 4.0),
+                  params: Parameters | None = None) -> dict:
+    """Top displacement for h_max = supports (node spacings) per method; PNG + errors dict."""
+    from dolfinx_meshfree.meshfree import MeshfreeSettings
+
+    p = params or Parameters()
+    rows = {}
+    fig, axes = None, None
+    if out is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(len(methods), 1, figsize=(6, 2.6 * len(methods)), sharex=True)
+    fem, hist_fem = solve(p, "fem-q1", None)
+    for k, m in enumerate(methods):
+        kernel = "wendland-c2" if m in ("rpim", "mlsrbf", "csrbf") else "spline2"
+        for h in supports:
+            st = replace(MeshfreeSettings(), method=m, support=h, kernel=kernel)
+            res, hist = solve(p, m, st)
+            rows[f"{m}@{h:g}"] = res["metrics"]
+            if axes is not None:
+                axes[k].plot(hist["t"], -hist["u_top"] * 1e3, lw=1, label=f"h_max = {h:g}")
+        if axes is not None:
+            axes[k].plot(hist_fem["t"], -hist_fem["u_top"] * 1e3, "k:", lw=1, label="fem-q1")
+            axes[k].set_title(m, fontsize=9)
+            axes[k].set_ylabel("settlement [mm]")
+            axes[k].legend(fontsize=7, ncol=3)
+    rows["fem-q1"] = fem["metrics"]
+    if axes is not None:
+        axes[-1].set_xlabel("t [s]")
+        from pathlib import Path
+
+        Path(out).mkdir(parents=True, exist_ok=True)
+        _column.save(fig, out, "column_dynamic_support_sweep.png")
+    return rows
