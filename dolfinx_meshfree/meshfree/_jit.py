@@ -14,9 +14,75 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["efgm_core", "rk_core"]
+__all__ = ["WINDOW_IDS", "efgm_core", "radial_window", "rk_core"]
+
+#: Window kernels of :mod:`kernels` with a compiled twin here (radial supports).
+WINDOW_IDS = {
+    "gauss1": 0,
+    "gauss2": 1,
+    "conic": 2,
+    "sinusoidal": 3,
+    "spline1": 4,
+    "spline2": 5,
+    "quartic": 6,
+}
 
 Array = npt.NDArray[np.float64]
+
+
+@numba.njit(cache=True)
+def _kernel(kid, r, k, c):  # noqa: ANN001, ANN202
+    """(W, dW/dr) of window ``kid`` (see WINDOW_IDS), thesis (1.21)-(1.28); 0 for r >= 1."""
+    if r >= 1.0:
+        return 0.0, 0.0
+    if kid == 0:  # gauss1, k, c
+        s = (r / c) ** (2 * k)
+        w = np.exp(-s)
+        return w, -(2 * k / c) * (r / c) ** (2 * k - 1) * w
+    if kid == 1:  # gauss2, k, gamma = c
+        tail = np.exp(-(c ** (2 * k)))
+        e = np.exp(-((c * r) ** (2 * k)))
+        return (e - tail) / (1.0 - tail), -2 * k * c ** (2 * k) * r ** (2 * k - 1) * e / (
+            1.0 - tail
+        )
+    if kid == 2:  # conic, k
+        return 1.0 - r**k, -k * r ** (k - 1)
+    if kid == 3:
+        return 0.5 * (1.0 + np.cos(np.pi * r)), -0.5 * np.pi * np.sin(np.pi * r)
+    if kid == 4:
+        if r <= 0.5:
+            return 1.0 - 6.0 * r * r + 6.0 * r**3, 6.0 * r * (3.0 * r - 2.0)
+        return 2.0 * (1.0 - r) ** 3, -6.0 * (1.0 - r) ** 2
+    if kid == 5:
+        if r <= 0.5:
+            return 2.0 / 3.0 - 4.0 * r * r + 4.0 * r**3, 12.0 * r * r - 8.0 * r
+        return 4.0 / 3.0 * (1.0 - r) ** 3, -4.0 * (1.0 - r) ** 2
+    return (1.0 - r) ** 3 * (1.0 + 3.0 * r), -12.0 * r * (1.0 - r) ** 2
+
+
+@numba.njit(cache=True)
+def _radial_window(points, nodes, index, radii, kid, k, c, w, dw):  # noqa: ANN001, ANN202
+    nb, m = index.shape
+    d = points.shape[1]
+    for q in range(nb):
+        for a in range(m):
+            node = index[q, a]
+            if node < 0:
+                w[q, a] = 0.0
+                for j in range(d):
+                    dw[q, a, j] = 0.0
+                continue
+            h = radii[node]
+            dist2 = 0.0
+            for j in range(d):
+                t = points[q, j] - nodes[node, j]
+                dist2 += t * t
+            r = np.sqrt(dist2) / h
+            wv, dv = _kernel(kid, r, k, c)
+            w[q, a] = wv
+            fac = dv / (h * h * r) if r > 0.0 else 0.0
+            for j in range(d):
+                dw[q, a, j] = fac * (points[q, j] - nodes[node, j])
 
 
 @numba.njit(cache=True)
@@ -245,3 +311,32 @@ def rk_core(
     c = np.ascontiguousarray
     _rk(c(z), c(exps, dtype=np.int64), c(w), c(dw), c(D), c(scale, dtype=float), phi, dphi, cond)
     return phi, dphi, cond
+
+
+def radial_window(
+    points: Array,
+    nodes: Array,
+    index: npt.NDArray[np.int64],
+    radii: Array,
+    name: str,
+    k: float,
+    c: float,
+) -> tuple[Array, Array]:
+    """Compiled twin of :func:`kernels.window` for radial supports and the windows of
+    :data:`WINDOW_IDS` (``k``, ``c``: the gauss/conic exponent and width parameters).
+    """
+    nb, m = index.shape
+    w, dw = np.empty((nb, m)), np.empty((nb, m, points.shape[1]))
+    cc = np.ascontiguousarray
+    _radial_window(
+        cc(points),
+        cc(nodes),
+        cc(index),
+        cc(radii, dtype=float),
+        WINDOW_IDS[name],
+        float(k),
+        float(c),
+        w,
+        dw,
+    )
+    return w, dw

@@ -144,9 +144,13 @@ def spline2(r: Array) -> tuple[Array, Array]:
 
 
 def quartic(r: Array) -> tuple[Array, Array]:
-    """Quartic spline W = 1 - 6r^2 + 8r^3 - 3r^4, thesis (1.28); W, W', W'' vanish at r = 1."""
+    """Quartic spline W = 1 - 6r^2 + 8r^3 - 3r^4, thesis (1.28); W, W', W'' vanish at r = 1.
+
+    Evaluated in the factored form (1 - r)^3 (1 + 3r), which has no cancellation near r = 1.
+    """
     r = np.minimum(np.asarray(r, float), 1.0)
-    return 1.0 - 6.0 * r**2 + 8.0 * r**3 - 3.0 * r**4, -12.0 * r * (1.0 - r) ** 2
+    t = 1.0 - r
+    return t**3 * (1.0 + 3.0 * r), -12.0 * r * t**2
 
 
 def _rbf_module():  # noqa: ANN202 - module or None

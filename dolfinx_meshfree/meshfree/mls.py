@@ -26,7 +26,13 @@ import numpy.typing as npt
 from scipy.spatial import ConvexHull
 
 from dolfinx_meshfree.errors import InputError
-from dolfinx_meshfree.meshfree.kernels import COMPACT_KERNELS, Kernel, get_kernel, window
+from dolfinx_meshfree.meshfree.kernels import (
+    COMPACT_KERNELS,
+    WINDOW_KERNELS,
+    Kernel,
+    get_kernel,
+    window,
+)
 from dolfinx_meshfree.meshfree.neighbors import Neighbors
 
 if TYPE_CHECKING:
@@ -246,7 +252,17 @@ def weights(
     The kernel window, then the optional Laouar (1.43) and Breitkopf (1.44) modifications.
     """
     kernel = window_kernel(settings, points.shape[1])
-    w, dw = window(points, nodes, nbr, radii, kernel)
+    if radii.ndim == 1 and settings.kernel in WINDOW_KERNELS and use_jit(settings):
+        from dolfinx_meshfree.meshfree import _jit
+
+        k, c = {
+            "gauss1": (settings.gauss_k, settings.gauss_c),
+            "gauss2": (settings.gauss_k, settings.gauss_gamma),
+            "conic": (settings.conic_k, 0.0),
+        }.get(settings.kernel, (0, 0.0))
+        w, dw = _jit.radial_window(points, nodes, nbr.index, radii, settings.kernel, k, c)
+    else:
+        w, dw = window(points, nodes, nbr, radii, kernel)
     if settings.singular_weights == "laouar":
         idx = nbr.safe_index
         on_b = boundary_nodes(nodes)[idx] & nbr.mask

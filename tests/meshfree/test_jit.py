@@ -41,3 +41,27 @@ def test_numba_flags_singular_points():
                 np.array([[0.3, 0.15]]),
                 mf(method=method, derivatives="fast", backend="numba"),
             )
+
+
+@pytest.mark.parametrize(
+    "kernel", ["gauss1", "gauss2", "conic", "sinusoidal", "spline1", "spline2", "quartic"]
+)
+@pytest.mark.parametrize("d", [1, 2, 3])
+def test_numba_window_equals_numpy(kernel, d):
+    from dolfinx_meshfree.meshfree import settings_radii
+    from dolfinx_meshfree.meshfree._jit import radial_window
+    from dolfinx_meshfree.meshfree.kernels import get_kernel, window
+    from dolfinx_meshfree.meshfree.neighbors import find_neighbors
+
+    nodes = cloud(d, 102, "irregular")
+    pts = np.concatenate([interior_points(d, 102, n=20), nodes[:2]])
+    s = mf(method="efgm", kernel=kernel, conic_k=2, gauss_k=2)
+    radii = settings_radii(nodes, pts, s)
+    nbr = find_neighbors(nodes, pts, radii)
+    w0, dw0 = window(pts, nodes, nbr, radii, get_kernel(kernel, s, d))
+    k, c = {"gauss1": (2, s.gauss_c), "gauss2": (2, s.gauss_gamma), "conic": (2, 0.0)}.get(
+        kernel, (0, 0.0)
+    )
+    w1, dw1 = radial_window(pts, nodes, nbr.index, radii, kernel, k, c)
+    assert np.allclose(w0, w1, rtol=1e-13, atol=1e-15)
+    assert np.allclose(dw0, dw1, rtol=1e-12, atol=1e-13)
