@@ -185,8 +185,13 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         },
         "timings": timings,
     }
+    X = spp.node_coordinates()
+    line = np.flatnonzero(np.isclose(X[:, 0], X[probe[0], 0]))
+    line = line[np.argsort(-X[line, 1])]  # centre line, from the top down
     history = {"t": t, "p": p_h, "u_top": u_top, "depths": z_nodes, "p0": p0, "t50": t50,
-               "residuals": res.residuals, "iterations": res.iterations}
+               "residuals": res.residuals, "iterations": res.iterations,
+               "line_depth": p.height - X[line, 1], "line_p": res.records[-1][2][line],
+               "state": res.state}
     return result, history
 
 
