@@ -322,8 +322,10 @@ def radial_window(
     k: float,
     c: float,
 ) -> tuple[Array, Array]:
-    """Compiled twin of :func:`kernels.window` for radial supports and the windows of
-    :data:`WINDOW_IDS` (``k``, ``c``: the gauss/conic exponent and width parameters).
+    """Compiled twin of :func:`kernels.window` for radial supports.
+
+    For the windows of :data:`WINDOW_IDS`; ``k``, ``c`` are the gauss/conic exponent and the
+    gauss width parameter (c or gamma).
     """
     nb, m = index.shape
     w, dw = np.empty((nb, m)), np.empty((nb, m, points.shape[1]))
