@@ -135,7 +135,7 @@ def _rate(fn, *args) -> tuple[float, float, int]:  # noqa: ANN001
     return evals / max(c, 1e-9), evals / max(t, 1e-9), evals
 
 
-def run(n_points: int, loop_points: int = 2000, seed: int = 0) -> dict:
+def run(n_points: int, loop_points: int = 2000, seed: int = 0, repeat: int = 2) -> dict:
     """Benchmark every available method of :data:`CASES`; returns the JSON-able result."""
     g = np.linspace(0.0, 1.0, 101)
     nodes = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
@@ -152,8 +152,9 @@ def run(n_points: int, loop_points: int = 2000, seed: int = 0) -> dict:
         def vec(s=s) -> int:  # noqa: ANN001
             return shape_functions(nodes, points, s).phi.nnz
 
-        shape_functions(nodes, points[:100], s)  # warm-up (imports, caches)
-        cpu_rate, wall_rate, evals = _rate(vec)
+        shape_functions(nodes, points[:100], s)  # warm-up (imports, numba cache)
+        runs = [_rate(vec) for _ in range(repeat)]  # best of ``repeat`` (shared machines)
+        cpu_rate, wall_rate, evals = max(runs)
         radii = settings_radii(nodes, sub, s)
         if method in ("efgm", "rkpm"):
             loop_cpu, _, _ = _rate(_loop_mls, nodes, sub, radii, s, method == "rkpm")
