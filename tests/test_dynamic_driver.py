@@ -1,0 +1,130 @@
+"""The dynamic driver's boundary terms, damping, base input, initial state and failure path."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from dolfinx_meshfree.errors import NewtonDivergence
+from dolfinx_meshfree.materials.hooke import Hooke
+from dolfinx_meshfree.meshing import build, builders
+from dolfinx_meshfree.physics.biot import BiotParameters
+from dolfinx_meshfree.scenes import _column
+from dolfinx_meshfree.solvers.boundary import Absorbing, Displacement
+from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
+from dolfinx_meshfree.spaces import make_space
+
+H, E, NU, RHO, P = 10.0, 1e6, 0.4, 1820.0, 200.0
+M = E * (1 - NU) / ((1 + NU) * (1 - 2 * NU))
+C = np.sqrt(M / RHO)
+
+
+def _zero(x, t):
+    return np.zeros_like(x)
+
+
+def _column_model(bottom="fixed", gravity=(0.0, 0.0), load=P, method="fem-q1"):
+    tm = build(builders.column, height=H, width=1.0, mesh_size=0.5, cell="quadrilateral")
+    space = make_space(method, tm.mesh)
+    sides = [Displacement("left", (0,), _zero), Displacement("right", (0,), _zero)]
+    absorbing = ()
+    if bottom == "fixed":
+        sides.append(Displacement("bottom", (0, 1), _zero))
+    else:  # dashpot in y (P wave), u_x = 0
+        sides.append(Displacement("bottom", (0,), _zero))
+        absorbing = (Absorbing("bottom", RHO, C, C * 0.4),)
+    return Model(
+        tm, space, Hooke(E, NU), BiotParameters(rho=RHO, gravity=gravity),
+        displacements=sides, tractions=[_column.surface_load(load)] if load else [],
+        absorbing=absorbing,
+    ), space
+
+
+def _top(space):
+    X = space.node_coordinates()
+    top = np.flatnonzero(np.isclose(X[:, 1], H))
+    return lambda state, s: state.U[top, 1].mean()
+
+
+def test_lysmer_base_absorbs_the_wave():
+    """With a dashpot rho c at the base the step wave leaves the column: after the front has
+    reached the base the top keeps moving at v = P / (rho c) (no reflection), while a fixed
+    base reflects it and the top reverses."""
+    dt, n = 0.005, 200
+    times = dt * np.arange(1, n + 1)
+    res = {}
+    for bottom in ("fixed", "absorbing"):
+        model, space = _column_model(bottom)
+        r = simulate(model, Options(mode="dynamic", quiet=True), times, record=_top(space))
+        res[bottom] = np.array(r.records)
+    t = np.concatenate([[0.0], times])
+    late = (t > 2.4 * H / C) & (t < 3.4 * H / C)
+    v_abs = np.gradient(res["absorbing"], t)[late]
+    v_fix = np.gradient(res["fixed"], t)[late]
+    assert np.isclose(v_abs.mean(), -P / (RHO * C), rtol=0.03)
+    assert np.all(v_abs < 0)
+    assert np.all(v_fix > 0)  # moving back up: the reflected wave
+
+
+def test_base_acceleration_equals_reversed_gravity():
+    a = 0.3 * 9.81
+    times = 0.01 * np.arange(1, 41)
+    m1, space = _column_model(load=0.0)
+    o = Options(mode="dynamic", base_acceleration=lambda t: np.array([0.0, a]), quiet=True)
+    r1 = simulate(m1, o, times, record=_top(space))
+    m2, _ = _column_model(load=0.0, gravity=(0.0, -a))
+    r2 = simulate(m2, Options(mode="dynamic", quiet=True), times, record=_top(space))
+    assert np.abs(np.array(r1.records)).max() > 1e-4
+    assert np.allclose(r1.records, r2.records, rtol=1e-12, atol=1e-15)
+
+
+def test_rayleigh_damping_decays_the_oscillation():
+    T = 4 * H / C
+    times = 0.01 * np.arange(1, int(3 * T / 0.01))
+    u = {}
+    for alpha in (0.0, 0.5):
+        model, space = _column_model()
+        o = Options(mode="dynamic", rayleigh=(alpha, 1e-3), quiet=True)
+        u[alpha] = np.array(simulate(model, o, times, record=_top(space)).records)
+    static = -P * H / M
+    t = np.concatenate([[0.0], times])
+    third = t > 2 * T
+    amp = {k: np.abs(v[third] - static).max() for k, v in u.items()}
+    assert amp[0.5] < 0.6 * amp[0.0]
+
+
+def test_initial_acceleration_from_equilibrium():
+    """A step load at t = 0: a_0 = M^-1 F is non-zero at the loaded top only; no load: zero."""
+    model, space = _column_model()
+    r = simulate(model, Options(mode="dynamic", quiet=True), [0.01],
+                 record=lambda st, s: st.A.copy())
+    a0 = r.records[0][:, 1]
+    X = space.node_coordinates()
+    assert a0[np.isclose(X[:, 1], H)].mean() < 0
+    # consistent mass: a_0 integrates to the load, sum(M a_0) = -P * width
+    assert np.isclose((r.setup.mass @ r.records[0].ravel())[1::2].sum(), -P * 1.0, rtol=1e-10)
+    model0, _ = _column_model(load=0.0)
+    r0 = simulate(model0, Options(mode="dynamic", quiet=True), [0.01],
+                  record=lambda st, s: st.A.copy())
+    assert np.abs(r0.records[0]).max() == 0.0
+
+
+def test_newton_divergence_after_halvings():
+    model, _ = _column_model(load=5e5)  # 0.5 MPa on a 1 MPa soil: very large strain
+    o = Options(mode="dynamic", rate="hughes-winget", max_iterations=1, max_halvings=2,
+                quiet=True)
+    with pytest.raises(NewtonDivergence, match="2 step halvings"):
+        simulate(model, o, [0.05])
+
+
+def test_step_halving_recovers():
+    model, space = _column_model(load=5e4)
+    o = Options(mode="dynamic", rate="hughes-winget", max_iterations=3, quiet=True)
+    r = simulate(model, o, [0.2], record=_top(space))
+    n = len(r.iterations)
+    assert n > 1  # the step was split
+    assert r.times == [0.0, 0.2] and max(r.iterations) <= 3
+    # close to uniform substeps of the same count without the limit (the split is not uniform)
+    ref = simulate(model, replace(o, max_iterations=25), 0.2 * np.arange(1, n + 1) / n,
+                   record=_top(space))
+    assert np.isclose(r.records[-1], ref.records[-1], rtol=0.01)
