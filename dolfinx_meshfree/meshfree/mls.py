@@ -55,6 +55,7 @@ __all__ = [
     "weighted_moments",
     "weights",
     "window_kernel",
+    "window_peak",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -234,6 +235,15 @@ def laouar_weights(
     return np.where(on_boundary, ws, w), np.where(on_boundary[..., None], dws, dw)
 
 
+def window_peak(kernel: Kernel, d: int, rectangular: bool) -> float:
+    """The window's value at its node, W(0) (radial) or W(0)^d (tensor product (1.8)).
+
+    This is the normalisation the modified weights (1.44) and Chen's primitive (1.113) need.
+    """
+    w0 = float(kernel(np.zeros(1))[0][0])
+    return w0**d if rectangular else w0
+
+
 def window_kernel(settings: MeshfreeSettings, dim: int) -> Kernel:
     """The settings' kernel as an MLS/RKM window; InputError for a global RBF (no support)."""
     if settings.kernel not in COMPACT_KERNELS:
@@ -269,7 +279,7 @@ def weights(
         delta = points[:, None, :] - nodes[idx]
         w, dw = laouar_weights(w, dw, delta, radii[idx], on_b, settings.laouar_power)
     if settings.interpolating:
-        w0 = float(kernel(np.zeros(1))[0][0])
+        w0 = window_peak(kernel, points.shape[1], radii.ndim == 2)
         w, dw = modified_weights(w, dw, w0)
     return w, dw
 

@@ -29,6 +29,7 @@ from dolfinx_meshfree.meshfree.mls import (
     weighted_moments,
     weights,
     window_kernel,
+    window_peak,
 )
 from dolfinx_meshfree.meshfree.neighbors import Neighbors, find_neighbors, node_spacing
 
@@ -276,10 +277,11 @@ def rki(
     d = points.shape[1]
     kernel = window_kernel(settings, d)
     w, dw = window(points, nodes, nbr, radii, kernel)
-    w0 = float(kernel(np.zeros(1))[0][0])
+    w0 = window_peak(kernel, points.shape[1], radii.ndim == 2)
     if settings.rki_primitive == "chen":
         c1 = node_spacing(nodes, 1)
-        rN = c1 if radii.ndim == 1 else np.repeat(c1[:, None], d, axis=1)
+        # rectangular: the box of half-width c1 / sqrt(d) lies inside the ball of radius c1
+        rN = c1 if radii.ndim == 1 else np.repeat(c1[:, None] / np.sqrt(d), d, axis=1)
         N, dN = window(points, nodes, nbr, np.minimum(rN, radii), kernel)
         N, dN = N / w0, dN / w0
     else:

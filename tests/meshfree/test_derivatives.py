@@ -37,6 +37,8 @@ def test_every_method_and_kernel_2d(method, kernel):
         ("efgm", {"singular_weights": "laouar"}),
         ("rki", {"rki_primitive": "chen"}),
         ("efgm", {"support_shape": "rectangular"}),
+        ("efgm", {"support_shape": "rectangular", "interpolating": True}),
+        ("rki", {"support_shape": "rectangular"}),
         ("rkpm", {"support_shape": "rectangular", "basis_order": 2}),
         ("efgm", {"basis_order": 2, "derivatives": "fast"}),
         ("hpclouds", {"basis_order": 1, "hp_order": 3}),

@@ -28,9 +28,10 @@ def kronecker_error(nodes, s):
         ("efgm", {"interpolating": True, "basis_order": 2}),
     ],
 )
-def test_interpolating(method, extra, d):
+@pytest.mark.parametrize("shape", ["radial", "rectangular"])
+def test_interpolating(method, extra, d, shape):
     nodes = cloud(d, 31, "irregular")
-    s = mf(method=method, support=2.6 if d == 3 else 2.2, **extra)
+    s = mf(method=method, support=2.6 if d == 3 else 2.2, support_shape=shape, **extra)
     assert kronecker_error(nodes, s) < 1e-10
 
 
