@@ -376,7 +376,12 @@ def multiscale_decomposition(
 
     proj = []
     for i in range(levels + 1):  # scales, not points
-        s = replace(settings, support=settings.support * 2**i, radius=settings.radius * 2**i)
+        s = replace(
+            settings,
+            support=settings.support * 2**i,
+            radius=settings.radius * 2**i,
+            radius_axes=tuple(r * 2**i for r in settings.radius_axes),
+        )
         proj.append(shape_functions(nodes, points, s, gradient=False).phi @ values)
     details = np.array([proj[i - 1] - proj[i] for i in range(1, levels + 1)])
     return proj[-1], details.reshape(levels, points.shape[0])
