@@ -34,10 +34,11 @@ def test_consolidation_small_strain_matches_terzaghi(method, sets):
     assert m["steps"] > 100 and m["newton_iterations"] >= m["steps"]
 
 
-def test_finite_strain_dissipates_faster():
+def test_finite_strain_dissipates_faster(tmp_path):
     """Thesis Fig. 4.17: under P = 1 MPa (3 % strain) the pore pressure falls faster."""
-    _, small = _solve(cons, "fem-q1", t_end=8.0)
-    _, finite = _solve(cons, "fem-q1", t_end=8.0, strain="finite")
+    hist = cons.small_vs_finite(tmp_path, "fem-q1", t_end=8.0)
+    small, finite = hist["small"], hist["finite"]
+    assert (tmp_path / "consolidation_small_vs_finite_fem-q1.png").exists()
     t = small["t"]
     mid = (t > 0.3 * small["t50"]) & (t < 1.5 * small["t50"])
     for k in range(3):  # 0.1H, 0.5H, H
@@ -107,13 +108,11 @@ def test_dynamic_column_period_and_arrival(method):
 @pytest.mark.validate
 def test_dynamic_column_small_vs_finite(tmp_path):
     """Thesis Figs. 4.13-4.14: no difference at 0.2 kPa, the responses separate at 10 kPa."""
-    out = {}
-    for load in (0.2, 10.0):
-        for strain in ("small", "finite"):
-            p, s = split_overrides(dyn, {"load": str(load), "strain": strain})
-            out[load, strain] = dyn.solve(p, "rpim", replace(s, kernel="wendland-c2"), tmp_path)[1]
+    hist = {load: dyn.small_vs_finite(tmp_path, "rpim", load) for load in (0.2, 10.0)}
+    assert (tmp_path / "column_dynamic_small_vs_finite_rpim_10kPa.png").exists()
+
     def gap(load):
-        a, b = out[load, "small"]["u_top"], out[load, "finite"]["u_top"]
+        a, b = hist[load]["small"]["u_top"], hist[load]["finite"]["u_top"]
         return np.abs(a - b).max() / np.abs(a).max()
     assert gap(0.2) < 5e-3
     assert gap(10.0) > 2 * gap(0.2)

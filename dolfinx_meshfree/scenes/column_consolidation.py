@@ -230,3 +230,30 @@ def _charts(out, p, method, t, p_h, u_top, z_nodes, res, spp, cv, p0) -> None:
     ax.set_xlabel("t [s]")
     ax.set_ylabel("settlement of the top [m]")
     _column.save(fig, out, f"consolidation_settlement_{method}_{p.strain}.png")
+
+
+def small_vs_finite(out, method: str = "fem-q1", settings=None, **sets) -> dict:
+    """Pressure histories in small and finite strain (thesis Fig. 4.17); PNG when ``out``.
+
+    ``sets`` override :class:`Parameters` fields (e.g. ``t_end=8.0``). Returns
+    {"small": history, "finite": history}.
+    """
+    from dataclasses import replace
+
+    hist = {}
+    for strain in ("small", "finite"):
+        p = replace(Parameters(), strain=strain, **sets)
+        hist[strain] = solve(p, method, settings)[1]
+    fig, ax = _column.figure(out)
+    if fig is not None:
+        for strain, style in (("small", "-"), ("finite", "--")):
+            h = hist[strain]
+            for k, z in enumerate(h["depths"]):
+                ax.plot(h["t"], h["p"][:, k] / h["p0"], style, color=f"C{k}",
+                        label=f"{strain}, z = {z:.0f} m")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("p / p0")
+        ax.set_title(f"consolidation, {method}: finite strain dissipates faster")
+        ax.legend(fontsize=7, ncol=2)
+        _column.save(fig, out, f"consolidation_small_vs_finite_{method}.png")
+    return hist

@@ -205,3 +205,30 @@ def support_sweep(out, methods=("rpim", "efgm", "rkpm"), supports=(1.2, 2.0, 3.0
         Path(out).mkdir(parents=True, exist_ok=True)
         _column.save(fig, out, "column_dynamic_support_sweep.png")
     return rows
+
+
+def small_vs_finite(out, method: str = "rpim", load: float = 10.0, settings=None) -> dict:
+    """Top displacement in small and finite strain at ``load`` [kPa] (thesis Figs. 4.13-4.14).
+
+    Returns {"small": history, "finite": history}; writes a PNG when ``out`` is given.
+    """
+    from dolfinx_meshfree.meshfree import MeshfreeSettings
+
+    if settings is None and method not in ("fem-p1", "fem-p2", "fem-q1", "fem-q2"):
+        kernel = "wendland-c2" if method in ("rpim", "mlsrbf", "csrbf") else "spline2"
+        settings = replace(MeshfreeSettings(), method=method, kernel=kernel,
+                           **MESHFREE_DEFAULTS)
+    hist = {}
+    for strain in ("small", "finite"):
+        p = replace(Parameters(), load=load, strain=strain)
+        hist[strain] = solve(p, method, settings)[1]
+    fig, ax = _column.figure(out)
+    if fig is not None:
+        for strain, h in hist.items():
+            ax.plot(h["t"], -h["u_top"] * 1e3, label=f"{strain} strain")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("settlement of the top [mm]")
+        ax.set_title(f"column-dynamic, {method}, P = {load:g} kPa")
+        ax.legend()
+        _column.save(fig, out, f"column_dynamic_small_vs_finite_{method}_{load:g}kPa.png")
+    return hist
