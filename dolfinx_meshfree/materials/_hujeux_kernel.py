@@ -67,7 +67,8 @@ def alpha_domain(P, r):
         return 0.0
     if r >= P[RMOB]:
         return 1.0
-    return ((r - P[RHYS]) / (P[RMOB] - P[RHYS])) ** P[XM]
+    x = (r - P[RHYS]) / (P[RMOB] - P[RHYS])
+    return x if P[XM] == 1.0 else x ** P[XM]
 
 
 @jit
@@ -75,7 +76,7 @@ def elastic_moduli(P, sig):
     """K, G at the mean stress of sig: K_i (p / p_ref)^n (floored at 1e-7 |p_ref|)."""
     p = (sig[0, 0] + sig[1, 1] + sig[2, 2]) / 3.0
     ratio = max(p / P[PREF], 1e-7)
-    c = ratio ** P[N_]
+    c = 1.0 if P[N_] == 0.0 else ratio ** P[N_]
     return P[K_] * c, P[G_] * c
 
 
@@ -87,6 +88,42 @@ def c_apply(K, G, X, out):
         for b in range(3):
             out[a, b] = 2.0 * G * X[a, b]
         out[a, a] += (K - 2.0 * G / 3.0) * tr
+
+
+@jit
+def c_apply3(K, G, X, xs, out, os):
+    """out[os] = C : X[xs] for stacked (n, 3, 3) arrays (no array views)."""
+    tr = X[xs, 0, 0] + X[xs, 1, 1] + X[xs, 2, 2]
+    for a in range(3):
+        for b in range(3):
+            out[os, a, b] = 2.0 * G * X[xs, a, b]
+        out[os, a, a] += (K - 2.0 * G / 3.0) * tr
+
+
+@jit
+def ddot3(A, ia, B, ib):
+    """A[ia] : B[ib] for stacked (n, 3, 3) arrays."""
+    s = 0.0
+    for a in range(3):
+        for b in range(3):
+            s += A[ia, a, b] * B[ib, a, b]
+    return s
+
+
+@jit
+def ddot32(A, ia, B):
+    """A[ia] : B for a stacked A (n, 3, 3) and B (3, 3)."""
+    s = 0.0
+    for a in range(3):
+        for b in range(3):
+            s += A[ia, a, b] * B[a, b]
+    return s
+
+
+@jit
+def trace3(A, ia):
+    """tr A[ia] for a stacked (n, 3, 3) array."""
+    return A[ia, 0, 0] + A[ia, 1, 1] + A[ia, 2, 2]
 
 
 @jit
@@ -114,7 +151,7 @@ def plane(P, sig, k, pc):
 
 
 @jit
-def mechanism(P, sig, st, k, pc, mono, n, psi):
+def mechanism(P, sig, st, k, pc, mono, n, psi, slot):
     """Yield value, gradients and flow of mechanism k at (sig, st) (hujeux-law.md §2-§5).
 
     Args:
@@ -124,8 +161,9 @@ def mechanism(P, sig, st, k, pc, mono, n, psi):
         k: 0, 1, 2 deviatoric planes (yz, zx, xy), 3 isotropic.
         pc: critical pressure p_c0 exp(-beta eps_v^p) (< 0).
         mono: evaluate the monotonic surface even if the mechanism is in cyclic mode.
-        n: out (3, 3) df/dsigma.
-        psi: out (3, 3) plastic flow direction.
+        n: out (m, 3, 3) stack; n[slot] receives df/dsigma.
+        psi: out (m, 3, 3) stack; psi[slot] receives the plastic flow direction.
+        slot: index written in n and psi.
 
     Returns:
         (f [Pa], df/deps_v^p [Pa], H = -df/dr * dr/dlambda [Pa], dr/dlambda, scale [Pa], ok)
@@ -133,8 +171,8 @@ def mechanism(P, sig, st, k, pc, mono, n, psi):
     """
     for a in range(3):
         for b in range(3):
-            n[a, b] = 0.0
-            psi[a, b] = 0.0
+            n[slot, a, b] = 0.0
+            psi[slot, a, b] = 0.0
     beta = P[BETA]
     if k == 3:
         p = (sig[0, 0] + sig[1, 1] + sig[2, 2]) / 3.0 - P[PTRAC]
@@ -146,16 +184,16 @@ def mechanism(P, sig, st, k, pc, mono, n, psi):
             om = max((1.0 - r) ** 2, P[XKIMIN])
             drdl = om / (P[CMON] * pc / P[PREF])
             for a in range(3):
-                n[a, a] = -1.0 / 3.0
-                psi[a, a] = -1.0 / 3.0
+                n[slot, a, a] = -1.0 / 3.0
+                psi[slot, a, a] = -1.0 / 3.0
             return -p - dpc * r, beta * dpc * r, dpc * drdl, drdl, dpc, True
         s4 = st[S4]
         r = st[R4C]
         om = max((1.0 - r) ** 2, P[XKIMIN])
         drdl = om / (P[CCYC] * pc / P[PREF])
         for a in range(3):
-            n[a, a] = -s4 / 3.0
-            psi[a, a] = -s4 / 3.0
+            n[slot, a, a] = -s4 / 3.0
+            psi[slot, a, a] = -s4 / 3.0
         f = s4 * (-p - dpc * st[X4R]) - dpc * r
         return f, beta * dpc * (s4 * st[X4R] + r), dpc * drdl, drdl, dpc, True
 
@@ -172,10 +210,11 @@ def mechanism(P, sig, st, k, pc, mono, n, psi):
         f = q - S * r
         dfdp = sphi * r * (F - bb)  # df/dp_k (p_k signed): -r dS/dp_k, dS/dp_k = -sphi (F - b)
         dfde = sphi * abs(pk) * r * bb * beta
-        a_r = P[ACYC] + (P[AMON] - P[ACYC]) * alpha_domain(P, r)
+        al = alpha_domain(P, r)
+        a_r = P[ACYC] + (P[AMON] - P[ACYC]) * al
         drdl = (1.0 - r) ** 2 / a_r
         H = S * drdl
-        lam = -P[DILA] * alpha_domain(P, r) * (P[SPSI] - q / abs(pk))
+        lam = -P[DILA] * al * (P[SPSI] - q / abs(pk))
         m1, m2 = u1, u2
     else:
         r = st[RC + k]
@@ -194,21 +233,22 @@ def mechanism(P, sig, st, k, pc, mono, n, psi):
         w = m1 * c1 + m2 * c2 + r
         dfdp = sphi * (F - bb) * w  # (df/dS) dS/dp_k with df/dS = -w, dS/dp_k = -sphi (F - b)
         dfde = w * sphi * abs(pk) * bb * beta
-        a_r = P[ACYC] + (P[AMON] - P[ACYC]) * alpha_domain(P, r)
+        al = alpha_domain(P, r)
+        a_r = P[ACYC] + (P[AMON] - P[ACYC]) * al
         denom = max(1.0 - (m1 * nr1 + m2 * nr2), 1e-3)
         drdl = (1.0 - r) ** 2 / (a_r * denom)
         H = S * (1.0 - r) ** 2 / a_r
         proj = s1 * m1 + s2 * m2
-        lam = -P[DILA] * alpha_domain(P, r) * (P[SPSI] - proj / abs(pk))
+        lam = -P[DILA] * al * (P[SPSI] - proj / abs(pk))
     # gradient: df = m . ds + dfdp dp_k ; ds1 = (dsii - dsjj)/2, ds2 = dsij, dp_k = (dsii+dsjj)/2
-    n[i, i] = 0.5 * m1 + 0.5 * dfdp
-    n[j, j] = -0.5 * m1 + 0.5 * dfdp
-    n[i, j] = 0.5 * m2
-    n[j, i] = 0.5 * m2
-    psi[i, i] = 0.5 * m1 + 0.5 * lam
-    psi[j, j] = -0.5 * m1 + 0.5 * lam
-    psi[i, j] = 0.5 * m2
-    psi[j, i] = 0.5 * m2
+    n[slot, i, i] = 0.5 * m1 + 0.5 * dfdp
+    n[slot, j, j] = -0.5 * m1 + 0.5 * dfdp
+    n[slot, i, j] = 0.5 * m2
+    n[slot, j, i] = 0.5 * m2
+    psi[slot, i, i] = 0.5 * m1 + 0.5 * lam
+    psi[slot, j, j] = -0.5 * m1 + 0.5 * lam
+    psi[slot, i, j] = 0.5 * m2
+    psi[slot, j, i] = 0.5 * m2
     return f, dfde, H, drdl, S, True
 
 
@@ -254,14 +294,14 @@ def _trace(X):
 def _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok):
     """Evaluate all four mechanisms at (sig, st): fills the per-mechanism arrays."""
     for k in range(4):
-        fk, dk, hk, rk, sk, okk = mechanism(P, sig, st, k, pc, False, Nm[k], PSI[k])
+        fk, dk, hk, rk, sk, okk = mechanism(P, sig, st, k, pc, False, Nm, PSI, k)
         f[k] = fk
         dfde[k] = dk
         H[k] = hk
         drdl[k] = rk
         scale[k] = sk
         ok[k] = okk
-        c_apply(K, G, PSI[k], CPSI[k])
+        c_apply3(K, G, PSI, k, CPSI, k)
 
 
 @jit
@@ -271,7 +311,7 @@ def _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A):
         ka = idx[a]
         for b in range(m):
             kb = idx[b]
-            A[a, b] = ddot(Nm[ka], CPSI[kb]) - dfde[ka] * _trace(PSI[kb])
+            A[a, b] = ddot3(Nm, ka, CPSI, kb) - dfde[ka] * trace3(PSI, kb)
         A[a, a] += H[ka]
 
 
@@ -375,7 +415,7 @@ def traction_cap(P, sig, K, G, T, A, g, x, act, idx):
                 T[k, a, b] = 0.0
         T[k, i, i] = 0.5
         T[k, j, j] = 0.5
-        c_apply(K, G, T[k], T[3 + k])
+        c_apply3(K, G, T, k, T, 3 + k)
     if not any_v:
         return False
     for _it in range(4):
@@ -391,7 +431,7 @@ def traction_cap(P, sig, K, G, T, A, g, x, act, idx):
             return True
         for a in range(m):
             for b in range(m):
-                A[a, b] = ddot(T[idx[a]], T[3 + idx[b]])
+                A[a, b] = ddot3(T, idx[a], T, 3 + idx[b])
         if not solve_small(A, g, m, x):
             return True
         neg = False
@@ -430,8 +470,8 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
     for k in range(4):
         cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
         if cyc:
-            fm, _, _, _, sm, okm = mechanism(P, sig, st, k, pc, True, Nm2[0], PSI2[0])
-            if okm and fm > -1e-6 * sm and ddot(Nm2[0], dse) > 0.0:
+            fm, _, _, _, sm, okm = mechanism(P, sig, st, k, pc, True, Nm2, PSI2, 0)
+            if okm and fm > -1e-6 * sm and ddot32(Nm2, 0, dse) > 0.0:
                 if k == 3:
                     st[MODE4] = 0.0
                 else:
@@ -442,7 +482,7 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
         for b in range(3):
             sig0[a, b] = sig[a, b]
     for k in range(4):
-        ftr[k] = f[k] + ddot(Nm[k], dse)
+        ftr[k] = f[k] + ddot32(Nm, k, dse)
         cand[k] = ok[k] and ftr[k] > 1e-10 * scale[k]
     for _it in range(12):
         m = 0
@@ -472,13 +512,13 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
                 dsig[a, b] = dse[a, b]
         for k in range(4):
             if dl[k] > 0.0:
-                devp += dl[k] * _trace(PSI[k])
+                devp += dl[k] * trace3(PSI, k)
                 for a in range(3):
                     for b in range(3):
                         dsig[a, b] -= dl[k] * CPSI[k, a, b]
         for k in range(4):
             if ok[k] and not cand[k]:
-                if f[k] + ddot(Nm[k], dsig) + dfde[k] * devp > 1e-10 * scale[k]:
+                if f[k] + ddot32(Nm, k, dsig) + dfde[k] * devp > 1e-10 * scale[k]:
                     cand[k] = True
                     changed = True
         if not changed:
@@ -487,7 +527,7 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
     devp = 0.0
     for k in range(4):
         if cand[k] and dl[k] > 0.0:
-            devp += dl[k] * _trace(PSI[k])
+            devp += dl[k] * trace3(PSI, k)
     for a in range(3):
         for b in range(3):
             s = dse[a, b]
@@ -538,9 +578,9 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
         for k in range(4):
             ok[k] = False
             if st[ACT + k] > 0.5:
-                fk, dk, hk, rk, sk, okk = mechanism(P, sig, st, k, pc, False, Nm[k], PSI[k])
+                fk, dk, hk, rk, sk, okk = mechanism(P, sig, st, k, pc, False, Nm, PSI, k)
                 f[k], dfde[k], H[k], drdl[k], scale[k], ok[k] = fk, dk, hk, rk, sk, okk
-                c_apply(K, G, PSI[k], CPSI[k])
+                c_apply3(K, G, PSI, k, CPSI, k)
         m = 0
         drift = 0.0
         for k in range(4):  # only outward drift is corrected (radii never decrease)
@@ -559,7 +599,7 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
             k = idx[a]
             if x[a] <= 0.0:
                 continue
-            st[EVP] += x[a] * _trace(PSI[k])
+            st[EVP] += x[a] * trace3(PSI, k)
             for b in range(3):
                 for c in range(3):
                     sig[b, c] -= x[a] * CPSI[k, b, c]
@@ -608,7 +648,7 @@ def tangent(P, sig, st, mode, D, WT, WV, WB, WI, A, fresh):
     if m == 0:
         return
     for a in range(m):
-        c_apply(K, G, Nm[idx[a]], CN[a])
+        c_apply3(K, G, Nm, idx[a], CN, a)
     for b in range(m):
         for a in range(4):
             e[a] = 1.0 if a == b else 0.0
@@ -630,7 +670,7 @@ def tangent(P, sig, st, mode, D, WT, WV, WB, WI, A, fresh):
 
 
 @jit
-def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI, A):
+def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI, A, de, sb, stb):
     """Hujeux update at one point: sub-step count, sub-steps, tangent (outputs in place)."""
     for a in range(3):
         for b in range(3):
@@ -661,9 +701,6 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI,
     h = h0
     done = 0.0
     count = 0
-    de = np.empty((3, 3))
-    sb = np.empty((3, 3))
-    stb = np.empty(NS)
     hmin = 1.0 / (8.0 * P[MAXSUB])
     fresh = False
     while done < 1.0 - 1e-12 and count < 8 * P[MAXSUB]:
@@ -713,7 +750,10 @@ def update_points(P, sig_n, st_n, deps, tangent_mode):
     WB = np.zeros((2, 4), dtype=np.bool_)
     WI = np.zeros(4, dtype=np.int64)
     A = np.zeros((4, 4))
+    de = np.empty((3, 3))
+    sb = np.empty((3, 3))
+    stb = np.empty(NS)
     for q in range(nq):
         update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode,
-                     WT, WV, WB, WI, A)  # fmt: skip
+                     WT, WV, WB, WI, A, de, sb, stb)  # fmt: skip
     return sig, st, D
