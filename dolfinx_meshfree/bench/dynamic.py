@@ -23,6 +23,7 @@ import argparse
 import json
 import time
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 import scipy.sparse as sp
@@ -129,20 +130,10 @@ def main(argv: list[str] | None = None) -> int:
             cR = {k: dolfinx.fem.form(v) for k, v in forms.residual.items()}
             cK = {k: dolfinx.fem.form(v) for k, v in forms.tangent.items()}
 
-            def assemble():
-                forms.fill_stress(state.sigma, {}, model.law, "small")
-                R = np.concatenate([dolfinx.fem.petsc.assemble_vector(cR[k]).array
-                                    for k in ("u", "p")])
-                B = {k: _csr(dolfinx.fem.petsc.assemble_matrix(v)) for k, v in cK.items()}
-                K = sp.block_array([[B["uu"], B["up"]], [B["pu"], B["pp"]]], format="csr")
-                return R, sp.csr_array(K + _boundary_and_stab(s))
-
+            assemble = partial(_assemble_dolfinx, forms, state, model, cR, cK, s)
             assemble()  # warm-up (JIT)
         else:
-            def assemble():
-                ev = dyn.evaluate(s, state, U, P, dt, dt, pred)
-                return ev.R, ev.K
-
+            assemble = partial(_assemble_custom, s, state, U, P, pred, dt)
             assemble()  # warm-up (numba)
         t_asm, (R, K) = _best(assemble, args.repeat)
         t_sol, _ = _solve_time(K, R, free, 1)
@@ -164,6 +155,21 @@ def main(argv: list[str] | None = None) -> int:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=2)
     return 0
+
+
+def _assemble_dolfinx(forms, state, model, cR, cK, s):
+    """Stress update into the quadrature functions, then dolfinx vectors and blocks."""
+    forms.fill_stress(state.sigma, {}, model.law, "small")
+    R = np.concatenate([dolfinx.fem.petsc.assemble_vector(cR[k]).array for k in ("u", "p")])
+    B = {k: _csr(dolfinx.fem.petsc.assemble_matrix(v)) for k, v in cK.items()}
+    K = sp.block_array([[B["uu"], B["up"]], [B["pu"], B["pp"]]], format="csr")
+    return R, sp.csr_array(K + _boundary_and_stab(s))
+
+
+def _assemble_custom(s, state, U, P, pred, dt):
+    """The driver's residual and tangent (the one assembler)."""
+    ev = dyn.evaluate(s, state, U, P, dt, dt, pred)
+    return ev.R, ev.K
 
 
 def _boundary_and_stab(s) -> sp.csr_array:

@@ -5,6 +5,8 @@
 #     format_name: light
 # ---
 
+"""Saturated column, drained top, impermeable base: Terzaghi (thesis §4.3.1.2)."""
+
 # # Saturated column: Terzaghi consolidation (thesis §4.3.1.2)
 #
 # This scene illustrates how to:
@@ -91,7 +93,7 @@ class Parameters:
     p_method: str = ""  # pressure space ("" = same as --method)
     stabilization: Literal["auto", "none", "projection"] = "auto"
     quad_degree: int = 0  # 0: 2 x the displacement degree
-    dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"  # auto: strong if interpolating
+    dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"  # strong if interpolating
     nitsche_alpha: float = 1000.0  # Nitsche factor (beta = alpha E / h, alpha K^ / h for p)
 
 

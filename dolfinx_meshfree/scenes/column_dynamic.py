@@ -5,6 +5,8 @@
 #     format_name: light
 # ---
 
+"""Drained elastic column under a surface step load: P wave (thesis §4.3.1.1)."""
+
 # # Drained elastic column under a surface step load: a P wave (thesis §4.3.1.1)
 #
 # This scene illustrates how to:

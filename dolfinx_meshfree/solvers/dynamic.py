@@ -562,7 +562,9 @@ def _norms(v_free: Array, is_u: npt.NDArray[np.bool_]) -> Array:
     return np.array([np.linalg.norm(v_free[is_u]), np.linalg.norm(v_free[~is_u])])
 
 
-def _step(s: Setup, state: State, dt: float, scales: _Scales) -> tuple[State, int, list[tuple[float, float]]]:
+def _step(
+    s: Setup, state: State, dt: float, scales: _Scales
+) -> tuple[State, int, list[tuple[float, float]]]:
     """One Newton-Newmark step from ``state``; raises _NoConvergence on failure."""
     o = s.options
     t = state.t + dt

@@ -142,8 +142,8 @@ def up_forms(
         + (J - 1.0 + params.n0) * params.beta_w * pdot * q
         + ufl.inner(J * K * (Ci * ufl.grad(p) - params.rho_w * Fi * g), ufl.grad(q))
     ) * dx
-    i, j, k, l = ufl.indices(4)
-    A_du = ufl.as_tensor(A[i, j, k, l] * ufl.grad(du)[k, l], (i, j))
+    i, j, k, m = ufl.indices(4)
+    A_du = ufl.as_tensor(A[i, j, k, m] * ufl.grad(du)[k, m], (i, j))
     tangent = {
         "uu": ufl.derivative(Ru, u, du) + ufl.inner(A_du, ufl.grad(w)) * dx,
         "up": ufl.derivative(Ru, p, dp),
