@@ -1,0 +1,56 @@
+"""Initial state from an existing stress, and tension handling."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.materials.hujeux import hujeux_data_path, hujeux_radii, load_hujeux_params
+
+
+def test_initial_state_from_k0_stress():
+    law = load_hujeux_params(hujeux_data_path("hostun"))
+    sig0 = np.array([np.diag([-50e3, -50e3, -100e3]), -80e3 * np.eye(3)])
+    R = hujeux_radii(law.initial_state(sig0))
+    sphi = np.sin(np.radians(law.phi))
+    pk, qk = 75e3, 25e3  # planes yz and zx of the K0 point
+    F = 1 - law.b * np.log(pk / 1e6)
+    assert np.allclose(R["r"][0, :2], qk / (sphi * pk * F))  # on its surface: r = rho
+    assert np.isclose(R["r"][0, 2], law.rd_ela)  # plane xy: isotropic -> r_el
+    assert np.isclose(R["r"][0, 3], (200e3 / 3) / (law.d * 1e6))
+    assert np.allclose(R["r"][1, :3], law.rd_ela) and np.isclose(R["r"][1, 3], 80e3 / 2.5e6)
+    assert np.all(R["rc"][:, :3] == law.rd_cyc) and np.all(R["rc"][:, 3] == law.ri_cyc)
+    assert np.all(R["eps_v_p"] == 0) and np.all(R["mode"] == 0)
+    # the first loading step continues on the surface (plastic at once)
+    d_eps = np.zeros((2, 3, 3))
+    d_eps[:, 2, 2] = -1e-5
+    _, _, st = law.update(sig0, law.initial_state(sig0), d_eps)
+    assert st["hujeux"][0, 27] == 1.0  # mechanism 1 active
+
+
+def test_initial_state_over_consolidation_limit():
+    law = load_hujeux_params(hujeux_data_path("hostun"))
+    sig0 = -3e6 * np.eye(3)[None]  # |p| > d |pco| = 2.5 MPa
+    with pytest.raises(InputError, match="init_pc='harden'"):
+        law.initial_state(sig0)
+    R = hujeux_radii(replace(law, init_pc="harden").initial_state(sig0))
+    pc = law.pco * np.exp(-law.beta * R["eps_v_p"][0])
+    assert np.isclose(R["r"][0, 3], 1.0) and np.isclose(law.d * abs(pc), 3e6)
+    with pytest.raises(InputError, match="not in compression"):
+        law.initial_state(np.zeros((1, 3, 3)))
+
+
+def test_tension_keeps_planes_compressive():
+    law = load_hujeux_params(hujeux_data_path("hostun"))
+    sig = -20e3 * np.eye(3)[None]
+    st = law.initial_state(sig)
+    d_eps = np.zeros((1, 3, 3))
+    d_eps[0, 0, 0] = 1e-3  # strong extension in x
+    for _ in range(20):
+        sig, D, st = law.update(sig, st, d_eps)
+        assert np.all(np.isfinite(sig)) and np.all(np.isfinite(D))
+    for k in range(3):  # capped at -1e-6 |p_ref| before the drift correction; stays < 0
+        i, j = (k + 1) % 3, (k + 2) % 3
+        assert 0.5 * (sig[0, i, i] + sig[0, j, j]) < 0.0
+    assert st["hujeux"][0, 51] > 0  # the cap (or the cut-off) acted
