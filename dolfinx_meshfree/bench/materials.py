@@ -3,7 +3,8 @@
 Measures point-updates per CPU-second on one core (best of ``--repeat`` calls, process CPU
 time, so other jobs on shared cores distort it less), after a JIT warm-up call:
 
-* Hujeux (HOSTUN set, numba kernel, explicit sub-stepping, continuum tangent) on points
+* Hujeux (HOSTUN set, numba kernel, explicit sub-stepping; continuum tangent, and again with
+  the elastic tangent) on points
   pre-loaded into a plastic anisotropic state, with random strain increments of size
   ``--increment`` (the mean number of sub-steps per update is reported);
 * Drucker-Prager (vectorised numpy closed-form return) on the same number of points.
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +65,8 @@ def main(argv: list[str]) -> int:
         out["h"] = law.update(sig, state, d_eps)
 
     t_h = _time(run_h, args.repeat)
+    law_el = replace(law, tangent="elastic")
+    t_el = _time(lambda: law_el.update(sig, state, d_eps), args.repeat)
     st = hujeux_radii(out["h"][2])
     act = out["h"][2]["hujeux"][:, 27:31].sum(axis=1)
 
@@ -77,6 +81,7 @@ def main(argv: list[str]) -> int:
         "points": nq,
         "increment": args.increment,
         "hujeux_updates_per_s": nq / t_h,
+        "hujeux_updates_per_s_elastic_tangent": nq / t_el,
         "hujeux_mean_substeps": float(st["nsub"].mean()),
         "hujeux_substep_updates_per_s": float(st["nsub"].sum()) / t_h,
         "hujeux_mean_active_mechanisms": float(act.mean()),
