@@ -433,6 +433,7 @@ class Evaluation:
     R: Array
     K: sp.csr_array | None
     stress: Any
+    grad_u: Array  # (nq, d, d) at the iterate
 
 
 def evaluate(
@@ -455,7 +456,9 @@ def evaluate(
         c_damp = co.storage
     else:
         V, A, c_damp = np.zeros_like(U), np.zeros_like(U), 0.0
-    _, gu = s.opu.interpolate(U)
+    # one interpolation for u, v and a: values (nq, 3d), gradients (nq, 3d, d)
+    vals_u, grads_u = s.opu.interpolate(np.concatenate([U, V, A], axis=1))
+    gu, gv = grads_u[:, :d], grads_u[:, d : 2 * d]
     st = update_stress(state.grad_u, gu, state.sigma, state.law_state, m.law, o.rate)
     params_m = m.params
     if o.base_acceleration is not None:
@@ -464,9 +467,9 @@ def evaluate(
     p_q = gp_q = pd_q = None
     if s.coupled:
         Pd = gn11_correct(P, predictor["Pt"], state.Pd, dt, o.scheme) if predictor else state.Pd
-        p_q, gp_q = s.opp.interpolate(P)
-        pd_q, _ = s.opp.interpolate(Pd)
-    accel = s.opu.interpolate(A)[0] if o.mode == "dynamic" else None
+        vals_p, grads_p = s.opp.interpolate(np.stack([P, Pd], axis=1))
+        p_q, gp_q, pd_q = vals_p[:, 0], grads_p[:, 0], vals_p[:, 1]
+    accel = vals_u[:, 2 * d :] if o.mode == "dynamic" else None
     mom = momentum_forms(
         st, params_m, p=p_q, accel=accel, c_mass=co.mass, finite=o.finite
     )
@@ -481,7 +484,6 @@ def evaluate(
         Ru -= _nitsche_rhs(s.nitsche_u, t, d)
     R = Ru
     if s.coupled:
-        _, gv = s.opu.interpolate(V)
         c_store = co.storage if o.mode != "static" else 0.0
         mass = mass_forms(
             gu, gv, p_q, pd_q, gp_q, m.params, c_damping=c_damp, c_storage=c_store,
@@ -515,7 +517,7 @@ def evaluate(
             K = sp.csr_array(sp.block_array([[Kuu, Kup], [Kpu, Kpp]], format="csr"))
         else:
             K = sp.csr_array(Kuu)
-    return Evaluation(R, K, st)
+    return Evaluation(R, K, st, gu)
 
 
 class _Factor:
@@ -643,8 +645,7 @@ def _step(
     else:
         V, A = state.V, state.A
     Pd = gn11_correct(P, Pt, state.Pd, dt, o.scheme) if s.coupled else state.Pd
-    _, gu = s.opu.interpolate(U)
-    new = State(t, U, V, A, P, Pd, ev.stress.sigma, ev.stress.state, gu)
+    new = State(t, U, V, A, P, Pd, ev.stress.sigma, ev.stress.state, ev.grad_u)
     return new, it, history
 
 
