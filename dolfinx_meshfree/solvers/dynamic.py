@@ -335,7 +335,7 @@ def setup(model: Model, options: Options) -> Setup:
         else:
             fq = facet_quadrature(mesh, model.tm.facets(bc.group), qf)
             fop = model.u_space.operators(fq)
-            D = model.law.C[:d, :d, :d, :d]
+            D = _elastic_tensor(model, quad.size)[:d, :d, :d, :d]
             E_scale = float(np.max(np.abs(D)))
             beta_n = options.nitsche_alpha * E_scale / h
             a, _ = _nitsche_terms(
@@ -364,7 +364,7 @@ def setup(model: Model, options: Options) -> Setup:
             )
     stab = None
     if options.stabilization == "projection" and opp is not None:
-        mu = float(model.law.C[0, 1, 0, 1])
+        mu = float(_elastic_tensor(model, quad.size)[0, 1, 0, 1])
         stab = sp.csr_array(options.stab_factor / (2.0 * mu) * _cell_projection(opp, quad))
     timings["assembly_setup"] = time.perf_counter() - t0
     return Setup(
@@ -372,6 +372,19 @@ def setup(model: Model, options: Options) -> Setup:
         strong_u, strong_p, facet_tr, facet_fx, stab, opu.n * d,
         0 if opp is None else opp.n, timings,
     )
+
+
+def _elastic_tensor(model: Model, nq: int) -> Array:
+    """The law's elastic tensor C (3, 3, 3, 3): ``law.C`` or the mean initial tangent.
+
+    Used only for scales (Nitsche parameter and flux, stabilisation tau), not in the physics.
+    """
+    C = getattr(model.law, "C", None)
+    if C is not None:
+        return np.asarray(C)
+    sigma0 = _sigma0(model, nq)
+    _, T, _ = model.law.update(sigma0, model.law.initial_state(sigma0), np.zeros((nq, 3, 3)))
+    return np.asarray(T).mean(axis=0)
 
 
 def _sigma0(model: Model, nq: int) -> Array:
