@@ -122,7 +122,7 @@ def ddot32(A, ia, B):
 
 @jit
 def trace3(A, ia):
-    """tr A[ia] for a stacked (n, 3, 3) array."""
+    """Tr A[ia] for a stacked (n, 3, 3) array."""
     return A[ia, 0, 0] + A[ia, 1, 1] + A[ia, 2, 2]
 
 
@@ -457,8 +457,17 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
     """
     Nm, PSI, CPSI, Nm2, PSI2 = WT[0:4], WT[4:8], WT[8:12], WT[12:13], WT[13:14]
     dse, dsig, sig0 = WT[14], WT[15], WT[13]  # PSI2 slot is free again after use below
-    f, dfde, H, drdl, scale, rhs, x, dl, ftr = WV[0], WV[1], WV[2], WV[3], WV[4], WV[5], WV[6], \
-        WV[7], WV[8]
+    f, dfde, H, drdl, scale, rhs, x, dl, ftr = (
+        WV[0],
+        WV[1],
+        WV[2],
+        WV[3],
+        WV[4],
+        WV[5],
+        WV[6],
+        WV[7],
+        WV[8],
+    )
     ok, cand = WB[0], WB[1]
     idx = WI
     beta = P[BETA]
@@ -621,9 +630,8 @@ def tangent(P, sig, st, mode, D, WT, WV, WB, WI, A, fresh):
         for j in range(3):
             for k in range(3):
                 for m in range(3):
-                    D[i, j, k, m] = (
-                        (K - 2.0 * G / 3.0) * (i == j) * (k == m)
-                        + G * ((i == k) * (j == m) + (i == m) * (j == k))
+                    D[i, j, k, m] = (K - 2.0 * G / 3.0) * (i == j) * (k == m) + G * (
+                        (i == k) * (j == m) + (i == m) * (j == k)
                     )
     if mode == 0:
         return

@@ -384,7 +384,8 @@ def isotropic_cycle(law, prm: IsotropicCycle) -> dict[str, Array]:
     _check_positive(steps=prm.steps)
     if len(prm.p_path) < 2 or min(prm.p_path) <= 0:
         raise InputError(f"--set p_path={prm.p_path}: give >= 2 positive pressures [Pa].")
-    levels = [np.linspace(a, c, prm.steps + 1)[1:] for a, c in zip(prm.p_path, prm.p_path[1:], strict=False)]
+    pairs = zip(prm.p_path[:-1], prm.p_path[1:], strict=True)
+    levels = [np.linspace(a, c, prm.steps + 1)[1:] for a, c in pairs]
     p = np.concatenate([[prm.p_path[0]], *levels])
     t = np.arange(len(p), dtype=float) / prm.steps
     A = np.zeros((6, 3))

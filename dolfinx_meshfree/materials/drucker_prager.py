@@ -192,9 +192,9 @@ class DruckerPrager:
 
         d_sig = sigma - sigma_n
         tr_sig = np.trace(d_sig, axis1=1, axis2=2)
-        d_eps_e = (d_sig - tr_sig[:, None, None] * _I2 / 3.0) / (2.0 * G) + (
-            tr_sig / (9.0 * K)
-        )[:, None, None] * _I2
+        d_eps_e = (d_sig - tr_sig[:, None, None] * _I2 / 3.0) / (2.0 * G) + (tr_sig / (9.0 * K))[
+            :, None, None
+        ] * _I2
         d_eps_p = np.where(plastic[:, None, None], d_eps - d_eps_e, 0.0)
         gamma_inc = np.where(apex, np.sqrt(2.0 * np.einsum("qij,qij->q", d_eps_p, d_eps_p)), dgamma)
         new_state = {"eps_p": state_n["eps_p"] + d_eps_p, "gamma": state_n["gamma"] + gamma_inc}

@@ -162,8 +162,9 @@ class Hujeux:
         P = np.zeros(_K.NP)
         P[_K.K_], P[_K.G_], P[_K.N_], P[_K.BETA] = self.k, self.g, self.n, self.beta
         P[_K.D_], P[_K.B_] = self.d, self.b
-        P[_K.SPHI], P[_K.SPSI] = math.sin(math.radians(self.phi)), math.sin(
-            math.radians(self.angdil)
+        P[_K.SPHI], P[_K.SPSI] = (
+            math.sin(math.radians(self.phi)),
+            math.sin(math.radians(self.angdil)),
         )
         P[_K.PCO], P[_K.PREF] = self.pco, self.pref
         P[_K.AMON], P[_K.ACYC], P[_K.CMON] = self.amon, self.acyc, self.cmon
@@ -256,8 +257,10 @@ class Hujeux:
 
 
 def hujeux_radii(state: dict[str, Array]) -> dict[str, Array]:
-    """Named views of the packed state: r (nq, 4) monotonic r1..r4, rc (nq, 4) cyclic
-    r1c..r4c, eps_v_p (nq,), mode (nq, 4) (1 = cyclic), nsub (nq,), drift (nq,).
+    """Named views of the packed Hujeux state.
+
+    Returns r (nq, 4) monotonic r1..r4, rc (nq, 4) cyclic r1c..r4c, eps_v_p (nq,), mode
+    (nq, 4) (1 = cyclic), nsub (nq,) sub-steps used, drift (nq,) max relative yield drift.
     """
     st = state["hujeux"]
     return {

@@ -75,7 +75,10 @@ def test_biaxial_plane_strain_t4(tmp_path):
 DP_TOML = "E = 30e6\nnu = 0.3\nphi = 33.0\nc = 1e3\n"
 
 
-@pytest.mark.parametrize("law, toml", [("drucker-prager", DP_TOML), ("hooke", "E = 30e6\nnu = 0.3\n")])
+HOOKE_TOML = "E = 30e6\nnu = 0.3\n"
+
+
+@pytest.mark.parametrize("law, toml", [("drucker-prager", DP_TOML), ("hooke", HOOKE_TOML)])
 def test_other_laws(tmp_path, law, toml):
     f = tmp_path / "p.toml"
     f.write_text(toml)
