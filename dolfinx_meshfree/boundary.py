@@ -25,10 +25,11 @@ region Ntilde_I = N_I, so essential data are imposed strongly at the FE nodes.
 Gamma_F, thesis remark L2092-2114); meshfree functions are then evaluated only where R > 0,
 with ``auto_enlarge`` on (points near Gamma_F may otherwise see too few meshfree nodes).
 
-**Lagrange multipliers** [BEL 95]: lambda is piecewise constant on the Dirichlet facets
-(one value per facet and constrained component), so lambda = -sigma n may jump at corners
-(a continuous P1 lambda fails the patch test there, and P1 per side over-constrains the
-trace: singular saddle point); the saddle-point system is
+**Lagrange multipliers** [BEL 95]: for meshfree spaces lambda is piecewise constant on the
+Dirichlet facets (one value per facet and constrained component), so lambda = -sigma n may
+jump at corners (a continuous P1 lambda fails the patch test there); for P1 / Q1 spaces
+lambda is continuous on the boundary vertices (P0 would be unstable: the trace of P1 on an
+even boundary loop has an alternating mode that no facet mean sees); the saddle-point system is
 [[K, G^T], [G, 0]] [d; lambda] = [f; q], G = int_Gamma_u N_K phi_I, q = int_Gamma_u N_K g.
 """
 
@@ -203,9 +204,32 @@ def lagrange_system(
     Returns:
         (A, rhs, n_multipliers); the unknowns are [coefficients (N c); multipliers].
     """
-    mesh = tm.mesh
+    from dolfinx_meshfree.spaces import FESpace
+
     blocks, rhs = [], []
-    for bc in dirichlet:
+    if isinstance(space, FESpace) and space.degree == 1:
+        # P1 / Q1: continuous multipliers on the boundary vertices (P0 per facet would leave the
+        # alternating mode of an even boundary loop in the null space of G; the trace is fully
+        # constrained, so lambda's corner jump does not matter)
+        lam, _ = vertex_space(tm.mesh)
+        G = sp.csr_array((lam.n * c, space.n * c))
+        q = np.zeros(lam.n * c)
+        for bc in dirichlet:
+            fq = boundary_rule(tm.facets(bc.group))
+            fop, lop = space.operators(fq), lam.operators(fq)
+            a = np.zeros((fq.size, c, 1 + fop.gdim, c, 1 + fop.gdim))
+            f = np.zeros((fq.size, c, 1 + fop.gdim))
+            g = bc.value(fq.x)
+            for i in bc.components:
+                a[:, i, 0, i, 0] = 1.0
+                f[:, i, 0] = g[:, i]
+            G = G + assemble_matrix(lop, fop, a)
+            q += assemble_vector(lop, f)
+        G = sp.csr_array(G)
+        rowsum = np.abs(G).sum(axis=1)  # hats of off-facet vertices are ~1e-17 on the facet
+        keep = np.flatnonzero(rowsum > 1e-10 * rowsum.max())
+        blocks, rhs = [sp.csr_array(G[keep])], [q[keep]]
+    for bc in dirichlet if not blocks else ():
         fq = boundary_rule(tm.facets(bc.group))
         nf = len(tm.facets(bc.group))
         nr = fq.size // max(nf, 1)

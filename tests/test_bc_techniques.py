@@ -21,11 +21,12 @@ def test_fem_patch_every_technique(technique, layout):
     assert max(e.values()) < 1e-10
 
 
+@pytest.mark.parametrize("layout", ["regular", "irregular"])
 @pytest.mark.parametrize("technique", ["nitsche", "lagrange", "fe-line", "fe-row"])
 @pytest.mark.parametrize("method", ["efgm", "rkpm"])
-def test_meshfree_patch_consistent_techniques_with_vci(technique, method):
+def test_meshfree_patch_consistent_techniques_with_vci(technique, method, layout):
     """With VCI the only remaining error would come from the BC technique: none is left."""
-    e = errors("patch36", method, layout="irregular", dirichlet=technique, integration="vci")
+    e = errors("patch36", method, layout=layout, dirichlet=technique, integration="vci")
     assert max(e.values()) < 1e-8
 
 

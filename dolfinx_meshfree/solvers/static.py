@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import scipy.sparse as sp
 
 from dolfinx_meshfree._host import dolfinx
 from dolfinx_meshfree.assembly import (
@@ -116,6 +117,23 @@ def _nitsche_terms(
         a[:, :, 1:, :, 0] -= np.einsum("qjil,j->qilj", Cn, Pr)
         f[:, :, 1:] -= np.einsum("qjil,j,qj->qil", Cn, Pr, g)
     return a, f
+
+
+def _solve_saddle(A: Any, b: Array) -> Array:
+    """Sparse LU with partial pivoting (SuperLU via scipy) of a saddle-point system.
+
+    PETSc/MUMPS as configured in linear.solve (null-pivot detection) flags false null pivots in
+    the zero block on some layouts (regular patch36 with meshfree spaces), MUMPS without it
+    stops as singular, and SuperLU_dist's static pivoting is inaccurate; scipy's SuperLU with
+    partial pivoting solves them to round-off. Serial only (like the rest of this module).
+    """
+    import scipy.sparse.linalg as sla
+
+    x = sla.spsolve(sp.csc_array(A), b)
+    if not np.all(np.isfinite(x)):
+        raise RuntimeError("Lagrange-multiplier system is singular: too many multipliers for "
+                           "the boundary trace of the space (inf-sup); use dirichlet=nitsche")
+    return x
 
 
 def solve_elasticity(
@@ -253,7 +271,7 @@ def solve_linear(
         K, b = apply_dirichlet(K, b, dofs, np.concatenate(strong_vals)[idx])
     timings["assembly"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    x = solve(K, b)
+    x = _solve_saddle(K, b) if technique == "lagrange" else solve(K, b)
     timings["solve"] = time.perf_counter() - t0
     x = x[: space.n * c]
     return ElasticSolution(x.reshape(-1, c), space, op, timings)
