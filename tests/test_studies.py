@@ -10,7 +10,6 @@ from pathlib import Path
 import pytest
 
 from dolfinx_meshfree.cli import main
-from dolfinx_meshfree.studies import convergence
 from dolfinx_meshfree.studies.stability import zero_energy_modes
 
 VALIDATE = Path(__file__).resolve().parents[1] / "out_validate"
@@ -76,7 +75,9 @@ def test_plate_hole_quadratic_raises_energy_rate():
     quad.update(_rates(VALIDATE / "convergence-quadratic-mf", "efgm", "1.0,0.5,0.25",
                        "basis_order=2", "support=3.0"))
     assert quad["fem-p2"][1] >= lin["fem-p1"][1] + 0.8
-    assert quad["efgm"][1] >= lin["efgm"][1] + 0.7
+    # linear EFGM is pre-asymptotically superconvergent in energy here (1.8 over 1 -> 0.25,
+    # step rates 2.0, 1.6, then 1.1 at 0.125): the quadratic basis gives 2.5
+    assert quad["efgm"][1] >= 2.3 and quad["efgm"][1] >= lin["efgm"][1] + 0.5
     # the polygonal hole (affine geometry) caps the L2 rate near 2 for every method
     assert quad["fem-p2"][0] >= 1.8 and quad["efgm"][0] >= 1.8
 
