@@ -158,6 +158,19 @@ def _fill_basis(y, q, e, P):  # noqa: ANN001, ANN202
 
 
 @numba.njit(cache=True)
+def _jacobi_scale(P, w, q, sc):  # noqa: ANN001, ANN202
+    """Rescale the basis columns, P[:, i] *= sc[i] = diag(M)_i^(-1/2) (see mls.jacobi_basis)."""
+    m, k = P.shape
+    for i in range(k):
+        diag = 0.0
+        for a in range(m):
+            diag += w[q, a] * P[a, i] * P[a, i]
+        sc[i] = 1.0 / np.sqrt(diag) if diag > 0.0 else 1.0
+        for a in range(m):
+            P[a, i] *= sc[i]
+
+
+@numba.njit(cache=True)
 def _moments(P, w, dw, q, M, dM):  # noqa: ANN001, ANN202
     m, k = P.shape[0], P.shape[1]
     d = dw.shape[2]
@@ -190,17 +203,19 @@ def _efgm(y, e, w, dw, p0, dp0, phi, dphi, cond):  # noqa: ANN001, ANN202
     V = np.empty(k)
     Vd = np.empty((d, k))
     r = np.empty(k)
+    sc = np.empty(k)
     for q in range(nb):
         _fill_basis(y, q, e, P)
+        _jacobi_scale(P, w, q, sc)
         _moments(P, w, dw, q, M, dM)
         cond[q] = _scaled_inverse(M, Minv)
         for i in range(k):
             V[i] = 0.0
             for j in range(k):
-                V[i] += Minv[i, j] * p0[j]
+                V[i] += Minv[i, j] * sc[j] * p0[j]
         for l in range(d):  # (1.61): M V_l = p_l - M_l V  # noqa: E741
             for i in range(k):
-                r[i] = dp0[i, l]
+                r[i] = sc[i] * dp0[i, l]
                 for j in range(k):
                     r[i] -= dM[l, i, j] * V[j]
             for i in range(k):
@@ -231,20 +246,23 @@ def _rk(y, e, w, dw, D, scale, phi, dphi, cond):  # noqa: ANN001, ANN202
     b = np.empty(k)
     g = np.empty((d, k))
     r = np.empty(k)
+    sc = np.empty(k)
     for q in range(nb):
         _fill_basis(y, q, e, P)
+        _jacobi_scale(P, w, q, sc)  # p^ = S p, so d p^/dx = (S D S^-1 / scale) p^
         _moments(P, w, dw, q, M, dM)
         inv_s = 1.0 / scale[q]
-        for l in range(d):  # M_{,l} += (D_l M + M D_l^T) / scale  # noqa: E741
+        for l in range(d):  # M_{,l} += (D^_l M + M D^_l^T) / scale  # noqa: E741
             for i in range(k):
                 for j in range(k):
                     acc = 0.0
                     for t in range(k):
-                        acc += D[l, i, t] * M[t, j] + M[i, t] * D[l, j, t]
+                        acc += sc[i] * D[l, i, t] / sc[t] * M[t, j]
+                        acc += M[i, t] * sc[j] * D[l, j, t] / sc[t]
                     dM[l, i, j] += acc * inv_s
         cond[q] = _scaled_inverse(M, Minv)
         for i in range(k):
-            b[i] = Minv[i, 0]  # b = M^-1 p(0), p(0) = e_1
+            b[i] = Minv[i, 0] * sc[0]  # b = M^-1 p^(0), p^(0) = s_0 e_1
         for l in range(d):  # noqa: E741 - g_l = D_l^T b / scale + b_{,l}
             for i in range(k):
                 r[i] = 0.0
@@ -253,7 +271,7 @@ def _rk(y, e, w, dw, D, scale, phi, dphi, cond):  # noqa: ANN001, ANN202
             for i in range(k):
                 acc = 0.0
                 for j in range(k):
-                    acc += Minv[i, j] * r[j] + D[l, j, i] * b[j] * inv_s
+                    acc += Minv[i, j] * r[j] + sc[j] * D[l, j, i] / sc[i] * b[j] * inv_s
                 g[l, i] = acc
         for a in range(m):  # (1.100)-(1.102)
             C = 0.0

@@ -45,6 +45,7 @@ __all__ = [
     "dem",
     "efgm",
     "exponents",
+    "jacobi_basis",
     "laouar_weights",
     "linear_closed_form",
     "modified_weights",
@@ -122,6 +123,27 @@ def basis(y: Array, order: int) -> tuple[Array, Array]:
     return p, dp
 
 
+def jacobi_basis(P: Array, M: Array, dM: Array) -> tuple[Array, Array, Array, Array]:
+    """Rescale the basis per point, p^ = S p with S = diag(M)^(-1/2) held fixed in x.
+
+    A constant (in x) rescaling of a complete basis leaves the shape functions and their
+    derivatives unchanged; it makes M^ = S M S unit-diagonal, so the derivative products
+    (M^-1 M_{,i} M^-1 ...) no longer cancel large numbers (near-singular weights, e.g. (1.44)
+    close to a node, otherwise lose ~ eps * cond digits).
+
+    Returns:
+        s (nb, k), P^ (nb, m, k), M^ (nb, k, k), M^_{,i} (nb, d, k, k).
+    """
+    diag = np.einsum("qii->qi", M)
+    s = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))
+    return (
+        s,
+        P * s[:, None, :],
+        s[:, :, None] * M * s[:, None, :],
+        s[:, None, :, None] * dM * s[:, None, None, :],
+    )
+
+
 def solve_moments(M: Array) -> tuple[Array, Array]:
     """Batched inverse of moment matrices with Jacobi scaling, and the condition estimate.
 
@@ -192,8 +214,18 @@ def modified_weights(w: Array, dw: Array, w0: float) -> tuple[Array, Array]:
     da = dwn / (g * g)[..., None]
     S = a.sum(axis=1)
     dS = da.sum(axis=1)
+    # d(a_I / S) = (da_I sum_{K!=I} a_K - a_I sum_{K!=I} da_K) / S^2, with the leave-one-out
+    # sums of the dominant slot (the node x is close to) summed directly: S - a_J and
+    # dS - da_J would cancel catastrophically near x_J (error ~ eps / r^2).
+    dom = np.arange(a.shape[1])[None, :] == np.argmax(a, axis=1)[:, None]
+    rest_a = np.where(dom, np.where(dom, 0.0, a).sum(axis=1)[:, None], S[:, None] - a)
+    rest_da = np.where(
+        dom[..., None],
+        np.where(dom[..., None], 0.0, da).sum(axis=1)[:, None, :],
+        dS[:, None, :] - da,
+    )
     wt = a / S[:, None]
-    dwt = da / S[:, None, None] - a[..., None] * (dS / (S * S)[:, None])[:, None, :]
+    dwt = (da * rest_a[..., None] - a[..., None] * rest_da) / (S * S)[:, None, None]
     return wt, dwt
 
 
@@ -342,21 +374,23 @@ def efgm(
         exps = exponents(settings.basis_order, d)
         return _jit.efgm_core(y, exps, w, dw, p0[0], dp0[0])
     P, M, dM, p0, dp0 = moment_terms(points, nodes, nbr, w, dw, settings.basis_order)
+    s, P, M, dM = jacobi_basis(P, M, dM)
+    p0, dp0 = s * p0, s[..., None] * dp0  # (nb, k), (nb, k, d)
     Minv, cond = solve_moments(M)
     b = w[..., None] * P  # (nb, m, k)
-    V = Minv @ p0  # (nb, k)
+    V = np.matmul(Minv, p0[..., None])[..., 0]  # (nb, k)
     PV = np.matmul(P, V[..., None])  # (nb, m, 1) = p(x_I)^T V
     phi = w * PV[..., 0]
     if settings.derivatives == "fast":
-        rhs = dp0.T[None] - np.matmul(dM, V[:, None, :, None])[..., 0]  # (1.61): (nb, d, k)
+        rhs = dp0.transpose(0, 2, 1) - np.matmul(dM, V[:, None, :, None])[..., 0]  # (1.61)
         Vd = np.matmul(rhs, Minv.transpose(0, 2, 1))  # rows: M^-1 rhs_i
         dphi = np.matmul(b, Vd.transpose(0, 2, 1)) + dw * PV  # (1.62)
     else:
         dMinv = -np.einsum("qij,qdjk,qkl->qdil", Minv, dM, Minv)  # (1.56)
         dphi = (
-            np.einsum("id,qij,qmj->qmd", dp0, Minv, b)  # p_{,i}^T M^-1 b_I
-            + np.einsum("i,qdij,qmj->qmd", p0, dMinv, b)  # p^T (M^-1)_{,i} b_I
-            + dw * (P @ V[..., None])  # p^T M^-1 b_{I,i}, b_{I,i} = W_{I,i} p(x_I)
+            np.einsum("qid,qij,qmj->qmd", dp0, Minv, b)  # p_{,i}^T M^-1 b_I
+            + np.einsum("qi,qdij,qmj->qmd", p0, dMinv, b)  # p^T (M^-1)_{,i} b_I
+            + dw * PV  # p^T M^-1 b_{I,i}, b_{I,i} = W_{I,i} p(x_I)
         )  # (1.54)
     return phi, dphi, cond
 
@@ -370,11 +404,12 @@ def dem(
     they do satisfy sum_I phi_{I,i} p(x_I) = p_{,i}(x) exactly.
     """
     w, dw = weights(points, nodes, nbr, radii, settings)
-    P, M, _, p0, dp0 = moment_terms(points, nodes, nbr, w, dw, settings.basis_order)
+    P, M, dM, p0, dp0 = moment_terms(points, nodes, nbr, w, dw, settings.basis_order)
+    s, P, M, _ = jacobi_basis(P, M, dM)
     Minv, cond = solve_moments(M)
     b = w[..., None] * P
-    phi = np.einsum("qmi,qi->qm", b, Minv @ p0)
-    dphi = np.einsum("id,qij,qmj->qmd", dp0, Minv, b)
+    phi = np.einsum("qmi,qi->qm", b, np.matmul(Minv, (s * p0)[..., None])[..., 0])
+    dphi = np.einsum("qid,qij,qmj->qmd", s[..., None] * dp0, Minv, b)
     return phi, dphi, cond
 
 

@@ -22,7 +22,9 @@ import numpy.typing as npt
 from dolfinx_meshfree.meshfree.kernels import Kernel, window
 from dolfinx_meshfree.meshfree.mls import (
     basis,
+    efgm,
     exponents,
+    jacobi_basis,
     modified_weights,
     solve_moments,
     use_jit,
@@ -137,6 +139,12 @@ def _rk_shape(P: Array, D: Array, w: Array, dw: Array, b: Array, db: Array) -> t
 
 
 def _rkpm_general(points, nodes, nbr, radii, settings, scaled: bool):  # noqa: ANN001, ANN202
+    if settings.interpolating or settings.singular_weights != "none":
+        # Near a node the singular weights (1.43)/(1.44) make the moving-basis derivative
+        # (1.101)-(1.102) cancel large basis-motion and weight-change terms (we measured
+        # ~1e-7 relative errors at 1e-4 h from a node); the functions are identical to the
+        # fixed-centre MLS ones for a complete basis, which stay accurate there.
+        return efgm(points, nodes, nbr, radii, settings)
     w, dw = weights(points, nodes, nbr, radii, settings)
     z = np.where(nbr.mask[..., None], points[:, None, :] - nodes[nbr.safe_index], 0.0)
     scale: Array | float = 1.0
@@ -154,9 +162,11 @@ def _rkpm_general(points, nodes, nbr, radii, settings, scaled: bool):  # noqa: A
         s = np.broadcast_to(np.asarray(scale, float), (points.shape[0],))
         return _jit.rk_core(z, exps, w, dw, D0, s)
     P, D, M, dM = corrected_moments(z, w, dw, settings.basis_order, scale)
+    s, P, M, dM = jacobi_basis(P, M, dM)
+    D = s[:, None, :, None] * D / s[:, None, None, :]  # d p^/dx = S D S^-1 p^
     Minv, cond = solve_moments(M)
     p0 = basis(np.zeros((1, points.shape[1])), settings.basis_order)[0][0]
-    b, db = derivative_coefficients(Minv, dM, p0)
+    b, db = derivative_coefficients(Minv, dM, s * p0)
     phi, dphi = _rk_shape(P, D, w, dw, b, db)
     return phi, dphi, cond
 
@@ -167,7 +177,9 @@ def rkpm(
     """RKPM: phi_I = p^T(x - x_I) M^-1(x) p(0) W_I(x), thesis (1.97)-(1.102).
 
     Derivatives by (1.101)-(1.102) with b_{,j} = -M^-1 M_{,j} b, i.e. the first-order block
-    system (1.84) of the derivative reproducing conditions (1.83).
+    system (1.84) of the derivative reproducing conditions (1.83).  With singular weights
+    (``interpolating`` or Laouar) the identical functions are evaluated in the fixed-centre
+    MLS form instead, which keeps full accuracy next to the nodes.
     """
     return _rkpm_general(points, nodes, nbr, radii, settings, scaled=False)
 
@@ -288,10 +300,12 @@ def rki(
         N, dN = modified_weights(w, dw, w0)
     z = np.where(nbr.mask[..., None], points[:, None, :] - nodes[nbr.safe_index], 0.0)
     P, D, M, dM = corrected_moments(z, w, dw, settings.basis_order)
+    s, P, M, dM = jacobi_basis(P, M, dM)
+    D = s[:, None, :, None] * D / s[:, None, None, :]
     Minv, cond = solve_moments(M)
-    p0 = basis(np.zeros((1, d)), settings.basis_order)[0][0]
+    p0 = s * basis(np.zeros((1, d)), settings.basis_order)[0][0]
     PN = np.einsum("qmi,qm->qi", P, N)
-    g = p0[None] - PN
+    g = p0 - PN
     dg = -np.matmul(D, PN[:, None, :, None])[..., 0] - np.einsum("qmi,qmd->qdi", P, dN)
     c, dc = derivative_coefficients(Minv, dM, g, dg)
     enr, denr = _rk_shape(P, D, w, dw, c, dc)
