@@ -46,7 +46,8 @@ Array = npt.NDArray[np.float64]
 def bimaterial_bar_builder(gmsh, length: float, height: float, split: float, nx: int, ny: int,
                            cell: str = "triangle") -> None:
     """[0, L] x [0, H] split at x = ``split``: groups zone1, zone2 (2D), left, right, bottom,
-    top, interface (1D); structured, nx cells along x in total."""
+    top, interface (1D); structured, nx cells along x in total.
+    """
     geo = gmsh.model.geo
     pts = [geo.addPoint(*xy, 0.0) for xy in
            [(0, 0), (split, 0), (length, 0), (length, height), (split, height), (0, height)]]

@@ -77,10 +77,9 @@ def test_single_space_smears_the_kink(bar):
         a = np.zeros((q.size, 2, 3, 2, 3))
         a[:, :, 1:, :, 1:] = isotropic_tensor(*lame_parameters(E, 0.0))[:2, :2, :2, :2]
         K = K + assemble_matrix(op, op, a)
-    from dolfinx_meshfree.assembly import apply_dirichlet
-    from dolfinx_meshfree.solvers.linear import solve
+    from dolfinx_meshfree.assembly import apply_dirichlet, assemble_vector
     from dolfinx_meshfree.quadrature import facet_quadrature
-    from dolfinx_meshfree.assembly import assemble_vector
+    from dolfinx_meshfree.solvers.linear import solve
 
     fq = facet_quadrature(bar.mesh, bar.facets("right"), 5)
     f = np.zeros((fq.size, 2, 3))

@@ -63,7 +63,8 @@ Integration = Literal["auto", "gauss", "grid", "nodal", "stress-points", "scni",
 
 def solver_options(p, method: str, auto_integration: str = "gauss") -> dict:
     """Solver keywords of the issue-4 keys; ``integration=auto`` -> ``auto_integration``
-    for meshfree methods, ``gauss`` for FE."""
+    for meshfree methods, ``gauss`` for FE.
+    """
     from dolfinx_meshfree.spaces import FE_METHODS
 
     integration = p.integration
@@ -93,7 +94,7 @@ def exact_scalar(x):
 
 
 def exact_displacement(x, p):
-    """u = (x, y) (elasticity) or 1 + x + 2 y (Poisson)."""
+    """Exact field: (x, y) (elasticity) or 1 + x + 2 y (Poisson)."""
     if p.field == "poisson":
         return exact_scalar(x)
     return np.array(x[:, :2], dtype=float)

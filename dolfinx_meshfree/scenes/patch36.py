@@ -10,6 +10,8 @@ from dolfinx_meshfree.scenes._patch import (  # noqa: F401  (scene interface)
     MESHES,
     NU_PATCH,
     REQUIRED_GROUPS,
+    Dirichlet,
+    Integration,
     exact_displacement,
     exact_gradient,
     grid_nodes,
@@ -18,7 +20,6 @@ from dolfinx_meshfree.scenes._patch import (  # noqa: F401  (scene interface)
     problem,
     read_nodes,
 )
-from dolfinx_meshfree.scenes._patch import Dirichlet, Integration
 from dolfinx_meshfree.scenes._patch import solver_options as _solver_options
 
 NAME = "patch36"

@@ -12,12 +12,13 @@ from dolfinx_meshfree.scenes._patch import (  # noqa: F401  (scene interface)
     E_PATCH,
     NU_PATCH,
     REQUIRED_GROUPS,
+    Dirichlet,
+    Integration,
     exact_displacement,
     exact_gradient,
     mesh_from_nodes,
     problem,
 )
-from dolfinx_meshfree.scenes._patch import Dirichlet, Integration
 from dolfinx_meshfree.scenes._patch import solver_options as _solver_options
 
 NAME = "patch5"

@@ -10,7 +10,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from dolfinx_meshfree.studies._common import ERRORS, fit_rate, parse, plot_lines, run_case, write_csv
+from dolfinx_meshfree.studies._common import (
+    ERRORS,
+    fit_rate,
+    parse,
+    plot_lines,
+    run_case,
+    write_csv,
+)
 
 __all__ = ["main", "sweep"]
 

@@ -43,8 +43,7 @@ def _conditions(scene_name: str, method: str, overrides: dict[str, str]) -> dict
     from dolfinx_meshfree.meshfree import shape_functions
     from dolfinx_meshfree.quadrature import cell_quadrature
     from dolfinx_meshfree.scenes import load_scene, split_overrides
-    from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL
-    from dolfinx_meshfree.spaces import mesh_nodes
+    from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL, mesh_nodes
 
     scene = load_scene(scene_name)
     params, settings = split_overrides(scene, {k: str(v) for k, v in overrides.items()})
@@ -72,13 +71,13 @@ def zero_energy_modes(
     method: str, integration: str, overrides: dict[str, str] | None = None
 ) -> tuple[int, float]:
     """Spurious zero-energy modes of K (beyond 3 rigid modes) on the free 6 x 6 patch, and
-    the softest non-rigid mode: 4th smallest singular value / largest."""
+    the softest non-rigid mode: 4th smallest singular value / largest.
+    """
     from dolfinx_meshfree.assembly import assemble_matrix
     from dolfinx_meshfree.integration import integration_operators, sparsity_pattern
     from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
     from dolfinx_meshfree.scenes import load_scene, split_overrides
-    from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL
-    from dolfinx_meshfree.spaces import make_space
+    from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL, make_space
 
     scene = load_scene("patch36")
     over = dict(overrides or {})
