@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from dolfinx_meshfree.errors import InputError
 
-__all__ = ["column", "patch_from_nodes", "plate_hole", "rectangle"]
+__all__ = ["column", "footing", "patch_from_nodes", "plate_hole", "rectangle"]
 
 CELLS = ("triangle", "quadrilateral")
 
@@ -168,3 +168,56 @@ def patch_from_nodes(gmsh, nodes: npt.NDArray[np.float64]) -> None:
         curve = gmsh.model.addDiscreteEntity(1)
         gmsh.model.mesh.addElementsByType(curve, 1, [], tags[boundary[sel]].ravel())
         gmsh.model.addPhysicalGroup(1, [curve], name=name)
+
+
+def footing(
+    gmsh, width: float, depth: float, footing_width: float, mesh_size: float, cell: str
+) -> None:
+    """Soil mass [-W/2, W/2] x [0, D] under a centred strip footing of width B on its surface.
+
+    Four structured blocks split at x = -B/2, 0, B/2, fragmented so the mesh is conforming.
+    Physical groups: ``domain`` (2); ``bottom``, ``left``, ``right``, ``footing`` (|x| <= B/2 on
+    y = D), ``surface`` (the rest of y = D) (1); points ``A`` (0, D) and ``B`` (B/2, D) (0).
+    """
+    _check_cell(cell)
+    _check_size(mesh_size)
+    if not 0 < footing_width < width:
+        raise InputError(f"footing needs 0 < footing_width < width, got {footing_width}, {width}")
+    occ = gmsh.model.occ
+    xs = [-width / 2, -footing_width / 2, 0.0, footing_width / 2, width / 2]
+    blocks = [occ.addRectangle(x0, 0, 0, x1 - x0, depth) for x0, x1 in zip(xs[:-1], xs[1:], strict=True)]
+    occ.fragment([(2, b) for b in blocks[:1]], [(2, b) for b in blocks[1:]])
+    occ.synchronize()
+    surfaces = [t for _, t in gmsh.model.getEntities(2)]
+    named: dict[str, list[int]] = {k: [] for k in ("bottom", "left", "right", "footing", "surface")}
+    tol = 1e-9 * width
+    ny = max(1, round(depth / mesh_size))
+    for _, c in gmsh.model.getEntities(1):
+        xc, yc, _ = occ.getCenterOfMass(1, c)
+        xmin, _, _, xmax, _, _ = gmsh.model.getBoundingBox(1, c)
+        horizontal = abs(yc) < tol or abs(yc - depth) < tol
+        if horizontal:
+            length = abs(xmax - xmin)
+            gmsh.model.mesh.setTransfiniteCurve(c, max(1, round(length / mesh_size)) + 1)
+        else:
+            gmsh.model.mesh.setTransfiniteCurve(c, ny + 1)
+        if abs(yc) < tol:
+            named["bottom"].append(c)
+        elif abs(yc - depth) < tol:
+            named["footing" if abs(xc) < footing_width / 2 else "surface"].append(c)
+        elif abs(xc + width / 2) < tol:
+            named["left"].append(c)
+        elif abs(xc - width / 2) < tol:
+            named["right"].append(c)
+    for s in surfaces:
+        gmsh.model.mesh.setTransfiniteSurface(s)
+        if cell == "quadrilateral":
+            gmsh.model.mesh.setRecombine(2, s)
+    gmsh.model.addPhysicalGroup(2, surfaces, name="domain")
+    for name, cs in named.items():
+        gmsh.model.addPhysicalGroup(1, cs, name=name)
+    for name, x in (("A", 0.0), ("B", footing_width / 2)):
+        pts = [t for _, t in gmsh.model.getEntities(0)
+               if np.allclose(gmsh.model.getValue(0, t, []), [x, depth, 0.0])]
+        gmsh.model.addPhysicalGroup(0, pts, name=name)
+    gmsh.model.mesh.generate(2)

@@ -21,6 +21,7 @@ from dolfinx_meshfree.errors import InputError
 __all__ = ["SCENES", "load_scene", "run_scene", "split_overrides"]
 
 SCENES = {
+    "footing": "dolfinx_meshfree.scenes.footing",
     "cantilever": "dolfinx_meshfree.scenes.cantilever",
     "biaxial": "dolfinx_meshfree.scenes.biaxial",
     "column-consolidation": "dolfinx_meshfree.scenes.column_consolidation",
