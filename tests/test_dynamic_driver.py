@@ -12,6 +12,7 @@ from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.scenes import _column
 from dolfinx_meshfree.solvers.boundary import Absorbing, Displacement
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
+from dolfinx_meshfree.solvers.newmark import Newmark
 from dolfinx_meshfree.spaces import make_space
 
 H, E, NU, RHO, P = 10.0, 1e6, 0.4, 1820.0, 200.0
@@ -128,3 +129,29 @@ def test_step_halving_recovers():
     ref = simulate(model, replace(o, max_iterations=25), 0.2 * np.arange(1, n + 1) / n,
                    record=_top(space))
     assert np.isclose(r.records[-1], ref.records[-1], rtol=0.01)
+
+
+@pytest.mark.parametrize("method", ["fem-q1", "rkpm"])
+def test_inflow_through_the_base_reaches_the_darcy_steady_state(method):
+    """Inflow Phi at the base, drained top, no load: p(y) -> Phi (H - y) / K^ (Darcy)."""
+    from dolfinx_meshfree.scenes import column_consolidation as cons
+    from dolfinx_meshfree.solvers.boundary import Flux, Pressure
+
+    Hc, K, phi = 30.0, 1e-6, 1e-3
+    tm = build(builders.column, height=Hc, width=3.0, mesh_size=1.5, cell="quadrilateral")
+    su, spp = make_space(method, tm.mesh), make_space(method, tm.mesh)
+    model = Model(
+        tm, su, Hooke(30e6, 0.2),
+        BiotParameters(rho=2190.0, gravity=(0.0, 0.0), n0=0.3, beta_w=4.5e-10, mobility=K),
+        p_space=spp, displacements=_column.oedometric_supports(),
+        pressures=[Pressure("top", lambda x, t: np.zeros(len(x)))],
+        fluxes=[Flux("bottom", lambda x, n, t: np.full(len(x), phi))],
+    )
+    p = replace(cons.Parameters(), t_end=60.0, dt=2.0, dt_first=0.01, dt_growth=1.3)
+    o = Options(mode="quasi-static", scheme=Newmark(theta=1.0), stabilization="projection",
+                nitsche_alpha=1000.0, quiet=True)
+    res = simulate(model, o, cons.time_grid(p))
+    X = spp.node_coordinates()
+    p_nodes = spp.nodal_matrix() @ res.state.P
+    exact = phi * (Hc - X[:, 1]) / K
+    assert np.abs(p_nodes - exact).max() < 0.01 * exact.max()
