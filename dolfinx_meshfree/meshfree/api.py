@@ -29,7 +29,6 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from dolfinx_meshfree.errors import InputError, SingularMomentError
 from dolfinx_meshfree.meshfree import hpclouds, mls, rk
@@ -38,6 +37,7 @@ from dolfinx_meshfree.meshfree.neighbors import (
     Neighbors,
     enlarge_to_cover,
     find_neighbors,
+    radius_classes,
     support_radii,
 )
 
@@ -301,7 +301,7 @@ def _call_method(method, points, nodes, nbr, radii, settings):  # noqa: ANN001, 
 
 def _evaluate(nodes, points, radii, settings, method):  # noqa: ANN001, ANN202
     """One pass over all batches; returns COO pieces, counts and condition."""
-    tree = cKDTree(nodes)
+    classes = radius_classes(nodes, radii)
     nq, d = points.shape
     counts = np.zeros(nq, np.int64)
     cond = np.full(nq, np.nan)
@@ -309,7 +309,7 @@ def _evaluate(nodes, points, radii, settings, method):  # noqa: ANN001, ANN202
     ndpn = 1
     for start in range(0, nq, settings.batch_size):  # batches, not points
         sl = slice(start, min(start + settings.batch_size, nq))
-        nbr = find_neighbors(nodes, points[sl], radii, tree=tree)
+        nbr = find_neighbors(nodes, points[sl], radii, classes=classes)
         counts[sl] = nbr.count
         out = _call_method(method, points[sl], nodes, nbr, radii, settings)
         phi, dphi = out[0], out[1]

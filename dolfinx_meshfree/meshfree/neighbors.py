@@ -18,7 +18,14 @@ from scipy.spatial import cKDTree
 
 from dolfinx_meshfree.errors import InputError
 
-__all__ = ["Neighbors", "enlarge_to_cover", "find_neighbors", "node_spacing", "support_radii"]
+__all__ = [
+    "Neighbors",
+    "enlarge_to_cover",
+    "find_neighbors",
+    "node_spacing",
+    "radius_classes",
+    "support_radii",
+]
 
 #: A point at normalised distance r <= COVER_R of an enlarged support keeps a usable weight.
 COVER_R = 0.9
@@ -166,12 +173,38 @@ def enlarge_to_cover(
     return new
 
 
+#: Per-class search data: (tree of the class's nodes, their global ids or None, max radius).
+RadiusClass = tuple[cKDTree, npt.NDArray[np.int64] | None, float]
+
+
+def radius_classes(
+    nodes: npt.NDArray[np.float64], radii: npt.NDArray[np.float64]
+) -> tuple[RadiusClass, ...]:
+    """Split the nodes into "typical" and "large" supports, one k-d tree each.
+
+    Boundary nodes get larger c_I (their k-th neighbour is farther), so one search with the
+    largest radius would test about twice the needed pairs; two classes (radius <= 1.25 x the
+    median, and the rest) keep the candidate pairs close to the true ones.
+    """
+    r = radii if radii.ndim == 1 else radii.max(axis=1)
+    rmax = float(r.max()) if r.size else 0.0
+    big = r > 1.25 * float(np.median(r)) if r.size else np.zeros(0, bool)
+    if not big.any() or big.all():
+        return ((cKDTree(nodes), None, rmax),)
+    out = []
+    for sel in (~big, big):
+        ids = np.flatnonzero(sel)
+        out.append((cKDTree(nodes[ids]), ids, float(r[ids].max())))
+    return tuple(out)
+
+
 def find_neighbors(
     nodes: npt.NDArray[np.float64],
     points: npt.NDArray[np.float64],
     radii: npt.NDArray[np.float64],
     *,
     tree: cKDTree | None = None,
+    classes: tuple[RadiusClass, ...] | None = None,
 ) -> Neighbors:
     """Nodes whose support contains each point.
 
@@ -183,18 +216,28 @@ def find_neighbors(
         points: Evaluation points, shape (nq, d).
         radii: Radii, shape (N,) radial or (N, d) rectangular.
         tree: Optional prebuilt ``cKDTree(nodes)`` (reuse it across batches).
+        classes: Optional :func:`radius_classes` of (nodes, radii) (reuse across batches;
+            takes precedence over ``tree``).
 
     Returns:
         Padded neighbour lists (used slots first in each row).
     """
-    tree = cKDTree(nodes) if tree is None else tree
+    if classes is None:
+        tree = cKDTree(nodes) if tree is None else tree
+        classes = ((tree, None, float(radii.max()) if radii.size else 0.0),)
     nq = points.shape[0]
     rect = radii.ndim == 2
-    rmax = float(radii.max()) if radii.size else 0.0
-    pairs = tree.sparse_distance_matrix(
-        cKDTree(points), rmax, p=np.inf if rect else 2.0, output_type="ndarray"
-    )
-    node, pt = pairs["i"], pairs["j"]
+    ptree = cKDTree(points)
+    nodes_l, pts_l, dist_l = [], [], []
+    for ctree, ids, rmax in classes:  # one or two radius classes
+        pairs = ctree.sparse_distance_matrix(
+            ptree, rmax, p=np.inf if rect else 2.0, output_type="ndarray"
+        )
+        nodes_l.append(pairs["i"] if ids is None else ids[pairs["i"]])
+        pts_l.append(pairs["j"])
+        dist_l.append(pairs["v"])
+    node, pt = np.concatenate(nodes_l), np.concatenate(pts_l)
+    pairs = {"v": np.concatenate(dist_l)}
     if rect:
         inside = np.all(np.abs(points[pt] - nodes[node]) < radii[node], axis=1)
     else:

@@ -7,6 +7,7 @@ from dolfinx_meshfree.meshfree.neighbors import (
     enlarge_to_cover,
     find_neighbors,
     node_spacing,
+    radius_classes,
     support_radii,
 )
 
@@ -25,13 +26,18 @@ def test_find_neighbors_matches_brute_force(seed, d, rect):
     nodes = rng.random((60, d))
     points = rng.random((25, d))
     radii = 0.1 + 0.3 * rng.random((60, d) if rect else 60)
-    nbr = find_neighbors(nodes, points, radii)
-    dense = np.zeros((25, 60), bool)
-    q, s = np.nonzero(nbr.mask)
-    dense[q, nbr.index[q, s]] = True
-    assert np.array_equal(dense, brute(nodes, points, radii))
-    assert np.all(nbr.index[~nbr.mask] == -1)
-    assert np.array_equal(nbr.count, dense.sum(1))
+    radii[:10] *= 3.0  # a few large supports: two radius classes
+    for nbr in (
+        find_neighbors(nodes, points, radii),
+        find_neighbors(nodes, points, radii, classes=radius_classes(nodes, radii)),
+    ):
+        dense = np.zeros((25, 60), bool)
+        q, s = np.nonzero(nbr.mask)
+        dense[q, nbr.index[q, s]] = True
+        assert np.array_equal(dense, brute(nodes, points, radii))
+        assert np.all(nbr.index[~nbr.mask] == -1)
+        assert np.array_equal(nbr.count, dense.sum(1))
+    assert len(radius_classes(nodes, radii)) == 2
 
 
 def test_node_spacing_regular_grid():
