@@ -31,7 +31,7 @@ def sweep(scene: str, methods: Sequence[str], sizes: Sequence[float], overrides:
     """Rows (deterministic), timing rows, and rates per method."""
     rows, times, rates = [], [], []
     for m in methods:
-        hs, eu, ee = [], [], []
+        hs, ns, eu, ee = [], [], [], []
         for h in sizes:
             r = run_case(scene, m, {**overrides, "mesh_size": h})
             e = r["errors"] or {}
@@ -41,9 +41,11 @@ def sweep(scene: str, methods: Sequence[str], sizes: Sequence[float], overrides:
                 f"t_{k}": r["timings"].get(k) for k in ("shape_functions", "assembly", "solve", "total")}})
             if r["status"] == "ok":
                 hs.append(h)
+                ns.append(r["dofs"])
                 eu.append(e["e_u"])
                 ee.append(e["e_energy"])
-        rates.append({"method": m, "rate_e_u": fit_rate(hs, eu), "rate_e_energy": fit_rate(hs, ee)})
+        rates.append({"method": m, "rate_e_u": fit_rate(hs, eu), "rate_e_energy": fit_rate(hs, ee),
+                      "dofs_slope_e_u": fit_rate(ns, eu), "dofs_slope_e_energy": fit_rate(ns, ee)})
     return rows, times, rates
 
 
@@ -65,5 +67,7 @@ def main(argv: list[str]) -> int:
         plot_lines(args.out / fname, series, xlab, f"{args.error} [%]",
                    f"{args.scene}: convergence ({', '.join(f'{k}={v}' for k, v in args.overrides.items())})")
     for r in rates:
-        print(f"{r['method']:>8}: rate e_u = {r['rate_e_u']:.2f}, rate e_energy = {r['rate_e_energy']:.2f}")
+        print(f"{r['method']:>8}: rate e_u = {r['rate_e_u']:.2f}, rate e_energy = "
+              f"{r['rate_e_energy']:.2f} (against h); slopes against DOFs "
+              f"{r['dofs_slope_e_u']:.2f}, {r['dofs_slope_e_energy']:.2f}")
     return 0
