@@ -9,7 +9,8 @@ with some weights (the assembler does not care where they come from):
   therefore integrated inexactly (that is the technique's known defect);
 * ``nodal``: the nodes, weights of Beissel & Belytschko (2.6); f_{Omega,I} h_I^2 is computed as
   the area of the support inside Omega, so ``dV_I = A_Omega * a_I / sum_J a_J`` (equivalent
-  to (2.6), exact for the fractions 1, 1/2, 1/4 the thesis quotes);
+  to (2.6), exact for the fractions 1, 1/2, 1/4 the thesis quotes); Neumann terms at the
+  boundary nodes with the boundary weights (2.7) (:func:`nodal_boundary_quadrature`);
 * ``stress-points``: the nodes plus one stress point at each cell centre; weights of the
   vertex + centre rule, A/12 per vertex and 3A/4 at the centre of a triangle (A/12 and 2A/3
   for a quadrilateral), exact for quadratics on affine cells. This is the "slave node" idea of
@@ -50,6 +51,7 @@ __all__ = [
     "grid_quadrature",
     "integration_operators",
     "located_quadrature",
+    "nodal_boundary_quadrature",
     "nodal_weights",
     "point_quadrature",
     "scni_operators",
@@ -216,6 +218,29 @@ def nodal_weights(mesh: Any, nodes: Array, radii: Array, degree: int = 4) -> Arr
     wq = np.broadcast_to(q.w[:, None], nbr.mask.shape)[nbr.mask]
     a = np.bincount(idx, weights=wq, minlength=len(nodes))
     return q.w.sum() * a / a.sum()
+
+
+def nodal_boundary_quadrature(mesh: Any, facets: Any, nodes: Array, radii: Array,
+                              degree: int = 4) -> Quadrature:
+    """Beissel-Belytschko boundary weights (2.7) at the nodes on ``facets``.
+
+    dV_I = L_Gamma * b_I / sum_J b_J with b_I = f_{Gamma,I} h_I computed as the length of
+    Gamma inside the support of node I (facet quadrature of ``degree``); the points are the
+    nodes lying on the facets, with the facet normals averaged at each node.
+    """
+    from dolfinx_meshfree.meshfree import find_neighbors
+
+    facets = np.asarray(facets, dtype=np.int32)
+    fq = facet_quadrature(mesh, facets, degree)
+    on = np.unique(dolfinx.mesh.entities_to_geometry(mesh, mesh.topology.dim - 1, facets))
+    nbr = find_neighbors(nodes, fq.x, radii)
+    idx = nbr.index[nbr.mask]
+    wq = np.broadcast_to(fq.w[:, None], nbr.mask.shape)[nbr.mask]
+    b = np.bincount(idx, weights=wq, minlength=len(nodes))[on]
+    # normal at a node: mean of the normals of the facet points nearest to it
+    nearest = np.argmin(np.linalg.norm(nodes[on][:, None, :] - fq.x[None], axis=2), axis=1)
+    q = point_quadrature(nodes[on], fq.w.sum() * b / b.sum(), degree)
+    return dataclasses.replace(q, normal=fq.normal[nearest])
 
 
 def _median_dual_segments(mesh: Any, npts: int) -> tuple[Array, Array, Array, npt.NDArray[np.int64], Array]:

@@ -150,3 +150,21 @@ def test_sparsity_pattern_many_shared_points():
     K = assemble_matrix(op, op, a, sparsity_pattern(op, op)).toarray()
     dense = sum(d.toarray().T @ (q.w[:, None] * d.toarray()) for d in op.dphi)
     assert np.allclose(K, dense, atol=1e-12)
+
+
+def test_nodal_boundary_weights_2_7():
+    """(2.7): boundary weights sum to the edge length; end nodes get about half; a nodal
+    cantilever run uses them (and is far less accurate than Gauss)."""
+    from dolfinx_meshfree.integration import nodal_boundary_quadrature
+
+    tm, space = patch("patch36", radius=0.5)
+    X = space.node_coordinates()
+    q = nodal_boundary_quadrature(tm.mesh, tm.facets("right"), X, settings_radii(X, X, space.settings))
+    assert q.w.sum() == pytest.approx(2.0) and q.size == 6
+    ends = np.isclose(q.x[:, 1], 0) | np.isclose(q.x[:, 1], 2)
+    middle = np.isclose(q.x[:, 1], 0.8) | np.isclose(q.x[:, 1], 1.2)  # supports inside the edge
+    assert q.w[ends].mean() / q.w[middle].mean() == pytest.approx(0.5, rel=0.02)
+    assert np.allclose(q.normal, [1, 0])
+    nodal = run_scene("cantilever", "rkpm", {"integration": "nodal"}, None)["metrics"]
+    gauss = run_scene("cantilever", "rkpm", {}, None)["metrics"]
+    assert np.isfinite(nodal["tip_error"]) and nodal["tip_error"] > gauss["tip_error"]

@@ -234,7 +234,15 @@ def solve_linear(
         f[:, :, 0] = body(quad.x)
         b += assemble_vector(test_op, f)
     for tr in tractions:
-        fq = boundary_rule(tm.facets(tr.group))
+        if integration == "nodal":  # boundary nodal weights (2.7)
+            from dolfinx_meshfree.integration import nodal_boundary_quadrature
+            from dolfinx_meshfree.meshfree import settings_radii
+
+            X = space.node_coordinates()
+            fq = nodal_boundary_quadrature(mesh, tm.facets(tr.group), X,
+                                           settings_radii(X, X, space.settings))
+        else:
+            fq = boundary_rule(tm.facets(tr.group))
         fop = space.operators(fq)
         f = np.zeros((fq.size, c, 1 + d))
         f[:, :, 0] = tr.value(fq.x, fq.normal)
