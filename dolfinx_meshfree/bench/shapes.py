@@ -157,11 +157,12 @@ def run(n_points: int, loop_points: int = 2000, seed: int = 0, repeat: int = 2) 
         cpu_rate, wall_rate, evals = max(runs)
         radii = settings_radii(nodes, sub, s)
         if method in ("efgm", "rkpm"):
-            loop_cpu, _, _ = _rate(_loop_mls, nodes, sub, radii, s, method == "rkpm")
+            loop = (_loop_mls, nodes, sub, radii, s, method == "rkpm")
         elif method == "rpim":
-            loop_cpu, _, _ = _rate(_loop_rpim, nodes, sub, radii, s)
+            loop = (_loop_rpim, nodes, sub, radii, s)
         else:
-            loop_cpu, _, _ = _rate(_loop_pim, nodes, sub, s)
+            loop = (_loop_pim, nodes, sub, s)
+        loop_cpu = max(_rate(*loop)[0] for _ in range(repeat))  # best of ``repeat`` too
         out["methods"][method] = {
             "evals_per_s": cpu_rate,
             "speedup_vs_loop": cpu_rate / loop_cpu,
