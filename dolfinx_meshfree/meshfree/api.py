@@ -181,6 +181,13 @@ class MeshfreeSettings:
             raise bad("singular_weights", "choose none or laouar")
         if not self.laouar_power > 0:
             raise bad("laouar_power", "give a positive exponent")
+        for key, allowed in (
+            ("backend", ("auto", "numpy", "numba")),
+            ("rki_primitive", ("breitkopf", "chen")),
+            ("sph_volume", ("auto", "trapezoid", "shepard")),
+        ):
+            if getattr(self, key) not in allowed:
+                raise bad(key, f"choose one of {', '.join(allowed)}")
 
 
 @dataclass(frozen=True)

@@ -64,6 +64,9 @@ def test_nearest_mode_covers_every_point():
         ("derivatives", "lu"),
         ("support_shape", "elliptic"),
         ("batch_size", 0),
+        ("backend", "cuda"),
+        ("rki_primitive", "fem"),
+        ("sph_volume", "voronoi"),
     ],
 )
 def test_check_names_bad_value(key, value):
