@@ -99,8 +99,10 @@ class CoupledSpace:
     def ramp(self, quad: Quadrature) -> tuple[sp.csr_array, tuple[sp.csr_array, ...], Array, Array]:
         """FE hats in node numbering, R (nq,) and grad R (nq, d) (smoothed if requested)."""
         fop = self.fe.operators(quad)
-        P = sp.csr_array((np.ones(self.fe.n), (np.arange(self.fe.n), self.dof_to_node)),
-                         shape=(self.fe.n, self.n))
+        P = sp.csr_array(
+            (np.ones(self.fe.n), (np.arange(self.fe.n), self.dof_to_node)),
+            shape=(self.fe.n, self.n),
+        )
         phi = sp.csr_array(fop.phi @ P)
         dphi = tuple(sp.csr_array(g @ P) for g in fop.dphi)
         f = self.fe_nodes.astype(float)
@@ -115,10 +117,13 @@ class CoupledSpace:
         phi_fe, dphi_fe, R, dR = self.ramp(quad)
         nq = quad.size
         active = np.flatnonzero(R > 1e-14)
-        emb = sp.csr_array((np.ones(len(self.mf_nodes)), (np.arange(len(self.mf_nodes)), self.mf_nodes)),
-                           shape=(len(self.mf_nodes), self.n))
-        rows = sp.csr_array((np.ones(len(active)), (active, np.arange(len(active)))),
-                            shape=(nq, len(active)))
+        emb = sp.csr_array(
+            (np.ones(len(self.mf_nodes)), (np.arange(len(self.mf_nodes)), self.mf_nodes)),
+            shape=(len(self.mf_nodes), self.n),
+        )
+        rows = sp.csr_array(
+            (np.ones(len(active)), (active, np.arange(len(active)))), shape=(nq, len(active))
+        )
         if len(active):
             mop = self.meshfree.operators(point_quadrature(quad.x[active], quad.w[active]))
             phi_mf = sp.csr_array(rows @ mop.phi @ emb)
@@ -129,7 +134,9 @@ class CoupledSpace:
         D = sp.diags_array
         phi = D(1.0 - R) @ phi_fe + D(R) @ phi_mf
         dphi = tuple(
-            D(-dR[:, k]) @ phi_fe + D(1.0 - R) @ dphi_fe[k] + D(dR[:, k]) @ phi_mf
+            D(-dR[:, k]) @ phi_fe
+            + D(1.0 - R) @ dphi_fe[k]
+            + D(dR[:, k]) @ phi_mf
             + D(R) @ dphi_mf[k]
             for k in range(len(dphi_fe))
         )
@@ -141,10 +148,14 @@ class CoupledSpace:
 
     def nodal_matrix(self) -> sp.csr_array:
         """Ntilde_J(x_I): delta on FE nodes (R = 0), phi_J(x_I) elsewhere (R = 1 at non-F vertices)."""
-        emb = sp.csr_array((np.ones(len(self.mf_nodes)), (np.arange(len(self.mf_nodes)), self.mf_nodes)),
-                           shape=(len(self.mf_nodes), self.n))
-        sel = sp.csr_array((np.ones(len(self.mf_nodes)), (self.mf_nodes, np.arange(len(self.mf_nodes)))),
-                           shape=(self.n, len(self.mf_nodes)))
+        emb = sp.csr_array(
+            (np.ones(len(self.mf_nodes)), (np.arange(len(self.mf_nodes)), self.mf_nodes)),
+            shape=(len(self.mf_nodes), self.n),
+        )
+        sel = sp.csr_array(
+            (np.ones(len(self.mf_nodes)), (self.mf_nodes, np.arange(len(self.mf_nodes)))),
+            shape=(self.n, len(self.mf_nodes)),
+        )
         mf = sel @ self.meshfree.nodal_matrix() @ emb
         keep = (~self.fe_nodes).astype(float)
         return sp.csr_array(sp.diags_array(keep) @ mf + sp.diags_array(1.0 - keep))
@@ -158,7 +169,11 @@ def _dirichlet_nodes(tm: Any, groups: Sequence[str]) -> npt.NDArray[np.int64]:
 
 
 def coupled_space(
-    tm: Any, space: Any, groups: Sequence[str], technique: str, smooth: bool = True,
+    tm: Any,
+    space: Any,
+    groups: Sequence[str],
+    technique: str,
+    smooth: bool = True,
     exclude: bool = False,
 ) -> CoupledSpace:
     """Couple meshfree ``space`` (nodes = mesh vertices) with FE at the Dirichlet ``groups``."""
@@ -167,7 +182,9 @@ def coupled_space(
     if technique not in COUPLINGS:
         raise InputError(f"dirichlet={technique!r}: couplings are {', '.join(COUPLINGS)}")
     if not hasattr(space, "settings"):
-        raise InputError(f"dirichlet={technique} couples a meshfree space with FE; FE spaces use strong")
+        raise InputError(
+            f"dirichlet={technique} couples a meshfree space with FE; FE spaces use strong"
+        )
     mesh = tm.mesh
     nodes = space.node_coordinates()
     if len(nodes) != mesh.geometry.x.shape[0]:
@@ -189,12 +206,24 @@ def coupled_space(
     else:
         mf_nodes = np.arange(len(nodes))
         mf = space
-    return CoupledSpace(fe=fe, dof_to_node=dof_to_node, meshfree=mf, mf_nodes=mf_nodes,
-                        fe_nodes=fe_nodes, nodes=nodes, smooth=smooth)
+    return CoupledSpace(
+        fe=fe,
+        dof_to_node=dof_to_node,
+        meshfree=mf,
+        mf_nodes=mf_nodes,
+        fe_nodes=fe_nodes,
+        nodes=nodes,
+        smooth=smooth,
+    )
 
 
 def lagrange_system(
-    K: sp.csr_array, b: Array, tm: Any, space: Any, dirichlet: Sequence[Any], c: int,
+    K: sp.csr_array,
+    b: Array,
+    tm: Any,
+    space: Any,
+    dirichlet: Sequence[Any],
+    c: int,
     boundary_rule: Any,
 ) -> tuple[sp.csr_array, Array, int]:
     """Saddle-point system of the Lagrange-multiplier technique (module docstring).
@@ -238,8 +267,10 @@ def lagrange_system(
         Gs = sp.csr_array(Pf @ space.operators(fq).phi)  # int_f phi_I (nf, N)
         g = Pf @ bc.value(fq.x)  # int_f g (nf, c)
         for i in bc.components:
-            E = sp.csr_array((np.ones(space.n), (np.arange(space.n), np.arange(space.n) * c + i)),
-                             shape=(space.n, space.n * c))
+            E = sp.csr_array(
+                (np.ones(space.n), (np.arange(space.n), np.arange(space.n) * c + i)),
+                shape=(space.n, space.n * c),
+            )
             blocks.append(sp.csr_array(Gs @ E))
             rhs.append(g[:, i])
     G = sp.csr_array(sp.vstack(blocks, format="csr"))

@@ -71,8 +71,11 @@ def point_quadrature(x: Array, w: Array, degree: int = 0) -> Quadrature:
     """A quadrature at arbitrary points (no owning cell: meshfree spaces only)."""
     n = len(w)
     return Quadrature(
-        x=np.ascontiguousarray(x, dtype=float), w=np.asarray(w, dtype=float),
-        cell=np.full(n, -1, dtype=np.int32), X=np.zeros((n, x.shape[1])), degree=degree,
+        x=np.ascontiguousarray(x, dtype=float),
+        w=np.asarray(w, dtype=float),
+        cell=np.full(n, -1, dtype=np.int32),
+        X=np.zeros((n, x.shape[1])),
+        degree=degree,
     )
 
 
@@ -92,8 +95,12 @@ def located_quadrature(mesh: Any, x: Array) -> Quadrature:
     cells = hit.array[hit.offsets[:-1]].astype(np.int32)
     cmap = mesh.geometry.cmaps[0]
     dm = mesh.geometry.dofmaps[0]
-    X = np.vstack([cmap.pull_back(p3[i : i + 1], mesh.geometry.x[dm[c]])  # a few points only
-                   for i, c in enumerate(cells)])
+    X = np.vstack(
+        [
+            cmap.pull_back(p3[i : i + 1], mesh.geometry.x[dm[c]])  # a few points only
+            for i, c in enumerate(cells)
+        ]
+    )
     return Quadrature(x=x, w=np.ones(len(x)), cell=cells, X=X[:, : mesh.topology.dim], degree=0)
 
 
@@ -132,8 +139,9 @@ def sparsity_pattern(test: PointOperators, trial: PointOperators) -> sp.csr_arra
     def incidence(op: PointOperators) -> sp.csr_array:
         mask = op.index >= 0
         rows = np.broadcast_to(np.arange(nq)[:, None], op.index.shape)[mask]
-        return sp.csr_array((np.ones(rows.size, dtype=np.int64), (rows, op.index[mask])),
-                            shape=(nq, op.n))
+        return sp.csr_array(
+            (np.ones(rows.size, dtype=np.int64), (rows, op.index[mask])), shape=(nq, op.n)
+        )
 
     pattern = sp.csr_array(incidence(test).T @ incidence(trial))
     pattern.sum_duplicates()
@@ -220,8 +228,9 @@ def nodal_weights(mesh: Any, nodes: Array, radii: Array, degree: int = 4) -> Arr
     return q.w.sum() * a / a.sum()
 
 
-def nodal_boundary_quadrature(mesh: Any, facets: Any, nodes: Array, radii: Array,
-                              degree: int = 4) -> Quadrature:
+def nodal_boundary_quadrature(
+    mesh: Any, facets: Any, nodes: Array, radii: Array, degree: int = 4
+) -> Quadrature:
     """Beissel-Belytschko boundary weights (2.7) at the nodes on ``facets``.
 
     dV_I = L_Gamma * b_I / sum_J b_J with b_I = f_{Gamma,I} h_I computed as the length of
@@ -243,7 +252,9 @@ def nodal_boundary_quadrature(mesh: Any, facets: Any, nodes: Array, radii: Array
     return dataclasses.replace(q, normal=fq.normal[nearest])
 
 
-def _median_dual_segments(mesh: Any, npts: int) -> tuple[Array, Array, Array, npt.NDArray[np.int64], Array]:
+def _median_dual_segments(
+    mesh: Any, npts: int
+) -> tuple[Array, Array, Array, npt.NDArray[np.int64], Array]:
     """Gauss points on the boundaries of the median-dual cells.
 
     Returns:
@@ -295,8 +306,9 @@ def scni_operators(mesh: Any, space: Any, npts: int = 2) -> PointOperators:
     phi_s = space.operators(point_quadrature(x, w)).phi  # (ns, N)
     grads = []
     for k in range(2):  # d = 2
-        S = sp.csr_array((w * n[:, k] / areas[owner], (owner, np.arange(len(w)))),
-                         shape=(len(nodes), len(w)))
+        S = sp.csr_array(
+            (w * n[:, k] / areas[owner], (owner, np.arange(len(w)))), shape=(len(nodes), len(w))
+        )
         grads.append(sp.csr_array(S @ phi_s))
     return union_operators(space.nodal_matrix(), tuple(grads), areas)
 
@@ -315,7 +327,10 @@ def split_facet_quadrature(mesh: Any, facets: Any, npts: int) -> Quadrature:
     m = 0.5 * (a + b)
     t, wt = np.polynomial.legendre.leggauss(npts)
     t, wt = 0.5 * (t + 1.0), 0.5 * wt
-    x = np.concatenate([a[:, None] + t[:, None] * (m - a)[:, None], m[:, None] + t[:, None] * (b - m)[:, None]], axis=1)
+    x = np.concatenate(
+        [a[:, None] + t[:, None] * (m - a)[:, None], m[:, None] + t[:, None] * (b - m)[:, None]],
+        axis=1,
+    )
     half = 0.5 * np.linalg.norm(b - a, axis=1)
     w = np.repeat(half, 2 * npts) * np.tile(np.concatenate([wt, wt]), len(facets))
     n = np.repeat(fq1.normal, 2 * npts, axis=0)
@@ -346,8 +361,9 @@ def vci_correct(op: PointOperators, boundary: PointOperators, normal: Array) -> 
     bidx = boundary.index[bmask]
     values = op.values.copy()
     for k in range(d):  # d <= 3
-        domain = np.bincount(idx, weights=(op.values[..., 1 + k] * op.w[:, None])[mask],
-                             minlength=op.n)
+        domain = np.bincount(
+            idx, weights=(op.values[..., 1 + k] * op.w[:, None])[mask], minlength=op.n
+        )
         bterm = (boundary.values[..., 0] * (boundary.w * normal[:, k])[:, None])[bmask]
         surface = np.bincount(bidx, weights=bterm, minlength=op.n)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -357,7 +373,11 @@ def vci_correct(op: PointOperators, boundary: PointOperators, normal: Array) -> 
 
 
 def integration_operators(
-    technique: str, mesh: Any, space: Any, degree: int, grid_cells: tuple[int, ...] = (),
+    technique: str,
+    mesh: Any,
+    space: Any,
+    degree: int,
+    grid_cells: tuple[int, ...] = (),
     vci_exclude: Any = (),
 ) -> tuple[PointOperators, PointOperators, Quadrature]:
     """Test and trial operators of an integration ``technique`` (module docstring).
@@ -373,7 +393,9 @@ def integration_operators(
 
     if technique not in INTEGRATIONS:
         raise InputError(f"integration={technique!r}: choose one of {', '.join(INTEGRATIONS)}")
-    if technique not in ("gauss", "vci") and (isinstance(space, FESpace) or not hasattr(space, "settings")):
+    if technique not in ("gauss", "vci") and (
+        isinstance(space, FESpace) or not hasattr(space, "settings")
+    ):
         raise InputError(
             f"integration={technique} is for meshfree spaces; FE and coupled spaces use "
             "integration=gauss (or vci)"
@@ -388,7 +410,9 @@ def integration_operators(
         from dolfinx_meshfree.meshfree import settings_radii
 
         nodes = space.node_coordinates()
-        quad = point_quadrature(nodes, nodal_weights(mesh, nodes, settings_radii(nodes, nodes, space.settings)))
+        quad = point_quadrature(
+            nodes, nodal_weights(mesh, nodes, settings_radii(nodes, nodes, space.settings))
+        )
     else:  # scni
         op = scni_operators(mesh, space, scni_points(degree))
         return op, op, point_quadrature(space.node_coordinates(), op.w)

@@ -43,14 +43,17 @@ __all__ = ["InterfaceSolution", "bimaterial_bar_builder", "solve_duplicated"]
 Array = npt.NDArray[np.float64]
 
 
-def bimaterial_bar_builder(gmsh, length: float, height: float, split: float, nx: int, ny: int,
-                           cell: str = "triangle") -> None:
+def bimaterial_bar_builder(
+    gmsh, length: float, height: float, split: float, nx: int, ny: int, cell: str = "triangle"
+) -> None:
     """[0, L] x [0, H] split at x = ``split``: groups zone1, zone2 (2D), left, right, bottom,
     top, interface (1D); structured, nx cells along x in total.
     """
     geo = gmsh.model.geo
-    pts = [geo.addPoint(*xy, 0.0) for xy in
-           [(0, 0), (split, 0), (length, 0), (length, height), (split, height), (0, height)]]
+    pts = [
+        geo.addPoint(*xy, 0.0)
+        for xy in [(0, 0), (split, 0), (length, 0), (length, height), (split, height), (0, height)]
+    ]
     b1, b2 = geo.addLine(pts[0], pts[1]), geo.addLine(pts[1], pts[2])
     r = geo.addLine(pts[2], pts[3])
     t2, t1 = geo.addLine(pts[3], pts[4]), geo.addLine(pts[4], pts[5])
@@ -65,9 +68,15 @@ def bimaterial_bar_builder(gmsh, length: float, height: float, split: float, nx:
         gmsh.model.mesh.setTransfiniteSurface(s)
         if cell == "quadrilateral":
             gmsh.model.mesh.setRecombine(2, s)
-    for name, dim, tags in [("zone1", 2, [s1]), ("zone2", 2, [s2]), ("left", 1, [left]),
-                            ("right", 1, [r]), ("bottom", 1, [b1, b2]), ("top", 1, [t1, t2]),
-                            ("interface", 1, [itf])]:
+    for name, dim, tags in [
+        ("zone1", 2, [s1]),
+        ("zone2", 2, [s2]),
+        ("left", 1, [left]),
+        ("right", 1, [r]),
+        ("bottom", 1, [b1, b2]),
+        ("top", 1, [t1, t2]),
+        ("interface", 1, [itf]),
+    ]:
         gmsh.model.addPhysicalGroup(dim, tags, name=name)
     gmsh.model.mesh.generate(2)
 
@@ -149,8 +158,10 @@ def solve_duplicated(
         nodes = np.unique(dm[cells])
         space = make_space(method, mesh, settings, nodes=xg[nodes])
         if not is_interpolating(space):
-            raise InputError("duplicated-node interfaces impose Dirichlet data strongly: use an "
-                             "interpolating space (--set interpolating=true, rpim, fem ...)")
+            raise InputError(
+                "duplicated-node interfaces impose Dirichlet data strongly: use an "
+                "interpolating space (--set interpolating=true, rpim, fem ...)"
+            )
         q = cell_quadrature(mesh, quad_degree, cells)
         op = space.operators(q)
         test = op
@@ -214,8 +225,10 @@ def solve_duplicated(
         itf = tm.facets(interface)
         fq = facet_quadrature(mesh, itf, quad_degree + 1)
         nr = fq.size // len(itf)
-        Pf = sp.csr_array((fq.w, (np.repeat(np.arange(len(itf)), nr), np.arange(fq.size))),
-                          shape=(len(itf), fq.size))
+        Pf = sp.csr_array(
+            (fq.w, (np.repeat(np.arange(len(itf)), nr), np.arange(fq.size))),
+            shape=(len(itf), fq.size),
+        )
         rows = []
         for z, sgn in ((0, 1.0), (1, -1.0)):
             phi = spaces[z].operators(point_quadrature(fq.x, fq.w)).phi
@@ -225,8 +238,9 @@ def solve_duplicated(
             blocks = []
             for z in range(2):
                 n = spaces[z].n
-                E_i = sp.csr_array((np.ones(n), (np.arange(n), 2 * np.arange(n) + i)),
-                                   shape=(n, 2 * n))
+                E_i = sp.csr_array(
+                    (np.ones(n), (np.arange(n), 2 * np.arange(n) + i)), shape=(n, 2 * n)
+                )
                 blocks.append(rows[z] @ E_i)
             G.append(sp.hstack(blocks, format="csr"))
         G = sp.csr_array(sp.vstack(G, format="csr"))

@@ -41,8 +41,14 @@ def test_same_techniques_fail_with_plain_gauss(technique):
 def test_strong_interpolating_with_vci(method):
     """Strong imposition on an interpolating space: VCI drops the Dirichlet facets from its
     constraint (test functions are taken to vanish there), so the patch test passes."""
-    e = errors("patch36", method, layout="irregular", dirichlet="strong", integration="vci",
-               interpolating="true")
+    e = errors(
+        "patch36",
+        method,
+        layout="irregular",
+        dirichlet="strong",
+        integration="vci",
+        interpolating="true",
+    )
     assert max(e.values()) < 1e-8
 
 
@@ -55,8 +61,17 @@ def test_strong_interpolating_gauss_is_inconsistent():
 
 
 def test_penalty_error_falls_like_one_over_alpha():
-    e = [errors("patch36", "rkpm", layout="irregular", dirichlet="penalty", integration="vci",
-                nitsche_alpha=a)["e_u"] for a in (1e2, 1e4)]
+    e = [
+        errors(
+            "patch36",
+            "rkpm",
+            layout="irregular",
+            dirichlet="penalty",
+            integration="vci",
+            nitsche_alpha=a,
+        )["e_u"]
+        for a in (1e2, 1e4)
+    ]
     assert 1e-4 < e[1] < e[0] / 20
 
 
@@ -69,8 +84,14 @@ def test_coupled_shape_functions(technique, exclude, ramp):
     scene = load_scene("patch36")
     p, s = split_overrides(scene, {"layout": "irregular"})
     tm = scene.mesh(p)
-    space = coupled_space(tm, make_space("rkpm", tm.mesh, s), ["bottom", "right", "top", "left"],
-                          technique, smooth=ramp == "smooth", exclude=exclude)
+    space = coupled_space(
+        tm,
+        make_space("rkpm", tm.mesh, s),
+        ["bottom", "right", "top", "left"],
+        technique,
+        smooth=ramp == "smooth",
+        exclude=exclude,
+    )
     q = cell_quadrature(tm.mesh, 4)
     op = space.operators(q)
     X = space.node_coordinates()

@@ -17,7 +17,9 @@ def test_closed_form_is_consistent():
     for k in range(2):
         e = np.zeros(2)
         e[k] = h
-        fd = (cantilever.exact_displacement(x + e, p) - cantilever.exact_displacement(x - e, p)) / (2 * h)
+        fd = (cantilever.exact_displacement(x + e, p) - cantilever.exact_displacement(x - e, p)) / (
+            2 * h
+        )
         assert np.allclose(g[:, :, k], fd, rtol=1e-7, atol=1e-14)
     C = isotropic_tensor(*lame_parameters(p.E, p.nu))[:2, :2, :2, :2]
     eps = 0.5 * (g + g.transpose(0, 2, 1))

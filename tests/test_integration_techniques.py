@@ -32,8 +32,11 @@ def patch(name="patch36", method="rkpm", **over):
 
 # --- linear patch tests (acceptance of issue 4)
 
+
 @pytest.mark.parametrize("method", ["fem-p1", "fem-p2"])
-@pytest.mark.parametrize("case", [("patch36", "regular"), ("patch36", "irregular"), ("patch15", "")])
+@pytest.mark.parametrize(
+    "case", [("patch36", "regular"), ("patch36", "irregular"), ("patch15", "")]
+)
 def test_fem_patch(case, method):
     scene, layout = case
     e = errors(scene, method, **({"layout": layout} if layout else {}))
@@ -41,7 +44,9 @@ def test_fem_patch(case, method):
 
 
 @pytest.mark.parametrize("method", ["efgm", "rkpm", "rpim"])
-@pytest.mark.parametrize("case", [("patch36", "regular"), ("patch36", "irregular"), ("patch15", "")])
+@pytest.mark.parametrize(
+    "case", [("patch36", "regular"), ("patch36", "irregular"), ("patch15", "")]
+)
 @pytest.mark.parametrize("integration", ["vci", "scni"])
 def test_meshfree_consistent_integration_passes(integration, case, method):
     scene, layout = case
@@ -53,8 +58,10 @@ def test_meshfree_consistent_integration_passes(integration, case, method):
 
 @pytest.mark.parametrize("layout", ["regular", "irregular"])
 def test_plain_gauss_fails_and_shrinks_with_degree(layout):
-    e = [errors("patch36", "rkpm", layout=layout, dirichlet="nitsche", quad_degree=q)["e_u"]
-         for q in (2, 4, 12)]
+    e = [
+        errors("patch36", "rkpm", layout=layout, dirichlet="nitsche", quad_degree=q)["e_u"]
+        for q in (2, 4, 12)
+    ]
     assert e[0] > 1e-3 and e[2] < e[1] < e[0]
 
 
@@ -75,12 +82,19 @@ def test_patch5_single_cell_thesis_setting():
     # the thesis's exact h = (0.5, 1) leaves the corner nodes with 2 neighbours, singular for
     # the nodal matrix our spaces build (the thesis evaluated only the 4 Gauss points)
     for y in ("0.6", "0.9"):
-        e = errors("patch5", "rkpm", interior=f"0.5,{y}", support_shape="rectangular",
-                   radius_axes="0.6,1.1", radius=0)
+        e = errors(
+            "patch5",
+            "rkpm",
+            interior=f"0.5,{y}",
+            support_shape="rectangular",
+            radius_axes="0.6,1.1",
+            radius=0,
+        )
         assert e["e_u"] < 1e-8 and max(e.values()) < 1e-6  # gradients near nodes: ~1e-8
 
 
 # --- weights and operators
+
 
 def test_grid_quadrature_covers_domain():
     tm, _ = patch("patch15")
@@ -159,7 +173,9 @@ def test_nodal_boundary_weights_2_7():
 
     tm, space = patch("patch36", radius=0.5)
     X = space.node_coordinates()
-    q = nodal_boundary_quadrature(tm.mesh, tm.facets("right"), X, settings_radii(X, X, space.settings))
+    q = nodal_boundary_quadrature(
+        tm.mesh, tm.facets("right"), X, settings_radii(X, X, space.settings)
+    )
     assert q.w.sum() == pytest.approx(2.0) and q.size == 6
     ends = np.isclose(q.x[:, 1], 0) | np.isclose(q.x[:, 1], 2)
     middle = np.isclose(q.x[:, 1], 0.8) | np.isclose(q.x[:, 1], 1.2)  # supports inside the edge

@@ -47,9 +47,21 @@ def l2_error(sol, mesh):
 def test_duplicated_nodes_reproduce_the_kink(bar, method, tie):
     """Lagrange tie + per-zone VCI: exact to round-off. Nodal tie: the traces of the two
     spaces agree at the interface nodes only, a small consistency error remains."""
-    s = MeshfreeSettings(interpolating=True, kernel="wendland-c2" if method == "rpim" else "spline2")
-    sol = solve_duplicated(bar, method, s, ["zone1", "zone2"], [(E1, 0.0), (E2, 0.0)], BCS, LOAD,
-                           "interface", tie=tie, integration="vci")
+    s = MeshfreeSettings(
+        interpolating=True, kernel="wendland-c2" if method == "rpim" else "spline2"
+    )
+    sol = solve_duplicated(
+        bar,
+        method,
+        s,
+        ["zone1", "zone2"],
+        [(E1, 0.0), (E2, 0.0)],
+        BCS,
+        LOAD,
+        "interface",
+        tie=tie,
+        integration="vci",
+    )
     n1, n2 = (sp.n for sp in sol.spaces)
     assert n1 + n2 == 17 * 5 + 5  # the 5 interface nodes are duplicated
     err = l2_error(sol, bar.mesh)
@@ -64,8 +76,17 @@ def test_single_space_smears_the_kink(bar):
     from dolfinx_meshfree.assembly import assemble_matrix
 
     s = MeshfreeSettings(interpolating=True)
-    sol_dup = solve_duplicated(bar, "rkpm", s, ["zone1", "zone2"], [(E1, 0.0), (E2, 0.0)], BCS,
-                               LOAD, "interface", integration="vci")
+    sol_dup = solve_duplicated(
+        bar,
+        "rkpm",
+        s,
+        ["zone1", "zone2"],
+        [(E1, 0.0), (E2, 0.0)],
+        BCS,
+        LOAD,
+        "interface",
+        integration="vci",
+    )
     # single space, homogeneous E1 stiffness + E2 jump: assemble per zone on one space
     space = make_space("rkpm", bar.mesh, s)
     from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
@@ -91,7 +112,8 @@ def test_single_space_smears_the_kink(bar):
     x = solve(Kc, bc).reshape(-1, 2)
     q = cell_quadrature(bar.mesh, 6)
     u, _ = space.operators(q).interpolate(x)
-    err_single = 100 * np.sqrt(np.sum(q.w * np.sum((u - exact(q.x)) ** 2, 1))
-                               / np.sum(q.w * np.sum(exact(q.x) ** 2, 1)))
+    err_single = 100 * np.sqrt(
+        np.sum(q.w * np.sum((u - exact(q.x)) ** 2, 1)) / np.sum(q.w * np.sum(exact(q.x) ** 2, 1))
+    )
     assert err_single > 10 * l2_error(sol_dup, bar.mesh)
     assert err_single > 0.05

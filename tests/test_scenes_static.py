@@ -17,16 +17,32 @@ def run_json(tmp_path, *argv):
 @pytest.mark.parametrize("layout", ["regular", "irregular"])
 @pytest.mark.parametrize("method", ["fem-p1", "fem-p2"])
 def test_fem_passes_patch36(tmp_path, method, layout, field):
-    r = run_json(tmp_path, "patch36", "--method", method, "--set", f"layout={layout}",
-                 "--set", f"field={field}")
+    r = run_json(
+        tmp_path,
+        "patch36",
+        "--method",
+        method,
+        "--set",
+        f"layout={layout}",
+        "--set",
+        f"field={field}",
+    )
     assert max(r["errors"].values()) < 1e-10
 
 
 @pytest.mark.parametrize("field", ["elasticity", "poisson"])
 @pytest.mark.parametrize("method", ["efgm", "rkpm", "rpim"])
 def test_meshfree_patch36_end_to_end(tmp_path, method, field):
-    r = run_json(tmp_path, "patch36", "--method", method, "--set", f"field={field}",
-                 "--set", "layout=irregular")
+    r = run_json(
+        tmp_path,
+        "patch36",
+        "--method",
+        method,
+        "--set",
+        f"field={field}",
+        "--set",
+        "layout=irregular",
+    )
     assert r["dofs"] == (72 if field == "elasticity" else 36)
     # Gauss quadrature of rational shape functions: small but non-zero patch-test error
     assert 1e-8 < r["errors"]["e_u"] < 2.0
@@ -40,18 +56,46 @@ def test_efgm_equals_rkpm_for_complete_basis(tmp_path):
 
 
 def test_patch5_symmetric_node_passes(tmp_path):
-    r = run_json(tmp_path, "patch5", "--method", "rkpm", "--set", "interior=0.5,0.5",
-                 "--set", "interpolating=true", "--set", "quad_degree=2")
+    r = run_json(
+        tmp_path,
+        "patch5",
+        "--method",
+        "rkpm",
+        "--set",
+        "interior=0.5,0.5",
+        "--set",
+        "interpolating=true",
+        "--set",
+        "quad_degree=2",
+    )
     assert r["errors"]["e_u"] < 1e-8
-    r = run_json(tmp_path, "patch5", "--method", "rkpm", "--set", "interior=0.5,0.6",
-                 "--set", "interpolating=true", "--set", "quad_degree=2")
+    r = run_json(
+        tmp_path,
+        "patch5",
+        "--method",
+        "rkpm",
+        "--set",
+        "interior=0.5,0.6",
+        "--set",
+        "interpolating=true",
+        "--set",
+        "quad_degree=2",
+    )
     assert r["errors"]["e_ux"] < 1e-8 < r["errors"]["e_uy"]  # symmetry keeps u_x exact
 
 
 @pytest.mark.parametrize("scene", ["patch15", "cantilever"])
 def test_new_static_scenes_json(tmp_path, scene):
-    r = run_json(tmp_path, scene, "--method", "rkpm", "--set", "dirichlet=nitsche",
-                 "--set", "integration=vci")
+    r = run_json(
+        tmp_path,
+        scene,
+        "--method",
+        "rkpm",
+        "--set",
+        "dirichlet=nitsche",
+        "--set",
+        "integration=vci",
+    )
     assert set(r["errors"]) == {"e_u", "e_ux", "e_uy", "e_dux", "e_duy", "e_energy"}
     assert set(r["timings"]) >= {"mesh", "shape_functions", "assembly", "solve", "total"}
     assert r["parameters"]["integration"] == "vci" and r["parameters"]["dirichlet"] == "nitsche"
@@ -64,4 +108,6 @@ def test_new_static_scenes_json(tmp_path, scene):
 
 def test_bad_technique_exits_2(tmp_path):
     assert main(["run", "patch36", "--method", "rkpm", "--set", "dirichlet=magic", "--quiet"]) == 2
-    assert main(["run", "patch36", "--method", "rkpm", "--set", "integration=magic", "--quiet"]) == 2
+    assert (
+        main(["run", "patch36", "--method", "rkpm", "--set", "integration=magic", "--quiet"]) == 2
+    )

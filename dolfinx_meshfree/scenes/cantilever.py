@@ -81,20 +81,24 @@ def _plane_strain(p: Parameters) -> tuple[float, float, float]:
 
 def exact_displacement(x: np.ndarray, p: Parameters) -> np.ndarray:
     """Closed-form displacements (n, 2) [m]."""
-    E, nu, I = _plane_strain(p)
+    E, nu, inertia = _plane_strain(p)
     L, D, P = p.length, p.height, p.load
     X, Y = x[:, 0], x[:, 1]
-    ux = -P * Y / (6 * E * I) * ((6 * L - 3 * X) * X + (2 + nu) * (Y**2 - D**2 / 4))
-    uy = P / (6 * E * I) * (3 * nu * Y**2 * (L - X) + (4 + 5 * nu) * D**2 * X / 4 + (3 * L - X) * X**2)
+    ux = -P * Y / (6 * E * inertia) * ((6 * L - 3 * X) * X + (2 + nu) * (Y**2 - D**2 / 4))
+    uy = (
+        P
+        / (6 * E * inertia)
+        * (3 * nu * Y**2 * (L - X) + (4 + 5 * nu) * D**2 * X / 4 + (3 * L - X) * X**2)
+    )
     return np.stack([ux, uy], axis=1)
 
 
 def exact_gradient(x: np.ndarray, p: Parameters) -> np.ndarray:
     """Closed-form displacement gradient (n, 2, 2), analytic derivatives of the above."""
-    E, nu, I = _plane_strain(p)
+    E, nu, inertia = _plane_strain(p)
     L, D, P = p.length, p.height, p.load
     X, Y = x[:, 0], x[:, 1]
-    c = P / (6 * E * I)
+    c = P / (6 * E * inertia)
     g = np.empty((len(x), 2, 2))
     g[:, 0, 0] = -c * Y * (6 * L - 6 * X)
     g[:, 0, 1] = -c * ((6 * L - 3 * X) * X + (2 + nu) * (3 * Y**2 - D**2 / 4))
@@ -105,11 +109,11 @@ def exact_gradient(x: np.ndarray, p: Parameters) -> np.ndarray:
 
 def exact_stress(x: np.ndarray, p: Parameters) -> np.ndarray:
     """Closed-form stresses (n, 2, 2) [Pa]."""
-    _, _, I = _plane_strain(p)
+    _, _, inertia = _plane_strain(p)
     X, Y = x[:, 0], x[:, 1]
     s = np.zeros((len(x), 2, 2))
-    s[:, 0, 0] = -p.load * (p.length - X) * Y / I
-    s[:, 0, 1] = s[:, 1, 0] = p.load / (2 * I) * (p.height**2 / 4 - Y**2)
+    s[:, 0, 0] = -p.load * (p.length - X) * Y / inertia
+    s[:, 0, 1] = s[:, 1, 0] = p.load / (2 * inertia) * (p.height**2 / 4 - Y**2)
     return s
 
 
@@ -122,8 +126,16 @@ def mesh(p: Parameters, msh_path=None):
     """Structured rectangle [0, L] x [-D/2, D/2]."""
     nx = max(1, round(p.length / p.mesh_size))
     ny = max(1, round(p.height / p.mesh_size))
-    return build(builders.rectangle, lx=p.length, ly=p.height, nx=nx, ny=ny, cell=p.cell,
-                 origin=(0.0, -p.height / 2), msh_path=msh_path)
+    return build(
+        builders.rectangle,
+        lx=p.length,
+        ly=p.height,
+        nx=nx,
+        ny=ny,
+        cell=p.cell,
+        origin=(0.0, -p.height / 2),
+        msh_path=msh_path,
+    )
 
 
 def problem(p: Parameters):
@@ -149,5 +161,8 @@ def metrics(p: Parameters, tm, sol) -> dict[str, float]:
     u, _ = sol.space.operators(q).interpolate(sol.coefficients)
     exact = tip_deflection_exact(p)
     tip = float(u[0, 1])
-    return {"tip_deflection": tip, "tip_deflection_exact": exact,
-            "tip_error": 100.0 * abs(tip - exact) / abs(exact)}
+    return {
+        "tip_deflection": tip,
+        "tip_deflection_exact": exact,
+        "tip_error": 100.0 * abs(tip - exact) / abs(exact),
+    }

@@ -53,7 +53,14 @@ from dolfinx_meshfree.solvers.linear import solve
 from dolfinx_meshfree.spaces import FESpace, is_interpolating
 from dolfinx_meshfree.spaces.base import PointOperators
 
-__all__ = ["Dirichlet", "ElasticSolution", "Traction", "solve_elasticity", "solve_linear", "solve_poisson"]
+__all__ = [
+    "Dirichlet",
+    "ElasticSolution",
+    "Traction",
+    "solve_elasticity",
+    "solve_linear",
+    "solve_poisson",
+]
 
 Array = npt.NDArray[np.float64]
 TECHNIQUES = ("auto", "strong", "nitsche", "penalty", "lagrange", "fe-line", "fe-row")
@@ -98,7 +105,12 @@ def _boundary_nodes(tm: TaggedMesh, space: Any, group: str) -> npt.NDArray[np.in
 
 
 def _nitsche_terms(
-    op: PointOperators, normal: Array, D: Array, comps: Sequence[int], g: Array, beta: float,
+    op: PointOperators,
+    normal: Array,
+    D: Array,
+    comps: Sequence[int],
+    g: Array,
+    beta: float,
     penalty_only: bool,
 ) -> tuple[Array, Array]:
     """Pointwise tangent (nq, c, 1+d, c, 1+d) and right-hand side (nq, c, 1+d) of Nitsche."""
@@ -131,14 +143,21 @@ def _solve_saddle(A: Any, b: Array) -> Array:
 
     x = sla.spsolve(sp.csc_array(A), b)
     if not np.all(np.isfinite(x)):
-        raise RuntimeError("Lagrange-multiplier system is singular: too many multipliers for "
-                           "the boundary trace of the space (inf-sup); use dirichlet=nitsche")
+        raise RuntimeError(
+            "Lagrange-multiplier system is singular: too many multipliers for "
+            "the boundary trace of the space (inf-sup); use dirichlet=nitsche"
+        )
     return x
 
 
 def solve_elasticity(
-    tm: TaggedMesh, space: Any, E: float, nu: float, dirichlet: Sequence[Dirichlet],
-    tractions: Sequence[Traction] = (), **kwargs: Any,
+    tm: TaggedMesh,
+    space: Any,
+    E: float,
+    nu: float,
+    dirichlet: Sequence[Dirichlet],
+    tractions: Sequence[Traction] = (),
+    **kwargs: Any,
 ) -> ElasticSolution:
     """Small-strain elastostatics (plane strain for d = 2); see :func:`solve_linear`."""
     d = tm.mesh.geometry.dim
@@ -147,8 +166,11 @@ def solve_elasticity(
 
 
 def solve_poisson(
-    tm: TaggedMesh, space: Any, dirichlet: Sequence[Dirichlet],
-    fluxes: Sequence[Traction] = (), **kwargs: Any,
+    tm: TaggedMesh,
+    space: Any,
+    dirichlet: Sequence[Dirichlet],
+    fluxes: Sequence[Traction] = (),
+    **kwargs: Any,
 ) -> ElasticSolution:
     """-Laplace(u) = b with u = g on Dirichlet groups and grad u . n = q on flux groups."""
     d = tm.mesh.geometry.dim
@@ -206,8 +228,14 @@ def solve_linear(
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     if technique in COUPLINGS:
-        space = coupled_space(tm, space, [bc.group for bc in dirichlet], technique,
-                              smooth=ramp == "smooth", exclude=fe_exclude)
+        space = coupled_space(
+            tm,
+            space,
+            [bc.group for bc in dirichlet],
+            technique,
+            smooth=ramp == "smooth",
+            exclude=fe_exclude,
+        )
     strong_like = technique in ("strong", *COUPLINGS) or (
         technique == "auto" and is_interpolating(space)
     )
@@ -239,8 +267,9 @@ def solve_linear(
             from dolfinx_meshfree.meshfree import settings_radii
 
             X = space.node_coordinates()
-            fq = nodal_boundary_quadrature(mesh, tm.facets(tr.group), X,
-                                           settings_radii(X, X, space.settings))
+            fq = nodal_boundary_quadrature(
+                mesh, tm.facets(tr.group), X, settings_radii(X, X, space.settings)
+            )
         else:
             fq = boundary_rule(tm.facets(tr.group))
         fop = space.operators(fq)

@@ -58,8 +58,13 @@ def run_case(scene: str, method: str, overrides: dict[str, str]) -> dict[str, An
         r = run_scene(scene, method, {k: str(v) for k, v in overrides.items()}, None)
     except (MeshfreeError, RuntimeError) as exc:
         log.info("%s %s %s failed: %s", scene, method, overrides, exc)
-        return {"status": f"failed: {type(exc).__name__}", "dofs": None, "errors": {},
-                "timings": {}, "metrics": {}}
+        return {
+            "status": f"failed: {type(exc).__name__}",
+            "dofs": None,
+            "errors": {},
+            "timings": {},
+            "metrics": {},
+        }
     errs = r["errors"] or {}
     bad = [k for k, v in errs.items() if v is None or not math.isfinite(v) or v > 1e4]
     return {"status": "diverged" if bad else "ok", **r}
@@ -72,8 +77,12 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
         w = csv.DictWriter(fh, fieldnames=keys, lineterminator="\n")
         w.writeheader()
         for row in rows:
-            w.writerow({k: ("" if v is None else repr(v) if isinstance(v, float) else v)
-                        for k, v in row.items()})
+            w.writerow(
+                {
+                    k: ("" if v is None else repr(v) if isinstance(v, float) else v)
+                    for k, v in row.items()
+                }
+            )
 
 
 def fit_rate(x: Sequence[float], e: Sequence[float]) -> float:
@@ -85,8 +94,15 @@ def fit_rate(x: Sequence[float], e: Sequence[float]) -> float:
     return float(np.polyfit(np.log(x[ok]), np.log(e[ok]), 1)[0])
 
 
-def plot_lines(path: Path, series: dict[str, tuple[list, list, list[bool]]], xlabel: str,
-               ylabel: str, title: str, logx: bool = True, logy: bool = True) -> None:
+def plot_lines(
+    path: Path,
+    series: dict[str, tuple[list, list, list[bool]]],
+    xlabel: str,
+    ylabel: str,
+    title: str,
+    logx: bool = True,
+    logy: bool = True,
+) -> None:
     """One line per series (x, y, failed flags); failures drawn as red crosses at the top."""
     import matplotlib
 
@@ -94,8 +110,12 @@ def plot_lines(path: Path, series: dict[str, tuple[list, list, list[bool]]], xla
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 4.6))
-    ys = [v for _, y, f in series.values() for v, bad in zip(y, f, strict=True)
-          if not bad and v is not None and v > 0]
+    ys = [
+        v
+        for _, y, f in series.values()
+        for v, bad in zip(y, f, strict=True)
+        if not bad and v is not None and v > 0
+    ]
     top = max(ys) * 3 if ys else 1.0
     for name, (x, y, failed) in series.items():
         xo = [a for a, b, f in zip(x, y, failed, strict=True) if not f and b is not None and b > 0]

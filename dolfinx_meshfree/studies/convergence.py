@@ -35,17 +35,39 @@ def sweep(scene: str, methods: Sequence[str], sizes: Sequence[float], overrides:
         for h in sizes:
             r = run_case(scene, m, {**overrides, "mesh_size": h})
             e = r["errors"] or {}
-            rows.append({"method": m, "mesh_size": float(h), "dofs": r["dofs"],
-                         **{k: e.get(k) for k in ERRORS}, "status": r["status"]})
-            times.append({"method": m, "mesh_size": float(h), **{
-                f"t_{k}": r["timings"].get(k) for k in ("shape_functions", "assembly", "solve", "total")}})
+            rows.append(
+                {
+                    "method": m,
+                    "mesh_size": float(h),
+                    "dofs": r["dofs"],
+                    **{k: e.get(k) for k in ERRORS},
+                    "status": r["status"],
+                }
+            )
+            times.append(
+                {
+                    "method": m,
+                    "mesh_size": float(h),
+                    **{
+                        f"t_{k}": r["timings"].get(k)
+                        for k in ("shape_functions", "assembly", "solve", "total")
+                    },
+                }
+            )
             if r["status"] == "ok":
                 hs.append(h)
                 ns.append(r["dofs"])
                 eu.append(e["e_u"])
                 ee.append(e["e_energy"])
-        rates.append({"method": m, "rate_e_u": fit_rate(hs, eu), "rate_e_energy": fit_rate(hs, ee),
-                      "dofs_slope_e_u": fit_rate(ns, eu), "dofs_slope_e_energy": fit_rate(ns, ee)})
+        rates.append(
+            {
+                "method": m,
+                "rate_e_u": fit_rate(hs, eu),
+                "rate_e_energy": fit_rate(hs, ee),
+                "dofs_slope_e_u": fit_rate(ns, eu),
+                "dofs_slope_e_energy": fit_rate(ns, ee),
+            }
+        )
     return rows, times, rates
 
 
@@ -57,17 +79,26 @@ def main(argv: list[str]) -> int:
     write_csv(args.out / "convergence.csv", rows)
     write_csv(args.out / "convergence-rates.csv", rates)
     write_csv(args.out / "convergence-timings.csv", times)
-    for key, xlab, fname in (("mesh_size", "h = mesh_size [m]", "convergence-h.png"),
-                             ("dofs", "DOFs", "convergence-dofs.png")):
+    for key, xlab, fname in (
+        ("mesh_size", "h = mesh_size [m]", "convergence-h.png"),
+        ("dofs", "DOFs", "convergence-dofs.png"),
+    ):
         series = {}
         for m in args.methods:
             mr = [r for r in rows if r["method"] == m]
             x = [r[key] if r[key] is not None else r["mesh_size"] for r in mr]
             series[m] = (x, [r[args.error] for r in mr], [r["status"] != "ok" for r in mr])
-        plot_lines(args.out / fname, series, xlab, f"{args.error} [%]",
-                   f"{args.scene}: convergence ({', '.join(f'{k}={v}' for k, v in args.overrides.items())})")
+        plot_lines(
+            args.out / fname,
+            series,
+            xlab,
+            f"{args.error} [%]",
+            f"{args.scene}: convergence ({', '.join(f'{k}={v}' for k, v in args.overrides.items())})",
+        )
     for r in rates:
-        print(f"{r['method']:>8}: rate e_u = {r['rate_e_u']:.2f}, rate e_energy = "
-              f"{r['rate_e_energy']:.2f} (against h); slopes against DOFs "
-              f"{r['dofs_slope_e_u']:.2f}, {r['dofs_slope_e_energy']:.2f}")
+        print(
+            f"{r['method']:>8}: rate e_u = {r['rate_e_u']:.2f}, rate e_energy = "
+            f"{r['rate_e_energy']:.2f} (against h); slopes against DOFs "
+            f"{r['dofs_slope_e_u']:.2f}, {r['dofs_slope_e_energy']:.2f}"
+        )
     return 0

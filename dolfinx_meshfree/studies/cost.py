@@ -29,16 +29,32 @@ def main(argv: list[str]) -> int:
     rows, times = [], []
     for m in args.methods:
         for h in sizes:
-            runs = [run_case(args.scene, m, {**args.overrides, "mesh_size": h})
-                    for _ in range(max(1, args.repeat))]
+            runs = [
+                run_case(args.scene, m, {**args.overrides, "mesh_size": h})
+                for _ in range(max(1, args.repeat))
+            ]
             r = runs[0]
             e = r["errors"] or {}
-            rows.append({"method": m, "mesh_size": h, "dofs": r["dofs"],
-                         **{k: e.get(k) for k in ERRORS}, "status": r["status"]})
+            rows.append(
+                {
+                    "method": m,
+                    "mesh_size": h,
+                    "dofs": r["dofs"],
+                    **{k: e.get(k) for k in ERRORS},
+                    "status": r["status"],
+                }
+            )
             best = min(runs, key=lambda x: x["timings"].get("total") or float("inf"))
-            times.append({"method": m, "mesh_size": h, **{
-                f"t_{k}": best["timings"].get(k)
-                for k in ("mesh", "shape_functions", "assembly", "solve", "total")}})
+            times.append(
+                {
+                    "method": m,
+                    "mesh_size": h,
+                    **{
+                        f"t_{k}": best["timings"].get(k)
+                        for k in ("mesh", "shape_functions", "assembly", "solve", "total")
+                    },
+                }
+            )
     write_csv(args.out / "cost.csv", rows)
     write_csv(args.out / "cost-timings.csv", times)
     series = {}
@@ -49,9 +65,16 @@ def main(argv: list[str]) -> int:
             ok = [x for x in t if x == x] or [1.0]
             t = [x if x == x else sorted(ok)[len(ok) // 2] for x in t]
         series[m] = (t, [r[args.error] for r, _ in mr], [r["status"] != "ok" for r, _ in mr])
-    plot_lines(args.out / "cost.png", series, "wall time per run [s]", f"{args.error} [%]",
-               f"{args.scene}: accuracy against cost (sizes {args.sizes})")
+    plot_lines(
+        args.out / "cost.png",
+        series,
+        "wall time per run [s]",
+        f"{args.error} [%]",
+        f"{args.scene}: accuracy against cost (sizes {args.sizes})",
+    )
     for r in rows:
-        print(f"{r['method']:>8} h={r['mesh_size']:<6} dofs={r['dofs']} {args.error}="
-              f"{r[args.error]} {r['status']}")
+        print(
+            f"{r['method']:>8} h={r['mesh_size']:<6} dofs={r['dofs']} {args.error}="
+            f"{r[args.error]} {r['status']}"
+        )
     return 0

@@ -51,7 +51,11 @@ def _conditions(scene_name: str, method: str, overrides: dict[str, str]) -> dict
         settings = dataclasses.replace(settings, kernel=RBF_DEFAULT_KERNEL[method])
     settings = dataclasses.replace(settings, method=method, max_condition=1e300)
     tm = scene.mesh(params)
-    qdeg = params.quad_degree if getattr(params, "quad_degree", 0) > 0 else 2 * settings.basis_order + 2
+    qdeg = (
+        params.quad_degree
+        if getattr(params, "quad_degree", 0) > 0
+        else 2 * settings.basis_order + 2
+    )
     q = cell_quadrature(tm.mesh, qdeg)
     try:
         sf = shape_functions(mesh_nodes(tm.mesh), q.x, settings, gradient=False)
@@ -108,36 +112,82 @@ def main(argv: list[str]) -> int:
             over = {**args.overrides, "support": s, "support_k": 1}
             r = run_case(args.scene, m, over)
             e = r["errors"] or {}
-            rows.append({"method": m, "support": s, "dofs": r["dofs"], "e_u": e.get("e_u"),
-                         "e_energy": e.get("e_energy"), "status": r["status"],
-                         **_conditions(args.scene, m, over)})
+            rows.append(
+                {
+                    "method": m,
+                    "support": s,
+                    "dofs": r["dofs"],
+                    "e_u": e.get("e_u"),
+                    "e_energy": e.get("e_energy"),
+                    "status": r["status"],
+                    **_conditions(args.scene, m, over),
+                }
+            )
     write_csv(out / "stability-support.csv", rows)
-    series = {m: ([r["support"] for r in rows if r["method"] == m],
-                  [r[err] for r in rows if r["method"] == m],
-                  [r["status"] != "ok" for r in rows if r["method"] == m]) for m in args.methods}
-    plot_lines(out / "stability-support.png", series, "support radius / nearest-node spacing",
-               f"{err} [%]", f"{args.scene}: support sweep (x = singular or diverged)", logx=False)
-    cond = {m: ([r["support"] for r in rows if r["method"] == m],
-                [r["cond_max"] for r in rows if r["method"] == m],
-                [r["cond_max"] is None for r in rows if r["method"] == m])
-            for m in args.methods}
-    plot_lines(out / "stability-condition.png", cond, "support radius / nearest-node spacing",
-               "max Jacobi-scaled condition number", f"{args.scene}: moment / RBF matrices",
-               logx=False)
+    series = {
+        m: (
+            [r["support"] for r in rows if r["method"] == m],
+            [r[err] for r in rows if r["method"] == m],
+            [r["status"] != "ok" for r in rows if r["method"] == m],
+        )
+        for m in args.methods
+    }
+    plot_lines(
+        out / "stability-support.png",
+        series,
+        "support radius / nearest-node spacing",
+        f"{err} [%]",
+        f"{args.scene}: support sweep (x = singular or diverged)",
+        logx=False,
+    )
+    cond = {
+        m: (
+            [r["support"] for r in rows if r["method"] == m],
+            [r["cond_max"] for r in rows if r["method"] == m],
+            [r["cond_max"] is None for r in rows if r["method"] == m],
+        )
+        for m in args.methods
+    }
+    plot_lines(
+        out / "stability-condition.png",
+        cond,
+        "support radius / nearest-node spacing",
+        "max Jacobi-scaled condition number",
+        f"{args.scene}: moment / RBF matrices",
+        logx=False,
+    )
     # 2. quadrature degree
     rows = []
     for m in args.methods:
         for q in DEGREES:
             r = run_case(args.scene, m, {**args.overrides, "quad_degree": q})
             e = r["errors"] or {}
-            rows.append({"method": m, "quad_degree": q, "e_u": e.get("e_u"),
-                         "e_energy": e.get("e_energy"), "status": r["status"]})
+            rows.append(
+                {
+                    "method": m,
+                    "quad_degree": q,
+                    "e_u": e.get("e_u"),
+                    "e_energy": e.get("e_energy"),
+                    "status": r["status"],
+                }
+            )
     write_csv(out / "stability-quadrature.csv", rows)
-    series = {m: ([r["quad_degree"] for r in rows if r["method"] == m],
-                  [r[err] for r in rows if r["method"] == m],
-                  [r["status"] != "ok" for r in rows if r["method"] == m]) for m in args.methods}
-    plot_lines(out / "stability-quadrature.png", series, "Gauss degree", f"{err} [%]",
-               f"{args.scene}: quadrature sweep", logx=False)
+    series = {
+        m: (
+            [r["quad_degree"] for r in rows if r["method"] == m],
+            [r[err] for r in rows if r["method"] == m],
+            [r["status"] != "ok" for r in rows if r["method"] == m],
+        )
+        for m in args.methods
+    }
+    plot_lines(
+        out / "stability-quadrature.png",
+        series,
+        "Gauss degree",
+        f"{err} [%]",
+        f"{args.scene}: quadrature sweep",
+        logx=False,
+    )
     # 3. irregularity (patch36 layouts, Nitsche: only the approximation and integration count)
     rows = []
     for a in AMOUNTS:
@@ -147,15 +197,32 @@ def main(argv: list[str]) -> int:
         for m in args.methods:
             r = run_case("patch36", m, {"nodes_file": str(path), "dirichlet": "nitsche"})
             e = r["errors"] or {}
-            rows.append({"method": m, "amount": a, "e_u": e.get("e_u"),
-                         "e_energy": e.get("e_energy"), "status": r["status"]})
+            rows.append(
+                {
+                    "method": m,
+                    "amount": a,
+                    "e_u": e.get("e_u"),
+                    "e_energy": e.get("e_energy"),
+                    "status": r["status"],
+                }
+            )
     write_csv(out / "stability-irregularity.csv", rows)
-    series = {m: ([r["amount"] for r in rows if r["method"] == m],
-                  [r[err] for r in rows if r["method"] == m],
-                  [r["status"] != "ok" for r in rows if r["method"] == m]) for m in args.methods}
-    plot_lines(out / "stability-irregularity.png", series,
-               "interior displacement / spacing (uniform, seeded)", f"{err} [%] (patch test)",
-               "patch36: irregularity sweep (Nitsche, Gauss)", logx=False)
+    series = {
+        m: (
+            [r["amount"] for r in rows if r["method"] == m],
+            [r[err] for r in rows if r["method"] == m],
+            [r["status"] != "ok" for r in rows if r["method"] == m],
+        )
+        for m in args.methods
+    }
+    plot_lines(
+        out / "stability-irregularity.png",
+        series,
+        "interior displacement / spacing (uniform, seeded)",
+        f"{err} [%] (patch test)",
+        "patch36: irregularity sweep (Nitsche, Gauss)",
+        logx=False,
+    )
     # 4. zero-energy modes
     rows = []
     for m in [m for m in args.methods if not m.startswith("fem")]:
@@ -165,13 +232,22 @@ def main(argv: list[str]) -> int:
                 status = "ok"
             except (MeshfreeError, RuntimeError) as exc:
                 n, soft, status = None, None, f"failed: {type(exc).__name__}"
-            rows.append({"method": m, "integration": integ, "spurious_modes": n,
-                         "softest_mode": soft, "status": status})
+            rows.append(
+                {
+                    "method": m,
+                    "integration": integ,
+                    "spurious_modes": n,
+                    "softest_mode": soft,
+                    "status": status,
+                }
+            )
     write_csv(out / "stability-modes.csv", rows)
     _plot_modes(out / "stability-modes.png", rows)
     for r in rows:
-        print(f"{r['method']:>8} {r['integration']:>14}: spurious zero-energy modes = "
-              f"{r['spurious_modes']}, softest mode {r['softest_mode']} ({r['status']})")
+        print(
+            f"{r['method']:>8} {r['integration']:>14}: spurious zero-energy modes = "
+            f"{r['spurious_modes']}, softest mode {r['softest_mode']} ({r['status']})"
+        )
     return 0
 
 
@@ -185,8 +261,10 @@ def _plot_modes(path, rows) -> None:  # noqa: ANN001
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     width = 0.8 / max(len(methods), 1)
     for k, m in enumerate(methods):
-        vals = [next(r for r in rows if r["method"] == m and r["integration"] == i)
-                for i in INTEGRATIONS]
+        vals = [
+            next(r for r in rows if r["method"] == m and r["integration"] == i)
+            for i in INTEGRATIONS
+        ]
         x = np.arange(len(INTEGRATIONS)) + k * width
         ax.bar(x, [v["spurious_modes"] or 0 for v in vals], width, label=m)
         for xi, v in zip(x, vals, strict=True):
