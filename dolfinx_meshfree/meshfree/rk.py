@@ -43,6 +43,7 @@ __all__ = [
     "corrected_moments",
     "derivative_coefficients",
     "derivative_matrices",
+    "dilation_function_1d",
     "dilation_window_1d",
     "kernel_volume",
     "mlsrk",
@@ -334,6 +335,23 @@ def modified_window_1d(r: Array, kernel: Kernel, name: str, order: int) -> tuple
     c = coef[0] + coef[1] * r**2 + coef[2] * r**4
     dc = 2 * coef[1] * r + 4 * coef[2] * r**3
     return c * W, dc * W + c * dW
+
+
+def dilation_function_1d(x: Array, knots: Array, values: Array) -> tuple[Array, Array]:
+    """Dilation function h_I(x) = sum_K N_K(x) dh_K, thesis (1.103)-(1.104), 1D.
+
+    N_K are the piecewise-linear Lagrange interpolants on the sorted abscissae ``knots``
+    (constant extrapolation outside), so h_I follows given dilations ``values`` towards a
+    boundary (Fig. 1.19).
+
+    Returns:
+        h (n,) and dh/dx (n,) at ``x``.
+    """
+    h = np.interp(x, knots, values)
+    slope = np.diff(values) / np.diff(knots)
+    cell = np.clip(np.searchsorted(knots, x, side="right") - 1, 0, len(knots) - 2)
+    inside = (x >= knots[0]) & (x <= knots[-1])
+    return h, np.where(inside, slope[cell], 0.0)
 
 
 def dilation_window_1d(

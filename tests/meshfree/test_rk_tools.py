@@ -50,3 +50,19 @@ def test_derivative_reproduction_conditions():
         for j in range(2):
             assert np.abs(sf.dphi[j][[q]] @ P - dp0[0, :, j]).max() < 1e-10
         assert np.allclose(sf.phi[[q]] @ P, np.eye(6)[0])
+
+
+def test_dilation_function_interpolates_and_shrinks_the_window_towards_a_boundary():
+    from dolfinx_meshfree.meshfree.rk import dilation_function_1d
+
+    x = np.linspace(0.0, 1.0, 20001)
+    h, dh = dilation_function_1d(x, np.array([0.0, 0.5, 1.0]), np.array([0.1, 0.3, 0.3]))
+    assert h[0] == pytest.approx(0.1) and h[-1] == pytest.approx(0.3)
+    assert np.allclose(dh[x < 0.5], 0.4) and np.allclose(dh[x > 0.5], 0.0)
+    W, dW = dilation_window_1d(x, 0.2, h, dh, spline2)
+    assert np.trapezoid(W, x) == pytest.approx(1.0, rel=1e-9)
+    # left edge where (x - 0.2) / h(x) = -1, h = 0.1 + 0.4 x: x = 0.1 / 1.4 (not 0.2 - h(0.2))
+    assert x[W > 0].min() == pytest.approx(0.1 / 1.4, abs=1e-3)
+    fd = np.gradient(W, x)
+    smooth = (W > 1e-3) & (np.abs(x - 0.5) > 1e-3) & (np.abs(x - 0.2) > 1e-3)
+    assert np.abs(fd - dW)[smooth].max() < 1e-3 * np.abs(dW).max()
