@@ -418,6 +418,9 @@ def shape_functions(
     order = sp.csr_array((np.arange(c.size), c, indptr), shape=(nq, ndof))
     order.sort_indices()
     perm, c = order.data, order.indices
+    small = max(ndof, c.size) < 2**31 - 1  # scipy / PETSc-friendly 32-bit indices
+    itype = np.int32 if small else np.int64
+    c, indptr = c.astype(itype), indptr.astype(itype)
 
     def csr(v: Array) -> sp.csr_array:
         out = sp.csr_array((v[perm], c.copy(), indptr.copy()), shape=(nq, ndof))
