@@ -94,6 +94,7 @@ class Parameters:
     stabilization: Literal["auto", "none", "projection"] = "auto"
     quad_degree: int = 0  # 0: 2 x the displacement degree
     dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"  # strong if interpolating
+    assembler: Literal["custom", "dolfinx"] = "custom"  # cell integrals: ours | UFL (FE only)
     nitsche_alpha: float = 1000.0  # Nitsche factor (beta = alpha E / h, alpha K^ / h for p)
 
 
@@ -147,7 +148,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         mode="quasi-static", rate="small" if p.strain == "small" else p.rate,
         scheme=Newmark(theta=p.theta), newton=p.newton,
         quad_degree=_column.quad_degree(p, method, settings), stabilization=stab,
-        dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha,
+        dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha, backend=p.assembler,
     )
     depths = np.array([0.1, 0.5, 1.0]) * p.height
     probe = _column.nodes_at(spp, np.stack([np.full(3, p.width / 2), p.height - depths], 1))

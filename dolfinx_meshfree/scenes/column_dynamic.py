@@ -70,6 +70,7 @@ class Parameters:
     rayleigh_beta: float = 0.0  # [s]
     quad_degree: int = 0  # 0: 2 x the displacement degree
     dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"
+    assembler: Literal["custom", "dolfinx"] = "custom"  # cell integrals: ours | UFL (FE only)
     nitsche_alpha: float = 100.0
 
 
@@ -110,7 +111,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         scheme=Newmark(p.beta, p.gamma), newton=p.newton,
         quad_degree=_column.quad_degree(p, method, settings),
         rayleigh=(p.rayleigh_alpha, p.rayleigh_beta), dirichlet=p.dirichlet,
-        nitsche_alpha=p.nitsche_alpha,
+        nitsche_alpha=p.nitsche_alpha, backend=p.assembler,
     )
     X = su.node_coordinates()
     top = np.flatnonzero(np.isclose(X[:, 1], p.height))

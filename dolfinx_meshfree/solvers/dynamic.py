@@ -148,6 +148,7 @@ class Options:
     base_acceleration: Callable[[float], Array] | None = None  # t -> (d,) [m/s^2]
     stabilization: str = "none"  # none | projection
     stab_factor: float = 1.0
+    backend: str = "custom"  # custom (the one assembler) | dolfinx (UFL cell integrals, FE)
     quiet: bool = False
 
     def __post_init__(self) -> None:
@@ -159,6 +160,8 @@ class Options:
             raise InputError(f"newton={self.newton!r}: choose full or modified")
         if self.dirichlet not in ("auto", "strong", "nitsche", "penalty"):
             raise InputError(f"dirichlet={self.dirichlet!r}: choose auto|strong|nitsche|penalty")
+        if self.backend not in ("custom", "dolfinx"):
+            raise InputError(f"backend={self.backend!r}: choose custom or dolfinx")
         if self.stabilization not in ("none", "projection"):
             raise InputError(f"stabilization={self.stabilization!r}: choose none or projection")
 
@@ -205,6 +208,7 @@ class Setup:
     nu_dofs: int
     np_dofs: int
     timings: dict[str, float] = field(default_factory=dict)
+    cells: Any = None  # cell-integral backend; None: the one assembler (see Options.backend)
 
     @property
     def coupled(self) -> bool:
@@ -366,12 +370,20 @@ def setup(model: Model, options: Options) -> Setup:
     if options.stabilization == "projection" and opp is not None:
         mu = float(_elastic_tensor(model, quad.size)[0, 1, 0, 1])
         stab = sp.csr_array(options.stab_factor / (2.0 * mu) * _cell_projection(opp, quad))
-    timings["assembly_setup"] = time.perf_counter() - t0
-    return Setup(
+    s = Setup(
         model, options, quad, opu, opp, patterns, mass, damping, nitsche_u, nitsche_p,
         strong_u, strong_p, facet_tr, facet_fx, stab, opu.n * d,
         0 if opp is None else opp.n, timings,
     )
+    if options.backend == "dolfinx":
+        from dolfinx_meshfree.solvers.dynamic_fem import DolfinxCells
+
+        try:
+            s.cells = DolfinxCells(s)
+        except ValueError as err:
+            raise InputError(f"{err} (got {type(model.u_space).__name__})") from None
+    timings["assembly_setup"] = time.perf_counter() - t0
+    return s
 
 
 def _elastic_tensor(model: Model, nq: int) -> Array:
@@ -449,6 +461,47 @@ class Evaluation:
     grad_u: Array  # (nq, d, d) at the iterate
 
 
+def _cells_custom(
+    s: Setup, state: State, fields: tuple, predictor: dict, coefficients: tuple,
+    params_m: BiotParameters, tangent: bool,
+) -> tuple[Array, Array | None, dict | None, Any, Array]:
+    """Cell integrals through the one assembler: (R_u, R_p, tangent blocks, stress, Grad u).
+
+    ``fields`` = (U, V, A, P, Pdot) coefficients; ``coefficients`` = (c_mass, c_damping,
+    c_storage) of the time scheme.
+    """
+    m, o = s.model, s.options
+    d = s.opu.gdim
+    U, V, A, P, Pd = fields
+    c_mass, c_damp, c_store = coefficients
+    # one interpolation for u, v and a: values (nq, 3d), gradients (nq, 3d, d)
+    vals_u, grads_u = s.opu.interpolate(np.concatenate([U, V, A], axis=1))
+    gu, gv = grads_u[:, :d], grads_u[:, d : 2 * d]
+    st = update_stress(state.grad_u, gu, state.sigma, state.law_state, m.law, o.rate)
+    p_q = gp_q = pd_q = None
+    if s.coupled:
+        vals_p, grads_p = s.opp.interpolate(np.stack([P, Pd], axis=1))
+        p_q, gp_q, pd_q = vals_p[:, 0], grads_p[:, 0], vals_p[:, 1]
+    accel = vals_u[:, 2 * d :] if o.mode == "dynamic" else None
+    mom = momentum_forms(st, params_m, p=p_q, accel=accel, c_mass=c_mass, finite=o.finite)
+    Ru = assemble_vector(s.opu, mom.packed())
+    Rp = None
+    if s.coupled:
+        mass = mass_forms(
+            gu, gv, p_q, pd_q, gp_q, m.params, c_damping=c_damp, c_storage=c_store,
+            finite=o.finite,
+        )
+        Rp = assemble_vector(s.opp, mass.packed())
+    blocks = None
+    if tangent:
+        blocks = {"uu": assemble_matrix(s.opu, s.opu, mom.packed_tangent("u"), s.patterns["uu"])}
+        if s.coupled:
+            blocks["up"] = assemble_matrix(s.opu, s.opp, mom.packed_tangent("p"), s.patterns["up"])
+            blocks["pu"] = assemble_matrix(s.opp, s.opu, mass.packed_tangent("u"), s.patterns["pu"])
+            blocks["pp"] = assemble_matrix(s.opp, s.opp, mass.packed_tangent("p"), s.patterns["pp"])
+    return Ru, Rp, blocks, st, gu
+
+
 def evaluate(
     s: Setup, state: State, U: Array, P: Array, dt: float, t: float, predictor: dict,
     tangent: bool = True,
@@ -469,24 +522,18 @@ def evaluate(
         c_damp = co.storage
     else:
         V, A, c_damp = np.zeros_like(U), np.zeros_like(U), 0.0
-    # one interpolation for u, v and a: values (nq, 3d), gradients (nq, 3d, d)
-    vals_u, grads_u = s.opu.interpolate(np.concatenate([U, V, A], axis=1))
-    gu, gv = grads_u[:, :d], grads_u[:, d : 2 * d]
-    st = update_stress(state.grad_u, gu, state.sigma, state.law_state, m.law, o.rate)
     params_m = m.params
     if o.base_acceleration is not None:
         ab = np.asarray(o.base_acceleration(t), float)
         params_m = dataclasses.replace(m.params, gravity=tuple(np.asarray(m.params.gravity) - ab))
-    p_q = gp_q = pd_q = None
+    Pd = None
     if s.coupled:
         Pd = gn11_correct(P, predictor["Pt"], state.Pd, dt, o.scheme) if predictor else state.Pd
-        vals_p, grads_p = s.opp.interpolate(np.stack([P, Pd], axis=1))
-        p_q, gp_q, pd_q = vals_p[:, 0], grads_p[:, 0], vals_p[:, 1]
-    accel = vals_u[:, 2 * d :] if o.mode == "dynamic" else None
-    mom = momentum_forms(
-        st, params_m, p=p_q, accel=accel, c_mass=co.mass, finite=o.finite
+    c_store = co.storage if o.mode != "static" else 0.0
+    cells = _cells_custom if s.cells is None else s.cells
+    Ru, Rp, blocks, st, gu = cells(
+        s, state, (U, V, A, P, Pd), predictor, (co.mass, c_damp, c_store), params_m, tangent
     )
-    Ru = assemble_vector(s.opu, mom.packed())
     for fop, fq, bc in s.facet_tr:
         Ru -= facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d))
     if s.damping is not None and o.mode != "static":
@@ -497,12 +544,6 @@ def evaluate(
         Ru -= _nitsche_rhs(s.nitsche_u, t, d)
     R = Ru
     if s.coupled:
-        c_store = co.storage if o.mode != "static" else 0.0
-        mass = mass_forms(
-            gu, gv, p_q, pd_q, gp_q, m.params, c_damping=c_damp, c_storage=c_store,
-            finite=o.finite,
-        )
-        Rp = assemble_vector(s.opp, mass.packed())
         for fop, fq, bc in s.facet_fx:
             Rp -= facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1))
         for entry in s.nitsche_p:
@@ -514,20 +555,20 @@ def evaluate(
         R = np.concatenate([Ru, Rp])
     K = None
     if tangent:
-        Kuu = assemble_matrix(s.opu, s.opu, mom.packed_tangent("u"), s.patterns["uu"])
+        Kuu = blocks["uu"]
         if s.damping is not None and o.mode != "static":
             Kuu = Kuu + c_damp * s.damping
         for entry in s.nitsche_u:
             Kuu = Kuu + entry[5]
         if s.coupled:
-            Kup = assemble_matrix(s.opu, s.opp, mom.packed_tangent("p"), s.patterns["up"])
-            Kpu = assemble_matrix(s.opp, s.opu, mass.packed_tangent("u"), s.patterns["pu"])
-            Kpp = assemble_matrix(s.opp, s.opp, mass.packed_tangent("p"), s.patterns["pp"])
+            Kpp = blocks["pp"]
             for entry in s.nitsche_p:
                 Kpp = Kpp + entry[5]
             if s.stab is not None:
                 Kpp = Kpp + co.storage * s.stab
-            K = sp.csr_array(sp.block_array([[Kuu, Kup], [Kpu, Kpp]], format="csr"))
+            K = sp.csr_array(
+                sp.block_array([[Kuu, blocks["up"]], [blocks["pu"], Kpp]], format="csr")
+            )
         else:
             K = sp.csr_array(Kuu)
     return Evaluation(R, K, st, gu)

@@ -27,7 +27,7 @@ from dolfinx_meshfree._host import basix, dolfinx, ufl
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.physics.stress_update import update_stress
 
-__all__ = ["UPForms", "up_forms"]
+__all__ = ["DolfinxCells", "UPForms", "up_forms"]
 
 Array = npt.NDArray[np.float64]
 
@@ -43,6 +43,7 @@ class UPForms:
         residual: ``{"u": Ru, "p": Rp}`` linear forms.
         tangent: ``{"uu", "up", "pu", "pp"}`` bilinear forms.
         degree: Quadrature degree.
+        constants: ``c_mass, c_damping, c_storage`` and the momentum ``gravity`` (Constants).
     """
 
     V: Any
@@ -53,6 +54,7 @@ class UPForms:
     residual: dict[str, Any]
     tangent: dict[str, Any]
     degree: int
+    constants: dict[str, Any]
 
     def fill_stress(self, sigma_n: Array, state_n: dict, law: Any, rate: str):
         """Run update_stress at the quadrature points from the current u, u_n; fill P and A.
@@ -117,7 +119,12 @@ def up_forms(
     )
     P, A = dolfinx.fem.Function(Pq, name="P"), dolfinx.fem.Function(Aq, name="A")
     dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": degree})
-    c_mass, c_damp, c_store = coefficients
+    consts = {
+        name: dolfinx.fem.Constant(mesh, float(v))
+        for name, v in zip(("c_mass", "c_damping", "c_storage"), coefficients, strict=True)
+    }
+    consts["gravity"] = dolfinx.fem.Constant(mesh, np.asarray(params.gravity, dtype=float))
+    c_mass, c_damp, c_store = consts["c_mass"], consts["c_damping"], consts["c_storage"]
     u, p = fields["u"], fields["p"]
     acc = fields["a_n"] + c_mass * (u - fields["u_tilde"])
     vel = fields["v_tilde"] + c_damp * (u - fields["u_tilde"])
@@ -134,7 +141,8 @@ def up_forms(
         F, J, Fi = Id, 1.0, Id
     Ci = Fi * Fi.T
     K = params.mobility
-    Ru = ufl.inner(P - p * J * Fi.T, ufl.grad(w)) * dx - params.rho * ufl.dot(g, w) * dx
+    g_m = consts["gravity"]  # momentum body acceleration (gravity minus base acceleration)
+    Ru = ufl.inner(P - p * J * Fi.T, ufl.grad(w)) * dx - params.rho * ufl.dot(g_m, w) * dx
     if inertia:
         Ru += params.rho * ufl.dot(acc, w) * dx
     Rp = (
@@ -150,4 +158,83 @@ def up_forms(
         "pu": ufl.derivative(Rp, u, du),
         "pp": ufl.derivative(Rp, p, dp),
     }
-    return UPForms(V, Q, fields, P, A, {"u": Ru, "p": Rp}, tangent, degree)
+    return UPForms(V, Q, fields, P, A, {"u": Ru, "p": Rp}, tangent, degree, consts)
+
+
+def _csr(A: Any) -> Any:
+    import scipy.sparse as sp
+
+    A.assemble()
+    ai, aj, av = A.getValuesCSR()
+    out = sp.csr_array((av.copy(), aj.copy(), ai.copy()), shape=A.getSize())
+    A.destroy()
+    return out
+
+
+class DolfinxCells:
+    """Cell integrals of the driver through dolfinx (``Options(backend="dolfinx")``, FE only).
+
+    Same signature as the driver's one-assembler cell terms: the state and the Newton iterate
+    are copied into the UFL coefficient functions, update_stress fills P' and A, and dolfinx
+    assembles R_u, R_p and the four blocks. Boundary, damping, Nitsche and stabilisation terms
+    stay the driver's.
+    """
+
+    def __init__(self, s: Any) -> None:
+        from dolfinx_meshfree.spaces import FESpace
+
+        m, o = s.model, s.options
+        if not isinstance(m.u_space, FESpace) or (
+            m.p_space is not None and not isinstance(m.p_space, FESpace)
+        ):
+            raise ValueError("backend='dolfinx' needs FE spaces for u and p")
+        mesh = m.tm.mesh
+        if m.p_space is not None:
+            Q = m.p_space.V
+        else:
+            Q = dolfinx.fem.functionspace(mesh, ("Lagrange", 1))
+        self.coupled = m.p_space is not None
+        self.forms = up_forms(
+            mesh, m.u_space.degree, Q, m.params, (0.0, 0.0, 0.0), o.quad_degree,
+            finite=o.finite, inertia=o.mode == "dynamic",
+        )
+        self.R = {k: dolfinx.fem.form(v) for k, v in self.forms.residual.items()}
+        keys = ("uu", "up", "pu", "pp") if self.coupled else ("uu",)
+        self.K = {k: dolfinx.fem.form(self.forms.tangent[k]) for k in keys}
+
+    def __call__(self, s, state, fields, predictor, coefficients, params_m, tangent):
+        """(R_u, R_p, blocks, stress update, Grad u) at the iterate."""
+        U, V, A, P, Pd = fields
+        f, c = self.forms.fields, self.forms.constants
+        o = s.options
+        f["u"].x.array[:] = U.ravel()
+        f["u_n"].x.array[:] = state.U.ravel()
+        f["a_n"].x.array[:] = state.A.ravel()
+        f["u_tilde"].x.array[:] = predictor.get("Ut", U).ravel()
+        if o.mode == "dynamic" and predictor:
+            f["v_tilde"].x.array[:] = predictor["Vt"].ravel()
+        elif o.mode == "quasi-static":
+            f["v_tilde"].x.array[:] = state.V.ravel()
+        else:
+            f["v_tilde"].x.array[:] = V.ravel()
+        if self.coupled:
+            f["p"].x.array[:] = P
+            f["p_tilde"].x.array[:] = predictor.get("Pt", P)
+            f["pdot_n"].x.array[:] = state.Pd
+        for name, value in zip(("c_mass", "c_damping", "c_storage"), coefficients, strict=True):
+            c[name].value = value
+        c["gravity"].value[:] = params_m.gravity
+        st = self.forms.fill_stress(state.sigma, state.law_state, s.model.law, o.rate)
+        vec = dolfinx.fem.petsc.assemble_vector(self.R["u"])
+        Ru = vec.array.copy()
+        vec.destroy()
+        Rp = None
+        if self.coupled:
+            vec = dolfinx.fem.petsc.assemble_vector(self.R["p"])
+            Rp = vec.array.copy()
+            vec.destroy()
+        blocks = None
+        if tangent:
+            blocks = {k: _csr(dolfinx.fem.petsc.assemble_matrix(a)) for k, a in self.K.items()}
+        _, gu = s.opu.interpolate(U)
+        return Ru, Rp, blocks, st, gu
