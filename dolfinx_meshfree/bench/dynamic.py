@@ -7,8 +7,9 @@ strain, first step dt = 0.1 s after the load) refined to ~20k unknowns. For each
 Newton residual and tangent of the step are assembled (stress update at the quadrature points
 included) and the linear system is solved once (PETSc MUMPS):
 
-* ``fem-dolfinx``: the UFL forms of :mod:`dolfinx_meshfree.solvers.dynamic_fem` assembled by
-  ``dolfinx.fem.petsc`` (P', A in quadrature functions from the same update_stress);
+* ``fem-dolfinx``: the driver with ``backend="dolfinx"``: the cell integrals are the UFL forms
+  of :mod:`dolfinx_meshfree.solvers.dynamic_fem` assembled by ``dolfinx.fem.petsc`` (P', A in
+  quadrature functions from the same update_stress; boundary terms as in the other paths);
 * ``fem-custom``: the driver's :func:`~dolfinx_meshfree.solvers.dynamic.evaluate` on FE
   operators (the one assembler);
 * ``rkpm``, ``rpim``: the same on meshfree operators (shape functions timed separately).
@@ -28,13 +29,10 @@ from functools import partial
 import numpy as np
 import scipy.sparse as sp
 
-from dolfinx_meshfree._host import dolfinx
 from dolfinx_meshfree.meshfree import MeshfreeSettings
 from dolfinx_meshfree.scenes import column_consolidation as cons
 from dolfinx_meshfree.scenes import split_overrides
 from dolfinx_meshfree.solvers import dynamic as dyn
-from dolfinx_meshfree.solvers.dynamic_fem import up_forms
-from dolfinx_meshfree.solvers.newmark import tangent_coefficients
 
 
 def _best(fn, repeat):
@@ -111,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
         kernel = "wendland-c2" if name == "rpim" else "spline2"
         settings = replace(MeshfreeSettings(), method=method, kernel=kernel, support=2.0)
         model, opt, t_space = _model(p, method, settings)
+        if name == "fem-dolfinx":
+            opt = replace(opt, backend="dolfinx")
         t0 = time.perf_counter()
         s = dyn.setup(model, opt)
         t_setup = time.perf_counter() - t0
@@ -118,23 +118,8 @@ def main(argv: list[str] | None = None) -> int:
         x, free, pred = _step_system(s, state, dt)
         nu = s.nu_dofs
         U, P = x[:nu].reshape(-1, 2), x[nu:]
-        if name == "fem-dolfinx":
-            co = tangent_coefficients(dt, opt.scheme)
-            forms = up_forms(model.tm.mesh, 1, model.p_space.V, model.params,
-                             (0.0, co.storage, co.storage), 2, finite=False, inertia=False)
-            f = forms.fields
-            f["u"].x.array[:] = U.ravel()
-            f["u_tilde"].x.array[:] = U.ravel()
-            f["p"].x.array[:] = P
-            f["p_tilde"].x.array[:] = P
-            cR = {k: dolfinx.fem.form(v) for k, v in forms.residual.items()}
-            cK = {k: dolfinx.fem.form(v) for k, v in forms.tangent.items()}
-
-            assemble = partial(_assemble_dolfinx, forms, state, model, cR, cK, s)
-            assemble()  # warm-up (JIT)
-        else:
-            assemble = partial(_assemble_custom, s, state, U, P, pred, dt)
-            assemble()  # warm-up (numba)
+        assemble = partial(_assemble, s, state, U, P, pred, dt)
+        assemble()  # warm-up (form JIT, numba JIT)
         t_asm, (R, K) = _best(assemble, args.repeat)
         t_sol, _ = _solve_time(K, R, free, 1)
         rows[name] = {"dofs": int(x.size), "shape_functions": t_space + s.timings[
@@ -157,31 +142,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _assemble_dolfinx(forms, state, model, cR, cK, s):
-    """Stress update into the quadrature functions, then dolfinx vectors and blocks."""
-    forms.fill_stress(state.sigma, {}, model.law, "small")
-    R = np.concatenate([dolfinx.fem.petsc.assemble_vector(cR[k]).array for k in ("u", "p")])
-    B = {k: _csr(dolfinx.fem.petsc.assemble_matrix(v)) for k, v in cK.items()}
-    K = sp.block_array([[B["uu"], B["up"]], [B["pu"], B["pp"]]], format="csr")
-    return R, sp.csr_array(K + _boundary_and_stab(s))
-
-
-def _assemble_custom(s, state, U, P, pred, dt):
-    """The driver's residual and tangent (the one assembler)."""
+def _assemble(s, state, U, P, pred, dt):
+    """The driver's residual and tangent of the step (its cell backend)."""
     ev = dyn.evaluate(s, state, U, P, dt, dt, pred)
     return ev.R, ev.K
-
-
-def _boundary_and_stab(s) -> sp.csr_array:
-    """The driver's constant extra blocks (stabilisation, Nitsche) so both paths solve alike."""
-    n = s.nu_dofs + s.np_dofs
-    extra = sp.csr_array((n, n))
-    if s.stab is not None:
-        co = tangent_coefficients(0.1, s.options.scheme)
-        pad = sp.block_array([[sp.csr_array((s.nu_dofs, s.nu_dofs)), None],
-                              [None, co.storage * s.stab]], format="csr")
-        extra = extra + pad
-    return sp.csr_array(extra)
 
 
 if __name__ == "__main__":

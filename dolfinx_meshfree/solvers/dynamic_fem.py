@@ -17,7 +17,7 @@ v~ = v_n in ``quasi-static``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -55,6 +55,7 @@ class UPForms:
     tangent: dict[str, Any]
     degree: int
     constants: dict[str, Any]
+    expressions: dict[str, Any] = field(default_factory=dict)
 
     def fill_stress(self, sigma_n: Array, state_n: dict, law: Any, rate: str):
         """Run update_stress at the quadrature points from the current u, u_n; fill P and A.
@@ -66,12 +67,13 @@ class UPForms:
         Xr, _ = basix.make_quadrature(mesh.basix_cell(), self.degree)
         cells = np.arange(mesh.topology.index_map(mesh.topology.dim).size_local, dtype=np.int32)
 
-        def grad_at_points(f):
-            expr = dolfinx.fem.Expression(ufl.grad(f), Xr)
-            return expr.eval(mesh, cells).reshape(-1, d, d)
+        def grad_at_points(name):
+            if name not in self.expressions:  # compiled once per run
+                self.expressions[name] = dolfinx.fem.Expression(ufl.grad(self.fields[name]), Xr)
+            return self.expressions[name].eval(mesh, cells).reshape(-1, d, d)
 
         st = update_stress(
-            grad_at_points(self.fields["u_n"]), grad_at_points(self.fields["u"]), sigma_n,
+            grad_at_points("u_n"), grad_at_points("u"), sigma_n,
             state_n, law, rate,
         )
         for fun, values in ((self.P, st.P[:, :d, :d]), (self.A, st.A[:, :d, :d, :d, :d])):
