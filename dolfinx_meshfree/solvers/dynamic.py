@@ -29,6 +29,12 @@ tol_increment = tol_residual = 1e-8, atol = 1e-12. A step that does not converge
 ``max_iterations`` (or produces NaN) is halved and retried from the committed state, up to
 ``max_halvings`` times; then :class:`~dolfinx_meshfree.errors.NewtonDivergence`.
 
+Cell integrals come from the one assembler (``backend="custom"``) or, for FE spaces, from the
+UFL forms of :mod:`dolfinx_meshfree.solvers.dynamic_fem` assembled by dolfinx
+(``backend="dolfinx"``, same stress update through quadrature functions); everything else
+(boundary terms, Newton, Newmark) is shared, and both give the same trajectory to round-off
+(tests/test_dynamic_backends.py).
+
 Quadrature-point arrays (effective Cauchy stress, law state, Grad u) are committed only when a
 step converges. The initial acceleration comes from equilibrium at t = 0, a_0 = -M^-1 R(u_0)
 (prescribed DOFs: zero).
