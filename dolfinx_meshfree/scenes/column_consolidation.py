@@ -167,7 +167,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     p0 = cf.terzaghi_initial_pressure(P, M, p.n0, p.beta_w)
     t50 = 0.197 * p.height**2 / cv
     z_nodes = p.height - spp.node_coordinates()[probe, 1]
-    window = t >= p.error_from * t50
+    window = (t > 0) & (t >= p.error_from * t50)  # t = 0: the state before the load
     exact = np.stack([cf.terzaghi_pressure(z, t[window], p.height, cv, p0) for z in z_nodes], 1)
     err = float(np.abs(p_h[window] - exact).max() / p0) if window.any() else None
     if out is not None:
