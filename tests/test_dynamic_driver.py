@@ -155,3 +155,34 @@ def test_inflow_through_the_base_reaches_the_darcy_steady_state(method):
     p_nodes = spp.nodal_matrix() @ res.state.P
     exact = phi * (Hc - X[:, 1]) / K
     assert np.abs(p_nodes - exact).max() < 0.01 * exact.max()
+
+
+def test_dynamic_up_undrained_column_rings_at_the_undrained_wave_speed():
+    """Dynamic u-p, K^ -> 0: the column is undrained, M_u = M + 1/(n0 beta_w), T = 4H/c_u."""
+    from dolfinx_meshfree.solvers.boundary import Pressure
+
+    Hc, Ec, nuc, rho, n0, bw = 30.0, 30e6, 0.2, 2190.0, 0.3, 4.5e-7
+    tm = build(builders.column, height=Hc, width=3.0, mesh_size=1.5, cell="quadrilateral")
+    su = make_space("fem-q2", tm.mesh)
+    spp = make_space("fem-q1", tm.mesh)
+    model = Model(
+        tm, su, Hooke(Ec, nuc),
+        BiotParameters(rho=rho, gravity=(0.0, 0.0), n0=n0, beta_w=bw, mobility=1e-14),
+        p_space=spp, displacements=_column.oedometric_supports(),
+        tractions=[_column.surface_load(1e4)],
+        pressures=[Pressure("top", lambda x, t: np.zeros(len(x)))],
+    )
+    Mc = Ec * (1 - nuc) / ((1 + nuc) * (1 - 2 * nuc))
+    Mu = Mc + 1.0 / (n0 * bw)
+    T = 4 * Hc / np.sqrt(Mu / rho)
+    dt = T / 100
+    X = su.node_coordinates()
+    top = np.flatnonzero(np.isclose(X[:, 1], Hc))
+    res = simulate(model, Options(mode="dynamic", quad_degree=4, quiet=True),
+                   dt * np.arange(1, 151), record=lambda st, s: st.U[top, 1].mean())
+    u = np.array(res.records)
+    t = np.array(res.times)
+    x = u + 1e4 * Hc / Mu  # about the undrained static settlement
+    i = np.flatnonzero(np.sign(x[:-1]) * np.sign(x[1:]) < 0)
+    tz = t[i] + x[i] / (x[i] - x[i + 1]) * dt
+    assert abs(2 * np.mean(np.diff(tz[:3])) / T - 1) < 0.02
