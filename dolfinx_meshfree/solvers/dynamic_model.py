@@ -1,0 +1,372 @@
+"""What the dynamic driver solves and how (Model, Options, State) and its once-per-run Setup.
+
+Split from :mod:`dolfinx_meshfree.solvers.dynamic` (which re-exports these names): the
+operators, sparsity patterns and constant matrices (mass, Rayleigh and dashpot damping,
+Nitsche/penalty, projection stabilisation) are built here once per run (total Lagrangian).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+
+from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector, sparsity
+from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.physics.biot import BiotParameters
+from dolfinx_meshfree.physics.stress_update import RATES, update_stress
+from dolfinx_meshfree.quadrature import cell_quadrature, facet_quadrature
+from dolfinx_meshfree.solvers.boundary import (
+    Absorbing,
+    Displacement,
+    Flux,
+    Pressure,
+    Traction,
+    absorbing_matrix,
+)
+from dolfinx_meshfree.solvers.newmark import Newmark
+from dolfinx_meshfree.spaces import is_interpolating
+
+__all__ = ["MODES", "Model", "Options", "Setup", "State", "initial_state", "setup"]
+
+Array = npt.NDArray[np.float64]
+MODES = ("dynamic", "quasi-static", "static")
+
+
+@dataclass(frozen=True)
+class Model:
+    """What is solved: mesh, spaces, material and boundary data.
+
+    Attributes:
+        tm: Tagged integration mesh (Omega_0).
+        u_space: Scalar space of each displacement component (FE or meshfree).
+        law: Constitutive law (``update``, ``initial_state``; ``C`` for Nitsche and Rayleigh).
+        params: :class:`~dolfinx_meshfree.physics.biot.BiotParameters` (SI).
+        p_space: Scalar pressure space; None: drained / single phase.
+        displacements, tractions, pressures, fluxes, absorbing: boundary data.
+        sigma0: Initial effective Cauchy stress at the points, (nq, 3, 3) or None (zero).
+        p0: Initial pore-pressure coefficients (N_p,) or None (zero).
+    """
+
+    tm: Any
+    u_space: Any
+    law: Any
+    params: BiotParameters
+    p_space: Any = None
+    displacements: Sequence[Displacement] = ()
+    tractions: Sequence[Traction] = ()
+    pressures: Sequence[Pressure] = ()
+    fluxes: Sequence[Flux] = ()
+    absorbing: Sequence[Absorbing] = ()
+    sigma0: Array | None = None
+    p0: Array | None = None
+
+
+@dataclass(frozen=True)
+class Options:
+    """How it is solved (defaults documented in the module docstring)."""
+
+    mode: str = "dynamic"  # dynamic | quasi-static | static
+    rate: str = "small"  # one of stress_update.RATES; "small" = small-strain model
+    scheme: Newmark = Newmark()
+    newton: str = "full"  # full | modified
+    tol_increment: float = 1e-8
+    tol_residual: float = 1e-8
+    atol: float = 1e-12
+    max_iterations: int = 25
+    max_halvings: int = 6
+    quad_degree: int = 2
+    dirichlet: str = "auto"  # auto | strong | nitsche | penalty
+    nitsche_alpha: float = 100.0
+    rayleigh: tuple[float, float] = (0.0, 0.0)  # (alpha [1/s], beta [s])
+    base_acceleration: Callable[[float], Array] | None = None  # t -> (d,) [m/s^2]
+    stabilization: str = "none"  # none | projection
+    stab_factor: float = 1.0
+    backend: str = "custom"  # custom (the one assembler) | dolfinx (UFL cell integrals, FE)
+    quiet: bool = False
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise InputError(f"mode={self.mode!r}: choose one of {', '.join(MODES)}")
+        if self.rate not in RATES:
+            raise InputError(f"rate={self.rate!r}: choose one of {', '.join(RATES)}")
+        if self.newton not in ("full", "modified"):
+            raise InputError(f"newton={self.newton!r}: choose full or modified")
+        if self.dirichlet not in ("auto", "strong", "nitsche", "penalty"):
+            raise InputError(f"dirichlet={self.dirichlet!r}: choose auto|strong|nitsche|penalty")
+        if self.backend not in ("custom", "dolfinx"):
+            raise InputError(f"backend={self.backend!r}: choose custom or dolfinx")
+        if self.stabilization not in ("none", "projection"):
+            raise InputError(f"stabilization={self.stabilization!r}: choose none or projection")
+
+    @property
+    def finite(self) -> bool:
+        """Finite-strain geometric terms (every rate but ``small``)."""
+        return self.rate != "small"
+
+
+@dataclass
+class State:
+    """Committed state at time t (coefficients and quadrature-point arrays)."""
+
+    t: float
+    U: Array  # (N_u, d)
+    V: Array
+    A: Array
+    P: Array  # (N_p,) (empty when drained)
+    Pd: Array
+    sigma: Array  # (nq, 3, 3) effective Cauchy stress
+    law_state: dict[str, Array]
+    grad_u: Array  # (nq, d, d)
+
+
+@dataclass
+class Setup:
+    """Operators and constant matrices of a run (built once: total Lagrangian)."""
+
+    model: Model
+    options: Options
+    quad: Any
+    opu: Any
+    opp: Any
+    patterns: dict[str, sp.csr_array]
+    mass: sp.csr_array  # (N_u d)^2 consistent mass
+    damping: sp.csr_array | None  # Rayleigh + dashpots
+    nitsche_u: list  # [(fop, a, bc, fq)]
+    nitsche_p: list
+    strong_u: list  # [(dofs, node coords, comps, bc)]
+    strong_p: list
+    facet_tr: list  # [(fop, fq, bc)]
+    facet_fx: list
+    stab: sp.csr_array | None
+    nu_dofs: int
+    np_dofs: int
+    timings: dict[str, float] = field(default_factory=dict)
+    cells: Any = None  # cell-integral backend; None: the one assembler (see Options.backend)
+
+    @property
+    def coupled(self) -> bool:
+        """True when a pressure field is solved for."""
+        return self.opp is not None
+
+
+def _boundary_nodes(tm: Any, space: Any, group: str) -> npt.NDArray[np.int64]:
+    """Nodes of ``space`` on the facets of ``group`` (FE: DOFs; meshfree: nodes on the facets).
+
+    Meshfree clouds need not be the mesh vertices, so nodes are found geometrically (distance
+    to the facet segments below 1e-9 of the mesh size; 2D meshes), not by vertex numbers.
+    """
+    from dolfinx_meshfree._host import dolfinx
+    from dolfinx_meshfree.spaces import FESpace
+
+    mesh = tm.mesh
+    fdim = mesh.topology.dim - 1
+    facets = tm.facets(group)
+    if isinstance(space, FESpace):
+        return dolfinx.fem.locate_dofs_topological(space.V, fdim, facets).astype(np.int64)
+    d = mesh.geometry.dim
+    if d != 2:
+        raise NotImplementedError("meshfree strong boundary nodes: 2D meshes only")
+    ends = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)][:, :, :d]
+    a, b = ends[:, 0], ends[:, -1]  # (nf, 2): straight facets
+    X = space.node_coordinates()
+    ab = b - a
+    s = np.einsum("nfk,fk->nf", X[:, None, :] - a[None], ab) / np.einsum("fk,fk->f", ab, ab)
+    s = np.clip(s, 0.0, 1.0)
+    closest = a[None] + s[..., None] * ab[None]
+    dist = np.linalg.norm(X[:, None, :] - closest, axis=2).min(axis=1)
+    scale = np.ptp(mesh.geometry.x[:, :d], axis=0).max()
+    return np.flatnonzero(dist <= 1e-9 * scale).astype(np.int64)
+
+
+def _cell_projection(op: Any, quad: Any) -> sp.csr_array:
+    """tau-free projection-stabilisation matrix Phi^T W Phi - B^T |c|^-1 B (constants per cell)."""
+    phi = op.phi
+    nq = quad.size
+    cells, inv = np.unique(quad.cell, return_inverse=True)
+    Cc = sp.csr_array((np.ones(nq), (inv, np.arange(nq))), shape=(len(cells), nq))
+    W = sp.diags_array(quad.w)
+    B = Cc @ W @ phi
+    vol = Cc @ quad.w
+    return sp.csr_array(phi.T @ W @ phi - B.T @ sp.diags_array(1.0 / vol) @ B)
+
+
+def setup(model: Model, options: Options) -> Setup:
+    """Build the operators, patterns and constant matrices of a run."""
+    t0 = time.perf_counter()
+    mesh = model.tm.mesh
+    d = mesh.geometry.dim
+    if len(model.params.gravity) != d:
+        raise InputError(f"gravity has {len(model.params.gravity)} components; the mesh is {d}D")
+    if options.mode == "static" and model.p_space is not None:
+        raise InputError("mode=static is drained only; use mode=quasi-static for u-p")
+    quad = cell_quadrature(mesh, options.quad_degree)
+    opu = model.u_space.operators(quad)
+    opp = model.p_space.operators(quad) if model.p_space is not None else None
+    timings = {"shape_functions": time.perf_counter() - t0}
+    t0 = time.perf_counter()
+    patterns = {"uu": sparsity(opu, opu)}
+    if opp is not None:
+        patterns.update(up=sparsity(opu, opp), pu=sparsity(opp, opu), pp=sparsity(opp, opp))
+    nq = quad.size
+    a = np.zeros((nq, d, 1 + d, d, 1 + d))
+    for i in range(d):
+        a[:, i, 0, i, 0] = model.params.rho
+    mass = assemble_matrix(opu, opu, a, patterns["uu"])
+    damping = None
+    alpha, beta_r = options.rayleigh
+    if alpha or beta_r:
+        st = update_stress(
+            np.zeros((nq, d, d)), np.zeros((nq, d, d)), _sigma0(model, nq), {}, model.law, "small"
+        )
+        a = np.zeros((nq, d, 1 + d, d, 1 + d))
+        a[:, :, 1:, :, 1:] = st.A[:, :d, :d, :d, :d]
+        K0 = assemble_matrix(opu, opu, a, patterns["uu"])
+        damping = sp.csr_array(alpha * mass + beta_r * K0)
+    qf = options.quad_degree + 1
+    for bc in model.absorbing:
+        fq = facet_quadrature(mesh, model.tm.facets(bc.group), qf)
+        C = absorbing_matrix(model.u_space.operators(fq), fq.normal, bc)
+        damping = C if damping is None else sp.csr_array(damping + C)
+    facet_tr = []
+    for bc in model.tractions:
+        fq = facet_quadrature(mesh, model.tm.facets(bc.group), qf)
+        facet_tr.append((model.u_space.operators(fq), fq, bc))
+    facet_fx = []
+    for bc in model.fluxes:
+        fq = facet_quadrature(mesh, model.tm.facets(bc.group), qf)
+        facet_fx.append((model.p_space.operators(fq), fq, bc))
+    technique_u = options.dirichlet
+    if technique_u == "auto":
+        technique_u = "strong" if is_interpolating(model.u_space) else "nitsche"
+    technique_p = options.dirichlet
+    if technique_p == "auto" and model.p_space is not None:
+        technique_p = "strong" if is_interpolating(model.p_space) else "nitsche"
+    ncells = mesh.topology.index_map(mesh.topology.dim).size_local
+    h = (quad.w.sum() / ncells) ** (1.0 / d)
+    strong_u, strong_p, nitsche_u, nitsche_p = [], [], [], []
+    from dolfinx_meshfree.solvers.static import _nitsche_terms
+
+    for bc in model.displacements:
+        if technique_u == "strong":
+            nodes = _boundary_nodes(model.tm, model.u_space, bc.group)
+            coords = model.u_space.node_coordinates()[nodes]
+            strong_u.append((nodes, coords, bc))
+        else:
+            fq = facet_quadrature(mesh, model.tm.facets(bc.group), qf)
+            fop = model.u_space.operators(fq)
+            D = _elastic_tensor(model, quad.size)[:d, :d, :d, :d]
+            E_scale = float(np.max(np.abs(D)))
+            beta_n = options.nitsche_alpha * E_scale / h
+            a, _ = _nitsche_terms(
+                fop, fq.normal, D, bc.components, np.zeros((fq.size, d)), beta_n,
+                technique_u == "penalty",
+            )
+            nitsche_u.append(
+                (fop, fq, bc, D, beta_n, assemble_matrix(fop, fop, a), technique_u == "penalty")
+            )
+    for bc in model.pressures:
+        if technique_p == "strong":
+            nodes = _boundary_nodes(model.tm, model.p_space, bc.group)
+            coords = model.p_space.node_coordinates()[nodes]
+            strong_p.append((nodes, coords, bc))
+        else:
+            fq = facet_quadrature(mesh, model.tm.facets(bc.group), qf)
+            fop = model.p_space.operators(fq)
+            D = model.params.mobility * np.eye(d)[None, :, None, :]
+            beta_n = options.nitsche_alpha * model.params.mobility / h
+            a, _ = _nitsche_terms(
+                fop, fq.normal, D, (0,), np.zeros((fq.size, 1)), beta_n,
+                technique_p == "penalty",
+            )
+            nitsche_p.append(
+                (fop, fq, bc, D, beta_n, assemble_matrix(fop, fop, a), technique_p == "penalty")
+            )
+    stab = None
+    if options.stabilization == "projection" and opp is not None:
+        mu = float(_elastic_tensor(model, quad.size)[0, 1, 0, 1])
+        stab = sp.csr_array(options.stab_factor / (2.0 * mu) * _cell_projection(opp, quad))
+    s = Setup(
+        model, options, quad, opu, opp, patterns, mass, damping, nitsche_u, nitsche_p,
+        strong_u, strong_p, facet_tr, facet_fx, stab, opu.n * d,
+        0 if opp is None else opp.n, timings,
+    )
+    if options.backend == "dolfinx":
+        from dolfinx_meshfree.solvers.dynamic_fem import DolfinxCells
+
+        try:
+            s.cells = DolfinxCells(s)
+        except ValueError as err:
+            raise InputError(f"{err} (got {type(model.u_space).__name__})") from None
+    timings["assembly_setup"] = time.perf_counter() - t0
+    return s
+
+
+def _elastic_tensor(model: Model, nq: int) -> Array:
+    """The law's elastic tensor C (3, 3, 3, 3): ``law.C`` or the mean initial tangent.
+
+    Used only for scales (Nitsche parameter and flux, stabilisation tau), not in the physics.
+    """
+    C = getattr(model.law, "C", None)
+    if C is not None:
+        return np.asarray(C)
+    sigma0 = _sigma0(model, nq)
+    _, T, _ = model.law.update(sigma0, model.law.initial_state(sigma0), np.zeros((nq, 3, 3)))
+    return np.asarray(T).mean(axis=0)
+
+
+def _sigma0(model: Model, nq: int) -> Array:
+    return np.zeros((nq, 3, 3)) if model.sigma0 is None else np.asarray(model.sigma0, float)
+
+
+def initial_state(s: Setup) -> State:
+    """State at t = 0: zero motion, sigma0, p0 (no acceleration yet, see :func:`simulate`)."""
+    d = s.opu.gdim
+    nq = s.quad.size
+    z = np.zeros((s.opu.n, d))
+    P = np.zeros(s.np_dofs) if s.model.p0 is None else np.asarray(s.model.p0, float).copy()
+    sigma0 = _sigma0(s.model, nq)
+    return State(
+        0.0, z.copy(), z.copy(), z.copy(), P, np.zeros(s.np_dofs), sigma0,
+        s.model.law.initial_state(sigma0), np.zeros((nq, d, d)),
+    )
+
+
+def _strong_values(s: Setup, t: float) -> tuple[npt.NDArray[np.int64], Array]:
+    """Prescribed global DOFs (u blocked, then p offset by N_u d) and their values at t."""
+    d = s.opu.gdim
+    dofs, vals = [], []
+    for nodes, coords, bc in s.strong_u:
+        g = np.asarray(bc.value(coords, t), float).reshape(len(nodes), d)
+        for i in bc.components:
+            dofs.append(nodes * d + i)
+            vals.append(g[:, i])
+    for nodes, coords, bc in s.strong_p:
+        dofs.append(s.nu_dofs + nodes)
+        vals.append(np.asarray(bc.value(coords, t), float).reshape(len(nodes)))
+    if not dofs:
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    dofs_a, idx = np.unique(np.concatenate(dofs), return_index=True)
+    return dofs_a, np.concatenate(vals)[idx]
+
+
+def _nitsche_rhs(entries: list, t: float, c: int) -> Array | None:
+    from dolfinx_meshfree.solvers.static import _nitsche_terms
+
+    out = None
+    for fop, fq, bc, D, beta_n, _, penalty in entries:
+        if c == 1:
+            g = np.asarray(bc.value(fq.x, t), float).reshape(fq.size, 1)
+            comps = (0,)
+        else:
+            g = np.asarray(bc.value(fq.x, t), float).reshape(fq.size, c)
+            comps = bc.components
+        _, f = _nitsche_terms(fop, fq.normal, D, comps, g, beta_n, penalty)
+        b = assemble_vector(fop, f)
+        out = b if out is None else out + b
+    return out
