@@ -9,8 +9,8 @@ with the closed forms of :mod:`dolfinx_meshfree.physics.closed_forms`:
 * ``stress_error`` = max over time and points of max_ij |sigma_ij - sigma_ij^exact| / E,
 * ``displacement_error`` = max over time and nodes of |u - u^exact| / max |u^exact|.
 
-Meshfree spaces use the 3 x 3 node grid of the thesis (supports from the meshfree ``support``
-key; the thesis's h_max = 1.2 is ``--set support=1.2``),
+Meshfree spaces use the 3 x 3 node grid of the thesis (support h_max = 1.2 node spacings by
+default: the meshfree ``support`` key),
 boundary displacements imposed at the nodes (``dirichlet=strong``; exact here for every
 linearly complete space because the motion is linear in X).
 """

@@ -17,6 +17,9 @@ NAME = "biaxial"
 SUMMARY = "bi-axial extension of the unit square, 2 %/step (§4.2.2); E in kPa"
 
 
+MESHFREE_DEFAULTS = {"support": 1.2}  # thesis h_max = 1.2 (node spacings)
+
+
 @dataclass(frozen=True)
 class Parameters:
     """Scene parameters (``--set`` keys); thesis values."""

@@ -17,6 +17,9 @@ NAME = "isochoric"
 SUMMARY = "isochoric extension-compression of the unit square (§4.2.4); E in kPa"
 
 
+MESHFREE_DEFAULTS = {"support": 1.2}  # thesis h_max = 1.2 (node spacings)
+
+
 @dataclass(frozen=True)
 class Parameters:
     """Scene parameters (``--set`` keys); thesis values."""

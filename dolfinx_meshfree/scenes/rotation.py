@@ -20,6 +20,9 @@ NAME = "rotation"
 SUMMARY = "rigid full turn of the unit square in 50 steps (§4.2.3); E in kPa"
 
 
+MESHFREE_DEFAULTS = {"support": 1.2}  # thesis h_max = 1.2 (node spacings)
+
+
 @dataclass(frozen=True)
 class Parameters:
     """Scene parameters (``--set`` keys); thesis values."""

@@ -19,6 +19,9 @@ NAME = "simple-shear"
 SUMMARY = "simple shear to gamma = 10: Jaumann oscillates, Green-Naghdi does not; E in kPa"
 
 
+MESHFREE_DEFAULTS = {"support": 1.2}  # thesis h_max = 1.2 (node spacings)
+
+
 @dataclass(frozen=True)
 class Parameters:
     """Scene parameters (``--set`` keys)."""
