@@ -1,0 +1,105 @@
+"""A zoned law: one constitutive law per material zone, dispatched point by point.
+
+The driver (:mod:`dolfinx_meshfree.solvers.dynamic`) takes one law with the standard pointwise
+interface (:mod:`dolfinx_meshfree.materials.hooke`):
+
+``law.initial_state(sigma0) -> state`` and
+``law.update(sigma_n, state_n, d_eps) -> (sigma, tangent, new_state)``.
+
+:class:`Zoned` has that interface and holds a law per zone plus the zone of every quadrature
+point (``zone_of_point (nq,)``). Each zone's law sees only its points (a handful of zones: the
+loop is over zones, never over points). The state is a flat dict ``{"<zone>/<key>": (n_z, ...)}``
+of every zone's own state arrays, so it can be saved to an ``.npz`` checkpoint as it is.
+
+No ``C`` attribute is exposed: the zones have different elastic tensors, and
+:func:`~dolfinx_meshfree.physics.stress_update.update_stress` then takes the identity for the
+start-stress sensitivity of the objective rates (exact in elastic steps; see its docstring).
+Nitsche boundary terms need ``C``: use interpolating spaces (strong conditions) with this law.
+
+An empty ``state_n`` (what the driver passes when it builds the Rayleigh matrix from the tangent
+at the initial stress) means "each zone's ``initial_state`` at ``sigma_n``"; any other missing
+key is an error of the law itself.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from dolfinx_meshfree.errors import InputError
+
+__all__ = ["Zoned"]
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Zoned:
+    """Per-zone laws with the pointwise law interface.
+
+    Attributes:
+        laws: Zone name -> law (``update``, ``initial_state``), in zone-index order.
+        zone_of_point: Index (into ``laws``) of the zone of each quadrature point, (nq,).
+    """
+
+    laws: Mapping[str, Any]
+    zone_of_point: npt.NDArray[np.int64]
+
+    def __post_init__(self) -> None:
+        z = np.asarray(self.zone_of_point)
+        if z.ndim != 1 or (z.size and (z.min() < 0 or z.max() >= len(self.laws))):
+            raise InputError(
+                f"Zoned: zone_of_point must be a (nq,) array of indices in [0, {len(self.laws)}); "
+                "list a law for every zone of the mesh"
+            )
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Zone names in index order."""
+        return tuple(self.laws)
+
+    def points(self, z: int) -> npt.NDArray[np.int64]:
+        """Quadrature points of zone ``z``."""
+        return np.flatnonzero(self.zone_of_point == z)
+
+    def initial_state(self, sigma0: Array) -> dict[str, Array]:
+        """Each zone's ``initial_state`` on its points, keys prefixed by the zone name."""
+        sigma0 = np.asarray(sigma0, dtype=np.float64)
+        self._check(len(sigma0))
+        out: dict[str, Array] = {}
+        for z, (name, law) in enumerate(self.laws.items()):  # zones: a small fixed axis
+            st = law.initial_state(sigma0[self.points(z)])
+            out.update({f"{name}/{k}": v for k, v in st.items()})
+        return out
+
+    def update(
+        self, sigma_n: Array, state_n: dict[str, Array], d_eps: Array
+    ) -> tuple[Array, Array, dict[str, Array]]:
+        """Update every zone on its points; returns (sigma, tangent, state) over all points."""
+        nq = len(sigma_n)
+        self._check(nq)
+        sigma = np.empty((nq, 3, 3))
+        tangent = np.empty((nq, 3, 3, 3, 3))
+        new: dict[str, Array] = {}
+        for z, (name, law) in enumerate(self.laws.items()):
+            idx = self.points(z)
+            prefix = f"{name}/"
+            st = {k[len(prefix):]: v for k, v in state_n.items() if k.startswith(prefix)}
+            if not state_n:  # the driver's Rayleigh K_0 passes {}: the zone's initial state
+                st = law.initial_state(sigma_n[idx])
+            s, t, st_new = law.update(sigma_n[idx], st, d_eps[idx])
+            sigma[idx] = s
+            tangent[idx] = t
+            new.update({prefix + k: v for k, v in st_new.items()})
+        return sigma, tangent, new
+
+    def _check(self, nq: int) -> None:
+        if nq != len(self.zone_of_point):
+            raise InputError(
+                f"Zoned law built for {len(self.zone_of_point)} points got {nq}; build it on the "
+                "quadrature of the run (same quad_degree)"
+            )
