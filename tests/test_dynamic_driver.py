@@ -186,3 +186,61 @@ def test_dynamic_up_undrained_column_rings_at_the_undrained_wave_speed():
     i = np.flatnonzero(np.sign(x[:-1]) * np.sign(x[1:]) < 0)
     tz = t[i] + x[i] / (x[i] - x[i + 1]) * dt
     assert abs(2 * np.mean(np.diff(tz[:3])) / T - 1) < 0.02
+
+
+def _mixed_meshfree_column(p_nodes, mobility, beta_w):
+    from dolfinx_meshfree.meshfree import MeshfreeSettings
+    from dolfinx_meshfree.solvers.boundary import Pressure
+
+    tm = build(builders.column, height=30.0, width=3.0, mesh_size=0.75, cell="quadrilateral")
+    st = MeshfreeSettings(method="rkpm", support=2.0)
+    su = make_space("rkpm", tm.mesh, st)
+    spp = make_space("rkpm", tm.mesh, st, nodes=p_nodes)
+    params = BiotParameters(rho=2190.0, gravity=(0.0, 0.0), n0=0.3, beta_w=beta_w,
+                            mobility=mobility)
+    model = Model(tm, su, Hooke(30e6, 0.2), params, p_space=spp,
+                  displacements=_column.oedometric_supports(),
+                  tractions=[_column.surface_load(1e6)],
+                  pressures=[Pressure("top", lambda x, t: np.zeros(len(x)))])
+    opt = Options(mode="quasi-static", scheme=Newmark(theta=1.0), nitsche_alpha=1000.0,
+                  quiet=True)
+    return model, opt, spp
+
+
+COARSE = np.stack([a.ravel() for a in np.meshgrid(np.linspace(0, 3, 3), np.linspace(0, 30, 21))],
+                  axis=1)  # p nodes at twice the u spacing
+
+
+def test_meshfree_up_on_different_node_sets_matches_terzaghi():
+    from dolfinx_meshfree.physics import closed_forms as cf
+    from dolfinx_meshfree.scenes import column_consolidation as cons
+
+    model, opt, spp = _mixed_meshfree_column(COARSE, 1e-6, 4.5e-10)
+    probe = _column.nodes_at(spp, np.array([[1.5, 27.0], [1.5, 15.0], [1.5, 0.0]]))
+    N = spp.nodal_matrix()
+    p = replace(cons.Parameters(), t_end=8.0)
+    res = simulate(model, opt, cons.time_grid(p), record=lambda st, s: (N @ st.P)[probe])
+    t, ph = np.array(res.times), np.array(res.records)
+    Mo = 30e6 * 0.8 / (1.2 * 0.6)
+    cv = cf.consolidation_coefficient(1e-6, Mo, 0.3, 4.5e-10)
+    p0 = cf.terzaghi_initial_pressure(1e6, Mo, 0.3, 4.5e-10)
+    w = t >= 0.02 * 0.197 * 900 / cv
+    z = 30.0 - spp.node_coordinates()[probe, 1]
+    exact = np.stack([cf.terzaghi_pressure(zk, t[w], 30.0, cv, p0) for zk in z], axis=1)
+    assert np.abs(ph[w] - exact).max() < 0.01 * p0
+
+
+@pytest.mark.parametrize("coarse, stable", [(True, True), (False, False)])
+def test_meshfree_undrained_coarse_pressure_cloud_is_stable(coarse, stable):
+    """Undrained first step: p on a coarser cloud (Taylor-Hood-like) does not oscillate; p on
+    the u nodes (equal order) does; the drained top is imposed in both (Nitsche penalty scaled
+    with the storage term)."""
+    model, opt, spp = _mixed_meshfree_column(COARSE if coarse else None, 1e-12, 0.0)
+    res = simulate(model, opt, [1e-3])
+    X = spp.node_coordinates()
+    line = np.flatnonzero(np.isclose(X[:, 0], 1.5))
+    line = line[np.argsort(-X[line, 1])]
+    pl = (spp.nodal_matrix() @ res.state.P)[line] / 1e6
+    assert abs(pl[0]) < 0.02  # drained top
+    index = np.abs(np.diff(pl)).sum() - (pl.max() - pl.min())
+    assert (index < 1.0) if stable else (index > 5.0), index

@@ -50,11 +50,12 @@ C = alpha M + beta K_0 (K_0: tangent at the initial state), and an imposed base 
 a_b(t) entering the momentum balance as the body force -rho a_b of the relative motion (rigid
 base, displacements relative to it; Darcy keeps gravity only, as the thesis drops fluid inertia).
 
-Inf-sup (documented here, tested in tests/test_dynamic_undrained.py): in the undrained /
+Inf-sup (tests/test_scene_columns.py, tests/test_dynamic_driver.py): in the undrained /
 incompressible limit (K^ dt -> 0, beta_w -> 0) the u-p system is a saddle point. Taylor-Hood
-(fem-p2/fem-p1, fem-q2/fem-q1) is stable. Equal order (P1/P1, Q1/Q1, every meshfree space with
-the same nodes and basis for u and p, the thesis's choice) is not, and shows pressure
-oscillations near drained boundaries at early times; ``stabilization="projection"`` adds the
+(fem-p2/fem-p1, fem-q2/fem-q1) is stable, and so, measured (not proven), is a meshfree pressure
+on a cloud twice as coarse as the displacement's. Equal order (P1/P1, Q1/Q1, every meshfree
+space with the same nodes and basis for u and p, the thesis's choice) is not: it shows pressure
+oscillations near drained boundaries at early times (oscillation index 15-58 against < 1); ``stabilization="projection"`` adds the
 polynomial-pressure-projection term of Bochev-Dohrmann / White-Borja (2008) to the mass
 equation, tau int (pdot - Pi pdot)(q - Pi q), Pi the L2 projection onto constants per
 integration cell, tau = stab_factor / (2 mu) (mu: shear modulus), which restores stability for
@@ -222,10 +223,10 @@ def evaluate(
     if s.coupled:
         for fop, fq, bc in s.facet_fx:
             Rp -= facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1))
-        for entry in s.nitsche_p:
-            Rp += entry[5] @ P
-        if s.nitsche_p:
-            Rp -= _nitsche_rhs(s.nitsche_p, t, 1)
+        rate_p = c_store  # d pdot / d p (0 in static mode)
+        for e in s.nitsche_p:
+            beta_p = e.beta(rate_p)
+            Rp += e.matrix(beta_p) @ P - e.rhs(t, beta_p)
         if s.stab is not None:
             Rp += s.stab @ Pd
         R = np.concatenate([Ru, Rp])
@@ -238,8 +239,8 @@ def evaluate(
             Kuu = Kuu + entry[5]
         if s.coupled:
             Kpp = blocks["pp"]
-            for entry in s.nitsche_p:
-                Kpp = Kpp + entry[5]
+            for e in s.nitsche_p:
+                Kpp = Kpp + e.matrix(e.beta(c_store))
             if s.stab is not None:
                 Kpp = Kpp + co.storage * s.stab
             K = sp.csr_array(

@@ -278,14 +278,13 @@ def setup(model: Model, options: Options) -> Setup:
         else:
             fq = facet_quadrature(mesh, model.tm.facets(bc.group), qf)
             fop = model.p_space.operators(fq)
-            D = model.params.mobility * np.eye(d)[None, :, None, :]
-            beta_n = options.nitsche_alpha * model.params.mobility / h
-            a, _ = _nitsche_terms(
-                fop, fq.normal, D, (0,), np.zeros((fq.size, 1)), beta_n,
-                technique_p == "penalty",
-            )
+            C = _elastic_tensor(model, quad.size)
+            storage = model.params.n0 * model.params.beta_w + 1.0 / float(C[0, 0, 0, 0])
             nitsche_p.append(
-                (fop, fq, bc, D, beta_n, assemble_matrix(fop, fop, a), technique_p == "penalty")
+                _PressureNitsche.build(
+                    fop, fq, bc, model.params.mobility, technique_p == "penalty",
+                    options.nitsche_alpha, h, storage,
+                )
             )
     stab = None
     if options.stabilization == "projection" and opp is not None:
@@ -353,6 +352,64 @@ def _strong_values(s: Setup, t: float) -> tuple[npt.NDArray[np.int64], Array]:
         return np.zeros(0, dtype=np.int64), np.zeros(0)
     dofs_a, idx = np.unique(np.concatenate(dofs), return_index=True)
     return dofs_a, np.concatenate(vals)[idx]
+
+
+@dataclass(frozen=True)
+class _PressureNitsche:
+    """Nitsche / penalty terms of a prescribed pressure on a facet group (non-interpolating p).
+
+    The mass equation's pressure scale is K^/h (Darcy) in the drained limit but h S / (theta dt)
+    (storage S = n0 beta_w + 1/M, the drained skeleton counting as storage through the
+    coupling) in the undrained limit, so the penalty is beta = alpha (K^/h + h S/(theta dt)),
+    re-evaluated per step; with beta = alpha K^/h alone the drained boundary would fade as
+    K^ dt -> 0. The consistency terms are those of :mod:`dolfinx_meshfree.solvers.static`.
+    """
+
+    fop: Any
+    fq: Any
+    bc: Any
+    D: Array
+    consistency: sp.csr_array  # -<K grad p . n, q> - <K grad q . n, p>
+    boundary_mass: sp.csr_array  # <p, q> on the group
+    penalty_only: bool
+    darcy: float  # alpha K^ / h
+    storage: float  # alpha h S
+
+    @staticmethod
+    def build(fop, fq, bc, mobility, penalty_only, alpha, h, storage) -> _PressureNitsche:
+        """Assemble the constant parts."""
+        from dolfinx_meshfree.solvers.static import _nitsche_terms
+
+        d = fq.normal.shape[1]
+        D = mobility * np.eye(d)[None, :, None, :]
+        zero = np.zeros((fq.size, 1))
+        a_cons, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 0.0, False)
+        a_pen, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 1.0, True)
+        cons = assemble_matrix(fop, fop, a_cons)
+        if penalty_only:
+            cons = sp.csr_array(cons.shape)
+        return _PressureNitsche(fop, fq, bc, D, cons, assemble_matrix(fop, fop, a_pen),
+                                penalty_only, alpha * mobility / h, alpha * h * storage)
+
+    def beta(self, rate: float) -> float:
+        """Penalty for a step whose d pdot / d p is ``rate`` = 1/(theta dt) (0: static)."""
+        return self.darcy + self.storage * rate
+
+    def matrix(self, beta: float) -> sp.csr_array:
+        """Tangent (and residual operator) of the terms."""
+        return sp.csr_array(self.consistency + beta * self.boundary_mass)
+
+    def rhs(self, t: float, beta: float) -> Array:
+        """Right-hand side for the prescribed p(X, t)."""
+        from dolfinx_meshfree.solvers.static import _nitsche_terms
+
+        g = np.asarray(self.bc.value(self.fq.x, t), float).reshape(self.fq.size, 1)
+        _, f_pen = _nitsche_terms(self.fop, self.fq.normal, self.D, (0,), g, 1.0, True)
+        b = beta * assemble_vector(self.fop, f_pen)
+        if not self.penalty_only:
+            _, f_cons = _nitsche_terms(self.fop, self.fq.normal, self.D, (0,), g, 0.0, False)
+            b += assemble_vector(self.fop, f_cons)
+        return b
 
 
 def _nitsche_rhs(entries: list, t: float, c: int) -> Array | None:
