@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import pkgutil
 import shutil
 import sys
@@ -94,6 +95,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from dolfinx_meshfree.scenes import run_scene
 
     overrides = parse_set_items(args.set)
+    if args.quiet:  # progress bars (tqdm, the dynamic driver) stay off for this process
+        os.environ["TQDM_DISABLE"] = "1"
     if args.json is not None and args.json.is_dir():
         raise InputError(f"--json {args.json} is a directory; give a file path")
     out_tmp = None

@@ -66,6 +66,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -483,7 +484,8 @@ def simulate(
 
 
 def _progress(n: int, quiet: bool):
-    if quiet or not sys.stderr.isatty():
+    # `dolfinx-meshfree run --quiet` sets TQDM_DISABLE for the whole run (scenes build Options)
+    if quiet or not sys.stderr.isatty() or os.environ.get("TQDM_DISABLE"):
         return None
     from tqdm import tqdm
 
