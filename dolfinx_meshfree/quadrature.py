@@ -115,13 +115,11 @@ def facet_quadrature(
         c2f = mesh.topology.connectivity(tdim, tdim - 1)
     n_owned = mesh.topology.index_map(tdim).size_local
     facets = np.asarray(facets, dtype=np.int32)
-    cells = np.array([f2c.links(f)[0] for f in facets], dtype=np.int32)
+    cells = f2c.array[f2c.offsets[facets]].astype(np.int32)  # first (exterior: only) cell
     keep = cells < n_owned
     facets, cells = facets[keep], cells[keep]
-    local = np.array(
-        [np.flatnonzero(c2f.links(c) == f)[0] for c, f in zip(cells, facets, strict=True)],
-        dtype=np.int32,
-    )
+    c2f_table = c2f.array.reshape(-1, c2f.offsets[1] - c2f.offsets[0])  # one cell type
+    local = np.argmax(c2f_table[cells] == facets[:, None], axis=1).astype(np.int32)
     cell_type = mesh.basix_cell()
     ref_vertices = basix.geometry(cell_type)
     facet_vertices = basix.topology(cell_type)[tdim - 1]
