@@ -108,6 +108,7 @@ class Parameters:
     record_unit: Literal["g", "m/s2"] = "g"  # unit of the acceleration column of `record`
     law: Literal["hujeux", "elastic"] = "hujeux"
     stiffness_unit: float = 100.0e6  # Pa per Table 4.1 unit (study dam-modes)
+    hujeux_tangent: Literal["continuum", "elastic"] = "continuum"  # Hujeux tangent operator
     rate: Literal[
         "small", "jaumann", "hughes-winget", "green-naghdi", "ul-plain", "tl-incremental"
     ] = "jaumann"
@@ -119,9 +120,9 @@ class Parameters:
     soft: float = 1.0e-6  # stiffness factor of not-yet-placed layers
     p_floor: float = 50.0e3  # |p'| floor of the construction moduli [Pa]
     rayleigh: tuple[float, ...] = (0.0, 0.0)  # (alpha [1/s], beta [s]); thesis: none
-    newton: Literal["full", "modified"] = "modified"  # thesis: modified (L10467)
-    tol: float = 1.0e-4  # relative Newton tolerance (increments, residuals): above the Hujeux
-    # sub-stepping noise floor (~2e-5 of the first residual of a step, measured)
+    newton: Literal["full", "modified"] = "full"  # thesis: modified (L10467); it diverges here
+    tol: float = 1.0e-3  # relative Newton tolerance (increments, residuals): above the Hujeux
+    # sub-stepping noise floor (2e-5 to 8e-4 of the first residual of a step, measured)
     quad_degree: int = 0  # 0: 2 for fem-q1 (2x2), 4 otherwise (3x3 Gauss, as the thesis)
     methods: tuple[str, ...] = ()  # compare several methods in one run (default: --method)
     checkpoint: float = 0.0  # write a checkpoint at this time [s] (0: none)
@@ -208,7 +209,8 @@ def zone_laws(p: Parameters) -> dict[str, Any]:
             from dolfinx_meshfree.materials.hujeux import hujeux_data_path, load_hujeux_params
 
             name = Path(data[z]["hujeux"]).stem
-            law = load_hujeux_params(hujeux_data_path(name), init_pc="harden")
+            law = load_hujeux_params(hujeux_data_path(name), init_pc="harden",
+                                     tangent=p.hujeux_tangent)
             f = p.stiffness_unit / 1.0e6  # the toml files hold the 1 MPa reading
             laws[z] = dataclasses.replace(law, k=law.k * f, g=law.g * f)
     return laws
@@ -505,6 +507,7 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
     )
     options = dyn.Options(
         mode="dynamic", rate=p.rate, newton=p.newton, tol_increment=p.tol, tol_residual=p.tol,
+        atol=p.tol,  # floor relative to the run-wide residual scale (Hujeux sub-step noise)
         quad_degree=qdeg, dirichlet="strong", rayleigh=tuple(p.rayleigh), base_acceleration=ab,
     )
     if state0 is None:  # U = 0 on the built dam, construction stress, consistent radii
@@ -816,6 +819,9 @@ def run(p: Parameters, method: str, settings: Any, out: Path | None) -> dict[str
         s_m = settings
         if m in RBF_DEFAULT_KERNEL and settings.kernel == MESHFREE_DEFAULTS["kernel"]:
             s_m = dataclasses.replace(settings, kernel=RBF_DEFAULT_KERNEL[m])
+        elif m not in RBF_DEFAULT_KERNEL and settings.kernel == RBF_DEFAULT_KERNEL.get(method):
+            # the registry gave --method's RBF default to all: EFGM/RKPM keep the quartic
+            s_m = dataclasses.replace(settings, kernel=MESHFREE_DEFAULTS["kernel"])
         runs.append(run_method(p, m, s_m, out, tm))
     if out is not None:
         write_outputs(out, runs, p)
