@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml scripts/setup-venv.sh
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) demos/demo_main.py
+	$(PY) demos/demo_infiernillo.py results
 
 test: $(STAMP)
 	$(PY) -m pytest -q -m "not validate" $(PYTEST_ARGS)

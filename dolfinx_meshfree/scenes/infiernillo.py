@@ -55,8 +55,8 @@
 # **Assumptions** (see docs/infiernillo.md): one mixture density for the whole section (the
 # driver's BiotParameters takes one rho; the area-weighted mean of the zone densities of
 # data/infiernillo_materials.toml, 2000-2050 kg/m^3), the synthetic INCM stand-in of
-# seismic.py unless `record=<path>` is given, no damping besides Hujeux's hysteresis unless
-# `rayleigh=alpha,beta`.
+# seismic.py unless `record=<path>` is given, Rayleigh damping of 2 % at 2 and 6 Hz
+# (`rayleigh=0,0` for none, the thesis's unstated choice: without it the crest node rattles).
 
 from __future__ import annotations
 
@@ -119,7 +119,9 @@ class Parameters:
     lifts: int = 10  # construction layers
     soft: float = 1.0e-6  # stiffness factor of not-yet-placed layers
     p_floor: float = 50.0e3  # |p'| floor of the construction moduli [Pa]
-    rayleigh: tuple[float, ...] = (0.0, 0.0)  # (alpha [1/s], beta [s]); thesis: none
+    # Rayleigh (alpha [1/s], beta [s]): 2 % at 2 and 6 Hz (el-infiernillo.md §6 suggests 1-2 %
+    # if the undamped run is noisy: it is, the crest node rattles to 6 g in 2 s; thesis: none)
+    rayleigh: tuple[float, ...] = (0.377, 7.96e-4)
     newton: Literal["full", "modified"] = "full"  # thesis: modified (L10467); it diverges here
     tol: float = 1.0e-3  # relative Newton tolerance (increments, residuals): above the Hujeux
     # sub-stepping noise floor (2e-5 to 8e-4 of the first residual of a step, measured)
@@ -756,12 +758,13 @@ def _thesis_key(m: str) -> str:
 def _tables(out: Path, runs: list[dict], p: Parameters) -> list[Path]:
     fastest = min(r["metrics"]["cpu_time"] for r in runs)
     lines = ["| method | dofs | steps | CPU [s] | wall [s] | extra vs fastest | thesis CPU [s] "
-             "| thesis / ours |", "|---|---|---|---|---|---|---|---|"]
+             "| thesis / ours (same steps) |", "|---|---|---|---|---|---|---|---|"]
     rows = ["method,dofs,steps,cpu_s,wall_s,extra_vs_fastest,thesis_cpu_s,thesis_over_ours"]
     for r in runs:
         mt = r["metrics"]
         th = THESIS_CPU.get(_thesis_key(r["method"]))
-        ratio = th / mt["cpu_time"] if th else None
+        # thesis time per 1000 steps, scaled to the steps run here
+        ratio = th * mt["steps"] / 1000.0 / mt["cpu_time"] if th and mt["steps"] else None
         extra = mt["cpu_time"] / fastest - 1.0
         lines.append(f"| {r['method']} | {r['dofs']} | {mt['steps']} | {mt['cpu_time']:.1f} | "
                      f"{mt['wall_time']:.1f} | {100 * extra:.1f} % | {th or '-'} | "
@@ -769,7 +772,8 @@ def _tables(out: Path, runs: list[dict], p: Parameters) -> list[Path]:
         rows.append(f"{r['method']},{r['dofs']},{mt['steps']},{mt['cpu_time']:.3f},"
                     f"{mt['wall_time']:.3f},{extra:.4f},{th or ''},{ratio or ''}")
     t42 = out / "cpu_times.md"
-    t42.write_text("Table 4.2 form (CPU seconds; thesis: AMD Athlon 1.2 GHz, 20 s of shaking)\n\n"
+    t42.write_text("Table 4.2 form (CPU seconds; thesis: AMD Athlon 1.2 GHz, 1000 steps of 0.02 s; "
+                   "ratio: thesis time scaled to our number of steps / our CPU time)\n\n"
                    + "\n".join(lines) + "\n")
     (out / "cpu_times.csv").write_text("\n".join(rows) + "\n")
     lines = ["| method | crest peak frequency [Hz] | crest PGA [g] | crest PSA peak [g] | "
