@@ -145,3 +145,12 @@ def test_full_record_four_methods(tmp_path):
         assert v["crest_settlement"] > 0, m
         assert v["crest_amplification"] > 1, m
         assert np.isfinite(v["crest_peak_frequency"]), m
+
+
+def test_study_writes_tables(tmp_path):
+    from dolfinx_meshfree.cli import main
+
+    assert main(["study", "infiernillo", "--methods", "fem-q1", "--levels", "0", "--duration",
+                 "0.04", "--law", "elastic", "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "infiernillo_study.md").read_text()
+    assert "fem-q1" in text and (tmp_path / "infiernillo_study.csv").is_file()

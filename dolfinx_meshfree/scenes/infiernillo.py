@@ -205,7 +205,8 @@ def zone_laws(p: Parameters) -> dict[str, Any]:
         if p.law == "elastic":
             from dolfinx_meshfree.materials import Hooke
 
-            K, G = p.stiffness_unit * data[z]["table41_K_i"], p.stiffness_unit * data[z]["table41_G_i"]
+            u = p.stiffness_unit
+            K, G = u * data[z]["table41_K_i"], u * data[z]["table41_G_i"]
             laws[z] = Hooke(9 * K * G / (3 * K + G), (3 * K - 2 * G) / (2 * (3 * K + G)))
         else:
             from dolfinx_meshfree.materials.hujeux import hujeux_data_path, load_hujeux_params
@@ -697,7 +698,8 @@ def _plot_field(out: Path, r: dict, plt: Any) -> list[Path]:
     fig.colorbar(q, ax=ax, label="|u| [cm]")
     ax.set_aspect("equal")
     ax.set(xlabel="x [m] (downstream +)", ylabel="y [m]",
-           title=f"{m}: displacement at the end of shaking (arrows x {25.0 / max(mag.max(), 1e-12):.3g})")
+           title=f"{m}: displacement at the end of shaking "
+           f"(arrows x {25.0 / max(mag.max(), 1e-12):.3g})")
     path = out / f"displacement_{m}.png"
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -740,7 +742,8 @@ def _plot_spectra(out: Path, runs: list[dict], plt: Any) -> Path:
     for r in runs:
         sp = spectra(r["history"])
         ax.semilogx(sp["f"], sp["cc_ax"],
-                    label=f"crest CC, {r['method']} (peak {r['metrics']['crest_peak_frequency']:.2f} Hz)")
+                    label=f"crest CC, {r['method']} "
+                    f"(peak {r['metrics']['crest_peak_frequency']:.2f} Hz)")
     ax.axvline(1.3, color="0.5", ls=":", label="recorded crest peak 1.3 Hz")
     ax.set(xlabel="f [Hz]", ylabel="PSA (5 %) [g]", title="El Infiernillo: response spectra")
     ax.grid(alpha=0.3, which="both")
@@ -778,8 +781,9 @@ def _tables(out: Path, runs: list[dict], p: Parameters) -> list[Path]:
     (out / "cpu_times.csv").write_text("\n".join(rows) + "\n")
     lines = ["| method | crest peak frequency [Hz] | crest PGA [g] | crest PSA peak [g] | "
              "thesis peak [Hz] | thesis 'PGA - CC' [g] |", "|---|---|---|---|---|---|",
-             f"| recorded | - | - | - | {THESIS_T43['recorded'][0]} | {THESIS_T43['recorded'][1]} |"]
-    rows = ["method,crest_peak_frequency_hz,crest_pga_g,crest_psa_peak_g,thesis_peak_hz,thesis_pga_g"]
+             "| recorded | - | - | - | {} | {} |".format(*THESIS_T43["recorded"])]
+    rows = ["method,crest_peak_frequency_hz,crest_pga_g,crest_psa_peak_g,thesis_peak_hz,"
+            "thesis_pga_g"]
     for r in runs:
         mt = r["metrics"]
         th = THESIS_T43.get(_thesis_key(r["method"]), ("-", "-"))
