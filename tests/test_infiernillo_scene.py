@@ -136,10 +136,10 @@ def test_bad_input_exits_2(tmp_path, sets):
 
 
 @pytest.mark.validate
-@pytest.mark.xfail(strict=False, reason="Hujeux, 20 s: the FEM run stopped with NewtonDivergence "
-                   "in the measured run (docs/infiernillo.md); meshfree Hujeux runs take ~1 h each")
+@pytest.mark.xfail(strict=False, reason="Hujeux, 20 s: the measured FEM run stopped with "
+                   "NewtonDivergence at t = 5.41 s (docs/infiernillo.md)")
 def test_full_record_four_methods(tmp_path):
-    """Acceptance: the four methods run the full 20 s record on the default mesh."""
+    """Acceptance: the four methods run the full 20 s record on the default mesh (Hujeux)."""
     res = run_scene("infiernillo", "fem-q1", {"methods": "fem-q1,rkpm,efgm,rpim"}, tmp_path)
     for m, v in res["metrics"]["per_method"].items():
         assert v["crest_settlement"] > 0, m
@@ -154,3 +154,13 @@ def test_study_writes_tables(tmp_path):
                  "0.04", "--law", "elastic", "--out", str(tmp_path)]) == 0
     text = (tmp_path / "infiernillo_study.md").read_text()
     assert "fem-q1" in text and (tmp_path / "infiernillo_study.csv").is_file()
+
+
+@pytest.mark.validate
+def test_full_record_four_methods_elastic(tmp_path):
+    """The four methods run the full 20 s record with the elastic zones (measured: passes)."""
+    res = run_scene("infiernillo", "fem-q1", {"methods": "fem-q1,rkpm,efgm,rpim", "law": "elastic",
+                                               "rayleigh": "0,0"}, tmp_path)
+    for m, v in res["metrics"]["per_method"].items():
+        assert abs(v["crest_peak_frequency"] - 2.08) < 0.05, m  # the first mode (dam-modes)
+        assert v["crest_amplification"] > 1, m
