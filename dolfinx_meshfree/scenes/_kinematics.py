@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -31,6 +32,24 @@ from dolfinx_meshfree.solvers.boundary import Displacement
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
 
 REQUIRED_GROUPS = ("domain", "bottom", "top", "left", "right")
+MESHFREE_DEFAULTS = {"support": 1.2}  # thesis h_max = 1.2 (node spacings)
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """Scene parameters (``--set`` keys) of the kinematics scenes; thesis values."""
+
+    size: float = 1.0  # side [m]
+    mesh_size: float = 1.0  # integration cells [m] (1: one cell)
+    cell: Literal["triangle", "quadrilateral"] = "quadrilateral"
+    nodes_per_side: int = 3  # meshfree node grid (thesis: 9 nodes)
+    quad_degree: int = 2  # 2x2 Gauss on quadrilaterals
+    E: float = 250.0  # Young's modulus [kPa]
+    nu: float = 0.0
+    rate: str = "jaumann"
+    newton: Literal["full", "modified"] = "full"
+    dt: float = 0.02  # [s]
+    t_end: float = 1.0  # [s]
 SIDES = ("bottom", "right", "top", "left")
 
 

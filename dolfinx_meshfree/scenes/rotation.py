@@ -9,35 +9,26 @@ E in kPa (thesis: 250 kPa).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
 from dolfinx_meshfree.physics import closed_forms as cf
-from dolfinx_meshfree.scenes._kinematics import REQUIRED_GROUPS, mesh, run_motion  # noqa: F401
+from dolfinx_meshfree.scenes._kinematics import (  # noqa: F401
+    MESHFREE_DEFAULTS,
+    REQUIRED_GROUPS,
+    mesh,
+    run_motion,
+)
+from dolfinx_meshfree.scenes._kinematics import Parameters as KinematicsParameters
 
 NAME = "rotation"
 SUMMARY = "rigid full turn of the unit square in 50 steps (§4.2.3); E in kPa"
 
 
-MESHFREE_DEFAULTS = {"support": 1.2}  # thesis h_max = 1.2 (node spacings)
-
-
 @dataclass(frozen=True)
-class Parameters:
-    """Scene parameters (``--set`` keys); thesis values."""
+class Parameters(KinematicsParameters):
+    """Scene parameters (``--set`` keys); t_end = 1 s is one turn."""
 
-    size: float = 1.0  # side [m]
-    mesh_size: float = 1.0  # integration cells [m] (1: one cell)
-    cell: Literal["triangle", "quadrilateral"] = "quadrilateral"
-    nodes_per_side: int = 3  # meshfree node grid (thesis: 9 nodes)
-    quad_degree: int = 2  # 2x2 Gauss on quadrilaterals
-    E: float = 250.0  # Young's modulus [kPa]
-    nu: float = 0.0
-    rate: str = "jaumann"
-    newton: Literal["full", "modified"] = "full"
-    dt: float = 0.02  # [s]
-    t_end: float = 1.0  # [s] (one turn)
     turns: float = 1.0
 
 

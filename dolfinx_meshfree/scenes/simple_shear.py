@@ -10,32 +10,24 @@ the mean sigma_xy at t_end [Pa]. E in kPa (default 250 kPa as in §4.2).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 from dolfinx_meshfree.physics import closed_forms as cf
-from dolfinx_meshfree.scenes._kinematics import REQUIRED_GROUPS, mesh, run_motion  # noqa: F401
+from dolfinx_meshfree.scenes._kinematics import (  # noqa: F401
+    MESHFREE_DEFAULTS,
+    REQUIRED_GROUPS,
+    mesh,
+    run_motion,
+)
+from dolfinx_meshfree.scenes._kinematics import Parameters as KinematicsParameters
 
 NAME = "simple-shear"
 SUMMARY = "simple shear to gamma = 10: Jaumann oscillates, Green-Naghdi does not; E in kPa"
 
 
-MESHFREE_DEFAULTS = {"support": 1.2}  # thesis h_max = 1.2 (node spacings)
-
-
 @dataclass(frozen=True)
-class Parameters:
-    """Scene parameters (``--set`` keys)."""
+class Parameters(KinematicsParameters):
+    """Scene parameters (``--set`` keys); gamma = t."""
 
-    size: float = 1.0  # side [m]
-    mesh_size: float = 1.0  # integration cells [m] (1: one cell)
-    cell: Literal["triangle", "quadrilateral"] = "quadrilateral"
-    nodes_per_side: int = 3  # meshfree node grid
-    quad_degree: int = 2
-    E: float = 250.0  # Young's modulus [kPa]
-    nu: float = 0.0
-    rate: str = "jaumann"
-    newton: Literal["full", "modified"] = "full"
-    dt: float = 0.02  # [s]
     t_end: float = 10.0  # [s] (gamma = t)
 
 
