@@ -136,8 +136,8 @@ def test_bad_input_exits_2(tmp_path, sets):
 
 
 @pytest.mark.validate
-@pytest.mark.xfail(strict=False, reason="Hujeux, 20 s: the measured FEM run stopped with "
-                   "NewtonDivergence at t = 5.41 s (docs/infiernillo.md)")
+@pytest.mark.xfail(strict=False, reason="Hujeux, 20 s: FEM completes with hughes-winget (563 s), "
+                   "meshfree Hujeux 20 s runs were not measured (docs/infiernillo.md)")
 def test_full_record_four_methods(tmp_path):
     """Acceptance: the four methods run the full 20 s record on the default mesh (Hujeux)."""
     res = run_scene("infiernillo", "fem-q1", {"methods": "fem-q1,rkpm,efgm,rpim"}, tmp_path)
