@@ -47,9 +47,9 @@ import scipy.sparse as sp
 from dolfinx_meshfree._host import dolfinx
 from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
 from dolfinx_meshfree.errors import InputError
-from dolfinx_meshfree.integration import point_quadrature, union_operators
+from dolfinx_meshfree.integration import point_quadrature
 from dolfinx_meshfree.quadrature import Quadrature
-from dolfinx_meshfree.spaces.base import PointOperators
+from dolfinx_meshfree.spaces.base import PointOperators, from_csr
 
 __all__ = ["CoupledSpace", "coupled_space", "lagrange_system", "vertex_space"]
 
@@ -140,7 +140,7 @@ class CoupledSpace:
             + D(R) @ dphi_mf[k]
             for k in range(len(dphi_fe))
         )
-        return union_operators(sp.csr_array(phi), tuple(sp.csr_array(g) for g in dphi), quad.w)
+        return from_csr(sp.csr_array(phi), tuple(sp.csr_array(g) for g in dphi), quad.w)
 
     def node_coordinates(self) -> Array:
         """Node coordinates (N, d)."""

@@ -42,7 +42,7 @@ import scipy.sparse as sp
 from dolfinx_meshfree._host import basix, dolfinx
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.quadrature import Quadrature, cell_quadrature, facet_quadrature
-from dolfinx_meshfree.spaces.base import PointOperators
+from dolfinx_meshfree.spaces.base import PointOperators, from_csr
 
 __all__ = [
     "INTEGRATIONS",
@@ -56,10 +56,8 @@ __all__ = [
     "point_quadrature",
     "scni_operators",
     "scni_points",
-    "sparsity_pattern",
     "split_facet_quadrature",
     "stress_point_quadrature",
-    "union_operators",
     "vci_correct",
 ]
 
@@ -102,51 +100,6 @@ def located_quadrature(mesh: Any, x: Array) -> Quadrature:
         ]
     )
     return Quadrature(x=x, w=np.ones(len(x)), cell=cells, X=X[:, : mesh.topology.dim], degree=0)
-
-
-def union_operators(phi: sp.csr_array, dphi: tuple[sp.csr_array, ...], w: Array) -> PointOperators:
-    """Padded operators whose pattern is the union of the patterns of ``phi`` and ``dphi``.
-
-    :func:`~dolfinx_meshfree.spaces.base.from_csr` keeps phi's pattern only; smoothed or
-    corrected gradients can be non-zero where phi vanishes (e.g. phi_J(x_I) = delta_IJ).
-    """
-    mats = [sp.csr_array(m) for m in (phi, *dphi)]
-    ones = [sp.csr_array((np.ones(m.nnz), m.indices, m.indptr), shape=m.shape) for m in mats]
-    pattern = sum(ones[1:], ones[0]).tocsr()
-    pattern.sort_indices()
-    nq, n = pattern.shape
-    counts = np.diff(pattern.indptr)
-    m = int(counts.max(initial=0))
-    rows = np.repeat(np.arange(nq), counts)
-    slot = np.arange(pattern.nnz) - pattern.indptr[rows]
-    index = np.full((nq, m), -1, dtype=np.int64)
-    index[rows, slot] = pattern.indices
-    values = np.zeros((nq, m, len(mats)))
-    for k, mat in enumerate(mats):
-        values[rows, slot, k] = np.asarray(mat[rows, pattern.indices]).ravel()
-    return PointOperators(index=index, values=values, w=np.asarray(w, dtype=float), n=n)
-
-
-def sparsity_pattern(test: PointOperators, trial: PointOperators) -> sp.csr_array:
-    """Node-pair pattern (N_test, N_trial), counted in int64.
-
-    Workaround for :func:`dolfinx_meshfree.assembly.sparsity`, whose int8 incidence product
-    wraps around: a node pair sharing a multiple of 256 points drops out of the pattern and
-    the scatter then adds its block to a wrong entry (seen with 16 x 16-point grid cells).
-    """
-    nq = len(test.w)
-
-    def incidence(op: PointOperators) -> sp.csr_array:
-        mask = op.index >= 0
-        rows = np.broadcast_to(np.arange(nq)[:, None], op.index.shape)[mask]
-        return sp.csr_array(
-            (np.ones(rows.size, dtype=np.int64), (rows, op.index[mask])), shape=(nq, op.n)
-        )
-
-    pattern = sp.csr_array(incidence(test).T @ incidence(trial))
-    pattern.sum_duplicates()
-    pattern.sort_indices()
-    return pattern
 
 
 def _cells_vertices(mesh: Any) -> tuple[npt.NDArray[np.int64], Array]:
@@ -310,7 +263,7 @@ def scni_operators(mesh: Any, space: Any, npts: int = 2) -> PointOperators:
             (w * n[:, k] / areas[owner], (owner, np.arange(len(w)))), shape=(len(nodes), len(w))
         )
         grads.append(sp.csr_array(S @ phi_s))
-    return union_operators(space.nodal_matrix(), tuple(grads), areas)
+    return from_csr(space.nodal_matrix(), tuple(grads), areas)
 
 
 def split_facet_quadrature(mesh: Any, facets: Any, npts: int) -> Quadrature:

@@ -31,9 +31,9 @@ import numpy.typing as npt
 import scipy.sparse as sp
 
 from dolfinx_meshfree._host import dolfinx
-from dolfinx_meshfree.assembly import apply_dirichlet, assemble_matrix, assemble_vector
+from dolfinx_meshfree.assembly import apply_dirichlet, assemble_matrix, assemble_vector, sparsity
 from dolfinx_meshfree.errors import InputError
-from dolfinx_meshfree.integration import point_quadrature, sparsity_pattern, vci_correct
+from dolfinx_meshfree.integration import point_quadrature, vci_correct
 from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
 from dolfinx_meshfree.quadrature import cell_quadrature, facet_quadrature
 from dolfinx_meshfree.solvers.linear import solve
@@ -174,7 +174,7 @@ def solve_duplicated(
         C = isotropic_tensor(*lame_parameters(E, nu))[:2, :2, :2, :2]
         a = np.zeros((q.size, 2, 3, 2, 3))
         a[:, :, 1:, :, 1:] = C
-        Ks.append(assemble_matrix(test, op, a, sparsity_pattern(test, op)))
+        Ks.append(assemble_matrix(test, op, a, sparsity(test, op)))
         b = np.zeros(space.n * 2)
         inzone = np.isin(np.arange(mesh.topology.index_map(2).size_local), cells)
         for tr in tractions:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dolfinx_meshfree.assembly import assemble_matrix
+from dolfinx_meshfree.assembly import assemble_matrix, sparsity
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.integration import (
     cell_areas,
@@ -11,7 +11,6 @@ from dolfinx_meshfree.integration import (
     integration_operators,
     nodal_weights,
     scni_operators,
-    sparsity_pattern,
     stress_point_quadrature,
 )
 from dolfinx_meshfree.meshfree import settings_radii
@@ -161,7 +160,7 @@ def test_sparsity_pattern_many_shared_points():
     op = space.operators(q)
     a = np.zeros((q.size, 1, 3, 1, 3))
     a[:, 0, 1, 0, 1] = a[:, 0, 2, 0, 2] = 1.0
-    K = assemble_matrix(op, op, a, sparsity_pattern(op, op)).toarray()
+    K = assemble_matrix(op, op, a, sparsity(op, op)).toarray()
     dense = sum(d.toarray().T @ (q.w[:, None] * d.toarray()) for d in op.dphi)
     assert np.allclose(K, dense, atol=1e-12)
 

@@ -37,13 +37,13 @@ from dolfinx_meshfree.assembly import (
     apply_dirichlet,
     assemble_matrix,
     assemble_vector,
+    sparsity,
 )
 from dolfinx_meshfree.boundary import coupled_space, lagrange_system
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.integration import (
     integration_operators,
     scni_points,
-    sparsity_pattern,
     split_facet_quadrature,
 )
 from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
@@ -255,7 +255,7 @@ def solve_linear(
     t0 = time.perf_counter()
     a = np.zeros((quad.size, c, 1 + d, c, 1 + d))
     a[:, :, 1:, :, 1:] = D
-    K = assemble_matrix(test_op, op, a, sparsity_pattern(test_op, op))
+    K = assemble_matrix(test_op, op, a, sparsity(test_op, op))
     b = np.zeros(space.n * c)
     if body is not None:
         f = np.zeros((quad.size, c, 1 + d))
@@ -301,7 +301,7 @@ def solve_linear(
             a, f = _nitsche_terms(
                 fop, fq.normal, D, bc.components, bc.value(fq.x), beta, technique == "penalty"
             )
-            K = K + assemble_matrix(fop, fop, a, sparsity_pattern(fop, fop))
+            K = K + assemble_matrix(fop, fop, a, sparsity(fop, fop))
             b += assemble_vector(fop, f)
     if strong_dofs:
         dofs, idx = np.unique(np.concatenate(strong_dofs), return_index=True)

@@ -85,21 +85,25 @@ class PointOperators:
 def from_csr(
     phi: sp.csr_array, dphi: tuple[sp.csr_array, ...], w: Array
 ) -> PointOperators:
-    """Padded operators from CSR values (nq, N) and gradients (same sparsity pattern as phi)."""
-    phi = sp.csr_array(phi)
-    phi.sort_indices()
-    nq, n = phi.shape
-    counts = np.diff(phi.indptr)
+    """Padded operators from CSR values and gradients (nq, N) at the same points.
+
+    The pattern is the union of the patterns of ``phi`` and ``dphi``: smoothed or corrected
+    gradients (SCNI, VCI) can be non-zero where phi vanishes (e.g. phi_J(x_I) = delta_IJ).
+    """
+    mats = [sp.csr_array(m) for m in (phi, *dphi)]
+    ones = [sp.csr_array((np.ones(m.nnz), m.indices, m.indptr), shape=m.shape) for m in mats]
+    pattern = sum(ones[1:], ones[0]).tocsr()
+    pattern.sort_indices()
+    nq, n = pattern.shape
+    counts = np.diff(pattern.indptr)
     m = int(counts.max(initial=0))
     rows = np.repeat(np.arange(nq), counts)
-    slot = np.arange(phi.nnz) - phi.indptr[rows]
+    slot = np.arange(pattern.nnz) - pattern.indptr[rows]
     index = np.full((nq, m), -1, dtype=np.int64)
-    index[rows, slot] = phi.indices
-    values = np.zeros((nq, m, 1 + len(dphi)))
-    values[rows, slot, 0] = phi.data
-    for k, d in enumerate(dphi):
-        # align each gradient with phi's pattern (gradients may have extra or fewer zeros)
-        values[rows, slot, 1 + k] = sp.csr_array(d)[rows, phi.indices]
+    index[rows, slot] = pattern.indices
+    values = np.zeros((nq, m, len(mats)))
+    for k, mat in enumerate(mats):  # value + d gradients: a small fixed axis
+        values[rows, slot, k] = np.asarray(mat[rows, pattern.indices]).ravel()
     return PointOperators(index=index, values=values, w=np.asarray(w, dtype=float), n=n)
 
 

@@ -77,8 +77,8 @@ def zero_energy_modes(
     """Spurious zero-energy modes of K (beyond 3 rigid modes) on the free 6 x 6 patch, and
     the softest non-rigid mode: 4th smallest singular value / largest.
     """
-    from dolfinx_meshfree.assembly import assemble_matrix
-    from dolfinx_meshfree.integration import integration_operators, sparsity_pattern
+    from dolfinx_meshfree.assembly import assemble_matrix, sparsity
+    from dolfinx_meshfree.integration import integration_operators
     from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
     from dolfinx_meshfree.scenes import load_scene, split_overrides
     from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL, make_space
@@ -93,7 +93,7 @@ def zero_energy_modes(
     test, trial, q = integration_operators(integration, tm.mesh, space, 4)
     a = np.zeros((q.size, 2, 3, 2, 3))
     a[:, :, 1:, :, 1:] = isotropic_tensor(*lame_parameters(1.3, 0.3))[:2, :2, :2, :2]
-    K = assemble_matrix(test, trial, a, sparsity_pattern(test, trial)).toarray()
+    K = assemble_matrix(test, trial, a, sparsity(test, trial)).toarray()
     s = np.linalg.svd(K, compute_uv=False)
     return int(np.sum(s < 1e-8 * s[0])) - 3, float(s[-4] / s[0])
 
