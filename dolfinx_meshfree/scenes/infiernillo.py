@@ -127,6 +127,8 @@ class Parameters:
     newton: Literal["full", "modified"] = "full"  # thesis: modified (L10467); it diverges here
     tol: float = 3.0e-3  # relative Newton tolerance (increments, residuals): above the Hujeux
     # sub-stepping noise floor (2e-5 to 8e-4 of the first residual of a step, measured)
+    max_iterations: int = 12  # Newton iterations before a step is halved
+    line_search: int = 3  # backtracking halvings of a Newton step that raises the residual
     quad_degree: int = 0  # 0: 2 for fem-q1 (2x2), 4 otherwise (3x3 Gauss, as the thesis)
     methods: tuple[str, ...] = ()  # compare several methods in one run (default: --method)
     checkpoint: float = 0.0  # write a checkpoint at this time [s] (0: none)
@@ -144,6 +146,8 @@ class Parameters:
             raise InputError("lifts >= 1, 0 < soft < 1 and p_floor > 0 required")
         if len(self.rayleigh) != 2 or min(self.rayleigh) < 0:
             raise InputError(f"rayleigh={self.rayleigh}: give alpha,beta >= 0")
+        if self.max_iterations < 1 or self.line_search < 0:
+            raise InputError("max_iterations >= 1 and line_search >= 0 (0: off) required")
         if not self.stiffness_unit > 0 or not self.tol > 0 or self.output_every < 1:
             raise InputError("stiffness_unit > 0, tol > 0 and output_every >= 1 required")
         if self.checkpoint < 0 or self.stop < 0 or self.stop > self.duration:
@@ -513,6 +517,7 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
     options = dyn.Options(
         mode="dynamic", rate=p.rate, newton=p.newton, tol_increment=p.tol, tol_residual=p.tol,
         atol=p.tol,  # floor relative to the run-wide residual scale (Hujeux sub-step noise)
+        max_iterations=p.max_iterations, line_search=p.line_search,
         quad_degree=qdeg, dirichlet="strong", rayleigh=tuple(p.rayleigh), base_acceleration=ab,
     )
     if state0 is None:  # U = 0 on the built dam, construction stress, consistent radii

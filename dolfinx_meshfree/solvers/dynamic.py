@@ -19,7 +19,9 @@ dJ/dt from GN11 on u with the same theta) and ``static`` (no time derivative at 
 only). A problem without a pressure space is drained / single-phase.
 
 Newton (3.146)-(3.152): ``full`` re-assembles the tangent every iteration; ``modified`` (the
-thesis's choice, L10467) assembles and factorises it once per step. Convergence needs both
+thesis's choice, L10467) assembles and factorises it once per step. A step that raises the
+relative residual is halved up to ``line_search`` times (backtracking; :func:`_line_search`:
+it breaks the loading/unloading two-cycles of the Hujeux law). Convergence needs both
 
 * increments (3.151): ||dU|| <= tol_increment ||U_{n+1} - U_n|| + atol * U_scale and the same
   for P (the thesis's ||U|| is replaced by the step change, as the digest advises, because U is
@@ -212,6 +214,8 @@ def evaluate(
     Ru, Rp, blocks, st, gu = cells(
         s, state, (U, V, A, P, Pd), predictor, (co.mass, c_damp, c_store), params_m, tangent
     )
+    if m.nodal_loads is not None:
+        Ru = Ru - np.asarray(m.nodal_loads, float)
     for fop, fq, bc in s.facet_tr:
         Ru -= facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d))
     if s.damping is not None and o.mode != "static":
@@ -296,6 +300,47 @@ def _norms(v_free: Array, is_u: npt.NDArray[np.bool_]) -> Array:
     return np.array([np.linalg.norm(v_free[is_u]), np.linalg.norm(v_free[~is_u])])
 
 
+def _merit(r: Array, r0: Array) -> float:
+    """Residual size relative to each field's reference: sqrt(sum (||R_f|| / ||R_f^0||)^2)."""
+    return float(np.sqrt(np.sum((r / np.where(r0 > 0, r0, 1.0)) ** 2)))
+
+
+def _line_search(
+    s: Setup, state: State, x: Array, dx: Array, free: npt.NDArray[np.int64],
+    is_u: npt.NDArray[np.bool_], r: Array, r0: Array, dt: float, t: float, predictor: dict,
+) -> tuple[Array, Evaluation]:
+    """Backtracking on the Newton direction: x + s dx, s = 1, 1/2, ... (``Options.line_search``).
+
+    The full step is kept whenever it lowers the relative residual (:func:`_merit`); otherwise
+    the step is halved up to ``line_search`` times and the trial with the smallest residual is
+    taken. This breaks the two-cycles of piecewise-smooth laws (a point switching between
+    loading and unloading from one iterate to the next, e.g. the Hujeux mechanisms under
+    cyclic load: measured on the El Infiernillo run, docs/infiernillo.md), which a plain
+    Newton iteration repeats until max_iterations. Every trial is a full evaluation (with the
+    tangent when ``newton=full``): it is the next iterate if accepted.
+    """
+    o = s.options
+    nu, d = s.nu_dofs, s.opu.gdim
+    need_K = o.newton == "full"
+    m0 = _merit(r, r0)
+    best = None
+    step = 1.0
+    for _ in range(o.line_search + 1):
+        xt = x.copy()
+        xt[free] += step * dx
+        ev = evaluate(s, state, xt[:nu].reshape(-1, d), xt[nu:], dt, t, predictor, need_K)
+        rt = _norms(ev.R[free], is_u)
+        m = _merit(rt, r0) if np.all(np.isfinite(rt)) else np.inf
+        if best is None or m < best[0]:
+            best = (m, xt, ev)
+        if m < m0 or o.line_search == 0:
+            break
+        step *= 0.5
+    if not np.isfinite(best[0]):
+        raise _NoConvergence("non-finite residual in the line search")
+    return best[1], best[2]
+
+
 def _step(
     s: Setup, state: State, dt: float, scales: _Scales
 ) -> tuple[State, int, list[tuple[float, float]]]:
@@ -323,10 +368,9 @@ def _step(
     r0 = None
     dx_norm = None
     try:
+        ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor)
         for it in range(o.max_iterations + 1):
-            U, P = x[:nu].reshape(-1, d), x[nu:]
             need_K = o.newton == "full" or factor is None
-            ev = evaluate(s, state, U, P, dt, t, predictor, tangent=need_K)
             r = _norms(ev.R[free], is_u)
             if not np.all(np.isfinite(r)):
                 raise _NoConvergence(f"non-finite residual at iteration {it}")
@@ -346,7 +390,11 @@ def _step(
                 if res_ok and inc_ok:
                     break
             if it == o.max_iterations:
-                raise _NoConvergence(f"no convergence in {o.max_iterations} iterations")
+                tail = ", ".join(f"{a / max(r0[0], 1e-300):.2e}" for a, _ in history[-4:])
+                raise _NoConvergence(
+                    f"no convergence in {o.max_iterations} iterations (last ||R_u|| / ||R_u^0||: "
+                    f"{tail})"
+                )
             if need_K:
                 if factor is not None:
                     factor.destroy()
@@ -362,8 +410,8 @@ def _step(
                 for part in (is_u, ~is_u):
                     r0 = np.maximum(r0, _norms(Kf[:, part] @ dx[part], is_u))
                 scales.r = np.maximum(scales.r, r0)
-            x[free] += dx
-            dx_norm = _norms(dx, is_u)
+            x, ev = _line_search(s, state, x, dx, free, is_u, r, r0, dt, t, predictor)
+            dx_norm = _norms(dx, is_u)  # the full Newton correction, also after backtracking
     except (np.linalg.LinAlgError, FloatingPointError) as err:
         raise _NoConvergence(str(err)) from err
     finally:

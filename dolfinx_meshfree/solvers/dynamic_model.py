@@ -51,6 +51,8 @@ class Model:
         displacements, tractions, pressures, fluxes, absorbing: boundary data.
         sigma0: Initial effective Cauchy stress at the points, (nq, 3, 3) or None (zero).
         p0: Initial pore-pressure coefficients (N_p,) or None (zero).
+        nodal_loads: Constant external force on the displacement DOFs, (N_u d,) blocked like U
+            [N], e.g. the static base reaction of a compliant base; None: none.
     """
 
     tm: Any
@@ -65,6 +67,7 @@ class Model:
     absorbing: Sequence[Absorbing] = ()
     sigma0: Array | None = None
     p0: Array | None = None
+    nodal_loads: Array | None = None
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,7 @@ class Options:
     atol: float = 1e-12
     max_iterations: int = 25
     max_halvings: int = 6
+    line_search: int = 3  # backtracking halvings of a Newton step that raises the residual
     quad_degree: int = 2
     dirichlet: str = "auto"  # auto | strong | nitsche | penalty
     nitsche_alpha: float = 100.0
@@ -95,6 +99,8 @@ class Options:
             raise InputError(f"mode={self.mode!r}: choose one of {', '.join(MODES)}")
         if self.rate not in RATES:
             raise InputError(f"rate={self.rate!r}: choose one of {', '.join(RATES)}")
+        if self.line_search < 0:
+            raise InputError(f"line_search={self.line_search}: give 0 (off) or a positive count")
         if self.newton not in ("full", "modified"):
             raise InputError(f"newton={self.newton!r}: choose full or modified")
         if self.dirichlet not in ("auto", "strong", "nitsche", "penalty"):
