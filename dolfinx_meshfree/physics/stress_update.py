@@ -52,10 +52,23 @@ start stress of the objective rates depends on Grad u too. The chain rule needs
 (sigma_start, d_eps) only through the trial stress sigma_start + C : d_eps (elastic and
 perfectly plastic return mappings); otherwise (e.g. Hujeux) the identity, exact in elastic
 steps and an approximation in plastic ones.
+
+Back ends (``backend=``): ``"numba"`` (the default) runs ``"small"``, ``"jaumann"`` and
+``"hughes-winget"`` through the compiled per-point kernels of
+:mod:`~dolfinx_meshfree.physics._stress_jit`: the same formulas on 3x3 blocks, without the
+(nq, 3, 3, 3, 3) chain-rule temporaries (only the returned A has that size); the law is still
+called once on the whole batch, between the two compiled stages. The other rates, and every
+rate when numba is not installed, run the numpy code below, which stays the reference the
+tests compare against (``backend="numpy"``): P', A and sigma' agree to ~1e-15 relative for the
+same law output; the strain increment handed to the law agrees to round-off of F (it cancels,
+see :mod:`~dolfinx_meshfree.physics._stress_jit`), which a sensitive law such as Hujeux
+amplifies to ~1e-11. Measured with ``python -m dolfinx_meshfree.bench stress``: the update
+without the law is ~6-7x faster (1324 points: ~9 ms -> ~1.3 ms CPU).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -72,11 +85,22 @@ from dolfinx_meshfree.physics.kinematics import (
     start_of_step_increment,
 )
 
-__all__ = ["RATES", "StressUpdate", "update_stress"]
+try:  # numba is a declared dependency; without it every rate runs the numpy reference
+    from dolfinx_meshfree.physics import _stress_jit
+except ImportError:  # pragma: no cover
+    _stress_jit = None
+
+__all__ = ["BACKENDS", "JIT_RATES", "RATES", "StressUpdate", "update_stress"]
 
 Array = npt.NDArray[np.float64]
 
 RATES = ("small", "jaumann", "hughes-winget", "green-naghdi", "ul-plain", "tl-incremental")
+
+#: Values of ``update_stress(..., backend=)``.
+BACKENDS = ("numba", "numpy")
+
+#: Rates with a compiled kernel (:mod:`~dolfinx_meshfree.physics._stress_jit`).
+JIT_RATES = ("small", "jaumann", "hughes-winget")
 
 _I3 = np.eye(3)
 
@@ -173,13 +197,32 @@ def _first_piola(F: Array, sigma: Array, dsigma: Array) -> tuple[Array, Array]:
     return P, A
 
 
-def _start_sensitivity(law: Law, T: Array, dsig_start: Array) -> Array:
-    """Stress change from a change of the rotated start stress: (T : C^-1) : dsig or identity."""
+@functools.lru_cache(maxsize=32)
+def _pinv9(C_bytes: bytes) -> Array:
+    """Pseudo-inverse of a 9x9 elastic matrix given by its bytes.
+
+    Cached by value: the laws' ``C`` property rebuilds C on every call, and the SVD of ``pinv``
+    (~50 us) would be a few per cent of a compiled update of a thousand points.
+    """
+    Cinv = np.linalg.pinv(np.frombuffer(C_bytes, dtype=np.float64).reshape(9, 9))
+    Cinv.flags.writeable = False  # shared between calls
+    return Cinv
+
+
+def _compliance(law: Law) -> Array | None:
+    """C^-1 as a 9x9 matrix (pseudo-inverse: C acts on symmetric tensors), None without ``C``."""
     C = getattr(law, "C", None)
     if C is None:
+        return None
+    return _pinv9(np.ascontiguousarray(C, dtype=np.float64).tobytes())
+
+
+def _start_sensitivity(law: Law, T: Array, dsig_start: Array) -> Array:
+    """Stress change from a change of the rotated start stress: (T : C^-1) : dsig or identity."""
+    Cinv = _compliance(law)
+    if Cinv is None:
         return dsig_start
-    Cinv = np.linalg.pinv(np.asarray(C).reshape(9, 9)).reshape(3, 3, 3, 3)  # on sym tensors
-    return _ddot(np.einsum("qijab,abkl->qijkl", T, Cinv), dsig_start)
+    return _ddot(np.einsum("qijab,abkl->qijkl", T, Cinv.reshape(3, 3, 3, 3)), dsig_start)
 
 
 def _jaumann(F_n, F, sigma_n, state_n, law):
@@ -262,6 +305,35 @@ def _tl_incremental(F_n, F, sigma_n, state_n, law):
     return P, A, sigma, state
 
 
+# Placeholder C^-1 when the law has none; read-only like the cached ones, so the kernels
+# compile a single specialisation for both cases.
+_NO_C = np.zeros((9, 9))
+_NO_C.flags.writeable = False
+
+_JIT_STAGES = {
+    "jaumann": ("jaumann_inputs", "jaumann_tangent"),
+    "hughes-winget": ("hughes_winget_inputs", "hughes_winget_tangent"),
+}
+
+
+def _compiled(F_n, F, sigma_n, state_n, law, rate):
+    """Compiled objective-rate update: stage 1 (law inputs), law on the batch, stage 2 (P, A).
+
+    The law is a Python object, so it cannot be called from inside the kernels. Stage 1 also
+    returns the per-point kinematics stage 2 needs, a small (nq, m, 3, 3) pack; stage 2 forms
+    the derivative pieces point by point (see :mod:`~dolfinx_meshfree.physics._stress_jit`).
+    """
+    inputs, tangent = (getattr(_stress_jit, name) for name in _JIT_STAGES[rate])
+    sig_rot, d_eps, kin = inputs(F_n, F, sigma_n)
+    sigma, T, state = law.update(sig_rot, state_n, d_eps)
+    sigma = np.asarray(sigma, dtype=np.float64)
+    T = np.asarray(T, dtype=np.float64)  # a broadcast view (Hooke) is read in place, not copied
+    Cinv = _compliance(law)
+    use_C = Cinv is not None
+    P, A = tangent(F, kin, sigma_n, sigma, T, Cinv if use_C else _NO_C, use_C)
+    return P, A, sigma, state
+
+
 def update_stress(
     grad_u_n: Array,
     grad_u: Array,
@@ -269,6 +341,7 @@ def update_stress(
     state_n: dict[str, Any],
     law: Law,
     rate: str = "jaumann",
+    backend: str = "numba",
 ) -> StressUpdate:
     """Update the effective stress over one step and return P', dP'/dGrad u, sigma', state.
 
@@ -282,15 +355,22 @@ def update_stress(
         state_n: Internal variables of the law at the start of the step.
         law: Object with ``update(sigma_n, state_n, d_eps) -> (sigma, tangent, state)``.
         rate: One of :data:`RATES`.
+        backend: ``"numba"`` (default): the compiled kernels for the rates of
+            :data:`JIT_RATES`, the numpy code for the others (and for all when numba is
+            missing); ``"numpy"``: the numpy reference for every rate. Same formulas, results
+            equal to round-off.
 
     Returns:
         :class:`StressUpdate` with P' (nq, 3, 3), A (nq, 3, 3, 3, 3), sigma' (nq, 3, 3).
 
     Raises:
-        ValueError: Unknown rate, or inconsistent shapes.
+        ValueError: Unknown rate or backend, or inconsistent shapes.
     """
     if rate not in RATES:
         raise ValueError(f"Unknown stress rate {rate!r}; choose one of {', '.join(RATES)}.")
+    if backend not in BACKENDS:
+        raise ValueError(f"Unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}.")
+    jit = backend == "numba" and rate in JIT_RATES and _stress_jit is not None
     H_n, H = embed_gradient(grad_u_n), embed_gradient(grad_u)
     sigma_n = np.asarray(sigma_n, dtype=np.float64)
     if H_n.shape != H.shape or sigma_n.shape != H.shape:
@@ -300,9 +380,15 @@ def update_stress(
         )
     if rate == "small":
         sigma, T, state = law.update(sigma_n, state_n, 0.5 * (H - H_n + _t(H - H_n)))
-        A = 0.5 * (T + np.swapaxes(T, 3, 4))
+        if jit:
+            A = _stress_jit.small_tangent(np.asarray(T, dtype=np.float64))
+        else:
+            A = 0.5 * (T + np.swapaxes(T, 3, 4))
         return StressUpdate(sigma, A, sigma, state, np.broadcast_to(_I3, H.shape).copy())
     F_n, F = deformation_gradient(grad_u_n), deformation_gradient(grad_u)
+    if jit:
+        P, A, sigma, state = _compiled(F_n, F, sigma_n, state_n, law, rate)
+        return StressUpdate(P, A, sigma, state, F)
     if rate == "tl-incremental":
         P, A, sigma, state = _tl_incremental(F_n, F, sigma_n, state_n, law)
         return StressUpdate(P, A, sigma, state, F)

@@ -1,0 +1,175 @@
+"""The compiled stress update (physics/_stress_jit.py) against the numpy reference."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dolfinx_meshfree.materials.hooke import Hooke
+from dolfinx_meshfree.materials.hujeux import hujeux_data_path, load_hujeux_params
+from dolfinx_meshfree.physics.stress_update import JIT_RATES, RATES, update_stress
+
+NQ = 40
+
+
+def _rotation(rng, nq, angle):
+    """Rotations by ``angle`` (nq,) about random axes (Rodrigues)."""
+    a = rng.standard_normal((nq, 3))
+    a /= np.linalg.norm(a, axis=1)[:, None]
+    K = np.zeros((nq, 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -a[:, 2], a[:, 1], -a[:, 0]
+    K -= K.transpose(0, 2, 1)
+    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3) + s * K + (1 - c) * K @ K
+
+
+def _plane_rotation(angle):
+    R = np.zeros((len(angle), 2, 2))
+    R[:, 0, 0] = R[:, 1, 1] = np.cos(angle)
+    R[:, 1, 0], R[:, 0, 1] = np.sin(angle), -np.sin(angle)
+    return R
+
+
+def _gradients(case, d, increment, seed):
+    """(grad_u_n, grad_u), (NQ, d, d): ``moderate`` |H| ~ 0.05, or ``rotation``: F_n and F
+    rotated by up to a turn, 20-70 deg of rotation in the step, plus a stretch."""
+    rng = np.random.default_rng(seed)
+    if case == "moderate":
+        grad_u_n = 0.05 * rng.standard_normal((NQ, d, d))
+        return grad_u_n, grad_u_n + increment * rng.standard_normal((NQ, d, d))
+    theta_n = rng.uniform(0, 2 * np.pi, NQ)
+    dtheta = np.radians(rng.uniform(20, 70, NQ))
+    U_n = np.eye(d) + 0.02 * rng.standard_normal((NQ, d, d))
+    U = U_n + increment * rng.standard_normal((NQ, d, d))
+    if d == 2:
+        R_n, R = _plane_rotation(theta_n), _plane_rotation(theta_n + dtheta)
+    else:
+        R_n = _rotation(rng, NQ, theta_n)
+        R = _rotation(rng, NQ, dtheta) @ R_n
+    return R_n @ U_n - np.eye(d), R @ U - np.eye(d)
+
+
+def _sym_stress(rng, d, mean, amplitude):
+    s = amplitude * rng.standard_normal((NQ, 3, 3))
+    s = 0.5 * (s + s.transpose(0, 2, 1)) + mean * np.eye(3)
+    if d == 2:  # plane strain: no out-of-plane shear
+        s[:, 2, :2] = s[:, :2, 2] = 0.0
+    return s
+
+
+def _law_and_state(name, d, seed):
+    rng = np.random.default_rng(seed + 100)
+    if name == "hooke":
+        return Hooke(250e6, 0.3), _sym_stress(rng, d, 0.0, 2e5), {}, 0.01
+    law = load_hujeux_params(hujeux_data_path("hostun"))
+    s = _sym_stress(rng, d, -100e3, 8e3)  # compressive, inside the failure surface
+    return law, s, law.initial_state(s), 2e-4  # small strain steps: plastic but few sub-steps
+
+
+def _rel(x, ref):
+    return np.abs(x - ref).max() / np.abs(ref).max()
+
+
+class _Replay:
+    """A law wrapper: records the inputs of its first call, feeds them to every later call.
+
+    The Hujeux law is very sensitive to its inputs (sub-stepping, mechanism switches): the
+    strain increment f - 1 (Jaumann) or sym G under a large spin (Hughes-Winget) cancels, so
+    the numpy and compiled paths hand the law increments that differ by round-off of |F|,
+    i.e. eps |F| / |Delta eps| relative (~1e-12 at 2e-4), and the law amplifies that ~10x
+    (far more in larger steps). Replaying the reference inputs isolates what the kernels
+    compute (kinematics, chain rule, Piola) from the law's own conditioning.
+    """
+
+    def __init__(self, law):
+        self.law, self.recorded, self.seen = law, None, None
+
+    def update(self, sigma_n, state_n, d_eps):
+        if self.recorded is None:
+            self.recorded = (sigma_n.copy(), d_eps.copy())
+        else:
+            self.seen = (sigma_n.copy(), d_eps.copy())
+            sigma_n, d_eps = self.recorded
+        return self.law.update(sigma_n, state_n, d_eps)
+
+
+def _assert_same(jit, ref, tol, state=True):
+    for name in ("P", "A", "sigma", "F"):
+        assert _rel(getattr(jit, name), getattr(ref, name)) < tol, name
+    for key in ref.state if state else ():
+        assert np.array_equal(jit.state[key], ref.state[key])
+
+
+@pytest.mark.parametrize("case", ["moderate", "rotation"])
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("law_name", ["hooke", "hujeux"])
+@pytest.mark.parametrize("rate", JIT_RATES)
+def test_compiled_equals_numpy(rate, law_name, d, case):
+    seed = 7 * d + (case == "rotation")
+    law, s, state, inc = _law_and_state(law_name, d, seed)
+    grad_u_n, grad_u = _gradients(case, d, inc, seed)
+    ref = update_stress(grad_u_n, grad_u, s, state, law, rate, backend="numpy")
+    jit = update_stress(grad_u_n, grad_u, s, state, law, rate, backend="numba")
+    if law_name == "hooke":  # linear law: the paths agree to round-off
+        _assert_same(jit, ref, 1e-12)
+    else:
+        assert np.any(jit.state["hujeux"][:, :3] != state["hujeux"][:, :3])  # plastic steps
+        # end to end (the states differ at round-off in near-zero entries: not compared)
+        _assert_same(jit, ref, 1e-10, state=False)
+        replay = _Replay(law)
+        ref = update_stress(grad_u_n, grad_u, s, state, replay, rate, backend="numpy")
+        jit = update_stress(grad_u_n, grad_u, s, state, replay, rate, backend="numba")
+        (sig_ref, de_ref), (sig_jit, de_jit) = replay.recorded, replay.seen
+        assert _rel(sig_jit, sig_ref) < 1e-14
+        round_off = 16 * np.finfo(float).eps * (1 + np.abs(grad_u).max())  # of F, absolute
+        assert np.abs(de_jit - de_ref).max() < round_off
+        _assert_same(jit, ref, 1e-12)  # same law inputs and output: kernels == numpy
+    # the default backend is the compiled one
+    default = update_stress(grad_u_n, grad_u, s, state, law, rate)
+    assert np.array_equal(default.P, update_stress(
+        grad_u_n, grad_u, s, state, law, rate, backend="numba").P)  # fmt: skip
+
+
+@pytest.mark.parametrize("rate", [r for r in JIT_RATES if r != "small"])
+def test_compiled_tangent_matches_finite_differences(rate):
+    law, s, _, _ = _law_and_state("hooke", 3, 0)
+    grad_u_n, grad_u = _gradients("rotation", 3, 0.02, 3)
+    up = update_stress(grad_u_n, grad_u, s, {}, law, rate, backend="numba")
+    eps = 1e-6
+    A_fd = np.zeros_like(up.A)
+    for k in range(3):
+        for m in range(3):
+            hp, hm = grad_u.copy(), grad_u.copy()
+            hp[:, k, m] += eps
+            hm[:, k, m] -= eps
+            A_fd[..., k, m] = (
+                update_stress(grad_u_n, hp, s, {}, law, rate, backend="numba").P
+                - update_stress(grad_u_n, hm, s, {}, law, rate, backend="numba").P
+            ) / (2 * eps)
+    assert _rel(up.A, A_fd) < 1e-6
+
+
+def test_rates_without_kernel_fall_back_to_numpy():
+    law, s, _, _ = _law_and_state("hooke", 3, 1)
+    grad_u_n, grad_u = _gradients("moderate", 3, 0.01, 1)
+    for rate in set(RATES) - set(JIT_RATES):
+        a = update_stress(grad_u_n, grad_u, s, {}, law, rate, backend="numba")
+        b = update_stress(grad_u_n, grad_u, s, {}, law, rate, backend="numpy")
+        assert np.array_equal(a.A, b.A) and np.array_equal(a.P, b.P)
+
+
+def test_unknown_backend_is_rejected():
+    law, s, _, _ = _law_and_state("hooke", 2, 0)
+    grad_u_n, grad_u = _gradients("moderate", 2, 0.01, 0)
+    with pytest.raises(ValueError, match="Unknown backend 'cuda'"):
+        update_stress(grad_u_n, grad_u, s, {}, law, "jaumann", backend="cuda")
+
+
+def test_bench_runs_and_writes_json(tmp_path):
+    from dolfinx_meshfree.bench.stress import main
+
+    out = tmp_path / "b.json"
+    assert main(["--points", "50", "--repeat", "1", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert {r["rate"] for r in data["runs"]} == {"jaumann", "hughes-winget"}
+    assert all(r["numpy_s"] > 0 and r["numba_s"] > 0 for r in data["runs"])
