@@ -33,6 +33,12 @@ i.e. the full Newton tangent (3.146) plus the U-derivatives the thesis's modifie
 The mass equation is not multiplied by the thesis's -beta dt/gamma (apply
 :func:`~dolfinx_meshfree.solvers.newmark.mass_equation_scale` to both f and its derivatives if a
 symmetric Jacobian is wanted).
+
+**Per-point material fields.** ``rho``, ``n0``, ``beta_w``, ``mobility`` and ``rho_w`` of
+:class:`BiotParameters` are each a scalar (the whole mesh) or an array of shape (nq,) holding
+one value per cell quadrature point (zoned materials, e.g. the dam's core and shells). The
+forms below multiply point by point; a scalar gives the same floating-point operations as
+before the fields existed.
 """
 
 from __future__ import annotations
@@ -42,10 +48,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.physics.kinematics import deformation_gradient
 from dolfinx_meshfree.physics.stress_update import StressUpdate
 
 __all__ = [
+    "POINT_FIELDS",
     "BiotParameters",
     "FieldTangent",
     "PointForms",
@@ -90,37 +98,146 @@ def darcy_mobility(
     return float(hydraulic_conductivity) / (rho_w * g)
 
 
-@dataclass(frozen=True)
+#: BiotParameters fields that may be per-point arrays (nq,): name -> (lower bound, upper bound,
+#: upper bound excluded) and unit, for the validation messages.
+POINT_FIELDS = {
+    "rho": (0.0, np.inf, False, "kg/m^3"),
+    "n0": (0.0, 1.0, True, "-"),
+    "beta_w": (0.0, np.inf, False, "1/Pa"),
+    "mobility": (0.0, np.inf, False, "m^2/(Pa s)"),
+    "rho_w": (0.0, np.inf, False, "kg/m^3"),
+}
+
+
+@dataclass(frozen=True, eq=False)
 class BiotParameters:
     """Material data of the u-p model (SI).
+
+    Each of ``rho``, ``n0``, ``beta_w``, ``mobility`` and ``rho_w`` is a scalar (the whole mesh)
+    or an array of shape (nq,) with one value per cell quadrature point, in the order of
+    :func:`~dolfinx_meshfree.quadrature.cell_quadrature` at the driver's ``quad_degree``
+    (the driver checks the length). Arrays are copied once and made read-only.
 
     Attributes:
         rho: Reference mixture density rho_sat (saturated) or rho (drained) [kg/m^3]; the TL
             inertia and gravity use it unchanged (3.17), (3.127).
         gravity: Body acceleration g in reference coordinates [m/s^2], length d (zeros: none).
         n0: Initial porosity [-].
-        beta_w: Fluid compressibility [1/Pa].
+        beta_w: Fluid compressibility [1/Pa] (water at 20 C: 4.6e-10 1/Pa).
         mobility: K^ = k/mu [m^2/(Pa s)], see :func:`darcy_mobility`.
-        rho_w: Fluid density [kg/m^3].
+        rho_w: Fluid density [kg/m^3] of the Darcy weight term rho_w g of (3.117).
+
+    Raises:
+        InputError (a ValueError): a field is not a scalar or a 1-D array, is not finite, is
+            out of range (rho, beta_w, mobility, rho_w >= 0; 0 <= n0 < 1), or arrays of
+            different lengths are given; gravity has not 2 or 3 components.
     """
 
-    rho: float
+    rho: float | Array
     gravity: tuple[float, ...]
-    n0: float = 0.0
-    beta_w: float = 0.0
-    mobility: float = 0.0
-    rho_w: float = 1000.0
+    n0: float | Array = 0.0
+    beta_w: float | Array = 0.0
+    mobility: float | Array = 0.0
+    rho_w: float | Array = 1000.0
 
     def __post_init__(self) -> None:
         if len(self.gravity) not in (2, 3):
-            raise ValueError(
+            raise InputError(
                 f"BiotParameters: gravity must have 2 or 3 components, got {self.gravity}."
             )
-        if not (0.0 <= self.n0 < 1.0) or self.beta_w < 0 or self.mobility < 0 or self.rho < 0:
-            raise ValueError(
-                f"BiotParameters: need 0 <= n0 < 1, beta_w >= 0, mobility >= 0, rho >= 0; got "
-                f"n0={self.n0}, beta_w={self.beta_w}, mobility={self.mobility}, rho={self.rho}."
+        sizes = {}
+        for name, (lo, hi, open_hi, unit) in POINT_FIELDS.items():
+            value = getattr(self, name)
+            if np.ndim(value) == 0:
+                try:
+                    x = float(value)
+                except (TypeError, ValueError):
+                    raise InputError(
+                        f"BiotParameters: {name}={value!r} is not a number [{unit}]."
+                    ) from None
+                bad = not np.isfinite(x) or x < lo or (x >= hi if open_hi else x > hi)
+                if bad:
+                    raise InputError(
+                        f"BiotParameters: {name}={value} [{unit}] is out of range; need "
+                        f"{lo:g} <= {name} {'<' if open_hi else '<='} {hi:g} (finite)."
+                    )
+                continue
+            arr = value
+            if not (isinstance(arr, np.ndarray) and arr.dtype == np.float64
+                    and not arr.flags.writeable):
+                try:
+                    arr = np.array(value, dtype=np.float64)
+                except (TypeError, ValueError):
+                    raise InputError(
+                        f"BiotParameters: {name} must be a number or an array of numbers "
+                        f"[{unit}]."
+                    ) from None
+                arr.setflags(write=False)
+            if arr.ndim != 1 or arr.size == 0:
+                raise InputError(
+                    f"BiotParameters: {name} must be a scalar or an array of shape (nq,) (one "
+                    f"value per cell quadrature point), got shape {np.shape(value)}."
+                )
+            finite = np.isfinite(arr)
+            if not finite.all():
+                i = int(np.flatnonzero(~finite)[0])
+                raise InputError(
+                    f"BiotParameters: {name} has {int((~finite).sum())} non-finite values "
+                    f"(first at point {i}: {arr[i]})."
+                )
+            out = (arr < lo) | ((arr >= hi) if open_hi else (arr > hi))
+            if out.any():
+                i = int(np.flatnonzero(out)[0])
+                raise InputError(
+                    f"BiotParameters: {name} [{unit}] must satisfy {lo:g} <= {name} "
+                    f"{'<' if open_hi else '<='} {hi:g}; {int(out.sum())} points do not (first: "
+                    f"point {i}, {name} = {arr[i]:g})."
+                )
+            object.__setattr__(self, name, arr)
+            sizes[name] = arr.size
+        if len(set(sizes.values())) > 1:
+            raise InputError(
+                f"BiotParameters: per-point fields of different lengths {sizes}; give one value "
+                "per cell quadrature point for each."
             )
+
+    @property
+    def npoints(self) -> int | None:
+        """Length of the per-point fields, None if every field is a scalar."""
+        for name in POINT_FIELDS:
+            value = getattr(self, name)
+            if np.ndim(value) == 1:
+                return int(value.size)
+        return None
+
+    @property
+    def pointwise(self) -> bool:
+        """True when at least one field is a per-point array."""
+        return self.npoints is not None
+
+    def check_points(self, nq: int, where: str = "") -> None:
+        """InputError unless the per-point fields (if any) have ``nq`` values."""
+        n = self.npoints
+        if n is not None and n != nq:
+            raise InputError(
+                f"BiotParameters: the per-point fields have {n} values but {where or 'there are'}"
+                f" {nq} quadrature points; give one value per point of "
+                "cell_quadrature(mesh, quad_degree) (same quad_degree as the run)."
+            )
+
+    def at_points(self, name: str, nq: int) -> Array:
+        """Field ``name`` as an array (nq,) (a scalar broadcast, read-only)."""
+        if name not in POINT_FIELDS:
+            raise KeyError(name)
+        self.check_points(nq)
+        return np.broadcast_to(np.asarray(getattr(self, name), dtype=np.float64), (nq,))
+
+
+def _pt(value: float | Array, ndim: int) -> float | Array:
+    """A scalar unchanged, a per-point array (nq,) shaped (nq, 1, ..., 1) for ``ndim`` axes."""
+    if np.ndim(value) == 0:
+        return value
+    return np.reshape(value, (-1,) + (1,) * ndim)
 
 
 @dataclass(frozen=True)
@@ -218,7 +335,7 @@ def momentum_forms(
     Args:
         stress: Result of :func:`~dolfinx_meshfree.physics.stress_update.update_stress`
             (P' and A = dP'/dGrad u; its F is used for the pressure term).
-        params: Material data (rho, gravity).
+        params: Material data (rho, gravity); rho scalar or per point (nq,).
         p: Pore pressure at the points, (nq,) [Pa]; None: drained / single phase.
         accel: Acceleration a at the points, (nq, d) [m/s^2]; None: static (no inertia).
         c_mass: d a / d u of the time scheme (1/(beta dt^2)); ignored when accel is None.
@@ -229,12 +346,14 @@ def momentum_forms(
     """
     d = len(params.gravity)
     nq = stress.P.shape[0]
+    params.check_points(nq, "the stress update has")
     g = np.asarray(params.gravity, dtype=np.float64)
-    f0 = np.broadcast_to(-params.rho * g, (nq, d)).copy()
+    rho = params.rho
+    f0 = np.broadcast_to(-_pt(rho, 1) * g, (nq, d)).copy()
     d0 = None
     if accel is not None:
-        f0 += params.rho * np.asarray(accel)
-        d0 = np.broadcast_to(params.rho * c_mass * np.eye(d), (nq, d, d)).copy()
+        f0 += _pt(rho, 1) * np.asarray(accel)
+        d0 = np.broadcast_to(_pt(rho * c_mass, 2) * np.eye(d), (nq, d, d)).copy()
     f1 = stress.P[:, :d, :d].copy()
     d1g = stress.A[:, :d, :d, :d, :d].copy()
     dp = None
@@ -274,7 +393,8 @@ def mass_forms(
             itself).
         pdot: dp/dt, (nq,) [Pa/s].
         grad_p: Grad p, (nq, d) [Pa/m].
-        params: Material data (n0, beta_w, mobility, rho_w, gravity).
+        params: Material data (n0, beta_w, mobility, rho_w: scalars or per point (nq,);
+            gravity).
         c_damping: d v / d u of the time scheme (gamma/(beta dt)).
         c_storage: d pdot / d p of the time scheme (1/(theta dt)).
         finite: False: small-strain model (F = 1: div v + n0 beta_w pdot, K^ (Grad p - rho_w g)).
@@ -284,6 +404,8 @@ def mass_forms(
     """
     grad_u = np.asarray(grad_u, dtype=np.float64)
     nq, d = grad_u.shape[0], grad_u.shape[1]
+    params.check_points(nq, "grad_u has")
+    n0, beta_w, K, rho_w = params.n0, params.beta_w, params.mobility, params.rho_w
     F = deformation_gradient(grad_u) if finite else np.broadcast_to(_I3, (nq, 3, 3))
     Gv = deformation_gradient(grad_v) - _I3
     Gp = _embed_vector(grad_p, nq)
@@ -293,15 +415,14 @@ def mass_forms(
     J = np.linalg.det(F)
     Ci = Fi @ np.swapaxes(Fi, 1, 2)
     JFiT = J[:, None, None] * np.swapaxes(Fi, 1, 2)
-    Jn = J - 1.0 + params.n0  # J n^ with n^ = 1 - (1 - n0)/J
-    K = params.mobility
-    f0 = np.einsum("qij,qij->q", JFiT, Gv) + Jn * params.beta_w * pdot
+    Jn = J - 1.0 + n0  # J n^ with n^ = 1 - (1 - n0)/J
+    f0 = np.einsum("qij,qij->q", JFiT, Gv) + Jn * beta_w * pdot
     w = Ci @ Gp[..., None]  # C^-1 Grad p
-    flux = J[:, None] * K * (w[..., 0] - params.rho_w * (Fi @ g[..., None])[..., 0])
+    flux = J[:, None] * _pt(K, 1) * (w[..., 0] - _pt(rho_w, 1) * (Fi @ g[..., None])[..., 0])
     # derivatives with respect to u (through Grad u and, via Newmark, Grad v)
     d0g_u = c_damping * JFiT
     if finite:
-        d0g_u = d0g_u + params.beta_w * pdot[:, None, None] * JFiT  # d(J n^) = dJ
+        d0g_u = d0g_u + _pt(beta_w, 2) * pdot[:, None, None] * JFiT  # d(J n^) = dJ
         d0g_u += np.einsum("qij,qijkl->qkl", Gv, _d_JFiT(J, Fi))
         # d(J C^-1)_IJ/dH_kL = J Fi_Lk Ci_IJ - J (Fi_Ik Ci_LJ + Ci_IL Fi_Jk), contracted with Grad p
         dJCi_gp = (
@@ -312,12 +433,12 @@ def mass_forms(
         # d(J F^-1)_Ij/dH_kL = J (Fi_Lk Fi_Ij - Fi_Ik Fi_Lj), contracted with g
         Fig = (Fi @ g[..., None])[..., 0]
         dJFi_g = np.einsum("qlk,qi->qikl", Fi, Fig) - np.einsum("qik,ql->qikl", Fi, Fig)
-        d1g_u = (K * J)[:, None, None, None] * (dJCi_gp - params.rho_w * dJFi_g)
+        d1g_u = (K * J)[:, None, None, None] * (dJCi_gp - _pt(rho_w, 3) * dJFi_g)
     else:
         d1g_u = np.zeros((nq, 3, 3, 3))
     du = FieldTangent(d0g=d0g_u[:, None, :d, :d].copy(), d1g=d1g_u[:, None, :d, :d, :d].copy())
     dp = FieldTangent(
-        d0=(Jn * params.beta_w * c_storage)[:, None, None],
+        d0=(Jn * beta_w * c_storage)[:, None, None],
         d1g=(K * J)[:, None, None, None, None] * Ci[:, None, :d, None, :d],
     )
     return PointForms(f0[:, None], flux[:, None, :d], du, dp)

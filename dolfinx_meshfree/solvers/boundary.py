@@ -12,6 +12,11 @@ for a load history.
 * :class:`Flux` inflow Phi = -Q.N per unit reference area (3.27) [m/s]; impermeable = omit it.
 * :class:`Absorbing` Lysmer-Kuhlemeyer dashpots t = -rho (c_p (v.N) N + c_s (v - (v.N) N))
   (beyond the thesis; reference configuration, exact for small strain).
+* :func:`incident_wave` the equivalent traction 2 rho (c_p (v_inc.N) N + c_s (v_inc - (v_inc.N)
+  N)) of a plane wave arriving through an :class:`Absorbing` boundary with particle velocity
+  v_inc(t) (Joyner-Chen / Lysmer): with the dashpot, the boundary traction is
+  rho c (2 v_inc - v), exact for a plane wave at normal incidence. For an outcrop record
+  a_out(t) (free-surface motion = twice the incident one) v_inc = (1/2) int a_out dt.
 """
 
 from __future__ import annotations
@@ -26,7 +31,15 @@ import scipy.sparse as sp
 from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
 from dolfinx_meshfree.spaces.base import PointOperators
 
-__all__ = ["Absorbing", "Displacement", "Flux", "Pressure", "Traction", "absorbing_matrix"]
+__all__ = [
+    "Absorbing",
+    "Displacement",
+    "Flux",
+    "Pressure",
+    "Traction",
+    "absorbing_matrix",
+    "incident_wave",
+]
 
 Array = npt.NDArray[np.float64]
 
@@ -81,6 +94,22 @@ def absorbing_matrix(op: PointOperators, normal: Array, bc: Absorbing) -> sp.csr
     a = np.zeros((nq, d, 1 + d, d, 1 + d))
     a[:, :, 0, :, 0] = bc.rho * (bc.cp * nn + bc.cs * (np.eye(d) - nn))
     return assemble_matrix(op, op, a)
+
+
+def incident_wave(bc: Absorbing, v_inc: Callable[[float], Array]) -> Traction:
+    """Traction on ``bc.group`` of an incident plane wave of particle velocity v_inc(t) (d,).
+
+    t = 2 rho (c_p (v_inc.N) N + c_s (v_inc - (v_inc.N) N)) [Pa], N the outward reference
+    normal: together with the dashpots of ``bc`` the boundary transmits the incident wave and
+    absorbs everything going out (the displacements are then total, not relative to a base).
+    """
+
+    def value(X: Array, N: Array, t: float) -> Array:
+        v = np.asarray(v_inc(t), dtype=np.float64)
+        vn = N @ v
+        return 2.0 * bc.rho * (bc.cp * vn[:, None] * N + bc.cs * (v[None, :] - vn[:, None] * N))
+
+    return Traction(bc.group, value)
 
 
 def facet_load(op: PointOperators, values: Array) -> Array:

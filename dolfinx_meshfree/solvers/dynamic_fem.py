@@ -13,6 +13,11 @@ Newmark relations enter as
 
 so the derivatives are the total ones of the driver (GN22 in ``dynamic``; GN11 with
 v~ = v_n in ``quasi-static``).
+
+Per-point material fields (``BiotParameters`` arrays (nq,) of rho, n0, beta_w, mobility,
+rho_w) enter as scalar basix quadrature-element functions of the same degree, filled in the
+driver's point order (cell by cell, basix points: the order :meth:`UPForms.fill_stress`
+uses); scalar fields stay UFL literals, so the forms of scalar runs are unchanged.
 """
 
 from __future__ import annotations
@@ -127,6 +132,13 @@ def up_forms(
     }
     consts["gravity"] = dolfinx.fem.Constant(mesh, np.asarray(params.gravity, dtype=float))
     c_mass, c_damp, c_store = consts["c_mass"], consts["c_damping"], consts["c_storage"]
+    params.check_points(
+        _n_points(mesh, degree), f"the dolfinx quadrature (degree {degree}) has"
+    )
+    rho, n0, beta_w, K, rho_w = (
+        _material(mesh, degree, getattr(params, k), k)
+        for k in ("rho", "n0", "beta_w", "mobility", "rho_w")
+    )
     u, p = fields["u"], fields["p"]
     acc = fields["a_n"] + c_mass * (u - fields["u_tilde"])
     vel = fields["v_tilde"] + c_damp * (u - fields["u_tilde"])
@@ -142,15 +154,14 @@ def up_forms(
     else:
         F, J, Fi = Id, 1.0, Id
     Ci = Fi * Fi.T
-    K = params.mobility
     g_m = consts["gravity"]  # momentum body acceleration (gravity minus base acceleration)
-    Ru = ufl.inner(P - p * J * Fi.T, ufl.grad(w)) * dx - params.rho * ufl.dot(g_m, w) * dx
+    Ru = ufl.inner(P - p * J * Fi.T, ufl.grad(w)) * dx - rho * ufl.dot(g_m, w) * dx
     if inertia:
-        Ru += params.rho * ufl.dot(acc, w) * dx
+        Ru += rho * ufl.dot(acc, w) * dx
     Rp = (
         ufl.inner(J * Fi.T, ufl.grad(vel)) * q
-        + (J - 1.0 + params.n0) * params.beta_w * pdot * q
-        + ufl.inner(J * K * (Ci * ufl.grad(p) - params.rho_w * Fi * g), ufl.grad(q))
+        + (J - 1.0 + n0) * beta_w * pdot * q
+        + ufl.inner(J * K * (Ci * ufl.grad(p) - rho_w * Fi * g), ufl.grad(q))
     ) * dx
     i, j, k, m = ufl.indices(4)
     A_du = ufl.as_tensor(A[i, j, k, m] * ufl.grad(du)[k, m], (i, j))
@@ -161,6 +172,27 @@ def up_forms(
         "pp": ufl.derivative(Rp, p, dp),
     }
     return UPForms(V, Q, fields, P, A, {"u": Ru, "p": Rp}, tangent, degree, consts)
+
+
+def _n_points(mesh: Any, degree: int) -> int:
+    """Number of cell quadrature points of degree ``degree`` on the owned cells."""
+    Xr, _ = basix.make_quadrature(mesh.basix_cell(), degree)
+    return len(Xr) * mesh.topology.index_map(mesh.topology.dim).size_local
+
+
+def _material(mesh: Any, degree: int, value: Any, name: str) -> Any:
+    """A scalar unchanged (UFL literal), a per-point array as a quadrature function."""
+    if np.ndim(value) == 0:
+        return value
+    cell = mesh.basix_cell()
+    Q = dolfinx.fem.functionspace(
+        mesh, basix.ufl.quadrature_element(cell, value_shape=(), degree=degree)
+    )
+    f = dolfinx.fem.Function(Q, name=name)
+    cells = np.arange(mesh.topology.index_map(mesh.topology.dim).size_local, dtype=np.int32)
+    f.x.array[Q.dofmap.list[cells].ravel()] = np.asarray(value, dtype=np.float64)
+    f.x.scatter_forward()
+    return f
 
 
 def _csr(A: Any) -> Any:

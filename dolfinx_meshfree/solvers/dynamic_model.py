@@ -3,6 +3,15 @@
 Split from :mod:`dolfinx_meshfree.solvers.dynamic` (which re-exports these names): the
 operators, sparsity patterns and constant matrices (mass, Rayleigh and dashpot damping,
 Nitsche/penalty, projection stabilisation) are built here once per run (total Lagrangian).
+
+Per-point material fields (:class:`~dolfinx_meshfree.physics.biot.BiotParameters` arrays of
+shape (nq,) at the cell quadrature points of ``quad_degree``): the mass matrix uses rho per
+point; the pressure Nitsche terms of a facet point use the values of its cell (quadrature-
+weighted cell means of mobility and of the storage n0 beta_w + 1/M), so the Darcy consistency
+terms and the penalty alpha (K^/h + h S/(theta dt)) follow the zones point by point. The
+projection stabilisation tau = stab_factor / (2 mu) involves none of the fields; with a law that
+has no constant ``C`` (zoned or nonlinear laws) mu is the cell mean of the shear modulus of the
+initial tangent, so tau follows the zones too (a law with ``C``: one tau, as before).
 """
 
 from __future__ import annotations
@@ -190,8 +199,12 @@ def _boundary_nodes(tm: Any, space: Any, group: str) -> npt.NDArray[np.int64]:
     return np.flatnonzero(dist <= 1e-9 * scale).astype(np.int64)
 
 
-def _cell_projection(op: Any, quad: Any) -> sp.csr_array:
-    """tau-free projection-stabilisation matrix Phi^T W Phi - B^T |c|^-1 B (constants per cell)."""
+def _cell_projection(op: Any, quad: Any, tau: Array | None = None) -> sp.csr_array:
+    """Projection-stabilisation matrix Phi^T W Phi - B^T |c|^-1 B (constants per cell).
+
+    ``tau``: None (tau-free, the caller scales) or a per-point scale (nq,) constant in each
+    cell, giving sum_c tau_c (Phi_c^T W_c Phi_c - B_c^T B_c / |c|).
+    """
     phi = op.phi
     nq = quad.size
     cells, inv = np.unique(quad.cell, return_inverse=True)
@@ -199,7 +212,29 @@ def _cell_projection(op: Any, quad: Any) -> sp.csr_array:
     W = sp.diags_array(quad.w)
     B = Cc @ W @ phi
     vol = Cc @ quad.w
-    return sp.csr_array(phi.T @ W @ phi - B.T @ sp.diags_array(1.0 / vol) @ B)
+    if tau is None:
+        return sp.csr_array(phi.T @ W @ phi - B.T @ sp.diags_array(1.0 / vol) @ B)
+    tau_c = (Cc @ (quad.w * tau)) / vol
+    Wt = sp.diags_array(quad.w * tau_c[inv])
+    return sp.csr_array(phi.T @ Wt @ phi - B.T @ sp.diags_array(tau_c / vol) @ B)
+
+
+def _cell_mean(values: Array, quad: Any) -> Array:
+    """Quadrature-weighted mean of pointwise values over each point's cell, back at the points."""
+    ncell = int(quad.cell.max()) + 1
+    num = np.bincount(quad.cell, quad.w * values, minlength=ncell)
+    den = np.bincount(quad.cell, quad.w, minlength=ncell)
+    return (num / np.where(den > 0, den, 1.0))[quad.cell]
+
+
+def _facet_values(values: Array, quad: Any, fq: Any) -> Array:
+    """Per-point cell values (nq,) at facet points: the mean over the facet point's cell."""
+    ncell = max(int(quad.cell.max()), int(fq.cell.max())) + 1
+    num = np.bincount(quad.cell, quad.w * values, minlength=ncell)
+    den = np.bincount(quad.cell, quad.w, minlength=ncell)
+    if np.any(den[fq.cell] <= 0):
+        raise InputError("a boundary facet's cell has no quadrature points")
+    return (num / den)[fq.cell]
 
 
 def setup(model: Model, options: Options) -> Setup:
@@ -212,6 +247,9 @@ def setup(model: Model, options: Options) -> Setup:
     if options.mode == "static" and model.p_space is not None:
         raise InputError("mode=static is drained only; use mode=quasi-static for u-p")
     quad = cell_quadrature(mesh, options.quad_degree)
+    model.params.check_points(
+        quad.size, f"cell_quadrature(mesh, quad_degree={options.quad_degree}) has"
+    )
     opu = model.u_space.operators(quad)
     opp = model.p_space.operators(quad) if model.p_space is not None else None
     timings = {"shape_functions": time.perf_counter() - t0}
@@ -285,17 +323,33 @@ def setup(model: Model, options: Options) -> Setup:
             fq = facet_quadrature(mesh, model.tm.facets(bc.group), qf)
             fop = model.p_space.operators(fq)
             C = _elastic_tensor(model, quad.size)
-            storage = model.params.n0 * model.params.beta_w + 1.0 / float(C[0, 0, 0, 0])
+            prm = model.params
+            mobility, n0, beta_w = prm.mobility, prm.n0, prm.beta_w
+            if prm.pointwise:  # the facet point takes its cell's values
+                mobility, n0, beta_w = (
+                    _facet_values(prm.at_points(k, quad.size), quad, fq)
+                    for k in ("mobility", "n0", "beta_w")
+                )
+            storage = n0 * beta_w + 1.0 / float(C[0, 0, 0, 0])
             nitsche_p.append(
                 _PressureNitsche.build(
-                    fop, fq, bc, model.params.mobility, technique_p == "penalty",
+                    fop, fq, bc, mobility, technique_p == "penalty",
                     options.nitsche_alpha, h, storage,
                 )
             )
     stab = None
     if options.stabilization == "projection" and opp is not None:
-        mu = float(_elastic_tensor(model, quad.size)[0, 1, 0, 1])
-        stab = sp.csr_array(options.stab_factor / (2.0 * mu) * _cell_projection(opp, quad))
+        if getattr(model.law, "C", None) is not None:
+            mu = float(_elastic_tensor(model, quad.size)[0, 1, 0, 1])
+            stab = sp.csr_array(options.stab_factor / (2.0 * mu) * _cell_projection(opp, quad))
+        else:
+            mu_q = _cell_mean(_initial_tangent(model, quad.size)[:, 0, 1, 0, 1], quad)
+            if not np.all(mu_q > 0):
+                raise InputError(
+                    "stabilization=projection: the initial tangent has a non-positive shear "
+                    "modulus in some cells; check sigma0 and the law"
+                )
+            stab = _cell_projection(opp, quad, options.stab_factor / (2.0 * mu_q))
     s = Setup(
         model, options, quad, opu, opp, patterns, mass, damping, nitsche_u, nitsche_p,
         strong_u, strong_p, facet_tr, facet_fx, stab, opu.n * d,
@@ -320,9 +374,14 @@ def _elastic_tensor(model: Model, nq: int) -> Array:
     C = getattr(model.law, "C", None)
     if C is not None:
         return np.asarray(C)
+    return _initial_tangent(model, nq).mean(axis=0)
+
+
+def _initial_tangent(model: Model, nq: int) -> Array:
+    """Per point tangent (nq, 3, 3, 3, 3) of the law at sigma0 and its initial state."""
     sigma0 = _sigma0(model, nq)
     _, T, _ = model.law.update(sigma0, model.law.initial_state(sigma0), np.zeros((nq, 3, 3)))
-    return np.asarray(T).mean(axis=0)
+    return np.asarray(T)
 
 
 def _sigma0(model: Model, nq: int) -> Array:
@@ -361,6 +420,14 @@ def _strong_values(s: Setup, t: float) -> tuple[npt.NDArray[np.int64], Array]:
 
 
 @dataclass(frozen=True)
+class _PointPenalty:
+    """Per-point pressure penalty of a step: beta_q = darcy_q + storage_q * rate."""
+
+    rate: float
+    values: Array  # (nf,)
+
+
+@dataclass(frozen=True)
 class _PressureNitsche:
     """Nitsche / penalty terms of a prescribed pressure on a facet group (non-interpolating p).
 
@@ -369,6 +436,10 @@ class _PressureNitsche:
     coupling) in the undrained limit, so the penalty is beta = alpha (K^/h + h S/(theta dt)),
     re-evaluated per step; with beta = alpha K^/h alone the drained boundary would fade as
     K^ dt -> 0. The consistency terms are those of :mod:`dolfinx_meshfree.solvers.static`.
+
+    Per-point fields (``mobility`` and ``storage`` arrays at the facet points): the consistency
+    terms use K^ point by point and the penalty is per point, beta_q = alpha (K^_q/h +
+    h S_q/(theta dt)) (:class:`_PointPenalty`); scalars keep one beta for the group.
     """
 
     fop: Any
@@ -376,44 +447,71 @@ class _PressureNitsche:
     bc: Any
     D: Array
     consistency: sp.csr_array  # -<K grad p . n, q> - <K grad q . n, p>
-    boundary_mass: sp.csr_array  # <p, q> on the group
+    boundary_mass: sp.csr_array  # <p, q> on the group (per point: <alpha K^/h p, q>)
     penalty_only: bool
-    darcy: float  # alpha K^ / h
-    storage: float  # alpha h S
+    darcy: float | Array  # alpha K^ / h (per facet point when the fields are)
+    storage: float | Array  # alpha h S
+    storage_mass: sp.csr_array | None = None  # per point: <alpha h S p, q>
+    kq: Array | None = None  # per point: K^ at the facet points (consistency scale)
 
     @staticmethod
     def build(fop, fq, bc, mobility, penalty_only, alpha, h, storage) -> _PressureNitsche:
-        """Assemble the constant parts."""
+        """Assemble the constant parts (``mobility``, ``storage``: scalars or per point)."""
         from dolfinx_meshfree.solvers.static import _nitsche_terms
 
         d = fq.normal.shape[1]
-        D = mobility * np.eye(d)[None, :, None, :]
         zero = np.zeros((fq.size, 1))
+        if np.ndim(mobility) == 0 and np.ndim(storage) == 0:
+            D = mobility * np.eye(d)[None, :, None, :]
+            a_cons, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 0.0, False)
+            a_pen, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 1.0, True)
+            cons = assemble_matrix(fop, fop, a_cons)
+            if penalty_only:
+                cons = sp.csr_array(cons.shape)
+            return _PressureNitsche(fop, fq, bc, D, cons, assemble_matrix(fop, fop, a_pen),
+                                    penalty_only, alpha * mobility / h, alpha * h * storage)
+        kq = np.broadcast_to(np.asarray(mobility, float), (fq.size,)).copy()
+        sq = np.broadcast_to(np.asarray(storage, float), (fq.size,)).copy()
+        D = np.eye(d)[None, :, None, :]  # unit mobility: the terms are linear in K^
         a_cons, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 0.0, False)
         a_pen, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 1.0, True)
-        cons = assemble_matrix(fop, fop, a_cons)
+        cons = assemble_matrix(fop, fop, kq[:, None, None, None, None] * a_cons)
         if penalty_only:
             cons = sp.csr_array(cons.shape)
-        return _PressureNitsche(fop, fq, bc, D, cons, assemble_matrix(fop, fop, a_pen),
-                                penalty_only, alpha * mobility / h, alpha * h * storage)
+        darcy, stor = alpha * kq / h, alpha * h * sq
+        return _PressureNitsche(
+            fop, fq, bc, D, cons,
+            assemble_matrix(fop, fop, darcy[:, None, None, None, None] * a_pen), penalty_only,
+            darcy, stor, assemble_matrix(fop, fop, stor[:, None, None, None, None] * a_pen), kq,
+        )
 
-    def beta(self, rate: float) -> float:
+    def beta(self, rate: float) -> float | _PointPenalty:
         """Penalty for a step whose d pdot / d p is ``rate`` = 1/(theta dt) (0: static)."""
-        return self.darcy + self.storage * rate
+        if self.kq is None:
+            return self.darcy + self.storage * rate
+        return _PointPenalty(rate, self.darcy + self.storage * rate)
 
-    def matrix(self, beta: float) -> sp.csr_array:
+    def matrix(self, beta: float | _PointPenalty) -> sp.csr_array:
         """Tangent (and residual operator) of the terms."""
+        if isinstance(beta, _PointPenalty):
+            return sp.csr_array(self.consistency + self.boundary_mass
+                                + beta.rate * self.storage_mass)
         return sp.csr_array(self.consistency + beta * self.boundary_mass)
 
-    def rhs(self, t: float, beta: float) -> Array:
+    def rhs(self, t: float, beta: float | _PointPenalty) -> Array:
         """Right-hand side for the prescribed p(X, t)."""
         from dolfinx_meshfree.solvers.static import _nitsche_terms
 
         g = np.asarray(self.bc.value(self.fq.x, t), float).reshape(self.fq.size, 1)
         _, f_pen = _nitsche_terms(self.fop, self.fq.normal, self.D, (0,), g, 1.0, True)
-        b = beta * assemble_vector(self.fop, f_pen)
+        if isinstance(beta, _PointPenalty):
+            b = assemble_vector(self.fop, beta.values[:, None, None] * f_pen)
+        else:
+            b = beta * assemble_vector(self.fop, f_pen)
         if not self.penalty_only:
             _, f_cons = _nitsche_terms(self.fop, self.fq.normal, self.D, (0,), g, 0.0, False)
+            if self.kq is not None:
+                f_cons = self.kq[:, None, None] * f_cons
             b += assemble_vector(self.fop, f_cons)
         return b
 
