@@ -121,7 +121,7 @@ def test_json_keys_and_outputs(tmp_path):
 
 @pytest.mark.parametrize(
     "sets",
-    [["component=sideways"], ["drainage=coupled"], ["restart=/nonexistent.npz"],
+    [["component=sideways"], ["drainage=undrained"], ["restart=/nonexistent.npz"],
      ["methods=fem-p1"], ["dt=-1"]],
 )
 def test_bad_input_exits_2(tmp_path, sets):

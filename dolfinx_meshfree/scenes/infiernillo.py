@@ -11,15 +11,17 @@
 # - build the zoned maximum section of the dam (gmsh, four material zones, CC and DM points),
 # - build the initial state by a staged, drained gravity construction in lifts and start the
 #   Hujeux internal variables from those stresses (hujeux-law.md §6),
-# - run the seismic response (finite strain, hypoelastic Jaumann, drained, rigid base, Newmark
-#   average acceleration) with FEM or a meshfree space through the one u-p driver,
+# - run the seismic response (finite strain, hypoelastic, drained or coupled u-p, rigid or
+#   compliant base, Newmark average acceleration) with FEM or a meshfree space through the one
+#   u-p driver, with per-zone densities (and permeabilities when coupled),
 # - write the thesis's outputs: crest settlement / DM horizontal displacement histories,
 #   crest and base accelerations, 5 %-damped response spectra and the crest peak frequency
 #   (Table 4.3 form), the final displacement field (arrows, PNG; XDMF) and a CPU-time table
 #   (Table 4.2 form), with checkpoint / restart.
 #
-# **What is solved.** Plane strain on the reference section $\Omega_0$, displacement $u$
-# relative to the rigid base, total Lagrangian, drained single phase (thesis L11333-11338):
+# **What is solved** (defaults: ``drainage=drained``, ``base=rigid``). Plane strain on the
+# reference section $\Omega_0$, displacement $u$ relative to the rigid base, total Lagrangian,
+# drained single phase (thesis L11333-11338):
 #
 # $$ \int_{\Omega_0} \rho\,(\ddot u + a_b(t) - g)\cdot\hat u + P' : \nabla_0 \hat u = 0,
 #    \qquad u = 0 \text{ on the base}, $$
@@ -54,11 +56,53 @@
 # :meth:`~dolfinx_meshfree.materials.hujeux.Hujeux.initial_state` with ``init_pc="harden"``
 # (where |p'| > d |p_c0|, e.g. the lower core, the point starts normally consolidated).
 #
-# **Assumptions** (see docs/infiernillo.md): one mixture density for the whole section (the
-# driver's BiotParameters takes one rho; the area-weighted mean of the zone densities of
-# data/infiernillo_materials.toml, 2000-2050 kg/m^3), the synthetic INCM stand-in of
-# seismic.py unless `record=<path>` is given, Rayleigh damping of 2 % at 2 and 6 Hz
-# (`rayleigh=0,0` for none, the thesis's unstated choice: without it the crest node rattles).
+# **Densities.** Per zone (``data/infiernillo_materials.toml``: saturated bulk densities,
+# 2000-2050 kg/m^3, an assumption of the reference note §3): the driver takes rho per
+# quadrature point, in the construction weight, the mass matrix and the base-acceleration load;
+# the area-weighted mean (2004 kg/m^3) is reported as ``density``.
+#
+# **drainage=coupled** (beyond the thesis, which blames its frequency shift on the drained
+# assumption): the u-p model (3.115), (3.117) with, per zone, k/mu = k_h / (rho_w g) from the
+# toml's hydraulic conductivities k_h [m/s] (times ``permeability_factor``), the porosity n0 and
+# water compressibility ``fluid_compressibility`` beta_w [1/Pa] (4.5e-10). Pressure space:
+# ``fem-q1`` -> Q1/Q1 with the projection stabilisation, ``fem-q2`` -> Taylor-Hood Q2/Q1,
+# meshfree -> the same space for p with the projection stabilisation. Initial pore pressure:
+# hydrostatic below a phreatic surface, p0 = rho_w g max(h(x) - y, 0), h = the reservoir level
+# upstream of the core, a straight drop across the core to its downstream toe, none downstream
+# (:func:`phreatic_level`); ``reservoir=false``: p0 = 0 (no water, the saturated model at zero
+# pore pressure). Drained boundaries p = p0 on the upstream face, the crest and the downstream
+# face; the base is impermeable. Darcy's fluid-weight term is kept below the phreatic surface
+# and dropped above it (:func:`hydraulic_fields`): p0 is then a steady state and p - p0 the
+# excess pore pressure. The construction is in effective stress: the lifts are drained (p = 0)
+# and a last stage applies the reservoir traction and int p0 div w (buoyancy and seepage
+# forces), so sigma' - p0 1 is in discrete equilibrium with the weight and the water; Hujeux
+# points the consistent start cannot hold (beyond failure under that stage: the upstream core,
+# full reservoir) keep the elastic stand-in like the tension points (``inadmissible_points``).
+#
+# **base=compliant** (beyond the thesis): the rigid base becomes Lysmer-Kuhlemeyer dashpots of
+# the foundation rock (``rock_density``, ``rock_vs``, ``rock_vp``) on the dam's base, the
+# record enters as the traction 2 rho c v_inc(t) of an incident wave (horizontal: S wave with
+# c_s, vertical: P wave with c_p), the unknowns are total displacements and no base
+# acceleration acts on the mass. Convention: the INCM record is an **outcrop** motion (the
+# thesis treats it as outcropping rock), twice the incident wave: v_inc = (1/2) int a dt, i.e.
+# a traction rho c v_out; a within motion would need deconvolution and is not offered
+# (use base=rigid). The static base reaction of the (fixed-base) construction is applied as
+# the constant ``Model.nodal_loads``, so the dam does not sink at t = 0. What holds the rigid-
+# body modes: the dashpots alone. No foundation block is meshed: the foundation is the
+# half-space the dashpots stand for (1-D impedance per unit area, exact for vertically
+# incident plane waves). With the static reaction balanced exactly there is no net constant
+# force on the dam, so its rigid modes have no static load to drift under; dynamically the
+# dashpots tie them to the input within m / (rho_r c B) = 0.03 s (horizontal: the dam's mass
+# over the base dashpot), so the dam follows the outcrop displacement (baseline-corrected
+# record: back to zero) plus its deformation; the Rayleigh term alpha M acts on the total
+# velocity, a further drag on rigid motion (2-3 % of the inertia of the ground motion). The
+# reported displacements (``crest_settlement``, ``dm_horizontal``) are relative to the mean
+# displacement of the base nodes; ``*_total`` are the absolute ones.
+#
+# **Other assumptions** (see docs/infiernillo.md): the synthetic INCM stand-in of
+# seismic.py unless `record=<path>` is given (``record_scale`` scales it, 0: no input),
+# Rayleigh damping of 2 % at 2 and 6 Hz (`rayleigh=0,0` for none, the thesis's unstated
+# choice: without it the crest node rattles).
 
 from __future__ import annotations
 
@@ -114,10 +158,16 @@ class Parameters:
     rate: Literal[
         "small", "jaumann", "hughes-winget", "green-naghdi", "ul-plain", "tl-incremental"
     ] = "hughes-winget"  # thesis: jaumann (measured: the 20 s Hujeux run diverges at 5 s with it)
-    drainage: Literal["drained", "coupled"] = "drained"
-    base: Literal["rigid", "compliant"] = "rigid"
+    drainage: Literal["drained", "coupled"] = "drained"  # coupled: u-p, per-zone permeability
+    base: Literal["rigid", "compliant"] = "rigid"  # compliant: Lysmer-Kuhlemeyer rock base
     reservoir: bool = False  # hydrostatic water load on the upstream face (construction + run)
     reservoir_level: float = 134.0  # water height above the base [m] (NAMO ~El. 169 - 35)
+    permeability_factor: float = 1.0  # coupled: factor on every zone's conductivity (toml)
+    fluid_compressibility: float = 4.5e-10  # coupled: beta_w of water [1/Pa] (= [Pa^-1])
+    record_scale: float = 1.0  # factor on the input record (0: no seismic input)
+    rock_density: float = 2600.0  # compliant base: foundation rock density [kg/m^3]
+    rock_vs: float = 2000.0  # compliant base: rock shear-wave speed [m/s]
+    rock_vp: float = 3464.0  # compliant base: rock P-wave speed [m/s] (nu = 0.25)
     lifts: int = 10  # construction layers
     soft: float = 1.0e-6  # stiffness factor of not-yet-placed layers
     p_floor: float = 50.0e3  # |p'| floor of the construction moduli [Pa]
@@ -152,18 +202,29 @@ class Parameters:
             raise InputError("stiffness_unit > 0, tol > 0 and output_every >= 1 required")
         if self.checkpoint < 0 or self.stop < 0 or self.stop > self.duration:
             raise InputError("checkpoint >= 0 and 0 <= stop <= duration required")
-        if self.drainage == "coupled":
+        if not (np.isfinite(self.permeability_factor) and self.permeability_factor > 0):
+            raise InputError(f"permeability_factor={self.permeability_factor}: give a finite "
+                             "factor > 0 on the zones' hydraulic conductivities")
+        if not (np.isfinite(self.fluid_compressibility) and self.fluid_compressibility >= 0):
+            raise InputError(f"fluid_compressibility={self.fluid_compressibility}: give beta_w "
+                             ">= 0 in 1/Pa (water: 4.5e-10)")
+        if not (np.isfinite(self.record_scale) and self.record_scale >= 0):
+            raise InputError(f"record_scale={self.record_scale}: give a factor >= 0 (0: no input)")
+        if not (self.rock_density > 0 and self.rock_vs > 0 and self.rock_vp > self.rock_vs):
             raise InputError(
-                "drainage=coupled is not available yet: the u-p driver takes one mobility and one "
-                "density for the whole mesh (BiotParameters), and the undrained-prone core needs "
-                "per-zone permeabilities (1e-9 m/s core, 1e-2 m/s rockfill); use drainage=drained"
+                f"rock_density={self.rock_density}, rock_vs={self.rock_vs}, rock_vp="
+                f"{self.rock_vp}: need density > 0 [kg/m^3] and 0 < vs < vp [m/s]"
             )
-        if self.base == "compliant":
-            raise InputError(
-                "base=compliant (Lysmer-Kuhlemeyer base with an incident-wave traction) is not "
-                "available yet: it needs the static base reaction as a load, which the driver "
-                "cannot take; use base=rigid (the thesis's choice)"
-            )
+        if self.reservoir and not 0 < self.reservoir_level < _core_top():
+            raise InputError(f"reservoir_level={self.reservoir_level}: give a water height in "
+                             "(0, 143) m above the base (below the top of the core)")
+
+
+def _core_top() -> float:
+    from dolfinx_meshfree.meshing.infiernillo import section
+
+    sec = section()
+    return sec.height - sec.cap
 
 
 # ## Mesh and zones
@@ -197,10 +258,15 @@ def zone_of_points(tm: Any, cell_of_point: npt.NDArray[np.int32]) -> npt.NDArray
     return zq
 
 
-def mean_density(tm: Any, quad: Any, zq: npt.NDArray[np.int64]) -> float:
-    """Area-weighted mean of the zone densities [kg/m^3] (the driver takes one rho)."""
-    rho_z = np.array([zone_data()["zones"][z]["density"] for z in ZONES])
-    return float(np.sum(quad.w * rho_z[zq]) / np.sum(quad.w))
+def zone_field(key: str, zq: npt.NDArray[np.int64]) -> Array:
+    """Per-point values (nq,) of the zone entry ``key`` of the toml (e.g. ``density``)."""
+    zones = zone_data()["zones"]
+    return np.array([float(zones[z][key]) for z in ZONES])[zq]
+
+
+def area_mean(quad: Any, values: Array) -> float:
+    """Area-weighted mean of per-point values (e.g. the mixture density reported in metrics)."""
+    return float(np.sum(quad.w * values) / np.sum(quad.w))
 
 
 def zone_laws(p: Parameters) -> dict[str, Any]:
@@ -260,14 +326,146 @@ def _water_traction(p: Parameters, rho_w: float = 1000.0):
     return value
 
 
+# ## Pore water (drainage=coupled)
+
+
+def phreatic_level(p: Parameters, x: Array) -> Array:
+    """Height h(x) [m] of the phreatic surface above the base (0: none; reservoir=false: 0).
+
+    Documented assumption (no seepage analysis of the dam is available): the reservoir level
+    h_w upstream of the core (shells, transitions and filters there are 1e5-1e7 times more
+    permeable than the core, so they are at the reservoir's head); across the core a straight
+    line from the upstream core face at the reservoir level to the downstream toe of the core
+    (x = core_base / 2, y = 0), the chord a Casagrande parabola would bend; downstream of the
+    core no water (tailwater at the base level, y = 0).
+    """
+    from dolfinx_meshfree.meshing.infiernillo import section
+
+    x = np.asarray(x, dtype=np.float64)
+    if not p.reservoir:
+        return np.zeros_like(x)
+    sec = section()
+    y1 = sec.height - sec.cap
+    hw = p.reservoir_level
+    half = sec.core_base / 2 + (sec.core_crest / 2 - sec.core_base / 2) * min(hw, y1) / y1
+    xu, xd = -half, sec.core_base / 2
+    return np.where(x <= xu, hw, np.where(x >= xd, 0.0, hw * (xd - x) / (xd - xu)))
+
+
+def initial_pore_pressure(p: Parameters, X: Array, rho_w: float = 1000.0) -> Array:
+    """p0 = rho_w g max(h(x) - y, 0) [Pa] (p > 0 in compression; 0 above the phreatic line)."""
+    X = np.asarray(X, dtype=np.float64)
+    return rho_w * G_STD * np.maximum(phreatic_level(p, X[:, 0]) - X[:, 1], 0.0)
+
+
+def hydraulic_fields(p: Parameters, zq: npt.NDArray[np.int64], xq: Array) -> dict[str, Array]:
+    """Per-point n0 [-], mobility k/mu [m^2/(Pa s)] and Darcy fluid density [kg/m^3].
+
+    The toml's hydraulic conductivities k_h [m/s] (times ``permeability_factor``) become
+    mobilities once, here: k/mu = k_h / (rho_w g) (:func:`~dolfinx_meshfree.physics.biot.
+    darcy_mobility`). Darcy's fluid-weight term rho_w g of (3.117) is kept below the phreatic
+    surface, where p0 is hydrostatic (zero flux), and dropped above it, where p0 = 0: there a
+    saturated model with the weight term would let water fall at k_h (1e-2 m/s in the
+    rockfill) from the drained faces into the dry shells; without it p0 = 0 is steady and p is
+    the excess over it. So the initial p0 is a steady state of Darcy's law except across the
+    core (the seepage through it, 1e-9 m/s, negligible over the shaking).
+    """
+    from dolfinx_meshfree.physics.biot import darcy_mobility
+
+    meta = zone_data()["meta"]
+    rho_w, g = float(meta["water_density"]), float(meta["gravity"])
+    zones = zone_data()["zones"]
+    mobility = np.array([  # [m^2/(Pa s)] from k_h [m/s], per zone
+        darcy_mobility(hydraulic_conductivity=float(zones[z]["hydraulic_conductivity"])
+                       * p.permeability_factor, rho_w=rho_w, g=g) for z in ZONES
+    ])[zq]
+    below = xq[:, 1] < phreatic_level(p, xq[:, 0])
+    return {"n0": zone_field("porosity", zq), "mobility": mobility,
+            "rho_w": np.where(below, rho_w, 0.0)}
+
+
+def pressure_space(method: str, tm: Any, settings: Any) -> tuple[Any, str]:
+    """Pressure space of a coupled run and the stabilisation it needs.
+
+    FEM: ``fem-q2`` -> Taylor-Hood Q2/Q1 (inf-sup stable, no stabilisation); ``fem-q1`` ->
+    equal order Q1/Q1 with the projection stabilisation (the thesis's equal order, the same
+    treatment as the meshfree pairs, and a third of the Q2/Q1 cost). Meshfree: the same space
+    (nodes, basis, kernel) for p, ``stabilization=projection``.
+    """
+    from dolfinx_meshfree.spaces import make_space
+
+    if method == "fem-q2":
+        return make_space("fem-q1", tm.mesh), "none"
+    if method == "fem-q1":
+        return make_space("fem-q1", tm.mesh), "projection"
+    return make_space(method, tm.mesh, settings), "projection"
+
+
+def inside_polygon(xy: Array, poly: Array, tol: float = 1e-6) -> npt.NDArray[np.bool_]:
+    """Points (n, 2) inside or on a convex counter-clockwise polygon (m, 2)."""
+    inside = np.ones(len(xy), bool)
+    for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        e = b - a
+        cross = e[0] * (xy[:, 1] - a[1]) - e[1] * (xy[:, 0] - a[0])
+        inside &= cross >= -tol * np.linalg.norm(e)
+    return inside
+
+
+# ## Compliant base (base=compliant)
+
+
+def base_velocity(p: Parameters, rec: Any):
+    """v_out(t) (2,) [m/s]: the outcrop velocity of the record (exact for piecewise-linear a)."""
+    from dolfinx_meshfree import seismic
+
+    comp = {"horizontal": (1.0, 0.0), "vertical": (0.0, 1.0), "both": (1.0, 1.0)}[p.component]
+    c = p.record_scale * np.array(comp)
+    v, _ = seismic.integrate(rec)
+    t_rec = rec.t - rec.t[0]
+
+    def vout(t: float) -> Array:
+        return c * float(np.interp(t, t_rec, v, right=float(v[-1])))
+
+    return vout
+
+
+def rock_boundary(p: Parameters):
+    """The Lysmer-Kuhlemeyer dashpots of the foundation rock on ``base``."""
+    from dolfinx_meshfree.solvers.boundary import Absorbing
+
+    return Absorbing("base", p.rock_density, p.rock_vp, p.rock_vs)
+
+
+def static_base_reaction(s: Any, state: Any) -> Array:
+    """Constant nodal loads (N_u d,): the static residual of the built dam ``state``.
+
+    The driver's own residual (static: no inertia, damping or time terms) at U = 0, sigma0,
+    p0, weight and water. On the base DOFs it is minus the reaction of the fixed construction
+    base; elsewhere it is round-off (1e-14 of the weight, the construction being in discrete
+    equilibrium). Applied as a constant load (``Model.nodal_loads`` is subtracted from R_u) it
+    keeps the dam exactly at rest on the dashpots without input: the residual is then zero, not
+    round-off, which the relative Newton test could not reduce below the Hujeux noise floor.
+    """
+    from dolfinx_meshfree.solvers import dynamic as dyn
+
+    s0 = dataclasses.replace(s, options=dataclasses.replace(s.options, mode="static"),
+                             damping=None)
+    ev = dyn.evaluate(s0, state, state.U, state.P, 1.0, 0.0, {}, tangent=False)
+    return np.array(ev.R[:s.nu_dofs])
+
+
 def construct(
     p: Parameters, tm: Any, space: Any, quad: Any, op: Any, laws: dict, zq: npt.NDArray[np.int64],
-    rho: float,
+    rho: float | Array, p0: Array | None = None,
 ) -> tuple[Array, dict[str, float]]:
     """Initial effective stress (nq, 3, 3) [Pa] of the built dam and construction diagnostics.
 
     See the module text for the scheme. The base is fixed (strong: ``space`` must be
-    interpolating, as all the thesis's methods are).
+    interpolating, as all the thesis's methods are). ``rho``: mixture density [kg/m^3], one
+    value or per point (nq,). ``p0``: initial pore pressure at the points (nq,) [Pa] of a
+    coupled run (None: drained): the last stage ("impoundment", with the reservoir traction if
+    ``reservoir``) adds the effective-stress load int p0 div w, so that sigma' - p0 1 is in
+    discrete equilibrium with the weight and the water.
     """
     from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector, sparsity
     from dolfinx_meshfree.quadrature import facet_quadrature
@@ -287,7 +485,9 @@ def construct(
     pattern = sparsity(op, op)
     sigma = np.zeros((nq, 3, 3))
     gvec = np.array([0.0, -G_STD])
-    stages = list(range(p.lifts)) + (["reservoir"] if p.reservoir else [])
+    rho_col = np.reshape(rho, (-1, 1)) if np.ndim(rho) else rho
+    pore = p0 is not None and bool(np.any(p0))
+    stages = list(range(p.lifts)) + (["reservoir"] if p.reservoir or pore else [])
     for k in stages:
         active = np.ones(nq, bool) if k == "reservoir" else layer <= k
         pm = np.maximum(-np.trace(sigma, axis1=1, axis2=2) / 3.0, p.p_floor)
@@ -297,11 +497,17 @@ def construct(
         a[:, :, 1:, :, 1:] = C[:, :d, :d, :d, :d]
         Kmat = assemble_matrix(op, op, a, pattern)
         if k == "reservoir":
-            fq = facet_quadrature(tm.mesh, tm.facets("upstream_face"), 3)
-            F = facet_load(space.operators(fq), _water_traction(p)(fq.x, fq.normal))
+            F = np.zeros(op.n * d)
+            if p.reservoir:
+                fq = facet_quadrature(tm.mesh, tm.facets("upstream_face"), 3)
+                F += facet_load(space.operators(fq), _water_traction(p)(fq.x, fq.normal))
+            if pore:  # int p0 div w: buoyancy and seepage forces on the skeleton
+                f = np.zeros((nq, d, 1 + d))
+                f[:, :, 1:] = p0[:, None, None] * np.eye(d)
+                F += assemble_vector(op, f)
         else:
             f = np.zeros((nq, d, 1 + d))
-            f[:, :, 0] = rho * gvec[None, :] * (layer == k)[:, None]
+            f[:, :, 0] = rho_col * gvec[None, :] * (layer == k)[:, None]
             F = assemble_vector(op, f)
         du = np.zeros(op.n * d)
         du[free] = spla.spsolve(Kmat[free][:, free].tocsc(), F[free])
@@ -311,11 +517,13 @@ def construct(
         sigma = sigma + np.einsum("qijkl,qkl->qij", C, eps)
     # equilibrium of the summed stresses with the weight (and water) on the free DOFs
     f = np.zeros((nq, d, 1 + d))
-    f[:, :, 0] = -rho * gvec[None, :]
+    f[:, :, 0] = -rho_col * gvec[None, :]
     f[:, :, 1:] = sigma[:, :d, :d]
+    if pore:
+        f[:, :, 1:] -= p0[:, None, None] * np.eye(d)
     R = assemble_vector(op, f)
     f_w = np.zeros((nq, d, 1 + d))
-    f_w[:, :, 0] = -rho * gvec[None, :]
+    f_w[:, :, 0] = -rho_col * gvec[None, :]
     weight = np.linalg.norm(assemble_vector(op, f_w)[free])
     if p.reservoir:
         fq = facet_quadrature(tm.mesh, tm.facets("upstream_face"), 3)
@@ -393,6 +601,42 @@ def initial_law_state(law: Any, sigma0: Array) -> tuple[dict[str, Array], dict[s
     return out, {"initial_return": float(np.max(np.abs(s1 - sigma0)))}
 
 
+def start_law(p: Parameters, laws: dict[str, Any], zq: npt.NDArray[np.int64], sigma0: Array,
+              need_state: bool = True) -> tuple[Any, dict[str, Array] | None, dict[str, Any]]:
+    """The zoned law of the run and its state at the construction stress.
+
+    Hujeux: points in tension (:func:`tension_points`) and points the consistent start cannot
+    hold (one zero-increment update moves their stress by more than 1e-6 of max |sigma0|:
+    effective stresses beyond the failure surfaces, e.g. the upstream core under the seepage
+    force of a full reservoir in a coupled run) keep the linear elastic rockfill stand-in
+    (zone ``tension-cap``); their counts are ``tension_points`` and ``inadmissible_points``.
+    The drained default start has none of the second kind. ``need_state=False`` (a restart):
+    the law only, the state comes from the checkpoint (the zones are rebuilt the same way).
+    """
+    from dolfinx_meshfree.materials.zoned import Zoned
+
+    zq = zq.copy()
+    info: dict[str, Any] = {}
+    if p.law != "hujeux":
+        law = Zoned(laws, zq)
+        st, inf = initial_law_state(law, sigma0) if need_state else (None, {})
+        return law, st, {**info, **inf}
+    tens = tension_points(sigma0)
+    zq[tens] = len(ZONES)
+    info["tension_points"] = int(tens.sum())
+    laws = {**laws, "tension-cap": zone_laws(dataclasses.replace(p, law="elastic"))["rockfill"]}
+    law = Zoned(laws, zq)
+    st, inf = initial_law_state(law, sigma0)
+    s1, _, _ = law.update(sigma0, st, np.zeros_like(sigma0))
+    moved = np.abs(s1 - sigma0).max(axis=(1, 2)) > 1e-6 * np.abs(sigma0).max()
+    info["inadmissible_points"] = int(moved.sum())
+    if moved.any():
+        zq[moved] = len(ZONES)
+        law = Zoned(laws, zq)
+        st, inf = initial_law_state(law, sigma0)
+    return law, st, {**info, **inf}
+
+
 # ## Seismic input
 
 
@@ -406,9 +650,9 @@ def base_record(p: Parameters):
 
 
 def base_acceleration(p: Parameters, rec: Any):
-    """a_b(t) (2,) [m/s^2]: the record on the chosen components (zero after its end)."""
+    """a_b(t) (2,) [m/s^2]: the record x record_scale on the chosen components (0 after it)."""
     comp = {"horizontal": (1.0, 0.0), "vertical": (0.0, 1.0), "both": (1.0, 1.0)}[p.component]
-    c = np.array(comp)
+    c = p.record_scale * np.array(comp)
 
     def ab(t: float) -> Array:
         return c * float(np.interp(t, rec.t - rec.t[0], rec.a, right=0.0))
@@ -459,11 +703,17 @@ def load_checkpoint(path: str, p: Parameters, method: str):
 def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
                tm: Any = None) -> dict[str, Any]:
     """Construction and seismic run of one method; returns histories, final state, metrics."""
-    from dolfinx_meshfree.meshing.infiernillo import locate_vertices, monitoring_points
+    from dolfinx_meshfree.meshing.infiernillo import (
+        locate_vertices,
+        monitoring_points,
+        nested_trapezoids,
+        section,
+    )
     from dolfinx_meshfree.physics.biot import BiotParameters
     from dolfinx_meshfree.quadrature import cell_quadrature
     from dolfinx_meshfree.solvers import dynamic as dyn
-    from dolfinx_meshfree.solvers.boundary import Displacement, Traction
+    from dolfinx_meshfree.solvers.boundary import Displacement, Pressure, Traction, incident_wave
+    from dolfinx_meshfree.solvers.static import _boundary_nodes
     from dolfinx_meshfree.spaces import FE_METHODS, is_interpolating, make_space
 
     cpu0, wall0 = time.process_time(), time.perf_counter()
@@ -481,66 +731,112 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
             f"method {method} with interpolating=false: the zoned laws need strong base "
             "conditions; use --set interpolating=true (the thesis's modified weights)"
         )
+    coupled = p.drainage == "coupled"
+    compliant = p.base == "compliant"
     qdeg = p.quad_degree or (2 if method == "fem-q1" else 4)
     quad = cell_quadrature(tm.mesh, qdeg)
     op = space.operators(quad)
+    p_space, stabilization, opp = None, "none", None
+    if coupled:
+        p_space, stabilization = pressure_space(method, tm, settings)
+        opp = p_space.operators(quad)
     timings["shape_functions"] = time.perf_counter() - t0
     zq = zone_of_points(tm, quad.cell)
     laws = zone_laws(p)
-    from dolfinx_meshfree.materials.zoned import Zoned
-
-    rho = mean_density(tm, quad, zq)
+    rho = zone_field("density", zq)  # per zone, saturated (toml)
+    P0, p0_q, hydro = np.zeros(0), None, {}
+    if coupled:
+        P0 = initial_pore_pressure(p, p_space.node_coordinates())
+        p0_q = opp.interpolate(P0[:, None])[0][:, 0]  # the driver's p at the points
+        hydro = hydraulic_fields(p, zq, quad.x)
     t0 = time.perf_counter()
     info: dict[str, Any] = {}
     if p.restart:
         state0, sigma0, times_done, records, info = load_checkpoint(p.restart, p, method)
     else:
-        sigma0, info = construct(p, tm, space, quad, op, laws, zq, rho)
+        sigma0, info = construct(p, tm, space, quad, op, laws, zq, rho, p0_q)
         state0, times_done, records = None, [], []
-    zq = zq.copy()
-    if p.law == "hujeux":
-        tens = tension_points(sigma0)
-        zq[tens] = len(ZONES)
-        info["tension_points"] = int(tens.sum())
-        laws = {**laws, "tension-cap": zone_laws(dataclasses.replace(p, law="elastic"))["rockfill"]}
-    law = Zoned(laws, zq)
+    law, law_state0, info_ls = start_law(p, laws, zq, sigma0)
+    if not p.restart:
+        info.update(info_ls)
     pts = monitoring_points(dm="crest") if p.dm == "crest" else monitoring_points(dm="face")
     node = locate_vertices(space.node_coordinates(), pts)
     rec = base_record(p)
     ab = base_acceleration(p, rec)
     zero = lambda X, t: np.zeros((len(X), 2))  # noqa: E731
     tractions = [Traction("upstream_face", _water_traction(p))] if p.reservoir else []
+    displacements, absorbing = [Displacement("base", (0, 1), zero)], []
+    if compliant:  # total displacements; dashpots + incident wave instead of the rigid base
+        rock = rock_boundary(p)
+        vout = base_velocity(p, rec)
+        absorbing = [rock]
+        tractions.append(incident_wave(rock, lambda t: 0.5 * vout(t)))  # outcrop: v_inc = v/2
+        displacements = []
+    pressures = []
+    if coupled:
+        p0_fun = lambda X, t: initial_pore_pressure(p, X)  # noqa: E731
+        pressures = [Pressure(g, p0_fun) for g in ("upstream_face", "crest", "downstream_face")]
+        params = BiotParameters(rho=rho, gravity=(0.0, -G_STD), n0=hydro["n0"],
+                                beta_w=p.fluid_compressibility, mobility=hydro["mobility"],
+                                rho_w=hydro["rho_w"])
+    else:
+        params = BiotParameters(rho=rho, gravity=(0.0, -G_STD))
     model = dyn.Model(
-        tm, space, law, BiotParameters(rho=rho, gravity=(0.0, -G_STD)),
-        displacements=[Displacement("base", (0, 1), zero)], tractions=tractions, sigma0=sigma0,
+        tm, space, law, params, p_space=p_space, displacements=displacements,
+        tractions=tractions, pressures=pressures, absorbing=absorbing, sigma0=sigma0,
+        p0=P0 if coupled else None,
     )
     options = dyn.Options(
         mode="dynamic", rate=p.rate, newton=p.newton, tol_increment=p.tol, tol_residual=p.tol,
         atol=p.tol,  # floor relative to the run-wide residual scale (Hujeux sub-step noise)
         max_iterations=p.max_iterations, line_search=p.line_search,
-        quad_degree=qdeg, dirichlet="strong", rayleigh=tuple(p.rayleigh), base_acceleration=ab,
+        quad_degree=qdeg, dirichlet="strong", rayleigh=tuple(p.rayleigh),
+        base_acceleration=None if compliant else ab, stabilization=stabilization,
     )
-    if state0 is None:  # U = 0 on the built dam, construction stress, consistent radii
-        law_state, info_ls = initial_law_state(law, sigma0)
-        info.update(info_ls)
-        nq, z = quad.size, np.zeros((space.n, 2))
-        state0 = dyn.State(0.0, z.copy(), z.copy(), z.copy(), np.zeros(0), np.zeros(0), sigma0,
-                           law_state, np.zeros((nq, 2, 2)))
+    nq, z = quad.size, np.zeros((space.n, 2))
+    # U = 0 on the built dam, construction stress, consistent radii, p0
+    start = dyn.State(0.0, z.copy(), z.copy(), z.copy(), P0.copy(), np.zeros(P0.size), sigma0,
+                      law_state0, np.zeros((nq, 2, 2)))
+    if state0 is None:
+        state0 = start
     timings["construction"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     s = dyn.setup(model, options)
+    base_nodes = _boundary_nodes(tm, space, "base")
+    if compliant:  # the construction's base reaction, kept as a constant load
+        loads = static_base_reaction(s, start)
+        model = dataclasses.replace(model, nodal_loads=loads)
+        s = dataclasses.replace(s, model=model)
+        interior = np.ones(space.n, bool)
+        interior[base_nodes] = False
+        # [N/m] on the dam, + upward / downstream (= R_u on the base: weight and water)
+        info["base_reaction_vertical"] = float(loads[1::2][~interior].sum())
+        info["base_reaction_horizontal"] = float(loads[0::2][~interior].sum())
+        info["static_residual_interior"] = float(np.abs(loads.reshape(-1, 2)[interior]).max())
     timings["setup"] = time.perf_counter() - t0
     ic, idm = node["CC"], node["DM"]
+    core_nodes, probe = np.zeros(0, np.int64), -1
+    if coupled:
+        Xp = p_space.node_coordinates()
+        core_nodes = np.flatnonzero(inside_polygon(Xp, nested_trapezoids(section())["core"]))
+        probe = int(np.argmin(np.linalg.norm(Xp - np.array([0.0, 50.0]), axis=1)))
+        info["probe_xy"] = [float(v) for v in Xp[probe]]
+        info["core_pressure_nodes"] = int(core_nodes.size)
 
     def record(state: Any, _s: Any) -> Array:
-        return np.concatenate([state.U[ic], state.U[idm], state.A[ic], state.A[idm]])
+        parts = [state.U[ic], state.U[idm], state.A[ic], state.A[idm]]
+        if coupled:
+            dp = state.P[core_nodes] - P0[core_nodes]
+            parts.append(np.array([dp.max(), dp.min(), dp.mean(), state.P[probe] - P0[probe]]))
+        if compliant:
+            parts += [state.U[base_nodes].mean(axis=0), state.A[base_nodes].mean(axis=0)]
+        return np.concatenate(parts)
 
     n_steps = int(round(p.duration / p.dt))
     t_all = p.dt * np.arange(1, n_steps + 1)
     t_end = p.stop or p.duration
-    t_start = state0.t if state0 is not None else 0.0
     segments = []
-    if p.checkpoint > 0 and t_start < p.checkpoint < t_end:
+    if p.checkpoint > 0 and state0.t < p.checkpoint < t_end:
         segments = [p.checkpoint, t_end]
     else:
         segments = [t_end]
@@ -563,27 +859,59 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
     timings["total"] = time.perf_counter() - wall0
     cpu = time.process_time() - cpu0
     times = np.asarray(times_done)
-    h = np.asarray(records)  # (nt, 8): U_CC, U_DM, A_CC, A_DM (relative to the base)
+    h = np.asarray(records)  # (nt, 8 + ...): U_CC, U_DM, A_CC, A_DM, [pore], [base]
     a_b = np.array([ab(t) for t in times])
-    a_cc = h[:, 4:6] + a_b
+    add = np.zeros_like(a_b) if compliant else a_b  # compliant: U, A are total already
     hist = {
         "t": times, "ab_x": a_b[:, 0], "ab_y": a_b[:, 1],
         "cc_ux": h[:, 0], "cc_uy": h[:, 1], "dm_ux": h[:, 2], "dm_uy": h[:, 3],
-        "cc_ax": a_cc[:, 0], "cc_ay": a_cc[:, 1],
-        "dm_ax": h[:, 6] + a_b[:, 0], "dm_ay": h[:, 7] + a_b[:, 1],
+        "cc_ax": h[:, 4] + add[:, 0], "cc_ay": h[:, 5] + add[:, 1],
+        "dm_ax": h[:, 6] + add[:, 0], "dm_ay": h[:, 7] + add[:, 1],
     }  # fmt: skip
+    col = 8
+    if coupled:
+        hist.update(core_dp_max=h[:, col], core_dp_min=h[:, col + 1],
+                    core_dp_mean=h[:, col + 2], probe_dp=h[:, col + 3])
+        col += 4
+    if compliant:
+        hist.update(base_ux=h[:, col], base_uy=h[:, col + 1], base_ax=h[:, col + 2],
+                    base_ay=h[:, col + 3])
     metrics = _metrics(p, hist, rec)
     metrics.update(info)
+    if coupled:
+        metrics.update(_pore_metrics(hist, state, P0, core_nodes, p_space, quad, sigma0))
     metrics["cpu_time"] = cpu
     metrics["wall_time"] = timings["total"]
     metrics["newton_iterations"] = iterations
     metrics["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    metrics["density"] = rho
+    metrics["density"] = area_mean(quad, rho)  # area-weighted mean of the zones' rho [kg/m^3]
     metrics["steps"] = int(len(times) - 1)
     return {
         "method": method, "tm": tm, "space": space, "state": state, "history": hist,
-        "metrics": metrics, "timings": timings, "dofs": int(state.U.size),
+        "metrics": metrics, "timings": timings, "dofs": int(state.U.size + state.P.size),
         "nodes": {k: space.node_coordinates()[v].tolist() for k, v in node.items()},
+        "p_space": p_space, "p0": P0,
+    }
+
+
+def _pore_metrics(hist: dict, state: Any, P0: Array, core_nodes: Any, p_space: Any, quad: Any,
+                  sigma0: Array) -> dict[str, float]:
+    """Excess pore pressures in the core [Pa] and the largest ratio to the initial p' there."""
+    from scipy.spatial import cKDTree
+
+    dp = state.P[core_nodes] - P0[core_nodes]
+    _, iq = cKDTree(quad.x).query(p_space.node_coordinates()[core_nodes])
+    p_eff = -np.trace(sigma0[iq], axis1=1, axis2=2) / 3.0  # mean effective stress, > 0
+    return {
+        "core_excess_pore_pressure_max": float(np.max(hist["core_dp_max"])),
+        "core_excess_pore_pressure_min": float(np.min(hist["core_dp_min"])),
+        "core_excess_pore_pressure_final_max": float(dp.max()),
+        "core_excess_pore_pressure_final_mean": float(dp.mean()),
+        "core_excess_pore_pressure_mean_max": float(np.max(hist["core_dp_mean"])),
+        # excess / initial mean effective stress (floored at 50 kPa: not the crest's few kPa)
+        "core_excess_ratio_final_max": float(np.max(dp / np.maximum(p_eff, 5.0e4))),
+        "probe_excess_pore_pressure_final": float(hist["probe_dp"][-1]),
+        "probe_excess_pore_pressure_peak": float(np.max(np.abs(hist["probe_dp"]))),
     }
 
 
@@ -615,10 +943,20 @@ def _metrics(p: Parameters, hist: dict[str, Array], rec: Any) -> dict[str, float
     bkey = "ab_x" if p.component != "vertical" else "ab_y"
     pga_base = float(np.max(np.abs(hist[bkey])))
     pga = float(np.max(np.abs(hist[key])))
+    # displacements relative to the base (rigid: the unknowns; compliant: minus the mean
+    # displacement of the base nodes, the unknowns being total)
+    bx, by = (hist["base_ux"][-1], hist["base_uy"][-1]) if "base_ux" in hist else (0.0, 0.0)
+    extra = {}
+    if "base_ux" in hist:  # compliant: the base moves; base_pga is the outcrop record's
+        a_base = hist["base_ax" if bkey == "ab_x" else "base_ay"]
+        extra = {"crest_settlement_total": float(-hist["cc_uy"][-1]),
+                 "crest_horizontal_total": float(hist["cc_ux"][-1]),
+                 "base_horizontal": float(bx), "base_vertical": float(by),
+                 "base_node_pga": float(np.max(np.abs(a_base))) / G_STD}
     return {
-        "crest_settlement": float(-hist["cc_uy"][-1]),  # [m], positive downward
-        "dm_horizontal": float(hist["dm_ux"][-1]),  # [m], positive downstream
-        "crest_horizontal": float(hist["cc_ux"][-1]),
+        "crest_settlement": float(-(hist["cc_uy"][-1] - by)),  # [m], positive downward
+        "dm_horizontal": float(hist["dm_ux"][-1] - bx),  # [m], positive downstream
+        "crest_horizontal": float(hist["cc_ux"][-1] - bx),
         "crest_peak_frequency": peak_frequency(sp["f"], crest, band=(0.2, 15.0)),
         "base_peak_frequency": peak_frequency(sp["f"], base, band=(0.2, 15.0)),
         "crest_pga": pga / G_STD,  # [g]
@@ -626,6 +964,7 @@ def _metrics(p: Parameters, hist: dict[str, Array], rec: Any) -> dict[str, float
         "crest_amplification": pga / pga_base if pga_base > 0 else None,
         "crest_psa_peak": float(np.max(crest)),  # [g], the likely reading of Table 4.3's "PGA"
         "finite": bool(all(np.all(np.isfinite(v)) for v in hist.values())),
+        **extra,
     }
 
 
