@@ -3,11 +3,21 @@
 Measures point-updates per CPU-second on one core (best of ``--repeat`` calls, process CPU
 time, so other jobs on shared cores distort it less), after a JIT warm-up call:
 
-* Hujeux (HOSTUN set, numba kernel, explicit sub-stepping; continuum tangent, and again with
-  the elastic tangent) on points
-  pre-loaded into a plastic anisotropic state, with random strain increments of size
-  ``--increment`` (the mean number of sub-steps per update is reported);
+* Hujeux (HOSTUN set, numba kernel, explicit sub-stepping), continuum and elastic tangent,
+  on points pre-loaded (5 increments) into a plastic anisotropic state, then random strain
+  increments ``size * B`` (B symmetric normal with a compressive zz trend, ``|B|`` ~ 2.6):
+  ``--increment`` (default 1e-5) and ``--large-increment`` (default 1e-4, 0: skip). Printed:
+  updates/s, the ratio to the 2e5 target, sub-steps per update (mean, max, share of points
+  with more than one), share of points plastic after the update;
+* the cost of one ``Hujeux.update`` call on a 330-point batch (a dam zone) and on an empty
+  batch (the fixed per-call cost: wrapper + numba dispatch);
 * Drucker-Prager (vectorised numpy closed-form return) on the same number of points.
+
+Representative increment (measured on the El Infiernillo FEM Q1 Hujeux run, first 4 s,
+4.5e6 point-updates): ``|d_eps|`` median 1.3e-5, 90 % 2.6e-5, so ``--increment 1e-5``
+(``|d_eps|`` ~ 2.6e-5) is the dam's 90th percentile; 1e-4 is beyond its 99th (3.8e-5, largest
+9e-4). The dam's sub-steps per update: median 2, mean 6-7, because 1.5 % of its points, near
+p' = 0 (crest, tension cut-off), take 200-4000 sub-steps each and 60 % of the time.
 """
 
 from __future__ import annotations
@@ -22,6 +32,9 @@ import numpy as np
 
 from dolfinx_meshfree.materials.drucker_prager import DruckerPrager
 from dolfinx_meshfree.materials.hujeux import hujeux_data_path, hujeux_radii, load_hujeux_params
+
+TARGET = 2.0e5  # Hujeux point-updates per second on one core
+DAM_BATCH = 330  # points per zone and call in the dam
 
 
 def _random_increments(rng: np.random.Generator, nq: int, size: float) -> np.ndarray:
@@ -41,35 +54,86 @@ def _time(fn, repeat: int) -> float:
     return best
 
 
-def main(argv: list[str]) -> int:
-    """Run the benchmark; print a summary and optionally write JSON."""
-    ap = argparse.ArgumentParser(prog="python -m dolfinx_meshfree.bench materials")
-    ap.add_argument("--points", type=int, default=20000, help="points per call")
-    ap.add_argument("--increment", type=float, default=1e-4, help="strain increment size")
-    ap.add_argument("--repeat", type=int, default=3, help="timed calls (best kept)")
-    ap.add_argument("--json", type=Path, default=None, help="write the numbers to PATH")
-    args = ap.parse_args(argv)
-    rng = np.random.default_rng(0)
-    nq = args.points
-
-    law = load_hujeux_params(hujeux_data_path("hostun"))
+def _hujeux_case(law, nq: int, size: float, repeat: int, seed: int = 0) -> dict:
+    """Pre-load nq points with 5 increments of ``size``, then time one more, both tangents."""
+    rng = np.random.default_rng(seed)
     sig = np.tile(np.diag([-60e3, -60e3, -100e3]), (nq, 1, 1))
     state = law.initial_state(sig)
     for _ in range(5):  # pre-load: plastic, some mechanisms active
-        sig, _, state = law.update(sig, state, _random_increments(rng, nq, args.increment))
-    d_eps = _random_increments(rng, nq, args.increment)
+        sig, _, state = law.update(sig, state, _random_increments(rng, nq, size))
+    d_eps = _random_increments(rng, nq, size)
     law.update(sig[:10], {"hujeux": state["hujeux"][:10]}, d_eps[:10])  # JIT warm-up
     out = {}
 
     def run_h():
         out["h"] = law.update(sig, state, d_eps)
 
-    t_h = _time(run_h, args.repeat)
+    t_h = _time(run_h, repeat)
     law_el = replace(law, tangent="elastic")
-    t_el = _time(lambda: law_el.update(sig, state, d_eps), args.repeat)
+    law_el.update(sig[:10], {"hujeux": state["hujeux"][:10]}, d_eps[:10])
+    t_el = _time(lambda: law_el.update(sig, state, d_eps), repeat)
     st = hujeux_radii(out["h"][2])
     act = out["h"][2]["hujeux"][:, 27:31].sum(axis=1)
+    nsub = st["nsub"]
+    return {
+        "increment": size,
+        "updates_per_s": nq / t_h,
+        "updates_per_s_elastic_tangent": nq / t_el,
+        "ratio_to_target": nq / t_h / TARGET,
+        "ratio_to_target_elastic_tangent": nq / t_el / TARGET,
+        "mean_substeps": float(nsub.mean()),
+        "max_substeps": float(nsub.max()),
+        "substepped_fraction": float(np.mean(nsub > 1)),
+        "substep_updates_per_s": float(nsub.sum()) / t_h,
+        "plastic_fraction": float(np.mean(act > 0)),
+        "mean_active_mechanisms": float(act.mean()),
+        "_batch": (sig, state, d_eps),
+    }
 
+
+def _call_cost(law, sig, state, d_eps, nq: int) -> tuple[float, float]:
+    """CPU seconds of one ``update`` call on nq points and on an empty batch (best of many)."""
+    s, st, d = sig[:nq].copy(), {"hujeux": state["hujeux"][:nq].copy()}, d_eps[:nq].copy()
+    e, ste, de = sig[:0].copy(), {"hujeux": state["hujeux"][:0].copy()}, d_eps[:0].copy()
+    law.update(e, ste, de)
+
+    def calls(args, n):
+        def fn():
+            for _ in range(n):
+                law.update(*args)
+
+        return fn
+
+    n_full = 20
+    n_empty = 2000
+    t_full = _time(calls((s, st, d), n_full), 5) / n_full
+    t_empty = _time(calls((e, ste, de), n_empty), 5) / n_empty
+    return t_full, t_empty
+
+
+def main(argv: list[str]) -> int:
+    """Run the benchmark; print a summary and optionally write JSON."""
+    ap = argparse.ArgumentParser(prog="python -m dolfinx_meshfree.bench materials")
+    ap.add_argument("--points", type=int, default=20000, help="points per call")
+    ap.add_argument("--increment", type=float, default=1e-5, help="strain increment size")
+    ap.add_argument(
+        "--large-increment", type=float, default=1e-4, help="second, larger size (0: skip)"
+    )
+    ap.add_argument("--repeat", type=int, default=3, help="timed calls (best kept)")
+    ap.add_argument("--json", type=Path, default=None, help="write the numbers to PATH")
+    args = ap.parse_args(argv)
+    nq = args.points
+
+    law = load_hujeux_params(hujeux_data_path("hostun"))
+    sizes = [args.increment] + ([args.large_increment] if args.large_increment > 0 else [])
+    cases = [_hujeux_case(law, nq, size, args.repeat) for size in sizes]
+    sig, state, d_eps = cases[0].pop("_batch")
+    for c in cases[1:]:
+        c.pop("_batch")
+    n_call = min(DAM_BATCH, nq)
+    t_call, t_empty = _call_cost(law, sig, state, d_eps, n_call)
+
+    rng = np.random.default_rng(1)
     dp = DruckerPrager(E=30e6, nu=0.3, phi=33.0, c=5e3)
     sig_dp = np.tile(-100e3 * np.eye(3), (nq, 1, 1))
     st_dp = dp.initial_state(sig_dp)
@@ -77,21 +141,49 @@ def main(argv: list[str]) -> int:
     dp.update(sig_dp, st_dp, d_dp)
     t_dp = _time(lambda: dp.update(sig_dp, st_dp, d_dp), args.repeat)
 
+    main_case = cases[0]
     result = {
         "points": nq,
         "increment": args.increment,
-        "hujeux_updates_per_s": nq / t_h,
-        "hujeux_updates_per_s_elastic_tangent": nq / t_el,
-        "hujeux_mean_substeps": float(st["nsub"].mean()),
-        "hujeux_substep_updates_per_s": float(st["nsub"].sum()) / t_h,
-        "hujeux_mean_active_mechanisms": float(act.mean()),
+        "target_updates_per_s": TARGET,
+        "hujeux_updates_per_s": main_case["updates_per_s"],
+        "hujeux_updates_per_s_elastic_tangent": main_case["updates_per_s_elastic_tangent"],
+        "hujeux_ratio_to_target": main_case["ratio_to_target"],
+        "hujeux_ratio_to_target_elastic_tangent": main_case["ratio_to_target_elastic_tangent"],
+        "hujeux_mean_substeps": main_case["mean_substeps"],
+        "hujeux_substep_updates_per_s": main_case["substep_updates_per_s"],
+        "hujeux_mean_active_mechanisms": main_case["mean_active_mechanisms"],
+        "hujeux_cases": cases,
+        "hujeux_call_points": n_call,
+        "hujeux_call_us": t_call * 1e6,
+        "hujeux_call_fixed_us": t_empty * 1e6,
         "drucker_prager_updates_per_s": nq / t_dp,
         "drucker_prager_plastic_fraction": float(
             np.mean(dp.yield_function(dp.update(sig_dp, st_dp, d_dp)[0]) > -1e-6)
         ),
     }
-    for key, value in result.items():
-        print(f"{key:34s} {value:.4g}")
+    print(f"Hujeux (hostun), {nq} points, one core (process CPU time, best of {args.repeat})")
+    print(
+        f"{'increment':>9s} {'tangent':>9s} {'updates/s':>10s} {'/ 2e5':>6s} "
+        f"{'sub-steps/update':>18s} {'>1 sub-step':>11s} {'plastic':>8s} {'active':>7s}"
+    )
+    for c in cases:
+        for tangent, key in (("continuum", ""), ("elastic", "_elastic_tangent")):
+            rate, ratio = c["updates_per_s" + key], c["ratio_to_target" + key]
+            subs = f"{c['mean_substeps']:.2f} (max {c['max_substeps']:.0f})"
+            print(
+                f"{c['increment']:9.0e} {tangent:>9s} {rate:10.3g} {ratio:6.2f} {subs:>18s} "
+                f"{c['substepped_fraction']:11.0%} {c['plastic_fraction']:8.0%} "
+                f"{c['mean_active_mechanisms']:7.2f}"
+            )
+    print(
+        f"one Hujeux.update call: {n_call} points {t_call * 1e6:.0f} us "
+        f"({t_call / n_call * 1e6:.2f} us/point), empty batch (fixed cost) {t_empty * 1e6:.1f} us"
+    )
+    print(
+        f"Drucker-Prager: {nq / t_dp:.3g} updates/s "
+        f"(plastic fraction {result['drucker_prager_plastic_fraction']:.2f})"
+    )
     if args.json is not None:
         args.json.write_text(json.dumps(result, indent=2))
     return 0

@@ -10,6 +10,17 @@ negative, phi, psi, beta > 0, p, p_c, p_ref < 0).
 Array arguments: ``P`` packed parameters (indices below), ``sig`` (3, 3) Pa, ``st`` (NS,)
 state, ``deps`` (3, 3) tensor strain increment. Output arrays are written in place (the
 wrapper hands in fresh arrays; nothing the caller owns is changed).
+
+Performance (measured with perf and ``bench/materials.py``): every function but the
+allocating entry point :func:`update_points` is compiled without numba's reference counting
+(``_nrt=False``, as numba's own allocation-free helpers are). With it, every call of a helper
+taking arrays paid an ``NRT_incref`` + ``NRT_decref`` (atomic) per array argument: 58 % of
+the kernel's time. Nothing is freed early: all scratch arrays belong to ``update_points``.
+The small helpers are inlined (``jit_inline``). The scratch also memoises what a sub-step
+would recompute at an unchanged stress/state: K, G (keyed on p), p_c (keyed on eps_v^p) and
+the mechanisms that the last drift check evaluated at the end state of a sub-step (reused
+by the next sub-step and the tangent). Each reuse gives the numbers the recomputation would:
+results are bit-identical to the unmemoised kernel.
 """
 
 import math
@@ -22,11 +33,25 @@ if __name__.endswith("_py"):
         """Identity decorator: pure-Python reference copy."""
         return f
 
+    jit_alloc = jit_inline = jit
+
 else:
     import numba
+    from numba.core.options import DefaultOptions as _Options
+
+    # numba >= 0.49 maps ``_nrt`` to the "nrt" flag; without it, compile normally
+    _NO_NRT = {"_nrt": False} if hasattr(_Options, "_nrt") else {}
 
     def jit(f):
-        """Compile with numba, cached on disk."""
+        """Compile with numba, cached on disk, no reference counting (allocates nothing)."""
+        return numba.njit(cache=True, error_model="numpy", **_NO_NRT)(f)
+
+    def jit_inline(f):
+        """As :func:`jit`, inlined into its callers by numba (small helpers; measured 6-8 %)."""
+        return numba.njit(cache=True, error_model="numpy", inline="always", **_NO_NRT)(f)
+
+    def jit_alloc(f):
+        """Compile with numba, cached on disk (may allocate arrays)."""
         return numba.njit(cache=True, error_model="numpy")(f)
 
 
@@ -59,6 +84,11 @@ DRIFT = 50  # max relative yield drift after correction (diagnostic)
 TENS = 51  # 1: stress reset by the tension cut-off; 0.5: a plane was capped (traction_cap)
 NS = 52
 
+# memo scratch WC (NC,): K, G keyed on p; p_c keyed on eps_v^p; VAL + k = 1 while the
+# mechanism slot k of the work arrays holds mechanism k at the current (sig, st)
+C_P, C_K, C_G, C_E, C_PC, VAL = 0, 1, 2, 3, 4, 5
+NC = 9
+
 
 @jit
 def alpha_domain(P, r):
@@ -78,6 +108,37 @@ def elastic_moduli(P, sig):
     ratio = max(p / P[PREF], 1e-7)
     c = 1.0 if P[N_] == 0.0 else ratio ** P[N_]
     return P[K_] * c, P[G_] * c
+
+
+@jit_inline
+def moduli(P, sig, WC):
+    """:func:`elastic_moduli`, memoised in WC on p (the same p gives the same K, G)."""
+    p = (sig[0, 0] + sig[1, 1] + sig[2, 2]) / 3.0
+    if p == WC[C_P]:
+        return WC[C_K], WC[C_G]
+    ratio = max(p / P[PREF], 1e-7)
+    c = 1.0 if P[N_] == 0.0 else ratio ** P[N_]
+    WC[C_P] = p
+    WC[C_K] = P[K_] * c
+    WC[C_G] = P[G_] * c
+    return WC[C_K], WC[C_G]
+
+
+@jit_inline
+def critical(P, evp, WC):
+    """p_c = p_c0 exp(-beta eps_v^p) (< 0), memoised in WC on eps_v^p."""
+    if evp == WC[C_E]:
+        return WC[C_PC]
+    WC[C_E] = evp
+    WC[C_PC] = P[PCO] * math.exp(-P[BETA] * evp)
+    return WC[C_PC]
+
+
+@jit_inline
+def invalidate(WC):
+    """The stress or the state changed: no mechanism slot is current any more."""
+    for k in range(4):
+        WC[VAL + k] = 0.0
 
 
 @jit
@@ -252,36 +313,85 @@ def mechanism(P, sig, st, k, pc, mono, n, psi, slot):
     return f, dfde, H, drdl, S, True
 
 
-@jit
-def solve_small(A, b, m, x):
-    """Solve the leading m x m block A x = b (partial pivoting); A and b are overwritten."""
-    M = A
-    y = b
+@jit_inline
+def mono_value(P, sig, st, k, pc):
+    """(f, scale, ok) of mechanism k's monotonic surface, as ``mechanism(mono=True)`` gives.
+
+    Without the gradient and flow: the cyclic -> monotonic test needs the gradient only when
+    the stress is on the surface.
+    """
+    if k == 3:
+        p = (sig[0, 0] + sig[1, 1] + sig[2, 2]) / 3.0 - P[PTRAC]
+        if p >= -1e-9 * abs(P[PREF]):
+            return 0.0, 1.0, False
+        dpc = P[D_] * abs(pc)
+        return -p - dpc * st[R4], dpc, True
+    i, j, pk, s1, s2, F, S = plane(P, sig, k, pc)
+    if S <= 0.0 or F <= 0.0:
+        return 0.0, 1.0, False
+    q = math.sqrt(s1 * s1 + s2 * s2)
+    return q - S * st[RM + k], S, True
+
+
+@jit_inline
+def lu_factor(M, m, piv):
+    """LU factors (partial pivoting) of the leading m x m block of M, in place.
+
+    The multipliers stay in the column where they were computed (rows are swapped from the
+    pivot column on), so :func:`lu_solve` replays the elimination of the right-hand side in
+    the original order: factor + solve is :func:`solve_small` operation for operation.
+    Returns False on a zero pivot.
+    """
     for c in range(m):
-        piv = c
+        p = c
         for r in range(c + 1, m):
-            if abs(M[r, c]) > abs(M[piv, c]):
-                piv = r
-        if abs(M[piv, c]) < 1e-300:
+            if abs(M[r, c]) > abs(M[p, c]):
+                p = r
+        if abs(M[p, c]) < 1e-300:
             return False
-        if piv != c:
-            for q in range(m):
+        piv[c] = p
+        if p != c:
+            for q in range(c, m):
                 t = M[c, q]
-                M[c, q] = M[piv, q]
-                M[piv, q] = t
-            t = y[c]
-            y[c] = y[piv]
-            y[piv] = t
+                M[c, q] = M[p, q]
+                M[p, q] = t
         for r in range(c + 1, m):
             fac = M[r, c] / M[c, c]
-            for q in range(c, m):
+            for q in range(c + 1, m):
                 M[r, q] -= fac * M[c, q]
-            y[r] -= fac * y[c]
+            M[r, c] = fac
+    return True
+
+
+@jit_inline
+def lu_solve(M, piv, m, y, x):
+    """Solve with the factors of :func:`lu_factor`; y (the right-hand side) is overwritten."""
+    for c in range(m):
+        p = piv[c]
+        if p != c:
+            t = y[c]
+            y[c] = y[p]
+            y[p] = t
+        for r in range(c + 1, m):
+            y[r] -= M[r, c] * y[c]
     for c in range(m - 1, -1, -1):
         s = y[c]
         for q in range(c + 1, m):
             s -= M[c, q] * x[q]
         x[c] = s / M[c, c]
+
+
+@jit_inline
+def solve_small(A, b, m, x, piv):
+    """Solve the leading m x m block A x = b (partial pivoting); A and b are overwritten."""
+    if m == 1:  # the factor/solve pair for one unknown, without the calls
+        if abs(A[0, 0]) < 1e-300:
+            return False
+        x[0] = b[0] / A[0, 0]
+        return True
+    if not lu_factor(A, m, piv):
+        return False
+    lu_solve(A, piv, m, b, x)
     return True
 
 
@@ -291,20 +401,28 @@ def _trace(X):
 
 
 @jit
-def _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok):
-    """Evaluate all four mechanisms at (sig, st): fills the per-mechanism arrays."""
-    for k in range(4):
-        fk, dk, hk, rk, sk, okk = mechanism(P, sig, st, k, pc, False, Nm, PSI, k)
-        f[k] = fk
-        dfde[k] = dk
-        H[k] = hk
-        drdl[k] = rk
-        scale[k] = sk
-        ok[k] = okk
-        c_apply3(K, G, PSI, k, CPSI, k)
+def _evaluate(P, sig, st, k, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok, WC):
+    """Mechanism k at (sig, st) into slot k of the per-mechanism arrays (marked current)."""
+    fk, dk, hk, rk, sk, okk = mechanism(P, sig, st, k, pc, False, Nm, PSI, k)
+    f[k] = fk
+    dfde[k] = dk
+    H[k] = hk
+    drdl[k] = rk
+    scale[k] = sk
+    ok[k] = okk
+    c_apply3(K, G, PSI, k, CPSI, k)
+    WC[VAL + k] = 1.0
 
 
 @jit
+def _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok, WC):
+    """All four mechanisms at (sig, st): evaluates the slots that are not current."""
+    for k in range(4):
+        if WC[VAL + k] < 0.5:
+            _evaluate(P, sig, st, k, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok, WC)
+
+
+@jit_inline
 def _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A):
     """Consistency matrix A_ab = n_a : C : Psi_b - df_a/deps_v^p tr(Psi_b) + delta_ab H_a."""
     for a in range(m):
@@ -315,7 +433,7 @@ def _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A):
         A[a, a] += H[ka]
 
 
-@jit
+@jit_inline
 def _harden(P, st, k, dl, drdl):
     """Increment the radius of mechanism k's current surface by dl * dr/dlambda (cap 1)."""
     if k == 3:
@@ -377,7 +495,7 @@ def _reverse(P, st, k, sig0, pc0):
     st[MODE + k] = 1.0
 
 
-@jit
+@jit_inline
 def _tension(P, sig, st):
     """Tension cut-off: reset to a tiny isotropic compression (code_aster hujela)."""
     p = _trace(sig) / 3.0 - P[PTRAC]
@@ -394,14 +512,14 @@ def _tension(P, sig, st):
 
 
 @jit
-def traction_cap(P, sig, K, G, T, A, g, x, act, idx):
+def traction_cap(P, sig, K, G, T, A, g, x, act, idx, piv):
     """Keep every plane in compression: p_k - ptrac <= -1e-6 |p_ref|.
 
     As code_aster's traction mechanisms: perfectly plastic, flow (e_i e_i + e_j e_j)/2, not
     counted in eps_v^p.
 
-    T (6, 3, 3) scratch: T[0:3] flows, T[3:6] C : flows; act, idx scratch. Returns True if
-    it acted.
+    T (6, 3, 3) scratch: T[0:3] flows, T[3:6] C : flows; act, idx, piv scratch. Returns True
+    if it acted.
     """
     ptol = P[PTRAC] - 1e-6 * abs(P[PREF])
     any_v = False
@@ -410,14 +528,17 @@ def traction_cap(P, sig, K, G, T, A, g, x, act, idx):
         j = (k + 2) % 3
         act[k] = 0.5 * (sig[i, i] + sig[j, j]) - ptol > 0.0
         any_v = any_v or act[k]
+    if not any_v:
+        return False
+    for k in range(3):
+        i = (k + 1) % 3
+        j = (k + 2) % 3
         for a in range(3):
             for b in range(3):
                 T[k, a, b] = 0.0
         T[k, i, i] = 0.5
         T[k, j, j] = 0.5
         c_apply3(K, G, T, k, T, 3 + k)
-    if not any_v:
-        return False
     for _it in range(4):
         m = 0
         for k in range(3):
@@ -432,7 +553,7 @@ def traction_cap(P, sig, K, G, T, A, g, x, act, idx):
         for a in range(m):
             for b in range(m):
                 A[a, b] = ddot3(T, idx[a], T, 3 + idx[b])
-        if not solve_small(A, g, m, x):
+        if not solve_small(A, g, m, x, piv):
             return True
         neg = False
         for a in range(m):
@@ -450,10 +571,12 @@ def traction_cap(P, sig, K, G, T, A, g, x, act, idx):
 
 
 @jit
-def substep(P, sig, st, de, WT, WV, WB, WI, A):
+def substep(P, sig, st, de, WT, WV, WB, WI, A, WC):
     """One explicit sub-step: elastic predictor, active-set consistency solve, drift check.
 
-    WT (16, 3, 3), WV (12, 4), WB (2, 4) bool, WI (4,) int, A (4, 4): scratch arrays.
+    WT (16, 3, 3), WV (12, 4), WB (2, 4) bool, WI (2, 4) int, A (4, 4), WC (NC,): scratch
+    arrays. The mechanism slots marked current in WC (the last drift check of the previous
+    sub-step, at this very stress and state) are not evaluated again.
     """
     Nm, PSI, CPSI, Nm2, PSI2 = WT[0:4], WT[4:8], WT[8:12], WT[12:13], WT[13:14]
     dse, dsig, sig0 = WT[14], WT[15], WT[13]  # PSI2 slot is free again after use below
@@ -469,24 +592,26 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
         WV[8],
     )
     ok, cand = WB[0], WB[1]
-    idx = WI
-    beta = P[BETA]
-    pc = P[PCO] * math.exp(-beta * st[EVP])
-    K, G = elastic_moduli(P, sig)
+    idx, piv = WI[0], WI[1]
+    pc = critical(P, st[EVP], WC)
+    K, G = moduli(P, sig, WC)
     c_apply(K, G, de, dse)
     # a cyclic mechanism whose stress has reached its monotonic surface and loads it: back to
     # monotonic (the elastic trial alone must not decide: the cyclic surface is softer)
     for k in range(4):
         cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
         if cyc:
-            fm, _, _, _, sm, okm = mechanism(P, sig, st, k, pc, True, Nm2, PSI2, 0)
-            if okm and fm > -1e-6 * sm and ddot32(Nm2, 0, dse) > 0.0:
-                if k == 3:
-                    st[MODE4] = 0.0
-                else:
-                    st[MODE + k] = 0.0
-                    st[HASP + k] = 0.0
-    _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok)
+            fm, sm, okm = mono_value(P, sig, st, k, pc)
+            if okm and fm > -1e-6 * sm:
+                mechanism(P, sig, st, k, pc, True, Nm2, PSI2, 0)
+                if ddot32(Nm2, 0, dse) > 0.0:
+                    if k == 3:
+                        st[MODE4] = 0.0
+                    else:
+                        st[MODE + k] = 0.0
+                        st[HASP + k] = 0.0
+                    WC[VAL + k] = 0.0
+    _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok, WC)
     for a in range(3):
         for b in range(3):
             sig0[a, b] = sig[a, b]
@@ -504,7 +629,7 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
             dl[k] = 0.0
         if m > 0:
             _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A)
-            if not solve_small(A, rhs, m, x):
+            if not solve_small(A, rhs, m, x, piv):
                 break
             for a in range(m):
                 dl[idx[a]] = x[a]
@@ -544,13 +669,14 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
                 if cand[k] and dl[k] > 0.0:
                     s -= dl[k] * CPSI[k, a, b]
             sig[a, b] += s
+    invalidate(WC)
     evp0 = st[EVP]
     st[EVP] += devp
     for k in range(4):
         if cand[k] and dl[k] > 0.0:
             _harden(P, st, k, dl[k], drdl[k])
     # reversals: mechanisms plastic before, elastic now (stress at the sub-step start)
-    pc0 = P[PCO] * math.exp(-beta * evp0)
+    pc0 = critical(P, evp0, WC)
     for k in range(4):
         now = cand[k] and dl[k] > 0.0
         if st[ACT + k] > 0.5 and not now:
@@ -573,23 +699,21 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
     for k in range(4):
         if st[ACT + k] > 0.5:
             nact += 1
-    K, G = elastic_moduli(P, sig)
-    if traction_cap(P, sig, K, G, WT[10:16], A, WV[9], WV[10], WB[1], WI):
+    K, G = moduli(P, sig, WC)
+    if traction_cap(P, sig, K, G, WT[10:16], A, WV[9], WV[10], WB[1], idx, piv):
         st[TENS] = max(st[TENS], 0.5)
-    fresh = False
     for _it in range(4):
         if _tension(P, sig, st):
-            return False
+            invalidate(WC)
+            return
         if nact == 0:
             break
-        pc = P[PCO] * math.exp(-beta * st[EVP])
-        K, G = elastic_moduli(P, sig)
+        pc = critical(P, st[EVP], WC)
+        K, G = moduli(P, sig, WC)
         for k in range(4):
             ok[k] = False
             if st[ACT + k] > 0.5:
-                fk, dk, hk, rk, sk, okk = mechanism(P, sig, st, k, pc, False, Nm, PSI, k)
-                f[k], dfde[k], H[k], drdl[k], scale[k], ok[k] = fk, dk, hk, rk, sk, okk
-                c_apply3(K, G, PSI, k, CPSI, k)
+                _evaluate(P, sig, st, k, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok, WC)
         m = 0
         drift = 0.0
         for k in range(4):  # only outward drift is corrected (radii never decrease)
@@ -599,11 +723,11 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
                 m += 1
                 drift = max(drift, f[k] / scale[k])
         if drift <= P[DRIFTTOL] or m == 0 or _it == 3:
-            fresh = True  # Nm, PSI, CPSI, dfde, H hold the final state of the ACT mechanisms
-            break
+            break  # the ACT slots hold the final state (current: reused by the next sub-step)
         _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A)
-        if not solve_small(A, rhs, m, x):
+        if not solve_small(A, rhs, m, x, piv):
             break
+        invalidate(WC)
         for a in range(m):
             k = idx[a]
             if x[a] <= 0.0:
@@ -614,25 +738,30 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A):
                     sig[b, c] -= x[a] * CPSI[k, b, c]
             _harden(P, st, k, x[a], drdl[k])
     st[DRIFT] = max(st[DRIFT], drift)
-    return fresh
 
 
 @jit
-def tangent(P, sig, st, mode, D, WT, WV, WB, WI, A, fresh):
+def tangent(P, sig, st, mode, D, WT, WV, WB, WI, A, WC):
     """Elastic (mode 0) or continuum elastoplastic (mode 1) tangent at the final state.
 
-    fresh: the scratch arrays already hold the mechanisms at the final state (last drift
-    check), so they are not evaluated again.
+    The ACT mechanisms that the last drift check left current in WC are not evaluated again.
     """
     Nm, PSI, CPSI, CN = WT[0:4], WT[4:8], WT[8:12], WT[12:16]
-    K, G = elastic_moduli(P, sig)
+    K, G = moduli(P, sig, WC)
+    # C = lam I x I + 2 G I_sym, entry by entry as lam d_ij d_km + G (d_ik d_jm + d_im d_jk)
+    lam = K - 2.0 * G / 3.0
     for i in range(3):
         for j in range(3):
             for k in range(3):
                 for m in range(3):
-                    D[i, j, k, m] = (K - 2.0 * G / 3.0) * (i == j) * (k == m) + G * (
-                        (i == k) * (j == m) + (i == m) * (j == k)
-                    )
+                    D[i, j, k, m] = 0.0
+        D[i, i, i, i] = lam + G * 2.0
+    for i in range(3):
+        for j in range(3):
+            if i != j:
+                D[i, i, j, j] = lam
+                D[i, j, i, j] = G
+                D[i, j, j, i] = G
     if mode == 0:
         return
     nact = 0
@@ -644,53 +773,71 @@ def tangent(P, sig, st, mode, D, WT, WV, WB, WI, A, fresh):
     f, dfde, H, drdl, scale, e, col = WV[0], WV[1], WV[2], WV[3], WV[4], WV[5], WV[6]
     Ainv = WV[8:12]
     ok = WB[0]
-    idx = WI
-    if not fresh:
-        pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
-        _system(P, sig, st, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok)
+    idx, piv = WI[0], WI[1]
+    pc = critical(P, st[EVP], WC)
     m = 0
     for k in range(4):
-        if st[ACT + k] > 0.5 and ok[k]:
-            idx[m] = k
-            m += 1
+        if st[ACT + k] > 0.5:
+            if WC[VAL + k] < 0.5:
+                _evaluate(P, sig, st, k, pc, K, G, Nm, PSI, CPSI, f, dfde, H, drdl, scale, ok, WC)
+            if ok[k]:
+                idx[m] = k
+                m += 1
     if m == 0:
         return
     for a in range(m):
         c_apply3(K, G, Nm, idx[a], CN, a)
+    _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A)
+    if not lu_factor(A, m, piv):
+        return
     for b in range(m):
         for a in range(4):
             e[a] = 1.0 if a == b else 0.0
-        _matrix(idx, m, Nm, PSI, CPSI, dfde, H, A)
-        if not solve_small(A, e, m, col):
-            return
+        lu_solve(A, piv, m, e, col)
         for a in range(m):
             Ainv[a, b] = col[a]
+    # D -= sum_ab (C : Psi_a) Ainv_ab (C : n_b): both factors are exactly symmetric, so only
+    # i <= j, k <= q are computed (same operations, same order) and mirrored
     for a in range(m):
         for b in range(m):
             w = Ainv[a, b]
             ka = idx[a]
             for i in range(3):
-                for j in range(3):
+                for j in range(i, 3):
                     cp = CPSI[ka, i, j] * w
                     for k in range(3):
-                        for q in range(3):
+                        for q in range(k, 3):
                             D[i, j, k, q] -= cp * CN[b, k, q]
+    for i in range(3):
+        for j in range(i, 3):
+            for k in range(3):
+                for q in range(k, 3):
+                    v = D[i, j, k, q]
+                    D[i, j, q, k] = v
+                    D[j, i, k, q] = v
+                    D[j, i, q, k] = v
 
 
 @jit
-def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI, A, de, sb, stb):
-    """Hujeux update at one point: sub-step count, sub-steps, tangent (outputs in place)."""
+def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI, A, de, sb, stb,
+                 WC, ds):  # fmt: skip
+    """Hujeux update at one point: sub-step count, sub-steps, tangent (outputs in place).
+
+    deps is symmetrised here (into the scratch ds): sym(deps) = (deps + deps^T) / 2.
+    """
     for a in range(3):
         for b in range(3):
             sig[a, b] = sig_n[a, b]
+            ds[a, b] = 0.5 * (deps[a, b] + deps[b, a])
     for a in range(NS):
         st[a] = st_n[a]
+    invalidate(WC)
     st[TENS] = 0.0
     st[DRIFT] = 0.0
-    pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
-    K, G = elastic_moduli(P, sig)
+    pc = critical(P, st[EVP], WC)
+    K, G = moduli(P, sig, WC)
     dse = WT[14]
-    c_apply(K, G, deps, dse)
+    c_apply(K, G, ds, dse)
     p = _trace(sig) / 3.0 - P[PTRAC]
     dp = abs(_trace(dse)) / 3.0
     ratio = dp / max(abs(p), 1e-3 * abs(P[PREF]))
@@ -710,16 +857,15 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI,
     done = 0.0
     count = 0
     hmin = 1.0 / (8.0 * P[MAXSUB])
-    fresh = False
     while done < 1.0 - 1e-12 and count < 8 * P[MAXSUB]:
         h = min(h, 1.0 - done)
         for a in range(3):
             for b in range(3):
-                de[a, b] = deps[a, b] * h
+                de[a, b] = ds[a, b] * h
                 sb[a, b] = sig[a, b]
         for a in range(NS):
             stb[a] = st[a]
-        fresh = substep(P, sig, st, de, WT, WV, WB, WI, A)
+        substep(P, sig, st, de, WT, WV, WB, WI, A, WC)
         count += 1
         p_old = _trace(sb) / 3.0
         meas = abs(_trace(sig) / 3.0 - p_old)
@@ -736,19 +882,22 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI,
                     sig[a, b] = sb[a, b]
             for a in range(NS):
                 st[a] = stb[a]
+            invalidate(WC)
             h = max(0.25 * h, hmin)
-            fresh = False
             continue
         done += h
         if meas < P[SUBTOL]:
             h = min(2.0 * h, h0)
     st[NSUB] = count
-    tangent(P, sig, st, tangent_mode, D, WT, WV, WB, WI, A, fresh)
+    tangent(P, sig, st, tangent_mode, D, WT, WV, WB, WI, A, WC)
 
 
-@jit
+@jit_alloc
 def update_points(P, sig_n, st_n, deps, tangent_mode):
-    """Loop of :func:`update_point` over points: (nq,3,3), (nq,NS), (nq,3,3) -> new arrays."""
+    """Loop of :func:`update_point` over points: (nq,3,3), (nq,NS), (nq,3,3) -> new arrays.
+
+    deps need not be symmetric: its symmetric part is used.
+    """
     nq = sig_n.shape[0]
     sig = np.empty_like(sig_n)
     st = np.empty_like(st_n)
@@ -756,12 +905,25 @@ def update_points(P, sig_n, st_n, deps, tangent_mode):
     WT = np.zeros((16, 3, 3))
     WV = np.zeros((12, 4))
     WB = np.zeros((2, 4), dtype=np.bool_)
-    WI = np.zeros(4, dtype=np.int64)
+    WI = np.zeros((2, 4), dtype=np.int64)
     A = np.zeros((4, 4))
     de = np.empty((3, 3))
     sb = np.empty((3, 3))
     stb = np.empty(NS)
-    for q in range(nq):
-        update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode,
-                     WT, WV, WB, WI, A, de, sb, stb)  # fmt: skip
+    WC = np.full(NC, np.nan)
+    ds = np.empty((3, 3))
+    _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, WT, WV, WB, WI, A, de, sb, stb, WC, ds)
     return sig, st, D
+
+
+@jit
+def _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, WT, WV, WB, WI, A, de, sb, stb, WC,
+            ds):  # fmt: skip
+    """The point loop of :func:`update_points`.
+
+    Compiled without reference counting, so its per-point views of the batch arrays cost
+    nothing.
+    """
+    for q in range(sig_n.shape[0]):
+        update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode,
+                     WT, WV, WB, WI, A, de, sb, stb, WC, ds)  # fmt: skip

@@ -39,7 +39,9 @@ Fixed axes: the mechanism planes are tied to the global axes (§0). A rigidly ro
 changes the in-plane q_k/p_k and can load a mechanism (plastic flow without strain).
 
 Performance: the point kernel (``_hujeux_kernel.py``) is numba-compiled; the same source run
-as plain Python is the slow reference (``backend="reference"``) used by the tests.
+as plain Python is the slow reference (``backend="reference"``) used by the tests. Measured
+with ``python -m dolfinx_meshfree.bench materials`` on one core: ~4e5 updates/s at the
+bench's 1e-5 increments (1.5 sub-steps per update), ~7e4/s at 1e-4 (12.5 sub-steps).
 """
 
 from __future__ import annotations
@@ -155,10 +157,15 @@ class Hujeux:
 
     def __post_init__(self) -> None:
         _validate(self)
+        # packed once: Hujeux.update runs thousands of times per run on small batches
+        object.__setattr__(self, "_packed", self._pack())
 
     @property
     def packed(self) -> Array:
-        """Parameters packed for the kernel (indices of ``_hujeux_kernel``)."""
+        """Parameters packed for the kernel (indices of ``_hujeux_kernel``); a copy."""
+        return self._packed.copy()
+
+    def _pack(self) -> Array:
         P = np.zeros(_K.NP)
         P[_K.K_], P[_K.G_], P[_K.N_], P[_K.BETA] = self.k, self.g, self.n, self.beta
         P[_K.D_], P[_K.B_] = self.d, self.b
@@ -241,10 +248,14 @@ class Hujeux:
 
         Returns:
             sigma (nq, 3, 3), tangent (nq, 3, 3, 3, 3), new state.
+
+        Fixed cost per call (measured, empty batch): ~3.5 us, of which ~2 us here in Python
+        (the kernel symmetrises d_eps itself; the parameters are packed once per law), the
+        rest numba's dispatch.
         """
         sig = np.ascontiguousarray(sigma_n, dtype=np.float64)
         st = np.ascontiguousarray(state_n["hujeux"], dtype=np.float64)
-        de = np.ascontiguousarray(0.5 * (d_eps + np.swapaxes(d_eps, 1, 2)), dtype=np.float64)
+        de = np.ascontiguousarray(d_eps, dtype=np.float64)  # symmetrised by the kernel
         if sig.shape != de.shape or sig.shape[1:] != (3, 3) or st.shape != (len(sig), _K.NS):
             raise InputError(
                 f"Hujeux.update: shapes sigma {sig.shape}, d_eps {de.shape}, state {st.shape}; "
@@ -252,7 +263,7 @@ class Hujeux:
             )
         mode = 1 if self.tangent == "continuum" else 0
         kernel = _K if self.backend == "numba" else reference_kernel()
-        sigma, st_new, D = kernel.update_points(self.packed, sig, st, de, mode)
+        sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
         return sigma, D, {"hujeux": st_new}
 
 

@@ -3,9 +3,16 @@ import json
 from dolfinx_meshfree.bench.materials import main
 
 
-def test_bench_runs_and_writes_json(tmp_path):
+def test_bench_runs_and_writes_json(tmp_path, capsys):
     out = tmp_path / "b.json"
     assert main(["--points", "200", "--repeat", "1", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     assert data["hujeux_updates_per_s"] > 0 and data["drucker_prager_updates_per_s"] > 0
     assert data["hujeux_mean_substeps"] >= 1
+    assert data["hujeux_ratio_to_target"] > 0 and data["hujeux_ratio_to_target_elastic_tangent"] > 0
+    cases = data["hujeux_cases"]  # --increment and --large-increment, one run
+    assert [c["increment"] for c in cases] == [1e-5, 1e-4]
+    assert cases[1]["mean_substeps"] > cases[0]["mean_substeps"] >= 1  # sub-stepping active
+    assert data["hujeux_call_us"] > data["hujeux_call_fixed_us"] > 0
+    text = capsys.readouterr().out
+    assert "continuum" in text and "elastic" in text and "/ 2e5" in text
