@@ -60,7 +60,8 @@ K_, G_, N_, BETA, D_, B_, SPHI, SPSI, PCO, PREF = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9
 AMON, ACYC, CMON, CCYC, RDELA = 10, 11, 12, 13, 14
 RIELA, RDCYC, RICYC, RHYS, RMOB = 15, 16, 17, 18, 19
 XM, DILA, PTRAC, XKIMIN, SUBTOL, MAXSUB, DRIFTTOL = 20, 21, 22, 23, 24, 25, 26
-NP = 27
+SUBFLOOR = 27  # floor of the sub-step control's pressure scale, fraction of |p_ref|
+NP = 28
 
 # state indices
 RM = 0  # 0..2 monotonic deviatoric radii r_k
@@ -875,7 +876,7 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI,
             d1 = 0.5 * ((sig[i, i] - sig[j, j]) - (sb[i, i] - sb[j, j]))
             d2 = sig[i, j] - sb[i, j]
             meas = max(meas, math.sqrt(d1 * d1 + d2 * d2))
-        meas /= max(abs(p_old - P[PTRAC]), 1e-5 * abs(P[PREF]))
+        meas /= max(abs(p_old - P[PTRAC]), P[SUBFLOOR] * abs(P[PREF]))
         if meas > 4.0 * P[SUBTOL] and h > hmin:
             for a in range(3):
                 for b in range(3):
@@ -888,7 +889,18 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI,
         done += h
         if meas < P[SUBTOL]:
             h = min(2.0 * h, h0)
-    st[NSUB] = count
+    if done < 1.0 - 1e-12:
+        # the sub-step budget ran out (rejected refinements near p' = 0 count too): apply the
+        # rest of the increment in one sub-step rather than drop it, and flag the point
+        # (NSUB < 0) so that callers can count such updates
+        for a in range(3):
+            for b in range(3):
+                de[a, b] = ds[a, b] * (1.0 - done)
+        substep(P, sig, st, de, WT, WV, WB, WI, A, WC)
+        count += 1
+        st[NSUB] = -count
+    else:
+        st[NSUB] = count
     tangent(P, sig, st, tangent_mode, D, WT, WV, WB, WI, A, WC)
 
 

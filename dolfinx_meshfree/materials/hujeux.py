@@ -118,6 +118,11 @@ class Hujeux:
             fitted to T2).
         substep_tol: max relative change per sub-step. max_substeps: cap on sub-steps.
         drift_tol: relative yield drift that triggers a correction.
+        substep_floor: floor of the pressure scale of the sub-step control, as a fraction of
+            |p_ref|: a sub-step is refined when p or an in-plane deviator changes by more than
+            4 substep_tol max(|p'|, substep_floor |p_ref|), so near p' = 0 the floor bounds
+            the number of sub-steps (the budget is 8 max_substeps; an update that exhausts it
+            applies the rest of its increment in one sub-step and reports ``nsub < 0``).
         tangent: ``"continuum"`` or ``"elastic"``. backend: ``"numba"`` or ``"reference"``.
         init_pc: where the initial |p| > d |p_c0|: ``"error"`` or ``"harden"`` (eps_v^p set so
             that d |p_c| = |p|, i.e. r_4 = 1, normally consolidated).
@@ -151,6 +156,7 @@ class Hujeux:
     substep_tol: float = 0.05
     max_substeps: int = 500
     drift_tol: float = 1e-8
+    substep_floor: float = 1e-5
     tangent: str = "continuum"
     backend: str = "numba"
     init_pc: str = "error"
@@ -182,6 +188,7 @@ class Hujeux:
         P[_K.PTRAC], P[_K.XKIMIN] = self.ptrac, self.xkimin
         P[_K.SUBTOL], P[_K.MAXSUB], P[_K.DRIFTTOL] = (
             self.substep_tol, self.max_substeps, self.drift_tol)  # fmt: skip
+        P[_K.SUBFLOOR] = self.substep_floor
         return P
 
     def initial_state(self, sigma0: Array) -> dict[str, Array]:
@@ -271,7 +278,8 @@ def hujeux_radii(state: dict[str, Array]) -> dict[str, Array]:
     """Named views of the packed Hujeux state.
 
     Returns r (nq, 4) monotonic r1..r4, rc (nq, 4) cyclic r1c..r4c, eps_v_p (nq,), mode
-    (nq, 4) (1 = cyclic), nsub (nq,) sub-steps used, drift (nq,) max relative yield drift.
+    (nq, 4) (1 = cyclic), nsub (nq,) sub-steps used, budget_exhausted (nq,) True where the sub-step budget ran out
+    (the rest of the increment was applied in one sub-step), drift (nq,) max relative yield drift.
     """
     st = state["hujeux"]
     return {
@@ -279,7 +287,8 @@ def hujeux_radii(state: dict[str, Array]) -> dict[str, Array]:
         "rc": st[:, [_K.RC, _K.RC + 1, _K.RC + 2, _K.R4C]],
         "eps_v_p": st[:, _K.EVP],
         "mode": st[:, [_K.MODE, _K.MODE + 1, _K.MODE + 2, _K.MODE4]],
-        "nsub": st[:, _K.NSUB],
+        "nsub": np.abs(st[:, _K.NSUB]),
+        "budget_exhausted": st[:, _K.NSUB] < 0,
         "drift": st[:, _K.DRIFT],
     }
 
@@ -339,6 +348,8 @@ def _validate(law: Hujeux) -> None:
         bad(f"ptrac = {law.ptrac} Pa: give 0 <= ptrac < |pco|.")
     if law.ccyc_factor <= 0 or law.substep_tol <= 0 or law.max_substeps < 1 or law.drift_tol <= 0:
         bad("ccyc_factor, substep_tol, drift_tol must be > 0 and max_substeps >= 1.")
+    if not 0 < law.substep_floor <= 1:
+        bad(f"substep_floor = {law.substep_floor}: give a fraction of |p_ref| in (0, 1].")
     if law.tangent not in ("continuum", "elastic"):
         bad(f"tangent = {law.tangent!r}: use 'continuum' or 'elastic'.")
     if law.backend not in ("numba", "reference"):
