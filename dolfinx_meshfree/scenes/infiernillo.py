@@ -985,8 +985,11 @@ def write_outputs(out: Path, runs: list[dict[str, Any]], p: Parameters) -> list[
         keys = list(h)
         path = out / f"histories_{m}.csv"
         np.savetxt(path, np.column_stack([h[k] for k in keys]), delimiter=",",
-                   header="t [s], a_base_x, a_base_y [m/s^2], CC ux, uy, DM ux, uy [m], CC ax, ay,"
-                   " DM ax, ay (absolute) [m/s^2]; columns: " + ",".join(keys), comments="# ")
+                   header="t [s], a_base_x, a_base_y [m/s^2] (the input record), CC ux, uy, DM ux,"
+                   " uy [m] (rigid base: relative to it; compliant: total), CC ax, ay, DM ax, ay "
+                   "(absolute) [m/s^2]; coupled: core_dp_max/min/mean, probe_dp = p - p0 [Pa]; "
+                   "compliant: base_ux, base_uy [m], base_ax, base_ay [m/s^2] (mean of the base "
+                   "nodes, total); columns: " + ",".join(keys), comments="# ")
         written.append(path)
         sp = spectra(h)
         path = out / f"spectra_{m}.csv"
@@ -1003,16 +1006,27 @@ def write_outputs(out: Path, runs: list[dict[str, Any]], p: Parameters) -> list[
 
 def _plot_histories(out: Path, r: dict, plt: Any) -> list[Path]:
     h, m = r["history"], r["method"]
-    fig, ax = plt.subplots(3, 1, figsize=(8, 9), sharex=True, constrained_layout=True)
-    ax[0].plot(h["t"], h["cc_uy"] * 100, label="CC vertical (settlement < 0)")
-    ax[0].plot(h["t"], h["dm_uy"] * 100, label="DM vertical")
-    ax[0].set(ylabel="u_y [cm]", title=f"El Infiernillo, {m}: displacements relative to the base")
-    ax[1].plot(h["t"], h["cc_ux"] * 100, label="CC horizontal")
-    ax[1].plot(h["t"], h["dm_ux"] * 100, label="DM horizontal (+ downstream)")
+    pore = "core_dp_max" in h
+    fig, ax = plt.subplots(4 if pore else 3, 1, figsize=(8, 12 if pore else 9), sharex=True,
+                           constrained_layout=True)
+    bx, by = (h["base_ux"], h["base_uy"]) if "base_ux" in h else (0.0, 0.0)
+    ref = "the mean base displacement" if "base_ux" in h else "the base"
+    ax[0].plot(h["t"], (h["cc_uy"] - by) * 100, label="CC vertical (settlement < 0)")
+    ax[0].plot(h["t"], (h["dm_uy"] - by) * 100, label="DM vertical")
+    ax[0].set(ylabel="u_y [cm]", title=f"El Infiernillo, {m}: displacements relative to {ref}")
+    ax[1].plot(h["t"], (h["cc_ux"] - bx) * 100, label="CC horizontal")
+    ax[1].plot(h["t"], (h["dm_ux"] - bx) * 100, label="DM horizontal (+ downstream)")
     ax[1].set(ylabel="u_x [cm]")
+    if pore:
+        ax[3].plot(h["t"], h["core_dp_max"] / 1e3, label="core, largest")
+        ax[3].plot(h["t"], h["core_dp_mean"] / 1e3, label="core, mean over nodes")
+        ax[3].plot(h["t"], h["core_dp_min"] / 1e3, label="core, smallest")
+        ax[3].plot(h["t"], h["probe_dp"] / 1e3, label="core probe (0, 50 m)")
+        ax[3].set(ylabel="p - p0 [kPa]")
     ax[2].plot(h["t"], h["cc_ax"] / G_STD, lw=0.7, label="crest CC, horizontal (absolute)")
     ax[2].plot(h["t"], h["ab_x"] / G_STD, lw=0.7, label="base input, horizontal")
-    ax[2].set(xlabel="t [s]", ylabel="a [g]")
+    ax[2].set(ylabel="a [g]")
+    ax[-1].set(xlabel="t [s]")
     for a in ax:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
