@@ -28,11 +28,10 @@
 #
 # with $a_b(t)$ the base acceleration (the record, horizontal and/or vertical; the thesis put
 # the same INCM record on both), $P' = J\sigma' F^{-T}$ from the incremental hypoelastic
-# update of the chosen rate (`rate=hughes-winget` by default; the thesis's `rate=jaumann` is
-# available: the dam's rotations are small, so the pre-stress amplification of the explicit
-# Jaumann rotation under large rotation, stress_update.py, does not arise, but the measured 20 s
-# Hujeux FEM run with Jaumann stops with NewtonDivergence near t = 5 s and the Hughes-Winget one
-# (mid-step, second-order, exactly rotating) runs to the end, docs/infiernillo.md) and the zone's
+# update of the chosen rate (`rate=jaumann` by default, the thesis's (3.53)-(3.55): the dam's
+# rotations are small, so the pre-stress amplification of the explicit Jaumann rotation under
+# large rotation, stress_update.py, does not arise; `rate=hughes-winget` is the mid-step,
+# second-order, exactly rotating alternative, docs/infiernillo.md compares them) and the zone's
 # law (`law=hujeux`: Table 4.1 per zone; `law=elastic`: the
 # linear stand-ins of the modal study).
 #
@@ -157,7 +156,7 @@ class Parameters:
     hujeux_tangent: Literal["continuum", "elastic"] = "continuum"  # Hujeux tangent operator
     rate: Literal[
         "small", "jaumann", "hughes-winget", "green-naghdi", "ul-plain", "tl-incremental"
-    ] = "hughes-winget"  # thesis: jaumann (measured: the 20 s Hujeux run diverges at 5 s with it)
+    ] = "jaumann"  # the thesis's rate; both run the 20 s record with the line search
     drainage: Literal["drained", "coupled"] = "drained"  # coupled: u-p, per-zone permeability
     base: Literal["rigid", "compliant"] = "rigid"  # compliant: Lysmer-Kuhlemeyer rock base
     reservoir: bool = False  # hydrostatic water load on the upstream face (construction + run)
@@ -175,8 +174,9 @@ class Parameters:
     # if the undamped run is noisy: it is, the crest node rattles to 6 g in 2 s; thesis: none)
     rayleigh: tuple[float, ...] = (0.377, 7.96e-4)
     newton: Literal["full", "modified"] = "full"  # thesis: modified (L10467); it diverges here
-    tol: float = 3.0e-3  # relative Newton tolerance (increments, residuals): above the Hujeux
-    # sub-stepping noise floor (2e-5 to 8e-4 of the first residual of a step, measured)
+    tol: float = 1.0e-2  # relative Newton tolerance (increments, residuals): above the floor
+    # the explicitly sub-stepped Hujeux update leaves (its result jumps with the increment at
+    # mechanism reversals: 1e-3 stalls in the strong motion; 1e-2 vs 3e-3: settlement +3 %)
     max_iterations: int = 12  # Newton iterations before a step is halved
     line_search: int = 3  # backtracking halvings of a Newton step that raises the residual
     quad_degree: int = 0  # 0: 2 for fem-q1 (2x2), 4 otherwise (3x3 Gauss, as the thesis)
