@@ -164,3 +164,12 @@ def test_full_record_four_methods_elastic(tmp_path):
     for m, v in res["metrics"]["per_method"].items():
         assert abs(v["crest_peak_frequency"] - 2.08) < 0.05, m  # the first mode (dam-modes)
         assert v["crest_amplification"] > 1, m
+
+
+def test_at_rest_without_input(tm):
+    """No seismic input: the built dam stays at rest (the construction is in equilibrium, so
+    every step's predictor is the solution to the round-off of the body load)."""
+    p = S.Parameters(duration=0.2, record_scale=0.0)
+    r = S.run_method(p, "fem-q1", _settings("fem-q1"), None, tm)
+    assert r["metrics"]["newton_iterations"] == 0
+    assert np.abs(r["state"].U).max() < 1e-12

@@ -384,6 +384,8 @@ def _step(
                     break  # nothing to solve: zero residual since the start of the run
                 if np.all(r <= o.atol * scales.r):
                     break  # the predictor is already the solution
+                if r[0] <= 1e-12 * s.force_scale and r[1] <= o.atol * scales.r[1]:
+                    break  # R_u at the round-off of the body load (e.g. at rest under gravity)
             else:
                 res_ok = np.all(r <= o.tol_residual * r0 + o.atol * scales.r)
                 inc_ok = np.all(dx_norm <= o.tol_increment * step_change + o.atol * scales.x)

@@ -163,6 +163,7 @@ class Setup:
     np_dofs: int
     timings: dict[str, float] = field(default_factory=dict)
     cells: Any = None  # cell-integral backend; None: the one assembler (see Options.backend)
+    force_scale: float = 0.0  # ||M g||: the body load, the round-off scale of R_u [N]
 
     @property
     def coupled(self) -> bool:
@@ -355,6 +356,8 @@ def setup(model: Model, options: Options) -> Setup:
         strong_u, strong_p, facet_tr, facet_fx, stab, opu.n * d,
         0 if opp is None else opp.n, timings,
     )
+    g = np.asarray(model.params.gravity, float)
+    s.force_scale = float(np.linalg.norm(mass @ np.tile(g, opu.n))) if np.any(g) else 0.0
     if options.backend == "dolfinx":
         from dolfinx_meshfree.solvers.dynamic_fem import DolfinxCells
 
