@@ -402,7 +402,10 @@ def _step(
                     factor.destroy()
                 Kf = _restrict(ev.K, free)
                 factor = _Factor(Kf)
-            dx = factor.solve(-ev.R[free])
+            try:
+                dx = factor.solve(-ev.R[free])
+            except NewtonDivergence as err:  # singular at this iterate: halve the step
+                raise _NoConvergence(str(err)) from None
             if not np.all(np.isfinite(dx)):
                 raise _NoConvergence("non-finite Newton increment")
             if it == 0:
