@@ -57,11 +57,12 @@ incompressible limit (K^ dt -> 0, beta_w -> 0) the u-p system is a saddle point.
 (fem-p2/fem-p1, fem-q2/fem-q1) is stable, and so, measured (not proven), is a meshfree pressure
 on a cloud twice as coarse as the displacement's. Equal order (P1/P1, Q1/Q1, every meshfree
 space with the same nodes and basis for u and p, the thesis's choice) is not: it shows pressure
-oscillations near drained boundaries at early times (oscillation index 15-58 against < 1); ``stabilization="projection"`` adds the
-polynomial-pressure-projection term of Bochev-Dohrmann / White-Borja (2008) to the mass
-equation, tau int (pdot - Pi pdot)(q - Pi q), Pi the L2 projection onto constants per
-integration cell, tau = stab_factor / (2 mu) (mu: shear modulus), which restores stability for
-linear equal-order bases and vanishes for a cell-wise constant pressure rate.
+oscillations near drained boundaries at early times (oscillation index 15-58 against < 1);
+``stabilization="projection"`` adds the polynomial-pressure-projection term of
+Bochev-Dohrmann / White-Borja (2008) to the mass equation, tau int (pdot - Pi pdot)(q - Pi q),
+Pi the L2 projection onto constants per integration cell, tau = stab_factor / (2 mu) (mu: shear
+modulus), which restores stability for linear equal-order bases and vanishes for a cell-wise
+constant pressure rate.
 """
 
 from __future__ import annotations
