@@ -193,7 +193,9 @@ def assemble_matrix(
     return sp.csr_array(K.tocsr())
 
 
-def assemble_matrix_reference(test: PointOperators, trial: PointOperators, a: Array) -> sp.csr_array:
+def assemble_matrix_reference(
+    test: PointOperators, trial: PointOperators, a: Array
+) -> sp.csr_array:
     """Pure scipy version of :func:`assemble_matrix` (sparse products; slow, for tests)."""
     _check_tangent(test, trial, a)
     ct, cs = a.shape[1], a.shape[3]

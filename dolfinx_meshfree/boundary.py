@@ -147,7 +147,10 @@ class CoupledSpace:
         return self.nodes
 
     def nodal_matrix(self) -> sp.csr_array:
-        """Ntilde_J(x_I): delta on FE nodes (R = 0), phi_J(x_I) elsewhere (R = 1 at non-F vertices)."""
+        """Ntilde_J(x_I).
+
+        Delta on FE nodes (R = 0), phi_J(x_I) elsewhere (R = 1 at non-F vertices).
+        """
         emb = sp.csr_array(
             (np.ones(len(self.mf_nodes)), (np.arange(len(self.mf_nodes)), self.mf_nodes)),
             shape=(len(self.mf_nodes), self.n),

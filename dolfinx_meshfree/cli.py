@@ -117,8 +117,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         errs = result.get("errors") or {}
         summary = ", ".join(f"{k}={v:.4g}%" for k, v in errs.items() if v is not None)
-        print(f"{args.scene} / {args.method}: {result['dofs']} dofs; {summary or 'no exact solution'}"
-              f"; total {result['timings']['total']:.2f} s")
+        print(
+            f"{args.scene} / {args.method}: {result['dofs']} dofs; "
+            f"{summary or 'no exact solution'}; total {result['timings']['total']:.2f} s"
+        )
     return 0
 
 

@@ -46,8 +46,9 @@ Array = npt.NDArray[np.float64]
 def bimaterial_bar_builder(
     gmsh, length: float, height: float, split: float, nx: int, ny: int, cell: str = "triangle"
 ) -> None:
-    """[0, L] x [0, H] split at x = ``split``: groups zone1, zone2 (2D), left, right, bottom,
-    top, interface (1D); structured, nx cells along x in total.
+    """[0, L] x [0, H] split at x = ``split``, structured, nx cells along x in total.
+
+    Physical groups: zone1, zone2 (2D), left, right, bottom, top, interface (1D).
     """
     geo = gmsh.model.geo
     pts = [
@@ -133,10 +134,12 @@ def solve_duplicated(
 
     Args:
         tm: Tagged mesh with cell groups ``zones`` and the facet group ``interface``.
-        method, settings: Meshfree method and settings (interpolating: Dirichlet is strong).
-        zones: Two cell-group names; ``materials`` their (E, nu).
-        dirichlet, tractions: :class:`~dolfinx_meshfree.solvers.static.Dirichlet` /
-            ``Traction`` data on facet groups.
+        method: Meshfree method (interpolating: Dirichlet is strong).
+        settings: Meshfree settings of ``method``.
+        zones: Two cell-group names.
+        materials: The (E, nu) of each of the ``zones``.
+        dirichlet: :class:`~dolfinx_meshfree.solvers.static.Dirichlet` data on facet groups.
+        tractions: ``Traction`` data (:mod:`dolfinx_meshfree.solvers.static`) on facet groups.
         interface: Facet group between the zones.
         quad_degree: Cell quadrature degree (facets: + 1).
         tie: ``lagrange`` or ``nodes``.

@@ -61,7 +61,10 @@ def scalar_error_indicators(
     exact_u: Callable[[Array], Array],
     exact_grad: Callable[[Array], Array],
 ) -> dict[str, float]:
-    """Scalar field (Poisson): e_u = relative L2 error, e_energy = relative H1-seminorm error [%]."""
+    """Scalar field (Poisson) errors [%].
+
+    e_u = relative L2 error, e_energy = relative H1-seminorm error.
+    """
     uh, gh = op.interpolate(np.asarray(coefficients).reshape(-1))
     u, g = exact_u(x), exact_grad(x)
     return {

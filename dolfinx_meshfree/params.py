@@ -6,13 +6,11 @@ import dataclasses
 import types
 import typing
 from collections.abc import Iterable
-from typing import Any, TypeVar
+from typing import Any
 
 from dolfinx_meshfree.errors import InputError
 
 __all__ = ["apply_overrides", "parse_set_items", "parse_value", "to_jsonable"]
-
-T = TypeVar("T")
 
 _TRUE = {"1", "true", "yes", "on"}
 _FALSE = {"0", "false", "no", "off"}
@@ -25,7 +23,9 @@ def parse_set_items(items: Iterable[str]) -> dict[str, str]:
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise InputError(f"malformed --set {item!r}: expected KEY=VALUE, e.g. --set mesh_size=0.5")
+            raise InputError(
+                f"malformed --set {item!r}: expected KEY=VALUE, e.g. --set mesh_size=0.5"
+            )
         out[key] = value.strip()
     return out
 
@@ -73,7 +73,7 @@ def parse_value(text: str, annotation: Any, key: str) -> Any:
     raise InputError(f"--set {key}: parameters of type {annotation} cannot be set from the CLI")
 
 
-def apply_overrides(params: T, overrides: dict[str, str]) -> T:
+def apply_overrides[T](params: T, overrides: dict[str, str]) -> T:
     """Return a copy of the dataclass ``params`` with ``overrides`` (strings) parsed and applied.
 
     Raises:

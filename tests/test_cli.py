@@ -23,7 +23,9 @@ def test_run_plate_hole_json(tmp_path):
     assert r["scene"] == "plate-hole" and r["method"] == "fem-p2"
     assert set(r["errors"]) == {"e_u", "e_ux", "e_uy", "e_dux", "e_duy", "e_energy"}
     assert 0 < r["errors"]["e_u"] < 1.0  # percent
-    assert set(r["timings"]) == {"mesh", "neighbors", "shape_functions", "assembly", "solve", "total"}
+    assert set(r["timings"]) == {
+        "mesh", "neighbors", "shape_functions", "assembly", "solve", "total"
+    }
     assert r["versions"]["dolfinx"].startswith("0.11")
     assert r["dofs"] > 0
 

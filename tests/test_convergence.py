@@ -44,7 +44,9 @@ def l2_error(method, cell, n):
     degree = 2 if method.endswith("2") else 1
     sol = solve_elasticity(tm, space, E, NU, bcs, quad_degree=2 * degree + 1, body=body)
     q = cell_quadrature(tm.mesh, 2 * degree + 3)
-    err = elastic_error_indicators(space.operators(q), q.x, sol.coefficients, u_exact, grad_exact, E, NU)
+    err = elastic_error_indicators(
+        space.operators(q), q.x, sol.coefficients, u_exact, grad_exact, E, NU
+    )
     return err["e_u"], err["e_energy"]
 
 
@@ -61,7 +63,10 @@ def test_manufactured_l2_rate(method, cell, rate):
 
 
 def test_plate_hole_fem_p2_decreases_under_refinement():
-    e = [run_scene("plate-hole", "fem-p2", {"mesh_size": str(h)}, None)["errors"] for h in (1.0, 0.5, 0.25)]
+    e = [
+        run_scene("plate-hole", "fem-p2", {"mesh_size": str(h)}, None)["errors"]
+        for h in (1.0, 0.5, 0.25)
+    ]
     eu = [x["e_u"] for x in e]
     een = [x["e_energy"] for x in e]
     assert eu[0] > eu[1] > eu[2] and een[0] > een[1] > een[2]

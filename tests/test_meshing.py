@@ -23,7 +23,9 @@ def msh_summary(path):
         gmsh.finalize()
 
 
-@pytest.mark.parametrize("name", ["patch5", "patch36", "plate-hole", "column-dynamic", "column-consolidation"])
+@pytest.mark.parametrize(
+    "name", ["patch5", "patch36", "plate-hole", "column-dynamic", "column-consolidation"]
+)
 def test_shipped_mesh_regenerates(tmp_path, name):
     scene = load_scene(name)
     params, _ = split_overrides(scene, {})

@@ -52,7 +52,9 @@ def nodal_displacement_function(tm: Any, sol: Any) -> Any:
     return u1
 
 
-def write_elastic_results(out: str | Path, scene: str, method: str, tm: Any, sol: Any, p: Any) -> list[Path]:
+def write_elastic_results(
+    out: str | Path, scene: str, method: str, tm: Any, sol: Any, p: Any
+) -> list[Path]:
     """Write ``<scene>_<method>.xdmf`` (displacement) and ``<scene>_<method>.png`` into ``out``."""
     import matplotlib
 

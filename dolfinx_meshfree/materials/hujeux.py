@@ -278,8 +278,9 @@ def hujeux_radii(state: dict[str, Array]) -> dict[str, Array]:
     """Named views of the packed Hujeux state.
 
     Returns r (nq, 4) monotonic r1..r4, rc (nq, 4) cyclic r1c..r4c, eps_v_p (nq,), mode
-    (nq, 4) (1 = cyclic), nsub (nq,) sub-steps used, budget_exhausted (nq,) True where the sub-step budget ran out
-    (the rest of the increment was applied in one sub-step), drift (nq,) max relative yield drift.
+    (nq, 4) (1 = cyclic), nsub (nq,) sub-steps used, budget_exhausted (nq,) True where the
+    sub-step budget ran out (the rest of the increment was applied in one sub-step), drift
+    (nq,) max relative yield drift.
     """
     st = state["hujeux"]
     return {

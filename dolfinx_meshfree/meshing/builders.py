@@ -130,8 +130,9 @@ def plate_hole(gmsh, radius: float, length: float, mesh_size: float, cell: str) 
 def patch_from_nodes(gmsh, nodes: npt.NDArray[np.float64]) -> None:
     """Rectangular patch whose mesh vertices are exactly ``nodes`` (N, 2) (Delaunay triangles).
 
-    The rectangle is the bounding box of the nodes; its four corners must be among them. Physical groups: ``domain`` (2), ``bottom``, ``right``, ``top``,
-    ``left`` (1). Used for the patch tests, whose node layouts are data (``meshes/``).
+    The rectangle is the bounding box of the nodes; its four corners must be among them.
+    Physical groups: ``domain`` (2), ``bottom``, ``right``, ``top``, ``left`` (1). Used for
+    the patch tests, whose node layouts are data (``meshes/``).
     """
     from scipy.spatial import Delaunay
 
@@ -185,7 +186,10 @@ def footing(
         raise InputError(f"footing needs 0 < footing_width < width, got {footing_width}, {width}")
     occ = gmsh.model.occ
     xs = [-width / 2, -footing_width / 2, 0.0, footing_width / 2, width / 2]
-    blocks = [occ.addRectangle(x0, 0, 0, x1 - x0, depth) for x0, x1 in zip(xs[:-1], xs[1:], strict=True)]
+    blocks = [
+        occ.addRectangle(x0, 0, 0, x1 - x0, depth)
+        for x0, x1 in zip(xs[:-1], xs[1:], strict=True)
+    ]
     occ.fragment([(2, b) for b in blocks[:1]], [(2, b) for b in blocks[1:]])
     occ.synchronize()
     surfaces = [t for _, t in gmsh.model.getEntities(2)]

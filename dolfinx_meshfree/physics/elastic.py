@@ -35,13 +35,16 @@ def plane_strain_stress(grad_u: Array, E: float, nu: float) -> Array:
 
 
 def elasticity_tangent(nq: int, d: int, E: float, nu: float) -> Array:
-    """Tangent (nq, d, 1 + d, d, 1 + d) of sigma(eps(u)) : eps(v), isotropic Hooke, thesis (2.26)."""
+    """Tangent (nq, d, 1 + d, d, 1 + d) of sigma(eps(u)) : eps(v).
+
+    Isotropic Hooke, thesis (2.26).
+    """
     lmbda, mu = lame_parameters(E, nu)
-    I = np.eye(d)
+    eye = np.eye(d)
     C = (
-        lmbda * np.einsum("ik,jl->ikjl", I, I)  # (i, k, j, l) = d sigma_ik / d u_j,l
-        + mu * np.einsum("ij,kl->ikjl", I, I)
-        + mu * np.einsum("il,kj->ikjl", I, I)
+        lmbda * np.einsum("ik,jl->ikjl", eye, eye)  # (i, k, j, l) = d sigma_ik / d u_j,l
+        + mu * np.einsum("ij,kl->ikjl", eye, eye)
+        + mu * np.einsum("il,kj->ikjl", eye, eye)
     )
     a = np.zeros((nq, d, 1 + d, d, 1 + d))
     a[:, :, 1:, :, 1:] = C

@@ -28,7 +28,10 @@ def grid_nodes(x0: float, y0: float, lx: float, ly: float, n: int) -> np.ndarray
 
 
 def perturb_interior(nodes: np.ndarray, spacing: float, amount: float, seed: int) -> np.ndarray:
-    """Move interior nodes by up to ``amount * spacing`` in each direction (seeded, reproducible)."""
+    """Move interior nodes by up to ``amount * spacing`` in each direction.
+
+    Seeded, reproducible.
+    """
     lo, hi = nodes.min(axis=0), nodes.max(axis=0)
     interior = np.all((nodes > lo + 1e-12) & (nodes < hi - 1e-12), axis=1)
     rng = np.random.default_rng(seed)
@@ -62,8 +65,9 @@ Integration = Literal["auto", "gauss", "grid", "nodal", "stress-points", "scni",
 
 
 def solver_options(p, method: str, auto_integration: str = "gauss") -> dict:
-    """Solver keywords of the issue-4 keys; ``integration=auto`` -> ``auto_integration``
-    for meshfree methods, ``gauss`` for FE.
+    """Solver keywords of the issue-4 keys.
+
+    ``integration=auto`` -> ``auto_integration`` for meshfree methods, ``gauss`` for FE.
     """
     from dolfinx_meshfree.spaces import FE_METHODS
 

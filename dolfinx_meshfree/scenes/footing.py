@@ -45,7 +45,9 @@ from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
 from dolfinx_meshfree.solvers.newmark import Newmark
 
 NAME = "footing"
-SUMMARY = "strip footing on Drucker-Prager soil, dynamic load or Prandtl bearing (§4.3.2); load in kPa"
+SUMMARY = (
+    "strip footing on Drucker-Prager soil, dynamic load or Prandtl bearing (§4.3.2); load in kPa"
+)
 REQUIRED_GROUPS = ("domain", "bottom", "left", "right", "footing", "surface")
 
 

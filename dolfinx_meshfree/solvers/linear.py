@@ -24,7 +24,9 @@ def to_petsc(A: sp.csr_array, comm: MPI.Comm = MPI.COMM_SELF) -> PETSc.Mat:
     return M
 
 
-def solve(A: sp.csr_array, b: npt.NDArray[np.float64], solver: str = "mumps") -> npt.NDArray[np.float64]:
+def solve(
+    A: sp.csr_array, b: npt.NDArray[np.float64], solver: str = "mumps"
+) -> npt.NDArray[np.float64]:
     """Solve A x = b with a PETSc direct solver (``mumps``, ``superlu_dist`` or ``petsc``).
 
     Raises:

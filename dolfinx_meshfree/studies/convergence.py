@@ -88,12 +88,13 @@ def main(argv: list[str]) -> int:
             mr = [r for r in rows if r["method"] == m]
             x = [r[key] if r[key] is not None else r["mesh_size"] for r in mr]
             series[m] = (x, [r[args.error] for r in mr], [r["status"] != "ok" for r in mr])
+        settings = ", ".join(f"{k}={v}" for k, v in args.overrides.items())
         plot_lines(
             args.out / fname,
             series,
             xlab,
             f"{args.error} [%]",
-            f"{args.scene}: convergence ({', '.join(f'{k}={v}' for k, v in args.overrides.items())})",
+            f"{args.scene}: convergence ({settings})",
         )
     for r in rates:
         print(

@@ -17,8 +17,6 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
-
 from dolfinx_meshfree.errors import InputError
 
 __all__ = ["main", "zone_stand_ins"]
@@ -43,7 +41,9 @@ def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="dolfinx-meshfree study dam-modes", description=__doc__)
     ap.add_argument("--methods", default="fem-q1,fem-q2,rkpm,efgm,rpim")
     ap.add_argument("--units", default="1e6,1e7,1e8", help="candidate stiffness units [Pa]")
-    ap.add_argument("--levels", default="0", help="mesh levels (0 = thesis-like default, 1 = finer)")
+    ap.add_argument(
+        "--levels", default="0", help="mesh levels (0 = thesis-like default, 1 = finer)"
+    )
     ap.add_argument("--modes", type=int, default=4)
     ap.add_argument("--out", type=Path, default=Path("results/dam-modes"))
     a = ap.parse_args(argv)

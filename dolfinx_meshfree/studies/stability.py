@@ -74,8 +74,10 @@ def _conditions(scene_name: str, method: str, overrides: dict[str, str]) -> dict
 def zero_energy_modes(
     method: str, integration: str, overrides: dict[str, str] | None = None
 ) -> tuple[int, float]:
-    """Spurious zero-energy modes of K (beyond 3 rigid modes) on the free 6 x 6 patch, and
-    the softest non-rigid mode: 4th smallest singular value / largest.
+    """Spurious zero-energy modes of K on the free 6 x 6 patch, and the softest non-rigid mode.
+
+    Returns the number of zero-energy modes beyond the 3 rigid modes, and the softest
+    non-rigid mode as the 4th smallest singular value / largest.
     """
     from dolfinx_meshfree.assembly import assemble_matrix, sparsity
     from dolfinx_meshfree.integration import integration_operators
