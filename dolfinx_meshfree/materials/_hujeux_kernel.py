@@ -890,14 +890,9 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, WI,
         if meas < P[SUBTOL]:
             h = min(2.0 * h, h0)
     if done < 1.0 - 1e-12:
-        # the sub-step budget ran out (rejected refinements near p' = 0 count too): apply the
-        # rest of the increment in one sub-step rather than drop it, and flag the point
-        # (NSUB < 0) so that callers can count such updates
-        for a in range(3):
-            for b in range(3):
-                de[a, b] = ds[a, b] * (1.0 - done)
-        substep(P, sig, st, de, WT, WV, WB, WI, A, WC)
-        count += 1
+        # the sub-step budget ran out (rejected refinements near p' = 0 count too): the rest
+        # of the increment is not applied (one explicit sub-step of it there blows the stress
+        # up: measured 1e10 Pa at the dam's crest); flag the point (NSUB < 0) for the caller
         st[NSUB] = -count
     else:
         st[NSUB] = count
