@@ -122,7 +122,8 @@ class Hujeux:
             |p_ref|: a sub-step is refined when p or an in-plane deviator changes by more than
             4 substep_tol max(|p'|, substep_floor |p_ref|), so near p' = 0 the floor bounds
             the number of sub-steps (the budget is 8 max_substeps; an update that exhausts it
-            applies the rest of its increment in one sub-step and reports ``nsub < 0``).
+            leaves the rest of its increment unapplied and reports ``nsub < 0``: applying it
+            in one explicit sub-step blew the stress up to 1e10 Pa at the dam's crest).
         tangent: ``"continuum"`` or ``"elastic"``. backend: ``"numba"`` or ``"reference"``.
         init_pc: where the initial |p| > d |p_c0|: ``"error"`` or ``"harden"`` (eps_v^p set so
             that d |p_c| = |p|, i.e. r_4 = 1, normally consolidated).
@@ -279,7 +280,7 @@ def hujeux_radii(state: dict[str, Array]) -> dict[str, Array]:
 
     Returns r (nq, 4) monotonic r1..r4, rc (nq, 4) cyclic r1c..r4c, eps_v_p (nq,), mode
     (nq, 4) (1 = cyclic), nsub (nq,) sub-steps used, budget_exhausted (nq,) True where the
-    sub-step budget ran out (the rest of the increment was applied in one sub-step), drift
+    sub-step budget ran out (the rest of the increment was not applied), drift
     (nq,) max relative yield drift.
     """
     st = state["hujeux"]
