@@ -231,3 +231,19 @@ def test_bad_option_input_exits_2(tmp_path, sets):
     assert proc.returncode == 2, proc.stderr
     assert "error" in proc.stderr and proc.stderr.strip().count("\n") == 0
     assert not (tmp_path / "r.json").exists()
+
+
+def test_restart_coupled_compliant(tmp_path, tm):
+    """Checkpoint / restart carries P, Pd and rebuilds the static base reaction: the restarted
+    run ends where the uninterrupted one does."""
+    kw = dict(duration=0.2, checkpoint=0.1, drainage="coupled", base="compliant")
+    full = S.run_method(S.Parameters(**kw), "fem-q1", _settings("fem-q1"), tmp_path / "a", tm)
+    S.run_method(S.Parameters(**kw, stop=0.1), "fem-q1", _settings("fem-q1"), tmp_path / "b", tm)
+    again = S.run_method(
+        S.Parameters(**kw, restart=str(tmp_path / "b" / "checkpoint_fem-q1.npz")), "fem-q1",
+        _settings("fem-q1"), None, tm,
+    )
+    for name in ("U", "P", "sigma"):
+        a, b = getattr(full["state"], name), getattr(again["state"], name)
+        assert np.abs(a - b).max() <= 1e-10 * np.abs(a).max(), name
+    assert len(again["history"]["t"]) == len(full["history"]["t"]) == 11

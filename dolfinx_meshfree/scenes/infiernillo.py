@@ -601,8 +601,8 @@ def initial_law_state(law: Any, sigma0: Array) -> tuple[dict[str, Array], dict[s
     return out, {"initial_return": float(np.max(np.abs(s1 - sigma0)))}
 
 
-def start_law(p: Parameters, laws: dict[str, Any], zq: npt.NDArray[np.int64], sigma0: Array,
-              need_state: bool = True) -> tuple[Any, dict[str, Array] | None, dict[str, Any]]:
+def start_law(p: Parameters, laws: dict[str, Any], zq: npt.NDArray[np.int64], sigma0: Array
+              ) -> tuple[Any, dict[str, Array], dict[str, Any]]:
     """The zoned law of the run and its state at the construction stress.
 
     Hujeux: points in tension (:func:`tension_points`) and points the consistent start cannot
@@ -610,8 +610,9 @@ def start_law(p: Parameters, laws: dict[str, Any], zq: npt.NDArray[np.int64], si
     effective stresses beyond the failure surfaces, e.g. the upstream core under the seepage
     force of a full reservoir in a coupled run) keep the linear elastic rockfill stand-in
     (zone ``tension-cap``); their counts are ``tension_points`` and ``inadmissible_points``.
-    The drained default start has none of the second kind. ``need_state=False`` (a restart):
-    the law only, the state comes from the checkpoint (the zones are rebuilt the same way).
+    The drained default start has none of the second kind. A restart rebuilds the zones the
+    same way from the checkpoint's sigma0 (the state at t = 0 is also what the compliant base's
+    static reaction needs).
     """
     from dolfinx_meshfree.materials.zoned import Zoned
 
@@ -619,7 +620,7 @@ def start_law(p: Parameters, laws: dict[str, Any], zq: npt.NDArray[np.int64], si
     info: dict[str, Any] = {}
     if p.law != "hujeux":
         law = Zoned(laws, zq)
-        st, inf = initial_law_state(law, sigma0) if need_state else (None, {})
+        st, inf = initial_law_state(law, sigma0)
         return law, st, {**info, **inf}
     tens = tension_points(sigma0)
     zq[tens] = len(ZONES)
