@@ -24,12 +24,13 @@
 # of 100 MPa, the reading chosen by the modal study (`dolfinx-meshfree study dam-modes`: first
 # frequency 2.09 Hz, against 2.1-3.5 Hz computed in the thesis and 1.3 Hz recorded).
 #
-# The default here is short (FEM Q1, the first seconds of shaking) so that it finishes in a few
-# minutes; the full record and the four methods are
+# The default is the thesis's run with FEM Q1: the full 20 s record, 1000 steps, Hujeux,
+# drained, finite strain, Jaumann (about two to three minutes on two cores, the first run also
+# compiles the numba kernels); the four methods side by side are
 #
-#     python demos/demo_infiernillo.py results --duration 20 --methods fem-q1,rkpm,efgm,rpim
+#     python demos/demo_infiernillo.py results --methods fem-q1,rkpm,efgm,rpim
 #
-# (see docs/infiernillo.md for the measured times).
+# (see docs/infiernillo.md for the measured times; `--duration 3` for a quick look).
 
 # +
 import argparse
@@ -40,7 +41,7 @@ from dolfinx_meshfree.scenes import run_scene
 
 ap = argparse.ArgumentParser(description="El Infiernillo dam demo")
 ap.add_argument("out", nargs="?", default="results", type=Path)
-ap.add_argument("--duration", default="3.0", help="seconds of shaking (thesis: 20)")
+ap.add_argument("--duration", default="20", help="seconds of shaking (thesis: 20)")
 ap.add_argument("--methods", default="fem-q1", help="comma list: fem-q1,rkpm,efgm,rpim")
 ap.add_argument("--law", default="hujeux", choices=["hujeux", "elastic"])
 args = ap.parse_args()
