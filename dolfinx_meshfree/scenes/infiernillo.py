@@ -443,8 +443,8 @@ def static_base_reaction(s: Any, state: Any) -> Array:
     p0, weight and water. On the base DOFs it is minus the reaction of the fixed construction
     base; elsewhere it is round-off (1e-14 of the weight, the construction being in discrete
     equilibrium). Applied as a constant load (``Model.nodal_loads`` is subtracted from R_u) it
-    keeps the dam exactly at rest on the dashpots without input: the residual is then zero, not
-    round-off, which the relative Newton test could not reduce below the Hujeux noise floor.
+    keeps the dam exactly at rest on the dashpots without input: the residual is then exactly
+    zero, not round-off.
     """
     from dolfinx_meshfree.solvers import dynamic as dyn
 
