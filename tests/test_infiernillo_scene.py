@@ -136,15 +136,16 @@ def test_bad_input_exits_2(tmp_path, sets):
 
 
 @pytest.mark.validate
-@pytest.mark.xfail(strict=False, reason="Hujeux, 20 s: FEM completes with hughes-winget (563 s), "
-                   "meshfree Hujeux 20 s runs were not measured (docs/infiernillo.md)")
 def test_full_record_four_methods(tmp_path):
-    """Acceptance: the four methods run the full 20 s record on the default mesh (Hujeux)."""
+    """Acceptance: the four methods run the full 20 s record on the default mesh (Hujeux;
+    measured: passes, docs/infiernillo.md)."""
     res = run_scene("infiernillo", "fem-q1", {"methods": "fem-q1,rkpm,efgm,rpim"}, tmp_path)
     for m, v in res["metrics"]["per_method"].items():
+        assert v["finite"], m
+        assert v["steps"] == 1000, m
         assert v["crest_settlement"] > 0, m
         assert v["crest_amplification"] > 1, m
-        assert np.isfinite(v["crest_peak_frequency"]), m
+        assert 1.0 < v["crest_peak_frequency"] < 2.5, m  # softened below the 2.09 Hz mode
 
 
 def test_study_writes_tables(tmp_path):

@@ -1201,7 +1201,8 @@ def run(p: Parameters, method: str, settings: Any, out: Path | None) -> dict[str
     metrics = dict(main["metrics"])
     if len(runs) > 1:
         metrics["per_method"] = {r["method"]: {k: r["metrics"][k] for k in keys + (
-            "wall_time", "crest_psa_peak", "crest_amplification", "peak_memory_mb")} for r in runs}
+            "wall_time", "crest_psa_peak", "crest_amplification", "peak_memory_mb", "finite",
+            "steps", "newton_iterations")} for r in runs}
     timings = dict(main["timings"])
     timings.update({"neighbors": None, "assembly": None, "solve": timings.get("steps"),
                     "total": time.perf_counter() - t0})
