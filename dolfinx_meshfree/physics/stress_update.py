@@ -62,7 +62,7 @@ rate when numba is not installed, run the numpy code below, which stays the refe
 tests compare against (``backend="numpy"``): P', A and sigma' agree to ~1e-15 relative for the
 same law output; the strain increment handed to the law agrees to round-off of F (it cancels,
 see :mod:`~dolfinx_meshfree.physics._stress_jit`), which a sensitive law such as Hujeux
-amplifies to ~1e-11. Measured with ``python -m dolfinx_meshfree.bench stress``: the update
+amplifies to 1e-11-1e-9. Measured with ``python -m dolfinx_meshfree.bench stress``: the update
 without the law is ~6-7x faster (1324 points: ~9 ms -> ~1.3 ms CPU).
 """
 

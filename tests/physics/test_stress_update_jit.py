@@ -114,8 +114,10 @@ def test_compiled_equals_numpy(rate, law_name, d, case):
         _assert_same(jit, ref, 1e-12)
     else:
         assert np.any(jit.state["hujeux"][:, :3] != state["hujeux"][:, :3])  # plastic steps
-        # end to end (the states differ at round-off in near-zero entries: not compared)
-        _assert_same(jit, ref, 1e-10, state=False)
+        # end to end (the states differ at round-off in near-zero entries: not compared); the
+        # sub-stepped law amplifies round-off differences of its inputs (measured up to 1.4e-9
+        # on the 3D rotation case), so exactness is checked on the replayed inputs below
+        _assert_same(jit, ref, 1e-8, state=False)
         replay = _Replay(law)
         ref = update_stress(grad_u_n, grad_u, s, state, replay, rate, backend="numpy")
         jit = update_stress(grad_u_n, grad_u, s, state, replay, rate, backend="numba")
