@@ -24,12 +24,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from dolfinx_meshfree.bench._timing import best_cpu_time as _time
 from dolfinx_meshfree.materials.drucker_prager import DruckerPrager
 from dolfinx_meshfree.materials.hujeux import hujeux_data_path, hujeux_radii, load_hujeux_params
 
@@ -42,16 +42,6 @@ def _random_increments(rng: np.random.Generator, nq: int, size: float) -> np.nda
     B = 0.5 * (B + np.swapaxes(B, 1, 2))
     B[:, 2, 2] -= 1.0  # a compressive trend keeps most points loading plastically
     return size * B
-
-
-def _time(fn, repeat: int) -> float:
-    """Best CPU time (process_time: robust to other jobs sharing the cores) of ``repeat`` calls."""
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        best = min(best, time.process_time() - t0)
-    return best
 
 
 def _hujeux_case(law, nq: int, size: float, repeat: int, seed: int = 0) -> dict:

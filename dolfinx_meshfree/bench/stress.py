@@ -19,11 +19,11 @@ that returns the precomputed result at no cost. Inputs: a converged gradient
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 import numpy as np
 
+from dolfinx_meshfree.bench._timing import best_cpu_time as _time
 from dolfinx_meshfree.io.output import write_json_atomic
 from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.materials.hujeux import hujeux_data_path, load_hujeux_params
@@ -51,16 +51,6 @@ class _Frozen:
 
     def update(self, sigma_n, state_n, d_eps):  # noqa: ANN001, ANN201
         return self.result
-
-
-def _time(fn, repeat: int) -> float:
-    """Best CPU time (process_time: robust to other jobs sharing the cores) of ``repeat`` calls."""
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        best = min(best, time.process_time() - t0)
-    return best
 
 
 def _inputs(nq: int, seed: int = 0):
