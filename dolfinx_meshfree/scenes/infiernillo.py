@@ -64,8 +64,9 @@
 # assumption): the u-p model (3.115), (3.117) with, per zone, k/mu = k_h / (rho_w g) from the
 # toml's hydraulic conductivities k_h [m/s] (times ``permeability_factor``), the porosity n0 and
 # water compressibility ``fluid_compressibility`` beta_w [1/Pa] (4.5e-10). Pressure space:
-# ``fem-q1`` -> Q1/Q1 with the projection stabilisation, ``fem-q2`` -> Taylor-Hood Q2/Q1,
-# meshfree -> the same space for p with the projection stabilisation. Initial pore pressure:
+# ``fem-q1`` -> Q1/Q1 with the projection stabilisation (the recommended pair), ``fem-q2`` ->
+# Taylor-Hood Q2/Q1 (measured: with Hujeux its crest rattles, docs/infiernillo.md), meshfree ->
+# the same space for p with the projection stabilisation. Initial pore pressure:
 # hydrostatic below a phreatic surface, p0 = rho_w g max(h(x) - y, 0), h = the reservoir level
 # upstream of the core, a straight drop across the core to its downstream toe, none downstream
 # (:func:`phreatic_level`); ``reservoir=false``: p0 = 0 (no water, the saturated model at zero
@@ -93,7 +94,8 @@
 # force on the dam, so its rigid modes have no static load to drift under; dynamically the
 # dashpots tie them to the input within m / (rho_r c B) = 0.03 s (horizontal: the dam's mass
 # over the base dashpot), so the dam follows the outcrop displacement (baseline-corrected
-# record: back to zero) plus its deformation; the Rayleigh term alpha M acts on the total
+# record: back to zero) plus its deformation (measured: the base nodes end the 20 s Hujeux run
+# 0.5 cm from it, the elastic one 2e-5 m); the Rayleigh term alpha M acts on the total
 # velocity, a further drag on rigid motion (2-3 % of the inertia of the ground motion). The
 # reported displacements (``crest_settlement``, ``dm_horizontal``) are relative to the mean
 # displacement of the base nodes; ``*_total`` are the absolute ones.
