@@ -60,9 +60,10 @@ space with the same nodes and basis for u and p, the thesis's choice) is not: it
 oscillations near drained boundaries at early times (oscillation index 15-58 against < 1);
 ``stabilization="projection"`` adds the polynomial-pressure-projection term of
 Bochev-Dohrmann / White-Borja (2008) to the mass equation, tau int (pdot - Pi pdot)(q - Pi q),
-Pi the L2 projection onto constants per integration cell, tau = stab_factor / (2 mu) (mu: shear
-modulus), which restores stability for linear equal-order bases and vanishes for a cell-wise
-constant pressure rate.
+Pi the L2 projection onto constants per integration cell, tau = stab_factor / (2 mu) (mu: the
+shear modulus of the law's C, or per cell from the initial tangent for laws without C), which
+restores stability for linear equal-order bases and vanishes for a cell-wise constant pressure
+rate.
 """
 
 from __future__ import annotations
