@@ -30,15 +30,20 @@ def tm():
     return S.mesh(S.Parameters())
 
 
-def test_construction_in_equilibrium_and_compressive(tm):
+@pytest.fixture(scope="module")
+def fem_q1(tm):
+    """(space, quad, op, zone of each point) of FEM Q1 with 2x2 Gauss on the default mesh."""
     from dolfinx_meshfree.quadrature import cell_quadrature
     from dolfinx_meshfree.spaces import make_space
 
-    p = S.Parameters()
     space = make_space("fem-q1", tm.mesh)
     quad = cell_quadrature(tm.mesh, 2)
-    op = space.operators(quad)
-    zq = S.zone_of_points(tm, quad.cell)
+    return space, quad, space.operators(quad), S.zone_of_points(tm, quad.cell)
+
+
+def test_construction_in_equilibrium_and_compressive(tm, fem_q1):
+    p = S.Parameters()
+    space, quad, op, zq = fem_q1
     sigma, info = S.construct(p, tm, space, quad, op, S.zone_laws(p), zq, 2000.0)
     assert info["construction_residual"] < 1e-10
     # base vertical stress of the order of the overburden rho g H = 2.8 MPa (arching in core)
@@ -48,17 +53,13 @@ def test_construction_in_equilibrium_and_compressive(tm):
     assert np.mean(quad.x[tens, 1] > 100.0) > 0.9  # mostly near the crest (one at the toe)
 
 
-def test_consolidated_hujeux_start_is_consistent(tm):
+def test_consolidated_hujeux_start_is_consistent(tm, fem_q1):
     """One update with a zero strain increment leaves the construction stress unchanged."""
     from dolfinx_meshfree.materials.zoned import Zoned
-    from dolfinx_meshfree.quadrature import cell_quadrature
-    from dolfinx_meshfree.spaces import make_space
 
     p = S.Parameters()
-    space = make_space("fem-q1", tm.mesh)
-    quad = cell_quadrature(tm.mesh, 2)
-    op = space.operators(quad)
-    zq = S.zone_of_points(tm, quad.cell)
+    space, quad, op, zq = fem_q1
+    zq = zq.copy()
     laws = S.zone_laws(p)
     sigma, _ = S.construct(p, tm, space, quad, op, laws, zq, 2000.0)
     zq[S.tension_points(sigma)] = len(S.ZONES)

@@ -12,7 +12,9 @@ import numpy as np
 
 from dolfinx_meshfree._host import MPI, dolfinx
 
-__all__ = ["nodal_displacement_function", "write_elastic_results", "write_json_atomic"]
+__all__ = [
+    "nodal_displacement_function", "write_elastic_results", "write_json_atomic", "write_rows",
+]
 
 
 def write_json_atomic(path: str | Path, obj: Any) -> None:
@@ -28,6 +30,35 @@ def write_json_atomic(path: str | Path, obj: Any) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_rows(stem: str | Path, rows: list[dict[str, Any]]) -> None:
+    """Write a study's table as ``<stem>.csv`` and ``<stem>.json`` (atomically, same keys).
+
+    The columns are the keys of the first row; non-finite numbers become empty CSV cells and
+    JSON nulls (JSON has no NaN).
+    """
+    stem = Path(stem)
+    keys = list(rows[0])
+
+    def clean(v: Any) -> Any:
+        return None if isinstance(v, float) and not np.isfinite(v) else v
+
+    table = [{k: clean(r[k]) for k in keys} for r in rows]
+    text = ",".join(keys) + "\n" + "".join(
+        ",".join("" if r[k] is None else str(r[k]) for k in keys) + "\n" for r in table
+    )
+    csv = stem.with_suffix(".csv")
+    csv.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=csv.parent, prefix=f".{csv.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, csv)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    write_json_atomic(stem.with_suffix(".json"), table)
 
 
 def nodal_displacement_function(tm: Any, sol: Any) -> Any:

@@ -11,13 +11,13 @@ moduli = unit * Table 4.1 values at p' = p_ref, densities from
 from __future__ import annotations
 
 import argparse
-import json
 import time
 import tomllib
 from importlib import resources
 from pathlib import Path
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.io.output import write_rows
 
 __all__ = ["main", "zone_stand_ins"]
 
@@ -79,11 +79,7 @@ def main(argv: list[str]) -> int:
                 print(f"level {level} ({nodes} nodes) unit {unit:8.2e} Pa {m:7s} "
                       + " ".join(f"{v:6.3f}" for v in f) + " Hz")
     a.out.mkdir(parents=True, exist_ok=True)
-    keys = list(rows[0])
-    with open(a.out / "dam_modes.csv", "w") as fh:
-        fh.write(",".join(keys) + "\n")
-        fh.writelines(",".join(str(r[k]) for k in keys) + "\n" for r in rows)
-    (a.out / "dam_modes.json").write_text(json.dumps(rows, indent=2))
+    write_rows(a.out / "dam_modes", rows)
     import matplotlib
 
     matplotlib.use("Agg")

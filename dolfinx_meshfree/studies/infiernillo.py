@@ -12,10 +12,10 @@ each run's own outputs in ``level<k>/``. Example (thesis setting, four methods):
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.io.output import write_rows
 
 __all__ = ["main"]
 
@@ -60,11 +60,7 @@ def main(argv: list[str]) -> int:
                   f"f_peak {mt['crest_peak_frequency']:.2f} Hz, PGA {mt['crest_pga']:.3f} g, "
                   f"CPU {mt['cpu_time']:.1f} s, wall {mt['wall_time']:.1f} s")
     a.out.mkdir(parents=True, exist_ok=True)
-    keys = list(rows[0])
-    with open(a.out / "infiernillo_study.csv", "w") as fh:
-        fh.write(",".join(keys) + "\n")
-        fh.writelines(",".join(str(r[k]) for k in keys) + "\n" for r in rows)
-    (a.out / "infiernillo_study.json").write_text(json.dumps(rows, indent=2))
+    write_rows(a.out / "infiernillo_study", rows)
     lines = ["| level | method | dofs | crest settlement [cm] | DM horizontal [cm] | "
              "crest peak f [Hz] | crest PGA [g] | CPU [s] | thesis peak f [Hz] |",
              "|---|---|---|---|---|---|---|---|---|"]
