@@ -1,8 +1,10 @@
 """Command line: ``dolfinx-meshfree list | mesh | run | study`` (DESIGN.md contract).
 
-Bad input (unknown scene, method or key, malformed value, missing mesh or physical group,
-singular moment matrix, Newton divergence) prints one message naming the problem and the fix
-and exits with status 2; no partial result file is left behind.
+Exit status: 0 success; 2 bad input or numerical failure (one message naming the problem and
+a fix that exists); 1 an internal error (one line; ``--verbose`` shows the traceback); 130 /
+143 interrupted by SIGINT / SIGTERM. Output targets are checked before any computation and
+the whole result set (``--out`` folder, ``--json`` file, checkpoints) is committed at the end
+or not at all (:mod:`dolfinx_meshfree.io.targets`).
 """
 
 from __future__ import annotations
@@ -12,36 +14,55 @@ import importlib
 import logging
 import os
 import pkgutil
-import shutil
 import sys
-import tempfile
+import traceback
 from pathlib import Path
 
+from dolfinx_meshfree import interrupt
 from dolfinx_meshfree.errors import InputError, MeshfreeError, NewtonDivergence
 
 __all__ = ["main"]
 
 log = logging.getLogger("dolfinx_meshfree")
 
+PROG = "dolfinx-meshfree"
+
+
+def _verbosity(p: argparse.ArgumentParser) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quiet", "-q", action="store_true",
+                   help="no progress bar, summary or warnings (errors still print)")
+    g.add_argument("--verbose", "-v", action="store_true",
+                   help="phase messages, and the traceback of an internal error")
+
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="dolfinx-meshfree",
+        prog=PROG,
         description="FEM and meshfree Galerkin methods for finite-strain u-p problems (FEniCSx).",
+        epilog="First steps: `dolfinx-meshfree list`, then `dolfinx-meshfree list SCENE` for "
+               "its keys, then `dolfinx-meshfree run SCENE --out DIR`.",
     )
     sub = p.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="scenes, methods, kernels and studies")
+    li = sub.add_parser("list", help="scenes, methods, kernels, studies; `list SCENE`: its keys")
+    li.add_argument("scene", nargs="?", help="print every key of this scene (default, unit, "
+                    "range, meaning) and the meshfree keys")
     m = sub.add_parser("mesh", help="write a scene's gmsh .msh")
     m.add_argument("scene")
-    m.add_argument("-o", "--output", type=Path, help="output path (default meshes/<scene>.msh)")
+    m.add_argument("-o", "--output", type=Path, help="output .msh file (default meshes/<scene>.msh)")
     m.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    r = sub.add_parser("run", help="run a scene with one method")
+    _verbosity(m)
+    r = sub.add_parser("run", help="run a scene with one method (`run SCENE --help`: its keys)")
     r.add_argument("scene")
-    r.add_argument("--method", default="fem-p1")
-    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    r.add_argument("--out", type=Path, help="directory for XDMF/PNG/CSV results")
-    r.add_argument("--json", type=Path, help="write the result JSON object here")
-    r.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    r.add_argument("--method", default=None,
+                   help="method name (default: fem-q1 on quadrilateral scenes, else fem-p1)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a key (`dolfinx-meshfree list SCENE` shows them)")
+    r.add_argument("--out", type=Path, help="new or empty folder for XDMF/PNG/CSV results")
+    r.add_argument("--json", type=Path, help="write the result JSON object to this file")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace the contents of an existing non-empty --out folder")
+    _verbosity(r)
     s = sub.add_parser("study", help="sweeps and charts: study NAME --help", add_help=False)
     s.add_argument("study")
     s.add_argument("args", nargs=argparse.REMAINDER)
@@ -55,12 +76,36 @@ def _studies() -> list[str]:
     return sorted(m.name.replace("_", "-") for m in mods if not m.name.startswith("_"))
 
 
-def _cmd_list() -> int:
+def _scene_keys(name: str) -> list[str]:
+    """The ``list SCENE`` text: every scene key, then every meshfree key."""
+    import dataclasses
+
+    from dolfinx_meshfree.meshfree import MeshfreeSettings
+    from dolfinx_meshfree.params import describe
+    from dolfinx_meshfree.scenes import default_method, load_scene, meshfree_specs, scene_specs
+
+    scene = load_scene(name)
+    lines = [f"{name}: {scene.SUMMARY}", "",
+             f"scene keys (--set KEY=VALUE; default method {default_method(name)}):"]
+    lines += describe(scene.Parameters, scene_specs(scene))
+    if getattr(scene, "run", None) is None:
+        lines.append("  mesh_file  ''  [-]  path  run on this .msh (it must have the groups "
+                     f"{', '.join(scene.REQUIRED_GROUPS)})")
+    base = dataclasses.replace(MeshfreeSettings(), **getattr(scene, "MESHFREE_DEFAULTS", {}))
+    lines += ["meshfree keys (any meshfree --method):"]
+    lines += describe(MeshfreeSettings, meshfree_specs(), base)
+    return lines
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    if args.scene:
+        print("\n".join(_scene_keys(args.scene)))
+        return 0
     from dolfinx_meshfree.meshfree import KERNELS
     from dolfinx_meshfree.scenes import SCENES, load_scene
     from dolfinx_meshfree.spaces import all_methods
 
-    print("scenes:")
+    print("scenes (`dolfinx-meshfree list SCENE` prints its keys):")
     for name in sorted(SCENES):
         print(f"  {name:22s} {load_scene(name).SUMMARY}")
     print("methods: " + " ".join(all_methods()))
@@ -69,59 +114,88 @@ def _cmd_list() -> int:
     return 0
 
 
+def _set_verbosity(args: argparse.Namespace) -> None:
+    if getattr(args, "quiet", False):  # progress bars (tqdm, the dynamic driver) stay off
+        os.environ["TQDM_DISABLE"] = "1"
+        logging.getLogger().setLevel(logging.ERROR)
+    elif getattr(args, "verbose", False):
+        logging.getLogger().setLevel(logging.INFO)
+
+
 def _cmd_mesh(args: argparse.Namespace) -> int:
+    from dolfinx_meshfree.io.targets import ResultSet, check_file_target
     from dolfinx_meshfree.params import parse_set_items
     from dolfinx_meshfree.scenes import load_scene, split_overrides
 
     scene = load_scene(args.scene)
     params, _ = split_overrides(scene, parse_set_items(args.set))
-    path = args.output or Path("meshes") / f"{args.scene}.msh"
-    if path.suffix != ".msh":
-        raise InputError(f"output {str(path)!r} must end in .msh")
-    with tempfile.TemporaryDirectory(dir=path.parent if path.parent.exists() else None) as tmp:
-        tmp_path = Path(tmp) / path.name
-        tm = scene.mesh(params, msh_path=tmp_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        shutil.move(tmp_path, path)
+    path = check_file_target(args.output or Path("meshes") / f"{args.scene}.msh", "-o", ".msh")
+    result = ResultSet(None, {"msh": path})
+    try:
+        log.info("meshing %s", args.scene)
+        tm = scene.mesh(params, msh_path=result.file("msh"))
+        result.commit()
+    except BaseException:
+        result.discard()
+        raise
     ncells = tm.mesh.topology.index_map(tm.mesh.topology.dim).size_global
-    print(f"wrote {path}: {tm.mesh.geometry.index_map().size_global} nodes, {ncells} cells, "
-          f"groups {', '.join(sorted(tm.groups))}")
+    if not args.quiet:
+        print(f"wrote {path}: {tm.mesh.geometry.index_map().size_global} nodes, {ncells} cells, "
+              f"groups {', '.join(sorted(tm.groups))}")
     return 0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from dolfinx_meshfree.io.output import write_json_atomic
+    from dolfinx_meshfree.io.output import write_json_to
+    from dolfinx_meshfree.io.targets import ResultSet, check_file_target, check_folder_target
     from dolfinx_meshfree.params import parse_set_items
-    from dolfinx_meshfree.scenes import run_scene
+    from dolfinx_meshfree.scenes import default_method, prepare_run, run_scene
 
     overrides = parse_set_items(args.set)
-    if args.quiet:  # progress bars (tqdm, the dynamic driver) stay off for this process
-        os.environ["TQDM_DISABLE"] = "1"
-    if args.json is not None and args.json.is_dir():
-        raise InputError(f"--json {args.json} is a directory; give a file path")
-    out_tmp = None
-    if args.out is not None:  # write into a temporary sibling, move into place on success
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        out_tmp = Path(tempfile.mkdtemp(dir=args.out.parent, prefix=f".{args.out.name}."))
+    method = args.method or default_method(args.scene, overrides)
+    # 1. every value and input file, 2. every output target: before any computation
+    prepared = prepare_run(args.scene, method, overrides, has_out=args.out is not None)
+    folder = check_folder_target(args.out, args.overwrite) if args.out is not None else None
+    files = {"json": check_file_target(args.json, "--json")} if args.json is not None else {}
+    if folder is not None and files and files["json"].is_relative_to(folder):
+        raise InputError(f"--json {files['json']} lies inside --out {folder}; put it beside")
+    result_set = ResultSet(folder, files, overwrite=args.overwrite)
     try:
-        result = run_scene(args.scene, args.method, overrides, out_tmp)
-        if out_tmp is not None:
-            args.out.mkdir(parents=True, exist_ok=True)
-            for f in out_tmp.iterdir():
-                shutil.move(str(f), args.out / f.name)
-    finally:
-        if out_tmp is not None:
-            shutil.rmtree(out_tmp, ignore_errors=True)
-    if args.json is not None:
-        write_json_atomic(args.json, result)
+        result = run_scene(args.scene, method, overrides, result_set.out, prepared)
+        _check_finite(result)
+        if files:
+            write_json_to(result_set.file("json"), result)
+        interrupt.check()
+        result_set.commit()
+    except BaseException:
+        result_set.discard()
+        raise
     if not args.quiet:
         errs = result.get("errors") or {}
         summary = ", ".join(f"{k}={v:.4g}%" for k, v in errs.items() if v is not None)
         print(
-            f"{args.scene} / {args.method}: {result['dofs']} dofs; "
+            f"{args.scene} / {method}: {result['dofs']} dofs; "
             f"{summary or 'no exact solution'}; total {result['timings']['total']:.2f} s"
         )
+        if folder is not None:
+            print(f"results in {folder}")
+        if files:
+            print(f"JSON in {files['json']}")
     return 0
+
+
+def _check_finite(result: dict) -> None:
+    """A NaN or infinite error indicator is a failed run, not a result (exit 2)."""
+    import math
+
+    bad = {k: v for k, v in (result.get("errors") or {}).items()
+           if isinstance(v, float) and not math.isfinite(v)}
+    if bad:
+        shown = ", ".join(f"{k}={v}" for k, v in bad.items())
+        raise NewtonDivergence(
+            f"the solution is not finite ({shown}): the discrete system is singular or "
+            "overflows; nothing was written"
+        )
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
@@ -132,21 +206,79 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return int(module.main(list(args.args)) or 0)
 
 
+def _scene_help(argv: list[str]) -> bool:
+    """``run SCENE --help``: the run options, then every key of SCENE."""
+    if len(argv) < 3 or argv[0] != "run" or argv[1].startswith("-"):
+        return False
+    if not ({"-h", "--help"} & set(argv[2:])):
+        return False
+    from dolfinx_meshfree.scenes import SCENES
+
+    if argv[1] not in SCENES:
+        return False
+    sub = _parser()._subparsers._group_actions[0].choices["run"]  # type: ignore[union-attr]
+    sub.print_help()
+    print()
+    print("\n".join(_scene_keys(argv[1])))
+    return True
+
+
+def _error(message: str) -> None:
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit status (2 for bad input or numerical failure)."""
+    """Entry point; returns the exit status (see the module docstring)."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    args = _parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    interrupt.install()
+    verbose = "--verbose" in argv or "-v" in argv
     try:
+        if _scene_help(argv):
+            return 0
+        args = _parser().parse_args(argv)
+        _set_verbosity(args)
         if args.command == "list":
-            return _cmd_list()
+            return _cmd_list(args)
         if args.command == "mesh":
             return _cmd_mesh(args)
         if args.command == "run":
             return _cmd_run(args)
         return _cmd_study(args)
     except (InputError, MeshfreeError, NewtonDivergence) as exc:
-        print(f"dolfinx-meshfree: error: {exc}", file=sys.stderr)
+        _error(str(exc))
         return 2
+    except (interrupt.Interrupted, KeyboardInterrupt) as exc:
+        signum = getattr(exc, "signum", None) or interrupt.received() or 2
+        return _interrupted(signum)
+    except SystemError as exc:  # numba re-raises a signal's exception as a SystemError
+        if interrupt.received() or isinstance(exc.__context__, interrupt.Interrupted):
+            return _interrupted(interrupt.received() or 2)
+        return _internal(exc, verbose)
+    except OSError as exc:
+        _error(f"cannot write or read {exc.filename or 'a file'}: {exc.strerror or exc}; "
+               "check free space and permissions (nothing was committed)")
+        return 1
+    except Exception as exc:  # noqa: BLE001  (a bug: one line, traceback with --verbose)
+        return _internal(exc, verbose)
+    finally:
+        interrupt.restore()
+
+
+def _interrupted(signum: int) -> int:
+    import signal
+
+    name = signal.Signals(signum).name
+    print(f"{PROG}: interrupted ({name}); no result written", file=sys.stderr)
+    return interrupt.exit_status(signum)
+
+
+def _internal(exc: BaseException, verbose: bool) -> int:
+    if verbose:
+        traceback.print_exception(exc)
+    _error(f"internal error {type(exc).__name__}: {exc} (a bug: rerun with --verbose for the "
+           "traceback and report it; nothing was committed)")
+    return 1
 
 
 if __name__ == "__main__":

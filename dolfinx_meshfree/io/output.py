@@ -13,8 +13,20 @@ import numpy as np
 from dolfinx_meshfree._host import MPI, dolfinx
 
 __all__ = [
-    "nodal_displacement_function", "write_elastic_results", "write_json_atomic", "write_rows",
+    "nodal_displacement_function", "write_elastic_results", "write_json_atomic", "write_json_to",
+    "write_rows",
 ]
+
+
+def write_json_to(path: str | Path, obj: Any) -> None:
+    """Write ``obj`` as JSON to ``path`` (a staged file: :class:`io.targets.ResultSet`).
+
+    Raises:
+        ValueError: ``obj`` holds NaN or infinity (JSON has none; the caller reports it).
+    """
+    text = json.dumps(obj, indent=2, allow_nan=False) + "\n"
+    with open(path, "w") as f:
+        f.write(text)
 
 
 def write_json_atomic(path: str | Path, obj: Any) -> None:

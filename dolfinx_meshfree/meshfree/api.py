@@ -41,7 +41,7 @@ from dolfinx_meshfree.meshfree.neighbors import (
     support_radii,
 )
 
-__all__ = ["METHODS", "MeshfreeSettings", "ShapeFunctions", "shape_functions"]
+__all__ = ["MESHFREE_SPECS", "METHODS", "MeshfreeSettings", "ShapeFunctions", "shape_functions"]
 
 log = logging.getLogger(__name__)
 
@@ -188,6 +188,51 @@ class MeshfreeSettings:
         ):
             if getattr(self, key) not in allowed:
                 raise bad(key, f"choose one of {', '.join(allowed)}")
+
+
+#: Unit, range and meaning of every :class:`MeshfreeSettings` key (``--set``, ``list SCENE``);
+#: read by :func:`dolfinx_meshfree.params.check_values` before any computation.
+MESHFREE_SPECS: dict[str, dict] = {
+    "kernel": {"meaning": "weight / kernel function (docs/methods.md)", "choices": tuple(KERNELS)},
+    "support": {"range": "(0, 100]", "meaning": "radius factor: h_I = support x c_I (1.23)"},
+    "support_shape": {"meaning": "radial or rectangular supports"},
+    "basis_order": {"range": "[0, 2]", "meaning": "polynomial basis order (0, 1, 2)"},
+    "interpolating": {"meaning": "Breitkopf modified weights (1.44): interpolating MLS/RK"},
+    "derivatives": {"meaning": "EFGM derivatives: full (1.54)-(1.56) or fast LU (1.58)-(1.62)"},
+    "batch_size": {"range": "[1, 1e7]", "meaning": "evaluation points per batch (memory)"},
+    "auto_enlarge": {"meaning": "enlarge supports at singular points instead of stopping"},
+    "support_k": {"range": "[1, 50]", "meaning": "c_I = distance to the k-th nearest node"},
+    "radius": {"unit": "m", "range": "[0, 1e5]",
+               "meaning": "> 0: one absolute support radius (overrides support)"},
+    "radius_axes": {"unit": "m", "range": "(0, 1e5]",
+                    "meaning": "absolute per-axis radii (rectangular supports)"},
+    "neighbor_mode": {"meaning": "radius, or nearest (supports cover the nearest nodes)"},
+    "nearest_count": {"range": "0 or [1, 1000]",
+                      "meaning": "nodes per point, neighbor_mode=nearest (0: automatic)"},
+    "max_condition": {"range": "(1, 1e300]", "meaning": "condition bound of a singular point"},
+    "backend": {"meaning": "compiled (numba) or numpy core"},
+    "gauss_k": {"range": "[1, 20]", "meaning": "exponent k of gauss1/gauss2 (1.21)-(1.22)"},
+    "gauss_c": {"range": "(0, 100]", "meaning": "gauss1 width relative to the radius"},
+    "gauss_gamma": {"range": "(0, 100]", "meaning": "gauss2 radius / width ratio (1.22)"},
+    "conic_k": {"range": "[1, 20]", "meaning": "conic exponent"},
+    "rbf_c": {"range": "(0, 1e3]", "meaning": "MQ / IMQ shape parameter c"},
+    "rbf_beta": {"range": "[-10, 10]", "meaning": "MQ / IMQ / TPS exponent beta"},
+    "rbf_b": {"range": "(0, 1e3]", "meaning": "Gaussian RBF exp(-b r^2)"},
+    "wendland_dim": {"range": "[0, 3]", "meaning": "Wendland l = floor(d/2) + s + 1 (0: space d)"},
+    "singular_weights": {"meaning": "Laouar singular weights (1.43) on hull nodes"},
+    "laouar_power": {"range": "(0, 10]", "meaning": "Laouar W / r^power"},
+    "hp_order": {"range": "[1, 4]", "meaning": "h-p clouds secondary order (> basis_order)"},
+    "sph_volume": {"meaning": "SPH nodal volumes (1.86) 1D | (1.87)"},
+    "rki_primitive": {"meaning": "RKI primitive N_I (1.113)"},
+    "rbf_augment": {"range": "[-1, 2]", "meaning": "RPIM polynomial order appended (-1: none)"},
+    "pim_remedy": {"meaning": "PIM singular-matrix remedy (thesis §2.2.4)"},
+    "pim_epsilon": {"range": "(0, 0.5]", "meaning": "PIM perturb remedy: node shift factor (2.20)"},
+    "seed": {"range": "[0, 4294967295]", "meaning": "random seed (PIM remedies)"},
+    "pim_basis": {"meaning": "PIM basis: complete order on m nearest | m = N_xi"},
+    "cpum_ratio": {"range": "(0, 1)", "meaning": "C-PUM Shepard radius / support radius"},
+    "cpum_alpha": {"meaning": "C-PUM extra star coefficients (1.151) | least squares"},
+    "cpum_scale": {"meaning": "C-PUM scale: one per star | |x_J - x_I| (1.145)"},
+}
 
 
 @dataclass(frozen=True)

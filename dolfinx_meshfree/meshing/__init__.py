@@ -147,12 +147,16 @@ def read_msh(
     path: str | Path, comm: MPI.Comm = MPI.COMM_WORLD, gdim: int = 2, required: Iterable[str] = ()
 ) -> TaggedMesh:
     """Load a ``.msh`` file into a tagged dolfinx mesh; check the required groups exist."""
+    from dolfinx_meshfree.io.readers import check_msh
+
     path = Path(path)
     if not path.is_file():
         raise InputError(
             f"mesh file {str(path)!r} not found; create it with `dolfinx-meshfree mesh <scene> -o "
             f"{path}` or check the path"
         )
+    if comm.rank == 0:
+        check_msh(path, gdim)  # parse and content errors -> one message naming the file
     gmsh = _gmsh_session() if comm.rank == 0 else None
     try:
         if gmsh is not None:

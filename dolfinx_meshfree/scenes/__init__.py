@@ -18,7 +18,10 @@ from typing import Any
 
 from dolfinx_meshfree.errors import InputError
 
-__all__ = ["SCENES", "load_scene", "run_scene", "split_overrides"]
+__all__ = [
+    "SCENES", "Prepared", "check_plausible", "default_method", "load_scene", "meshfree_specs",
+    "prepare_run", "run_scene", "scene_specs", "split_overrides",
+]
 
 SCENES = {
     "footing": "dolfinx_meshfree.scenes.footing",
@@ -44,8 +47,52 @@ def load_scene(name: str) -> ModuleType:
     return importlib.import_module(SCENES[name])
 
 
+def _specs_module(scene: ModuleType) -> ModuleType | None:
+    """``<scene module>_specs`` if it exists (specs kept beside a scene, e.g. the dam's)."""
+    import importlib.util
+
+    name = f"{scene.__name__}_specs"
+    try:
+        found = importlib.util.find_spec(name)
+    except ModuleNotFoundError:
+        found = None
+    return importlib.import_module(name) if found is not None else None
+
+
+def scene_specs(scene: ModuleType) -> dict[str, Any]:
+    """Spec of every ``Parameters`` key: the scene's ``SPECS`` dict or ``<module>_specs.SPECS``
+    (by field name) over the field metadata over :data:`dolfinx_meshfree.params.COMMON`."""
+    from dolfinx_meshfree.params import collect_specs
+
+    extra = dict(getattr(scene, "SPECS", {}) or {})
+    mod = _specs_module(scene)
+    if mod is not None:
+        extra = {**getattr(mod, "SPECS", {}), **extra}
+    return collect_specs(scene.Parameters, extra)
+
+
+def meshfree_specs() -> dict[str, Any]:
+    """Spec of every meshfree ``--set`` key (:data:`meshfree.api.MESHFREE_SPECS`)."""
+    from dolfinx_meshfree.meshfree import MeshfreeSettings
+    from dolfinx_meshfree.meshfree.api import MESHFREE_SPECS
+    from dolfinx_meshfree.params import collect_specs
+
+    return collect_specs(MeshfreeSettings, MESHFREE_SPECS)
+
+
+def _scene_check(scene: ModuleType, params: Any) -> None:
+    """Cross-key checks kept outside the dataclass (``<module>_specs.check``), if any."""
+    mod = _specs_module(scene)
+    check = getattr(mod, "check", None) if mod is not None else None
+    if callable(check):
+        check(params)
+
+
 def split_overrides(scene: ModuleType, overrides: dict[str, str]) -> tuple[Any, Any]:
-    """Apply ``--set`` overrides to the scene Parameters and the meshfree settings."""
+    """Apply ``--set`` overrides to the scene Parameters and the meshfree settings.
+
+    Every value is checked against its spec (:func:`scene_specs`) before any computation.
+    """
     from dolfinx_meshfree.meshfree import MeshfreeSettings
     from dolfinx_meshfree.params import apply_overrides
 
@@ -58,10 +105,14 @@ def split_overrides(scene: ModuleType, overrides: dict[str, str]) -> tuple[Any, 
             f"{', '.join(sorted(scene_keys))}; meshfree keys: {', '.join(sorted(mf_keys))}"
         )
     params = apply_overrides(
-        scene.Parameters(), {k: v for k, v in overrides.items() if k in scene_keys}
+        scene.Parameters(), {k: v for k, v in overrides.items() if k in scene_keys},
+        scene_specs(scene),
     )
+    _scene_check(scene, params)
     base = dataclasses.replace(MeshfreeSettings(), **getattr(scene, "MESHFREE_DEFAULTS", {}))
-    settings = apply_overrides(base, {k: v for k, v in overrides.items() if k in mf_keys})
+    settings = apply_overrides(
+        base, {k: v for k, v in overrides.items() if k in mf_keys}, meshfree_specs()
+    )
     return params, settings
 
 
@@ -115,6 +166,11 @@ def run_elastostatic(
         sol = solve_poisson(tm, space, dirichlet, tractions, **options)
     else:
         sol = solve_elasticity(tm, space, params.E, params.nu, dirichlet, tractions, **options)
+    if getattr(scene, "PLAUSIBILITY", None):  # a displacement beyond the body: a mechanism
+        import numpy as np
+
+        umax = float(np.max(np.abs(sol.coefficients))) if sol.coefficients.size else 0.0
+        check_plausible(scene, params, {"metrics": {"max_displacement": umax}})
     errors = None
     if hasattr(scene, "exact_displacement"):
         quad_err = cell_quadrature(tm.mesh, qdeg + 2)
@@ -148,30 +204,112 @@ def run_elastostatic(
     }
 
 
-def run_scene(name: str, method: str, overrides: dict[str, str], out: Path | None) -> dict:
+def default_method(name: str, overrides: dict[str, str] | None = None) -> str:
+    """The FE method matching the scene's cell type: fem-q1 on quadrilaterals, else fem-p1."""
+    scene = load_scene(name)
+    cell = (overrides or {}).get("cell") or getattr(scene.Parameters(), "cell", "triangle")
+    return "fem-q1" if cell == "quadrilateral" else "fem-p1"
+
+
+@dataclasses.dataclass(frozen=True)
+class Prepared:
+    """A validated run: the scene module, its parameters and meshfree settings."""
+
+    name: str
+    scene: ModuleType
+    method: str
+    params: Any
+    settings: Any
+    overrides: dict[str, str]
+    mesh_file: str | None
+
+
+def prepare_run(
+    name: str, method: str, overrides: dict[str, str], has_out: bool = True
+) -> Prepared:
+    """Check the scene, method and every ``--set`` value (ranges, files) before computing.
+
+    Raises:
+        InputError: unknown scene, method or key; a value outside its range; an unreadable
+            or unsuitable input file; a key that writes files (``needs_out``) without --out.
+    """
+    from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL, all_methods
+
+    scene = load_scene(name)
+    overrides = dict(overrides)
+    mesh_file = overrides.pop("mesh_file", None) or None  # any scene: run on a given .msh
+    if method not in all_methods():
+        raise InputError(f"unknown method {method!r}; choose one of {', '.join(all_methods())}")
+    if mesh_file and getattr(scene, "run", None) is not None:
+        raise InputError(f"scene {name} builds its own mesh; mesh_file is not supported")
+    params, settings = split_overrides(scene, overrides)
+    if mesh_file:
+        from dolfinx_meshfree.io.readers import check_msh
+
+        check_msh(mesh_file)
+    if not has_out:
+        for key, s in scene_specs(scene).items():
+            if s.needs_out and getattr(params, key):
+                raise InputError(
+                    f"{key}={getattr(params, key)}: {s.meaning}; it writes files, so give "
+                    "--out DIR (or drop the key)"
+                )
+    if "kernel" not in overrides and method in RBF_DEFAULT_KERNEL:
+        settings = dataclasses.replace(settings, kernel=RBF_DEFAULT_KERNEL[method])
+    return Prepared(name, scene, method, params, settings, overrides, mesh_file)
+
+
+def check_plausible(scene: ModuleType, params: Any, result: dict) -> None:
+    """Refuse results no soil can show: a displacement larger than the body (a mechanism).
+
+    A scene declares ``PLAUSIBILITY = {"size": KEY or metres, "load": KEY, "metrics":
+    (names of displacement metrics [m])}`` (or in ``<module>_specs``); elastostatic runs
+    report ``max_displacement`` themselves.
+
+    Raises:
+        InputError: the largest displacement exceeds the body size, naming the load to lower.
+    """
+    mod = _specs_module(scene)
+    rule = getattr(scene, "PLAUSIBILITY", None) or getattr(mod, "PLAUSIBILITY", None)
+    if not rule:
+        return
+    metrics = result.get("metrics") or {}
+    values = [abs(float(metrics[k])) for k in rule["metrics"] if metrics.get(k) is not None]
+    if not values:
+        return
+    size = rule["size"]
+    size = float(getattr(params, size)) if isinstance(size, str) else float(size)
+    worst = max(values)
+    if not worst <= size:  # also NaN / inf
+        load = rule["load"]
+        unit = scene_specs(scene).get(load)
+        shown = f"{getattr(params, load):g}" + (f" {unit.unit}" if unit and unit.unit != "-"
+                                                else "")
+        raise InputError(
+            f"{scene.NAME}: computed displacement {worst:.4g} m exceeds the size of the body "
+            f"({size:g} m): a mechanism or a run-away solution, not a result; lower "
+            f"{load}={shown}{rule.get('hint', '')}"
+        )
+
+
+def run_scene(
+    name: str, method: str, overrides: dict[str, str], out: Path | None,
+    prepared: Prepared | None = None,
+) -> dict:
     """Run scene ``name`` with ``method`` and ``--set`` overrides; the DESIGN.md JSON object."""
     from dolfinx_meshfree import __version__
     from dolfinx_meshfree._host import dolfinx
     from dolfinx_meshfree.params import to_jsonable
-    from dolfinx_meshfree.spaces import FE_METHODS, all_methods
+    from dolfinx_meshfree.spaces import FE_METHODS
 
-    scene = load_scene(name)
-    overrides = dict(overrides)
-    mesh_file = overrides.pop("mesh_file", None)  # any scene: run on a given .msh
-    if method not in all_methods():
-        raise InputError(f"unknown method {method!r}; choose one of {', '.join(all_methods())}")
-    params, settings = split_overrides(scene, overrides)
-    from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL
-
-    if "kernel" not in overrides and method in RBF_DEFAULT_KERNEL:
-        settings = dataclasses.replace(settings, kernel=RBF_DEFAULT_KERNEL[method])
+    pr = prepared or prepare_run(name, method, overrides, has_out=out is not None)
+    scene, params, settings, mesh_file = pr.scene, pr.params, pr.settings, pr.mesh_file
     runner = getattr(scene, "run", None)
     if runner is None:
         result = run_elastostatic(scene, params, method, settings, out, mesh_file)
-    elif mesh_file:
-        raise InputError(f"scene {name} builds its own mesh; mesh_file is not supported")
     else:
         result = runner(params, method, settings, out)
+    check_plausible(scene, params, result)
     parameters = to_jsonable(params)
     if mesh_file:
         parameters["mesh_file"] = mesh_file

@@ -27,6 +27,7 @@ import numpy as np
 
 from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.meshing import build, builders
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.solvers.boundary import Displacement
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
@@ -39,12 +40,12 @@ MESHFREE_DEFAULTS = {"support": 1.2}  # thesis h_max = 1.2 (node spacings)
 class Parameters:
     """Scene parameters (``--set`` keys) of the kinematics scenes; thesis values."""
 
-    size: float = 1.0  # side [m]
-    mesh_size: float = 1.0  # integration cells [m] (1: one cell)
+    size: float = spec(1.0, "m", "(0, 1e5]", "side of the square")
+    mesh_size: float = spec(1.0, "m", "(0, inf)", "integration cell size (= size: one cell)")
     cell: Literal["triangle", "quadrilateral"] = "quadrilateral"
-    nodes_per_side: int = 3  # meshfree node grid (thesis: 9 nodes)
-    quad_degree: int = 2  # 2x2 Gauss on quadrilaterals
-    E: float = 250.0  # Young's modulus [kPa]
+    nodes_per_side: int = spec(3, "-", "[2, 300]", "meshfree node grid per side (thesis: 3 x 3)")
+    quad_degree: int = spec(2, "-", "0 or [1, 30]", "Gauss degree (2: 2 x 2 on quadrilaterals)")
+    E: float = spec(250.0, "kPa", "(0, 1e10]", "Young's modulus")
     nu: float = 0.0
     rate: str = "jaumann"
     newton: Literal["full", "modified"] = "full"

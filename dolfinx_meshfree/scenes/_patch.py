@@ -13,7 +13,6 @@ from typing import Literal
 
 import numpy as np
 
-from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.meshing import build, builders
 
 REQUIRED_GROUPS = ("domain", "bottom", "right", "top", "left")
@@ -41,14 +40,10 @@ def perturb_interior(nodes: np.ndarray, spacing: float, amount: float, seed: int
 
 
 def read_nodes(path: str | Path) -> np.ndarray:
-    """Node layout from a CSV file with columns x, y (header line allowed)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"node file {str(path)!r} not found; give an existing x,y CSV file")
-    nodes = np.loadtxt(path, delimiter=",", comments="#", ndmin=2, skiprows=1)
-    if nodes.shape[1] != 2 or not np.all(np.isfinite(nodes)):
-        raise InputError(f"node file {path}: expected finite x,y columns")
-    return nodes
+    """Node layout from a CSV file with columns x, y (header line allowed; io.readers)."""
+    from dolfinx_meshfree.io.readers import read_nodes as _read
+
+    return _read(path)
 
 
 def mesh_from_nodes(nodes: np.ndarray, msh_path=None):

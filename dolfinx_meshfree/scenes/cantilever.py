@@ -38,6 +38,7 @@ from typing import Literal
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.meshing import build, builders
 from dolfinx_meshfree.scenes._patch import Dirichlet, Integration
 from dolfinx_meshfree.scenes._patch import solver_options as _solver_options
@@ -45,18 +46,21 @@ from dolfinx_meshfree.scenes._patch import solver_options as _solver_options
 NAME = "cantilever"
 SUMMARY = "Timoshenko cantilever, clamped at x = 0, parabolic shear at x = L, plane strain"
 REQUIRED_GROUPS = ("domain", "bottom", "right", "top", "left")
+#: A deflection beyond the beam length is not a small-strain result (scenes.check_plausible).
+PLAUSIBILITY = {"size": "length", "load": "load", "metrics": ("max_displacement",),
+                "hint": " or raise E"}
 
 
 @dataclass(frozen=True)
 class Parameters:
     """Scene parameters (``--set`` keys)."""
 
-    length: float = 48.0  # beam length L [m]
-    height: float = 12.0  # beam height D [m] (unit thickness)
-    load: float = 1000.0  # end shear resultant P [N/m]
+    length: float = spec(48.0, "m", "(0, 1e5]", "beam length L")
+    height: float = spec(12.0, "m", "(0, 1e5]", "beam height D (unit thickness)")
+    load: float = spec(1000.0, "N/m", "[-1e12, 1e12]", "end shear resultant P")
     E: float = 3.0e7  # Young's modulus [Pa]
     nu: float = 0.3  # Poisson's ratio
-    mesh_size: float = 2.0  # cell size [m] (structured: L/mesh_size x D/mesh_size cells)
+    mesh_size: float = spec(2.0, "m", "(0, inf)", "cell size (structured, <= height)")
     cell: Literal["triangle", "quadrilateral"] = "triangle"
     quad_degree: int = 0  # 0: 2 * FE degree (meshfree: 2 * basis order + 2)
     dirichlet: Dirichlet = "auto"  # essential-BC technique (solvers/static.py)

@@ -48,6 +48,7 @@ from typing import Literal
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.physics import closed_forms as cf
 from dolfinx_meshfree.physics.biot import BiotParameters, darcy_mobility
@@ -74,28 +75,30 @@ class Parameters:
     cell: Literal["triangle", "quadrilateral"] = "quadrilateral"
     E: float = 30.0e6  # [Pa]
     nu: float = 0.2
-    rho_sat: float = 2190.0  # [kg/m^3]
-    n0: float = 0.3  # initial porosity
-    rho_w: float = 1000.0  # [kg/m^3]
-    mobility: float = 1.0e-6  # K^ = k/mu [m^2/(Pa s)] (thesis "1e-6", see docstring)
-    conductivity: float = 0.0  # > 0: hydraulic conductivity [m/s], replaces mobility
-    beta_w: float = 4.5e-10  # fluid compressibility [1/Pa] (thesis 4.5e-7 1/kPa)
+    rho_sat: float = spec(2190.0, "kg/m^3", "(0, 1e5]", "saturated density")
+    n0: float = spec(0.3, "-", "(0, 1)", "initial porosity")
+    rho_w: float = spec(1000.0, "kg/m^3", "(0, 1e5]", "pore-fluid density")
+    mobility: float = spec(1.0e-6, "m^2/(Pa s)", "(0, 1]", "K^ = k/mu (thesis \"1e-6\", see docstring)")
+    conductivity: float = spec(0.0, "m/s", "0 or (0, 1]", "hydraulic conductivity; > 0 replaces mobility")
+    beta_w: float = spec(4.5e-10, "1/Pa", "[0, 1e-3]", "fluid compressibility (thesis 4.5e-7 1/kPa)")
     load: float = 1000.0  # surface load P [kPa] (thesis: 1 MPa)
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"  # stress rate when strain=finite
     newton: Literal["full", "modified"] = "full"
-    theta: float = 1.0  # GN11 theta (thesis: 1)
-    dt: float = 0.1  # largest step [s] (thesis: 0.1 s)
-    dt_first: float = 1.0e-3  # first step [s]
-    dt_growth: float = 1.1  # step growth factor up to dt
-    t_end: float = 16.0  # [s] (~3 t_50)
-    error_from: float = 0.02  # terzaghi_error over t >= error_from * t_50
-    p_method: str = ""  # pressure space ("" = same as --method)
+    theta: float = spec(1.0, "-", "[0.5, 1]", "GN11 theta (thesis: 1)")
+    dt: float = spec(0.1, "s", "(0, 1e6]", "largest step (thesis: 0.1 s)")
+    dt_first: float = spec(1.0e-3, "s", "(0, 1e6]", "first step (<= dt)")
+    dt_growth: float = spec(1.1, "-", "[1, 10]", "step growth factor up to dt")
+    t_end: float = spec(16.0, "s", "(0, 1e7]", "end time (~3 t_50)")
+    error_from: float = spec(0.02, "-", "[0, 100]", "terzaghi_error over t >= error_from * t_50")
+    p_method: str = spec("", "-", "", "pressure space (empty: same as --method)", choices=(
+        "fem-p1", "fem-p2", "fem-q1", "fem-q2", "shepard", "dem", "efgm", "hpclouds", "sph", "rkpm",
+        "mlsrk", "rki", "cpum", "pim", "rpim", "mlsrbf", "csrbf"))
     stabilization: Literal["auto", "none", "projection"] = "auto"
     quad_degree: int = 0  # 0: 2 x the displacement degree
     dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"  # strong if interpolating
     assembler: Literal["custom", "dolfinx"] = "custom"  # cell integrals: ours | UFL (FE only)
-    nitsche_alpha: float = 1000.0  # Nitsche factor (beta = alpha E / h, alpha K^ / h for p)
+    nitsche_alpha: float = spec(1000.0, "-", "(0, 1e12]", "Nitsche factor: alpha E / h (u), alpha K^ / h (p)")
 
 
 MESHFREE_DEFAULTS = {"support": 2.0}

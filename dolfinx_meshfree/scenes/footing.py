@@ -38,6 +38,7 @@ from typing import Literal
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.meshing import build, builders
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.solvers.boundary import Displacement, Traction
@@ -49,6 +50,13 @@ SUMMARY = (
     "strip footing on Drucker-Prager soil, dynamic load or Prandtl bearing (§4.3.2); load in kPa"
 )
 REQUIRED_GROUPS = ("domain", "bottom", "left", "right", "footing", "surface")
+#: A settlement deeper than the soil mass is a mechanism, not a result (scenes.check_plausible).
+PLAUSIBILITY = {
+    "size": "depth", "load": "load",
+    "metrics": ("uA_y_min", "uB_y_min", "uA_y_final", "uB_x_final"),
+    "hint": " (for analysis=dynamic; the strip's capacity is about c N_c, see analysis=bearing) "
+            "or raise c, phi or E",
+}
 
 
 @dataclass(frozen=True)
@@ -56,29 +64,29 @@ class Parameters:
     """Scene parameters (``--set`` keys), SI unless stated."""
 
     analysis: Literal["dynamic", "bearing"] = "dynamic"
-    width: float = 24.0  # [m]
-    depth: float = 12.0  # [m]
-    footing_width: float = 3.0  # B [m]
-    mesh_size: float = 1.5  # [m] (thesis: 1.5 m quadrilaterals)
+    width: float = spec(24.0, "m", "(0, 1e5]", "width of the soil mass")
+    depth: float = spec(12.0, "m", "(0, 1e5]", "depth of the soil mass")
+    footing_width: float = spec(3.0, "m", "(0, 1e5]", "footing width B (< width)")
+    mesh_size: float = spec(1.5, "m", "(0, inf)", "element size (thesis: 1.5 m)")
     cell: Literal["triangle", "quadrilateral"] = "quadrilateral"
     E: float = 1.17e6  # [Pa]
     nu: float = 0.3
     rho: float = 2000.0  # [kg/m^3]
-    phi: float = 33.0  # friction angle [deg]
-    c: float = 0.0  # cohesion [Pa]
-    psi: float = -1.0  # dilatancy [deg]; < 0: associated (psi = phi)
+    phi: float = spec(33.0, "deg", "[0, 90)", "friction angle")
+    c: float = spec(0.0, "Pa", "[0, 1e12]", "cohesion")
+    psi: float = spec(-1.0, "deg", "-1 or [0, 90)", "dilatancy angle (-1: associated, psi = phi)")
     law: Literal["drucker-prager", "elastic"] = "drucker-prager"
-    load: float = 20.0  # footing pressure [kPa] (dynamic analysis)
+    load: float = spec(20.0, "kPa", "[-1e7, 1e7]", "footing pressure (dynamic analysis)")
     t_end: float = 2.0  # [s]
     dt: float = 0.05  # [s]
     beta: float = 0.25
     gamma: float = 0.5
-    settlement: float = 0.05  # imposed footing settlement [m] (bearing analysis)
-    steps: int = 20  # load steps (bearing analysis)
+    settlement: float = spec(0.05, "m", "(0, 1e3]", "imposed footing settlement (bearing analysis)")
+    steps: int = spec(20, "-", "[1, 1e6]", "load steps (bearing analysis)")
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"
     newton: Literal["full", "modified"] = "full"
-    quad_degree: int = 0  # 0: 2 x FE degree, or 2 (thesis 2x2 Gauss) for meshfree
+    quad_degree: int = spec(0, "-", "0 or [1, 30]", "Gauss degree (0: 2 x FE degree; meshfree 2)")
     dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"
     nitsche_alpha: float = 100.0
 

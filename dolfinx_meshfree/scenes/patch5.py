@@ -8,6 +8,7 @@ from typing import Literal
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.scenes._patch import (  # noqa: F401  (scene interface)
     E_PATCH,
     NU_PATCH,
@@ -35,11 +36,11 @@ MESHFREE_DEFAULTS = {"interpolating": True, "radius": 1.2, "wendland_dim": 1}
 class Parameters:
     """Scene parameters (``--set`` keys)."""
 
-    interior: tuple[float, ...] = (0.5, 0.6)  # interior node (x_i, y_i) [m]
+    interior: tuple[float, ...] = spec((0.5, 0.6), "m", "(0, 1)", "interior node x,y", length=2)
     field: Literal["elasticity", "poisson"] = "elasticity"  # vector elasticity or scalar Poisson
     cell: Literal["triangle"] = "triangle"  # 5 nodes triangulate only
-    quad_degree: int = 3  # 3: 2 x 2 Gauss points on the single grid cell (thesis)
-    E: float = E_PATCH
+    quad_degree: int = spec(3, "-", "0 or [1, 30]", "Gauss degree (3: 2 x 2 points on the one grid cell)")
+    E: float = spec(E_PATCH, "Pa", "(0, 1e13]", "Young's modulus (lambda = 0.75, mu = 0.5)")
     nu: float = NU_PATCH
     dirichlet: Dirichlet = "auto"  # essential-BC technique (solvers/static.py)
     nitsche_alpha: float = 100.0

@@ -27,6 +27,7 @@ from typing import Literal
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.meshing import build, builders
 from dolfinx_meshfree.scenes._patch import Dirichlet, Integration
 from dolfinx_meshfree.scenes._patch import solver_options as _solver_options
@@ -34,18 +35,21 @@ from dolfinx_meshfree.scenes._patch import solver_options as _solver_options
 NAME = "plate-hole"
 SUMMARY = "Kirsch plate with a hole, quarter model, plane strain (thesis §2.3.3)"
 REQUIRED_GROUPS = ("domain", "left", "bottom", "right", "top", "hole")
+#: A displacement beyond the plate side is not a small-strain result (scenes.check_plausible).
+PLAUSIBILITY = {"size": "length", "load": "traction", "metrics": ("max_displacement",),
+                "hint": " or raise E"}
 
 
 @dataclass(frozen=True)
 class Parameters:
     """Scene parameters (``--set`` keys)."""
 
-    mesh_size: float = 0.5  # element size at the outer edges [m] (mesh_size/3 at the hole)
+    mesh_size: float = spec(0.5, "m", "(0, inf)", "element size at the outer edges (1/3 at the hole)")
     cell: Literal["triangle", "quadrilateral"] = "triangle"
     quad_degree: int = 0  # 0: 2 * FE degree (meshfree: 2 * basis order + 2)
-    hole_radius: float = 1.0  # hole radius a [m]
-    length: float = 5.0  # quarter-plate side L [m]
-    traction: float = 1.0  # far-field traction T_x [Pa]
+    hole_radius: float = spec(1.0, "m", "(0, 1e5]", "hole radius a (< length)")
+    length: float = spec(5.0, "m", "(0, 1e5]", "quarter-plate side L")
+    traction: float = spec(1.0, "Pa", "[-1e12, 1e12]", "far-field traction T_x")
     E: float = 1000.0  # Young's modulus [Pa]
     nu: float = 0.3  # Poisson's ratio
     dirichlet: Dirichlet = "auto"  # essential-BC technique (solvers/static.py)

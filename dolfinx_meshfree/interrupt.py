@@ -1,0 +1,65 @@
+"""SIGINT / SIGTERM: stop cleanly between steps, with no traceback and no partial result.
+
+:func:`install` replaces the default handlers by one that records the signal and raises
+:class:`Interrupted` at the next Python bytecode (numba kernels do not check signals: the
+exception surfaces when the kernel returns, sometimes wrapped by the runtime in a
+``SystemError``; :func:`received` tells the CLI that it was an interruption). The CLI then
+discards the staged outputs and exits with 128 + the signal number (130 for Ctrl-C, 143 for
+SIGTERM).
+"""
+
+from __future__ import annotations
+
+import signal
+from typing import Any
+
+__all__ = ["Interrupted", "check", "exit_status", "install", "received", "restore"]
+
+_received: list[int] = []
+_previous: dict[int, Any] = {}
+
+
+class Interrupted(BaseException):
+    """Raised in the main thread when SIGINT or SIGTERM arrives (a BaseException, like
+    KeyboardInterrupt, so that ``except Exception`` blocks in the solvers do not swallow it)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _handler(signum: int, frame: Any) -> None:
+    first = not _received
+    _received.append(signum)
+    if first:  # raise once; a second signal while cleaning up is only recorded
+        raise Interrupted(signum)
+
+
+def install() -> None:
+    """Install the handler for SIGINT and SIGTERM (main thread only)."""
+    _received.clear()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        _previous[sig] = signal.signal(sig, _handler)
+
+
+def restore() -> None:
+    """Put back the handlers that :func:`install` replaced."""
+    for sig, old in _previous.items():
+        signal.signal(sig, old)
+    _previous.clear()
+
+
+def received() -> int | None:
+    """The first signal received since :func:`install`, or None."""
+    return _received[0] if _received else None
+
+
+def check() -> None:
+    """Raise :class:`Interrupted` if a signal arrived (call between phases and steps)."""
+    if _received:
+        raise Interrupted(_received[0])
+
+
+def exit_status(signum: int) -> int:
+    """Shell convention: 128 + signal number (SIGINT 130, SIGTERM 143)."""
+    return 128 + int(signum)
