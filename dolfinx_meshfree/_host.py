@@ -6,16 +6,22 @@ refuses a foreign petsc4py. Every module of this package imports dolfinx through
 
 from __future__ import annotations
 
-import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
-from mpi4py import MPI
-from petsc4py import PETSc
+import os
 
-import basix
-import dolfinx
-import dolfinx.fem
-import dolfinx.fem.petsc
-import dolfinx.io
-import dolfinx.mesh
-import ufl
+# PETSc's own SIGINT/SIGTERM handler aborts the process (MPI_Abort, exit 59, staged files
+# left behind); the CLI handles both signals itself (dolfinx_meshfree/interrupt.py)
+os.environ["PETSC_OPTIONS"] = (os.environ.get("PETSC_OPTIONS", "") + " -no_signal_handler").strip()
+
+import dolfinx_solver  # noqa: E402, F401  (must precede dolfinx / petsc4py)
+from mpi4py import MPI  # noqa: E402
+from petsc4py import PETSc  # noqa: E402
+
+import basix  # noqa: E402
+import dolfinx  # noqa: E402
+import dolfinx.fem  # noqa: E402
+import dolfinx.fem.petsc  # noqa: E402
+import dolfinx.io  # noqa: E402
+import dolfinx.mesh  # noqa: E402
+import ufl  # noqa: E402
 
 __all__ = ["MPI", "PETSc", "basix", "dolfinx", "ufl"]

@@ -234,6 +234,8 @@ def main(argv: list[str] | None = None) -> int:
     interrupt.install()
     verbose = "--verbose" in argv or "-v" in argv
     try:
+        import dolfinx_meshfree._host  # noqa: F401  (PETSc, told -no_signal_handler, and MPI
+        interrupt.install()  # may still set C handlers at import: ours go in again after them)
         if _scene_help(argv):
             return 0
         args = _parser().parse_args(argv)
@@ -245,24 +247,31 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run":
             return _cmd_run(args)
         return _cmd_study(args)
-    except (InputError, MeshfreeError, NewtonDivergence) as exc:
-        _error(str(exc))
-        return 2
     except (interrupt.Interrupted, KeyboardInterrupt) as exc:
         signum = getattr(exc, "signum", None) or interrupt.received() or 2
         return _interrupted(signum)
-    except SystemError as exc:  # numba re-raises a signal's exception as a SystemError
-        if interrupt.received() or isinstance(exc.__context__, interrupt.Interrupted):
-            return _interrupted(interrupt.received() or 2)
-        return _internal(exc, verbose)
-    except OSError as exc:
+    except BaseException as exc:
+        # a signal's exception raised inside numba or a ctypes callback comes back as another
+        # error (SystemError, RuntimeError "no compiled object"): it is still the interruption
+        if interrupt.received() and not isinstance(exc, SystemExit):
+            return _interrupted(interrupt.received())
+        return _failure(exc, verbose)
+    finally:
+        interrupt.restore()
+
+
+def _failure(exc: BaseException, verbose: bool) -> int:
+    """Exit status and one message for an exception that is not an interruption."""
+    if isinstance(exc, InputError | MeshfreeError | NewtonDivergence):
+        _error(str(exc))
+        return 2
+    if isinstance(exc, OSError):
         _error(f"cannot write or read {exc.filename or 'a file'}: {exc.strerror or exc}; "
                "check free space and permissions (nothing was committed)")
         return 1
-    except Exception as exc:  # noqa: BLE001  (a bug: one line, traceback with --verbose)
+    if isinstance(exc, Exception):  # a bug: one line, the traceback with --verbose
         return _internal(exc, verbose)
-    finally:
-        interrupt.restore()
+    raise exc  # SystemExit (argparse, --help), GeneratorExit
 
 
 def _interrupted(signum: int) -> int:

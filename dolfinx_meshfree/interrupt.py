@@ -37,9 +37,9 @@ def _handler(signum: int, frame: Any) -> None:
 
 def install() -> None:
     """Install the handler for SIGINT and SIGTERM (main thread only)."""
-    _received.clear()
     for sig in (signal.SIGINT, signal.SIGTERM):
-        _previous[sig] = signal.signal(sig, _handler)
+        old = signal.signal(sig, _handler)
+        _previous.setdefault(sig, old)
 
 
 def restore() -> None:
@@ -47,6 +47,7 @@ def restore() -> None:
     for sig, old in _previous.items():
         signal.signal(sig, old)
     _previous.clear()
+    _received.clear()
 
 
 def received() -> int | None:

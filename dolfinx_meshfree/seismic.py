@@ -158,8 +158,9 @@ def load_record(
         return Record(t_new, np.interp(t_new, t, a), f"{path.name} (resampled dt={dt})")
     if np.ptp(step) > rtol * step.mean():
         raise InputError(
-            f"record {path}: time steps vary from {step.min():g} to {step.max():g} s; pass "
-            "dt=<step> to resample it onto a uniform grid"
+            f"record {path}: time steps vary from {step.min():g} to {step.max():g} s; the "
+            "record needs one uniform step: resample the file onto t = t0 + k dt (for example "
+            "with numpy.interp) and give the resampled file"
         )
     return Record(t, a, path.name)
 

@@ -140,7 +140,8 @@ class ResultSet:
                 )
             for name, target in self.files.items():
                 fd, tmp = tempfile.mkstemp(
-                    dir=existing_ancestor(target, name), prefix=f".{target.name}.", suffix=".tmp"
+                    dir=existing_ancestor(target, name), prefix=f".{target.name}.",
+                    suffix=f".partial{target.suffix}",  # writers pick the format by suffix
                 )
                 os.close(fd)
                 self._staged_files[name] = Path(tmp)

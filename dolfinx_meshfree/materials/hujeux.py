@@ -49,7 +49,6 @@ from __future__ import annotations
 import importlib.util
 import math
 import sys
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -227,8 +226,10 @@ class Hujeux:
             first = np.flatnonzero(over)[0]
             raise InputError(
                 f"Hujeux initial state: {over.sum()} points have |p| > d |pco| (first {first}: "
-                f"|p| = {abs(p[first]):.4g} Pa > {self.d * abs(self.pco):.4g} Pa); raise |pco| or "
-                "pass init_pc='harden' to start them normally consolidated."
+                f"|p| = {abs(p[first]):.4g} Pa > {self.d * abs(self.pco):.4g} Pa); raise |pco| "
+                "(key pco of the parameter file) or start below that stress (study material: "
+                "--set p0=...); in Python, Hujeux(..., init_pc='harden') starts such points "
+                "normally consolidated."
             )
         evp = np.where(over, -np.log(np.maximum(ratio, 1.0)) / self.beta, 0.0)
         pc = self.pco * np.exp(-self.beta * evp)
@@ -376,13 +377,10 @@ def load_hujeux_params(path: str | Path, **options: object) -> Hujeux:
         InputError: missing file, TOML syntax error, missing or unknown key, non-numeric
             value, wrong sign convention, inconsistent radii (r_el >= r_hys ...).
     """
+    from dolfinx_meshfree.io.readers import read_toml
+
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"Hujeux parameter file {str(path)!r} not found.")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc}).") from exc
+    data = read_toml(path, "Hujeux parameter file")  # missing, binary or bad TOML: one message
     missing = [k for k in HUJEUX_KEYS if k not in data]
     if missing:
         raise InputError(f"{path}: missing keys {', '.join(missing)} (all of {HUJEUX_KEYS}).")

@@ -295,9 +295,26 @@ def _singular_message(points: Array, bad: npt.NDArray[np.int64], counts, cond, s
         f"singular or near-singular moment matrix at {bad.size} evaluation point(s); first: "
         f"point {q} at {np.array2string(points[q], precision=6)} with {int(counts[q])} "
         f"neighbour(s) (a {s.method} basis of order {s.basis_order} needs >= {k} in general "
-        f"position), condition {cond[q]:.3g} > max_condition={s.max_condition:g}. Fix: a larger "
-        "support (--set support=...), more nodes, another method, or --set auto_enlarge=true"
+        f"position), condition {cond[q]:.3g} > max_condition={s.max_condition:g}. Fix: "
+        f"{_singular_fix(s)}"
     )
+
+
+def _singular_fix(s: MeshfreeSettings) -> str:
+    """Remedies that change the failing matrix (each tested in tests/cli/test_messages.py).
+
+    PIM's moment matrix is singular for nodes on a regular grid whatever the support (the
+    nodes are collinear in the basis sense), so enlarging is no remedy there: the thesis's own
+    remedies (§2.2.4) are.
+    """
+    if s.method == "pim" and s.pim_remedy in ("none", "rotate"):
+        return ("--set pim_remedy=rpim (or perturb, mta: the thesis's remedies for aligned "
+                "nodes, §2.2.4), or --method rpim")
+    if s.radius > 0 or s.radius_axes:
+        return ("a larger absolute radius (--set radius=... / radius_axes=...; 0 uses "
+                "support x spacing), or --set auto_enlarge=true")
+    return (f"a larger support (--set support={2 * s.support:g}), or --set auto_enlarge=true "
+            "(enlarges only the failing supports), or more nodes")
 
 
 #: Points closer than _SNAP * h to a node are evaluated there with singular weights; their

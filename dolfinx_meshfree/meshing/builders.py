@@ -12,12 +12,18 @@ by transfinite meshing where the geometry allows it, else by recombination).
 
 from __future__ import annotations
 
+import math
+import os
+
 import numpy as np
 import numpy.typing as npt
 
 from dolfinx_meshfree.errors import InputError
 
-__all__ = ["column", "footing", "patch_from_nodes", "plate_hole", "rectangle"]
+__all__ = [
+    "check_node_count", "column", "footing", "node_cap", "patch_from_nodes", "plate_hole",
+    "rectangle",
+]
 
 CELLS = ("triangle", "quadrilateral")
 
@@ -27,9 +33,46 @@ def _check_cell(cell: str) -> None:
         raise InputError(f"cell={cell!r}: choose one of {', '.join(CELLS)}")
 
 
-def _check_size(mesh_size: float) -> None:
-    if not mesh_size > 0:
+#: Memory one mesh node costs a run, measured order of magnitude (meshfree u-p with its
+#: quadrature points, neighbour lists and the sparse factorisation): the node guard's unit.
+BYTES_PER_NODE = 20_000
+#: Absolute cap on the nodes of one mesh (the guard also stays below the free memory).
+MAX_NODES = 2_000_000
+
+
+def node_cap() -> int:
+    """Largest node count a mesh may have here: MAX_NODES or what half the memory holds."""
+    try:
+        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        avail = 8 * 2**30
+    return int(min(MAX_NODES, 0.5 * avail / BYTES_PER_NODE))
+
+
+def check_node_count(area: float, mesh_size: float, factor: float = 1.0) -> int:
+    """Estimate the nodes of a mesh of ``area`` at ``mesh_size`` before gmsh meshes it.
+
+    ``factor`` accounts for local refinement (e.g. the plate's finer hole). Raises InputError
+    above :func:`node_cap`, naming the smallest admissible mesh_size, so that a tiny
+    mesh_size fails at once instead of meshing for minutes.
+    """
+    estimate = factor * area / mesh_size**2
+    cap = node_cap()
+    if not estimate <= cap:
+        smallest = mesh_size * (estimate / cap) ** 0.5
+        raise InputError(
+            f"mesh_size={mesh_size:g} m would make about {estimate:.3g} nodes; the cap here is "
+            f"{cap:,} (~{BYTES_PER_NODE // 1000} kB per node in memory): use mesh_size >= "
+            f"{smallest:.3g} m"
+        )
+    return int(estimate)
+
+
+def _check_size(mesh_size: float, area: float | None = None, factor: float = 1.0) -> None:
+    if not (mesh_size > 0 and math.isfinite(mesh_size)):
         raise InputError(f"mesh_size={mesh_size}: must be a positive length in metres")
+    if area is not None:
+        check_node_count(area, mesh_size, factor)
 
 
 def rectangle(
@@ -67,7 +110,7 @@ def rectangle(
 
 def column(gmsh, height: float, width: float, mesh_size: float, cell: str) -> None:
     """Soil column [0, width] x [0, height]: base ``bottom``, loaded surface ``top``."""
-    _check_size(mesh_size)
+    _check_size(mesh_size, width * height)
     nx = max(1, round(width / mesh_size))
     ny = max(1, round(height / mesh_size))
     rectangle(gmsh, width, height, nx, ny, cell)
@@ -81,9 +124,11 @@ def plate_hole(gmsh, radius: float, length: float, mesh_size: float, cell: str) 
     mesh_size/3 at r = a, mesh_size at the outer edges).
     """
     _check_cell(cell)
-    _check_size(mesh_size)
     if not 0 < radius < length:
         raise InputError(f"plate-hole needs 0 < radius < length, got a={radius}, L={length}")
+    # graded to mesh_size/3 within 2 radii of the hole: 9x the node density there
+    band = min(np.pi * (3 * radius) ** 2 / 4, length**2) - np.pi * radius**2 / 4
+    _check_size(mesh_size, length**2 - np.pi * radius**2 / 4 + 8 * max(band, 0.0))
     occ = gmsh.model.occ
     square = occ.addRectangle(0, 0, 0, length, length)
     disc = occ.addDisk(0, 0, 0, radius, radius)
@@ -181,7 +226,7 @@ def footing(
     y = D), ``surface`` (the rest of y = D) (1); points ``A`` (0, D) and ``B`` (B/2, D) (0).
     """
     _check_cell(cell)
-    _check_size(mesh_size)
+    _check_size(mesh_size, width * depth)
     if not 0 < footing_width < width:
         raise InputError(f"footing needs 0 < footing_width < width, got {footing_width}, {width}")
     occ = gmsh.model.occ

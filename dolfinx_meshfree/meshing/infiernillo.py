@@ -354,6 +354,10 @@ def infiernillo(
         cap,
         filter_fraction,
     )
+    from dolfinx_meshfree.meshing.builders import check_node_count
+
+    # trapezoid area, before gmsh meshes a tiny size for minutes
+    check_node_count(height * (crest + 0.5 * height * (slope + s.downstream_slope)), h)
     points = monitoring_points(height, crest, slope, s.downstream_slope, dm)
     traps = nested_trapezoids(s)
     occ = gmsh.model.occ

@@ -45,9 +45,28 @@ def parse(prog: str, argv: Sequence[str], methods: str, extra: Any = None) -> ar
         raise InputError(f"study {prog}: bad arguments (see --help)") from None
     args.overrides = parse_set_items(args.set)
     args.methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    _validate(args)
     args.out = Path(args.out)
-    args.out.mkdir(parents=True, exist_ok=True)
+    from dolfinx_meshfree.io.targets import existing_ancestor
+
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out {args.out} is an existing file; give a folder path")
+    existing_ancestor(args.out, "--out")
+    # the folder is created by the first file written (write_csv, plot_lines): a study
+    # rejected before that leaves nothing behind
     return args
+
+
+def _validate(args: argparse.Namespace) -> None:
+    """Scene, methods and --set keys checked before the study creates anything."""
+    from dolfinx_meshfree.scenes import load_scene
+    from dolfinx_meshfree.spaces import all_methods
+
+    load_scene(args.scene)
+    unknown = [m for m in args.methods if m not in all_methods()]
+    if unknown:
+        raise InputError(f"unknown method(s) {', '.join(unknown)}; choose from "
+                         f"{', '.join(all_methods())}")
 
 
 def run_case(scene: str, method: str, overrides: dict[str, str]) -> dict[str, Any]:
@@ -73,6 +92,7 @@ def run_case(scene: str, method: str, overrides: dict[str, str]) -> dict[str, An
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     """Rows as CSV (columns = keys of the first row, floats with repr precision)."""
     keys = list(rows[0]) if rows else []
+    path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys, lineterminator="\n")
         w.writeheader()
@@ -136,5 +156,6 @@ def plot_lines(
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)

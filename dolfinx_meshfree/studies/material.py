@@ -15,7 +15,6 @@ import argparse
 import csv
 import dataclasses
 import logging
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -46,12 +45,9 @@ def _load_law(name: str, path: Path | None):
         raise InputError(f"--law {name} needs --params FILE (TOML)")
     if name == "hujeux":
         return load_hujeux_params(path)
-    if not path.is_file():
-        raise InputError(f"--params {str(path)!r}: file not found")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from exc
+    from dolfinx_meshfree.io.readers import read_toml
+
+    data = read_toml(path, "--params")  # missing, binary or bad TOML: one message
     cls = DruckerPrager if name == "drucker-prager" else Hooke
     valid = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(data) - set(valid) - {"name", "source", "notes"})
