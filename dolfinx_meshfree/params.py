@@ -216,7 +216,7 @@ def _check_one(name: str, value: Any, s: Spec, annotation: Any) -> str | None:
         return None
     if isinstance(value, int | float):
         if not s.admits(float(value)):
-            return f"{shown}: need {s.need()}"
+            return f"{shown}: need {s.need()}" + (f" ({s.meaning})" if s.meaning else "")
         return None
     if isinstance(value, tuple):
         if s.length and len(value) != s.length:
@@ -333,6 +333,8 @@ def parse_value(text: str, annotation: Any, key: str) -> Any:
             if "\x00" in text:
                 raise ValueError(text)
             return text
+    except InputError:
+        raise
     except ValueError as exc:
         raise InputError(
             f"--set {key}={text!r}: not a valid {getattr(annotation, '__name__', annotation)}"

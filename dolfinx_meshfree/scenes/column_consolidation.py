@@ -94,7 +94,8 @@ class Parameters:
     p_method: str = spec("", "-", "", "pressure space (empty: same as --method)", choices=(
         "fem-p1", "fem-p2", "fem-q1", "fem-q2", "shepard", "dem", "efgm", "hpclouds", "sph", "rkpm",
         "mlsrk", "rki", "cpum", "pim", "rpim", "mlsrbf", "csrbf"))
-    stabilization: Literal["auto", "none", "projection"] = "auto"
+    stabilization: Literal["auto", "none", "projection"] = spec(
+        "auto", "-", "", "equal-order u-p pressure projection (auto: on for equal order)")
     quad_degree: int = 0  # 0: 2 x the displacement degree
     dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"  # strong if interpolating
     assembler: Literal["custom", "dolfinx"] = "custom"  # cell integrals: ours | UFL (FE only)

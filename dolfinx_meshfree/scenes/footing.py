@@ -63,7 +63,8 @@ PLAUSIBILITY = {
 class Parameters:
     """Scene parameters (``--set`` keys), SI unless stated."""
 
-    analysis: Literal["dynamic", "bearing"] = "dynamic"
+    analysis: Literal["dynamic", "bearing"] = spec(
+        "dynamic", "-", "", "dynamic strip load, or imposed settlement against Prandtl")
     width: float = spec(24.0, "m", "(0, 1e5]", "width of the soil mass")
     depth: float = spec(12.0, "m", "(0, 1e5]", "depth of the soil mass")
     footing_width: float = spec(3.0, "m", "(0, 1e5]", "footing width B (< width)")
@@ -75,7 +76,8 @@ class Parameters:
     phi: float = spec(33.0, "deg", "[0, 90)", "friction angle")
     c: float = spec(0.0, "Pa", "[0, 1e12]", "cohesion")
     psi: float = spec(-1.0, "deg", "-1 or [0, 90)", "dilatancy angle (-1: associated, psi = phi)")
-    law: Literal["drucker-prager", "elastic"] = "drucker-prager"
+    law: Literal["drucker-prager", "elastic"] = spec(
+        "drucker-prager", "-", "", "constitutive law of the soil")
     load: float = spec(20.0, "kPa", "[-1e7, 1e7]", "footing pressure (dynamic analysis)")
     t_end: float = 2.0  # [s]
     dt: float = 0.05  # [s]

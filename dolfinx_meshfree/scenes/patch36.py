@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.scenes._patch import (  # noqa: F401  (scene interface)
     E_PATCH,
     MESHES,
@@ -30,7 +31,8 @@ SUMMARY = "36-node linear patch test on [0,2]^2, --set layout=regular|irregular 
 class Parameters:
     """Scene parameters (``--set`` keys)."""
 
-    layout: Literal["regular", "irregular"] = "regular"
+    layout: Literal["regular", "irregular"] = spec(
+        "regular", "-", "", "shipped node layout: 6 x 6 grid or its perturbed interior")
     nodes_file: str = ""  # CSV x,y node layout overriding `layout` (default: meshes/patch36-*.csv)
     field: Literal["elasticity", "poisson"] = "elasticity"  # vector elasticity or scalar Poisson
     cell: Literal["triangle"] = "triangle"

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dolfinx_meshfree.physics import closed_forms as cf
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.scenes._kinematics import (  # noqa: F401
     MESHFREE_DEFAULTS,
     REQUIRED_GROUPS,
@@ -29,7 +30,7 @@ SUMMARY = "rigid full turn of the unit square in 50 steps (§4.2.3); E in kPa"
 class Parameters(KinematicsParameters):
     """Scene parameters (``--set`` keys); t_end = 1 s is one turn."""
 
-    turns: float = 1.0
+    turns: float = spec(1.0, "-", "[-100, 100]", "full turns of the rigid rotation")
 
 
 def run(p, method, settings, out):
