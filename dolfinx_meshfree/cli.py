@@ -86,7 +86,8 @@ def _scene_keys(name: str) -> list[str]:
 
     scene = load_scene(name)
     lines = [f"{name}: {scene.SUMMARY}", "",
-             f"scene keys (--set KEY=VALUE; default method {default_method(name)}):"]
+             f"scene keys (--set KEY=VALUE; default method {default_method(name)}); "
+             "columns: key, default, [unit], admissible values -- meaning:"]
     lines += describe(scene.Parameters, scene_specs(scene))
     if getattr(scene, "run", None) is None:
         lines.append("  mesh_file  ''  [-]  path  run on this .msh (it must have the groups "

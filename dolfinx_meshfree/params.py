@@ -263,9 +263,9 @@ def describe(cls: type, specs: Mapping[str, Spec], defaults: Any = None) -> list
         value = getattr(defaults, f.name)
         shown = repr(value) if value == "" else _fmt(value)
         rows.append((f.name, shown, s.unit, rng, s.meaning))
-    w = [max(len(r[i]) for r in rows) for i in range(4)] if rows else [0] * 4
+    w = [max(len(r[i]) for r in rows) for i in range(3)] if rows else [0] * 3
     return [
-        f"  {k:{w[0]}s}  {d:{w[1]}s}  [{u}]{' ' * (w[2] - len(u))}  {r:{w[3]}s}  {m}".rstrip()
+        f"  {k:{w[0]}s}  {d:{w[1]}s}  [{u}]{' ' * (w[2] - len(u))}  {r}  -- {m}".rstrip(" -")
         for k, d, u, r, m in rows
     ]
 

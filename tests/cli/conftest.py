@@ -7,9 +7,15 @@ import pytest
 from dolfinx_meshfree.cli import main
 
 
-def listing(path):
+def _listing(path):
     """Every entry under ``path`` (names relative to it), hidden ones included."""
     return sorted(p.relative_to(path).as_posix() for p in path.rglob("*"))
+
+
+@pytest.fixture
+def listing():
+    """``listing(path)``: every entry under ``path``, hidden ones included."""
+    return _listing
 
 
 @pytest.fixture
