@@ -182,10 +182,11 @@ def check_checkpoint(path: str | Path) -> dict[str, Any]:
             return json.loads(str(z["info"]))
     except InputError:
         raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError):
+        # not numpy's message: it suggests allow_pickle, which a checkpoint never needs
         raise InputError(
-            f"checkpoint {path}: damaged or not a checkpoint .npz ({type(exc).__name__}: "
-            f"{exc}); rerun the checkpointed run to write it again"
+            f"checkpoint {path}: damaged or not a checkpoint (not a complete numpy .npz "
+            "archive); rerun the checkpointed run (--set checkpoint=T --out DIR) to write it again"
         ) from None
 
 

@@ -54,8 +54,7 @@ REQUIRED_GROUPS = ("domain", "bottom", "left", "right", "footing", "surface")
 PLAUSIBILITY = {
     "size": "depth", "load": "load",
     "metrics": ("uA_y_min", "uB_y_min", "uA_y_final", "uB_x_final"),
-    "hint": " (for analysis=dynamic; the strip's capacity is about c N_c, see analysis=bearing) "
-            "or raise c, phi or E",
+    "hint": " or raise c, phi or E",
 }
 
 
