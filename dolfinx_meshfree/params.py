@@ -82,7 +82,7 @@ def spec(default: Any, unit: str = "-", range: str = "", meaning: str = "", **kw
     s = Spec(unit, range, meaning, **kw)
     if isinstance(default, list | dict | set):
         raise TypeError("mutable default")
-    return dataclasses.field(default=default, metadata={"spec": s})
+    return dataclasses.field(default=default, metadata={"spec": s})  # MISSING: a required field
 
 
 _NUM = r"[-+]?(?:inf|\d+(?:\.\d*)?(?:e[-+]?\d+)?|\.\d+(?:e[-+]?\d+)?)"

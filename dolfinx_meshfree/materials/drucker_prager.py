@@ -24,13 +24,14 @@ C : d_eps, so it fits the Jaumann finite-strain layer that rotates sigma_n befor
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
+from dolfinx_meshfree.params import check_values, collect_specs, spec
 
 __all__ = ["DruckerPrager", "drucker_prager_cone"]
 
@@ -77,18 +78,16 @@ class DruckerPrager:
             ``"compression"`` (outer cone).
     """
 
-    E: float
-    nu: float
-    phi: float
-    c: float = 0.0
-    psi: float | None = None
-    matching: str = "plane-strain"
+    E: float = spec(MISSING, "Pa", "(0, 1e13]", "Young's modulus")
+    nu: float = spec(MISSING, "-", "(-1, 0.5)", "Poisson's ratio")
+    phi: float = spec(MISSING, "deg", "[0, 90)", "friction angle")
+    c: float = spec(0.0, "Pa", "[0, 1e12]", "cohesion")
+    psi: float | None = spec(None, "deg", "[0, 90)", "dilatancy angle (None: psi = phi)")
+    matching: str = spec("plane-strain", "-", "", "cone matched to Mohr-Coulomb",
+                         choices=("plane-strain", "compression"))
 
     def __post_init__(self) -> None:
-        if not (self.E > 0 and -1.0 < self.nu < 0.5):
-            raise InputError(
-                f"Drucker-Prager: need E > 0 and -1 < nu < 0.5, got E={self.E}, nu={self.nu}."
-            )
+        check_values(self, collect_specs(DruckerPrager), "Drucker-Prager")  # finite, in range
         if not 0.0 <= self.phi < 90.0:
             raise InputError(f"Drucker-Prager: phi={self.phi} deg; give 0 <= phi < 90 degrees.")
         psi = self.phi if self.psi is None else self.psi

@@ -14,10 +14,12 @@ keeps sigma_zz (d_eps_zz = 0 is passed in).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass
 
 import numpy as np
 import numpy.typing as npt
+
+from dolfinx_meshfree.params import check_values, collect_specs, spec
 
 __all__ = ["Hooke", "isotropic_tensor", "lame_parameters"]
 
@@ -46,12 +48,12 @@ class Hooke:
         nu: Poisson's ratio [-].
     """
 
-    E: float
-    nu: float
+    E: float = spec(MISSING, "Pa", "(0, 1e13]", "Young's modulus")
+    nu: float = spec(MISSING, "-", "(-1, 0.5)", "Poisson's ratio")
 
     def __post_init__(self) -> None:
-        if not (self.E > 0 and -1.0 < self.nu < 0.5):
-            raise ValueError(f"Hooke: need E > 0 and -1 < nu < 0.5, got E={self.E}, nu={self.nu}")
+        # finite and in range (E = inf used to reach the solver as NaN: "use more steps")
+        check_values(self, collect_specs(Hooke), "Hooke")
 
     @property
     def C(self) -> Array:
