@@ -23,8 +23,8 @@ MAX_PGA_G = 4.0
 
 SPECS: dict[str, dict[str, Any]] = {
     "level": {"range": "[0, 6]", "meaning": "mesh level: 0 = thesis-like (379 nodes), +1 halves"},
-    "mesh_size": {"unit": "m", "range": "0 or [0.5, 200]",
-                  "meaning": "element size (0: from level)"},
+    "mesh_size": {"unit": "m", "range": "[0, 200]",
+                  "meaning": "element size (0: from level; tiny sizes meet the node guard)"},
     "cell": {"meaning": "cell type of the section mesh"},
     "dm": {"meaning": "DM monitoring point: downstream crest edge or mid downstream face"},
     "duration": {"unit": "s", "range": "(0, 3600]", "meaning": "shaking simulated (thesis 20)"},
