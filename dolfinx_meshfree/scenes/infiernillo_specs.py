@@ -15,7 +15,7 @@ import numpy as np
 
 from dolfinx_meshfree.errors import InputError
 
-__all__ = ["MAX_PGA_G", "SPECS", "check"]
+__all__ = ["MAX_PGA_G", "PLAUSIBILITY", "SPECS", "check"]
 
 #: Largest credible peak ground acceleration [g] (the largest recorded are ~3-4 g); above it
 #: the record's unit is almost surely wrong (a cm/s^2 file read as g is ~980x too strong).
@@ -79,16 +79,21 @@ def check(p: Any) -> None:
         InputError: a record whose peak acceleration times ``record_scale`` exceeds
             :data:`MAX_PGA_G` (a unit mistake), naming the keys that fix it.
     """
-    if p.record == "synthetic" or p.record_scale == 0:
+    if p.record_scale == 0:
         return
     from dolfinx_meshfree import seismic
 
-    rec = seismic.load_record(p.record, p.record_unit, dt=None)
+    if p.record == "synthetic":
+        rec = seismic.shipped_record()
+    else:
+        rec = seismic.load_record(p.record, p.record_unit, dt=None)
     pga = float(np.max(np.abs(rec.a))) * p.record_scale / seismic.G
     if pga <= MAX_PGA_G:
         return
     raw = float(np.max(np.abs(rec.a))) / seismic.UNITS[p.record_unit]  # as written in the file
     gal = raw * 0.01 * p.record_scale / seismic.G  # PGA [g] if the file is in cm/s^2
+    if p.record == "synthetic":  # the shipped record is in m/s^2 whatever record_unit says
+        gal = np.inf
     fix = (
         "if the file is in cm/s^2 (gal), use --set record_unit=m/s2 --set record_scale="
         f"{0.01 * p.record_scale:g} (PGA {gal:.3g} g)" if gal <= MAX_PGA_G else

@@ -35,7 +35,7 @@ def test_record_peak_above_a_few_g(cli, tmp_path):
     path = tmp_path / "rec.csv"
     np.savetxt(path, np.c_[t, 6.0 * np.sin(2 * np.pi * t)])  # 6 g: no earthquake did that
     err = cli("run", "infiernillo", "--set", f"record={path}", "--set", "law=elastic")
-    assert "peak acceleration 6" in err and "above 4 g" in err and "record_scale=" in err
+    assert "peak acceleration 5.99 g" in err and "above 4 g" in err and "record_scale=" in err
     err = cli("run", "infiernillo", "--set", "record_scale=50")  # the shipped 0.1 g record
     assert "peak acceleration" in err and "above 4 g" in err
 
