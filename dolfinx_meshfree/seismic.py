@@ -160,7 +160,8 @@ def load_record(
         raise InputError(
             f"record {path}: time steps vary from {step.min():g} to {step.max():g} s; the "
             "record needs one uniform step: resample the file onto t = t0 + k dt (for example "
-            "with numpy.interp) and give the resampled file"
+            "with numpy.interp) and give the resampled file (in Python, "
+            "seismic.load_record(path, unit, dt=...) resamples it)"
         )
     return Record(t, a, path.name)
 
