@@ -47,6 +47,8 @@ ap.add_argument("--law", default="hujeux", choices=["hujeux", "elastic"])
 args = ap.parse_args()
 out = args.out / "infiernillo"
 out.mkdir(parents=True, exist_ok=True)
+# said first and flushed: a log file or pipe (not a terminal) shows it before the long run
+print(f"El Infiernillo demo: results and charts go to {out.resolve()}", flush=True)
 # -
 
 # ## Run: construction, then the seismic response

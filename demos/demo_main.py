@@ -31,6 +31,9 @@ from dolfinx_meshfree.scenes import run_scene
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "results")
 out.mkdir(parents=True, exist_ok=True)
+# said first and flushed: a log file or pipe (not a terminal) shows it before the runs
+print(f"plate-with-a-hole demo: results and charts go to {(out / 'plate-hole').resolve()}",
+      flush=True)
 # -
 
 # ## FEM reference (P2) with ParaView output
