@@ -49,7 +49,8 @@ def _parser() -> argparse.ArgumentParser:
                     "range, meaning) and the meshfree keys")
     m = sub.add_parser("mesh", help="write a scene's gmsh .msh")
     m.add_argument("scene")
-    m.add_argument("-o", "--output", type=Path, help="output .msh file (default meshes/<scene>.msh)")
+    m.add_argument("-o", "--output", type=Path,
+                   help="output .msh file (default meshes/<scene>.msh)")
     m.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     _verbosity(m)
     r = sub.add_parser("run", help="run a scene with one method (`run SCENE --help`: its keys)")
@@ -160,9 +161,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     files = {"json": check_file_target(args.json, "--json")} if args.json is not None else {}
     if folder is not None and files and files["json"].is_relative_to(folder):
         raise InputError(f"--json {files['json']} lies inside --out {folder}; put it beside")
+    log.info("inputs and output targets checked; running %s with %s", args.scene, method)
     result_set = ResultSet(folder, files, overwrite=args.overwrite)
     try:
         result = run_scene(args.scene, method, overrides, result_set.out, prepared)
+        log.info("run finished in %.2f s; committing the results", result["timings"]["total"])
         _check_finite(result)
         if files:
             write_json_to(result_set.file("json"), result)

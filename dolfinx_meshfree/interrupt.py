@@ -20,8 +20,11 @@ _previous: dict[int, Any] = {}
 
 
 class Interrupted(BaseException):
-    """Raised in the main thread when SIGINT or SIGTERM arrives (a BaseException, like
-    KeyboardInterrupt, so that ``except Exception`` blocks in the solvers do not swallow it)."""
+    """Raised in the main thread when SIGINT or SIGTERM arrives.
+
+    A BaseException, like KeyboardInterrupt, so that ``except Exception`` blocks in the
+    solvers do not swallow it.
+    """
 
     def __init__(self, signum: int):
         super().__init__(signal.Signals(signum).name)

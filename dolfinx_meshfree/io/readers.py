@@ -199,8 +199,10 @@ def check_record(path: str | Path) -> None:
 
 
 def check_file(kind: str, path: str | Path) -> None:
-    """Check the file ``path`` of ``kind`` (``msh``, ``nodes``, ``record``, ``checkpoint``,
-    ``toml``); InputError naming the file and what is wrong."""
+    """Check the file ``path`` of ``kind``; InputError naming the file and what is wrong.
+
+    Kinds: ``msh``, ``nodes``, ``record``, ``checkpoint``, ``toml``.
+    """
     checks = {
         "msh": check_msh, "nodes": read_nodes, "record": check_record,
         "checkpoint": check_checkpoint, "toml": read_toml,

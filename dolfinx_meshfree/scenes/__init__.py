@@ -60,8 +60,11 @@ def _specs_module(scene: ModuleType) -> ModuleType | None:
 
 
 def scene_specs(scene: ModuleType) -> dict[str, Any]:
-    """Spec of every ``Parameters`` key: the scene's ``SPECS`` dict or ``<module>_specs.SPECS``
-    (by field name) over the field metadata over :data:`dolfinx_meshfree.params.COMMON`."""
+    """Spec of every ``Parameters`` key of ``scene``.
+
+    Precedence: the scene's ``SPECS`` dict or ``<module>_specs.SPECS`` (by field name), then
+    the field metadata, then :data:`dolfinx_meshfree.params.COMMON`.
+    """
     from dolfinx_meshfree.params import collect_specs
 
     extra = dict(getattr(scene, "SPECS", {}) or {})

@@ -38,8 +38,8 @@ from typing import Literal
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
-from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.meshing import build, builders
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.scenes._patch import Dirichlet, Integration
 from dolfinx_meshfree.scenes._patch import solver_options as _solver_options
 

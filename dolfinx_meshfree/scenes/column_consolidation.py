@@ -48,8 +48,8 @@ from typing import Literal
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
-from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.materials.hooke import Hooke
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.physics import closed_forms as cf
 from dolfinx_meshfree.physics.biot import BiotParameters, darcy_mobility
 from dolfinx_meshfree.scenes import _column
@@ -78,9 +78,12 @@ class Parameters:
     rho_sat: float = spec(2190.0, "kg/m^3", "(0, 1e5]", "saturated density")
     n0: float = spec(0.3, "-", "(0, 1)", "initial porosity")
     rho_w: float = spec(1000.0, "kg/m^3", "(0, 1e5]", "pore-fluid density")
-    mobility: float = spec(1.0e-6, "m^2/(Pa s)", "(0, 1]", "K^ = k/mu (thesis \"1e-6\", see docstring)")
-    conductivity: float = spec(0.0, "m/s", "0 or (0, 1]", "hydraulic conductivity; > 0 replaces mobility")
-    beta_w: float = spec(4.5e-10, "1/Pa", "[0, 1e-3]", "fluid compressibility (thesis 4.5e-7 1/kPa)")
+    mobility: float = spec(
+        1.0e-6, "m^2/(Pa s)", "(0, 1]", "K^ = k/mu (thesis \"1e-6\", see docstring)")
+    conductivity: float = spec(
+        0.0, "m/s", "0 or (0, 1]", "hydraulic conductivity; > 0 replaces mobility")
+    beta_w: float = spec(
+        4.5e-10, "1/Pa", "[0, 1e-3]", "fluid compressibility (thesis 4.5e-7 1/kPa)")
     load: float = 1000.0  # surface load P [kPa] (thesis: 1 MPa)
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"  # stress rate when strain=finite
@@ -90,7 +93,8 @@ class Parameters:
     dt_first: float = spec(1.0e-3, "s", "(0, 1e6]", "first step (<= dt)")
     dt_growth: float = spec(1.1, "-", "[1, 10]", "step growth factor up to dt")
     t_end: float = spec(16.0, "s", "(0, 1e7]", "end time (~3 t_50)")
-    error_from: float = spec(0.02, "-", "[0, 100]", "terzaghi_error over t >= error_from * t_50")
+    error_from: float = spec(
+        0.02, "-", "[0, 100]", "terzaghi_error over t >= error_from * t_50")
     p_method: str = spec("", "-", "", "pressure space (empty: same as --method)", choices=(
         "fem-p1", "fem-p2", "fem-q1", "fem-q2", "shepard", "dem", "efgm", "hpclouds", "sph", "rkpm",
         "mlsrk", "rki", "cpum", "pim", "rpim", "mlsrbf", "csrbf"))
@@ -99,7 +103,8 @@ class Parameters:
     quad_degree: int = 0  # 0: 2 x the displacement degree
     dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"  # strong if interpolating
     assembler: Literal["custom", "dolfinx"] = "custom"  # cell integrals: ours | UFL (FE only)
-    nitsche_alpha: float = spec(1000.0, "-", "(0, 1e12]", "Nitsche factor: alpha E / h (u), alpha K^ / h (p)")
+    nitsche_alpha: float = spec(
+        1000.0, "-", "(0, 1e12]", "Nitsche factor: alpha E / h (u), alpha K^ / h (p)")
 
 
 MESHFREE_DEFAULTS = {"support": 2.0}

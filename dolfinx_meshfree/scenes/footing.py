@@ -38,8 +38,8 @@ from typing import Literal
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
-from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.meshing import build, builders
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.solvers.boundary import Displacement, Traction
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate

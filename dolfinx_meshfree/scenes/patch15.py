@@ -50,7 +50,8 @@ class Parameters:
     nodes_file: str = ""  # CSV x,y node layout (default: meshes/patch15.csv)
     field: Literal["elasticity", "poisson"] = "elasticity"  # vector elasticity or scalar Poisson
     cell: Literal["triangle"] = "triangle"
-    quad_degree: int = spec(11, "-", "0 or [1, 30]", "Gauss degree per grid cell (11: 6 x 6 points)")
+    quad_degree: int = spec(
+        11, "-", "0 or [1, 30]", "Gauss degree per grid cell (11: 6 x 6 points)")
     E: float = E_PATCH  # [Pa] (lambda = 0.75, mu = 0.5)
     nu: float = NU_PATCH
     dirichlet: Dirichlet = "auto"  # essential-BC technique (solvers/static.py)

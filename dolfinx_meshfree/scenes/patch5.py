@@ -39,7 +39,8 @@ class Parameters:
     interior: tuple[float, ...] = spec((0.5, 0.6), "m", "(0, 1)", "interior node x,y", length=2)
     field: Literal["elasticity", "poisson"] = "elasticity"  # vector elasticity or scalar Poisson
     cell: Literal["triangle"] = "triangle"  # 5 nodes triangulate only
-    quad_degree: int = spec(3, "-", "0 or [1, 30]", "Gauss degree (3: 2 x 2 points on the one grid cell)")
+    quad_degree: int = spec(
+        3, "-", "0 or [1, 30]", "Gauss degree (3: 2 x 2 points on the one grid cell)")
     E: float = spec(E_PATCH, "Pa", "(0, 1e13]", "Young's modulus (lambda = 0.75, mu = 0.5)")
     nu: float = NU_PATCH
     dirichlet: Dirichlet = "auto"  # essential-BC technique (solvers/static.py)

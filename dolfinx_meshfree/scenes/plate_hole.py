@@ -27,8 +27,8 @@ from typing import Literal
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
-from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.meshing import build, builders
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.scenes._patch import Dirichlet, Integration
 from dolfinx_meshfree.scenes._patch import solver_options as _solver_options
 
@@ -44,7 +44,8 @@ PLAUSIBILITY = {"size": "length", "load": "traction", "metrics": ("max_displacem
 class Parameters:
     """Scene parameters (``--set`` keys)."""
 
-    mesh_size: float = spec(0.5, "m", "(0, inf)", "element size at the outer edges (1/3 at the hole)")
+    mesh_size: float = spec(
+        0.5, "m", "(0, inf)", "element size at the outer edges (1/3 at the hole)")
     cell: Literal["triangle", "quadrilateral"] = "triangle"
     quad_degree: int = 0  # 0: 2 * FE degree (meshfree: 2 * basis order + 2)
     hole_radius: float = spec(1.0, "m", "(0, 1e5]", "hole radius a (< length)")

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dolfinx_meshfree.physics import closed_forms as cf
 from dolfinx_meshfree.params import spec
+from dolfinx_meshfree.physics import closed_forms as cf
 from dolfinx_meshfree.scenes._kinematics import (  # noqa: F401
     MESHFREE_DEFAULTS,
     REQUIRED_GROUPS,

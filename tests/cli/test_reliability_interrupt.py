@@ -43,5 +43,5 @@ def test_signal_ends_run_cleanly(tmp_path, sig, status, method, delay):
         proc.kill()
     assert proc.returncode == status, err
     assert "Traceback" not in err and "PETSC ERROR" not in err
-    assert err.strip().splitlines()[-1].endswith("interrupted (%s); no result written" % sig.name)
+    assert err.strip().splitlines()[-1].endswith(f"interrupted ({sig.name}); no result written")
     assert list(tmp_path.iterdir()) == []  # no result, no staging folder, no lock, no temp JSON

@@ -37,7 +37,9 @@ BAD_TARGETS = [
 
 
 @pytest.mark.parametrize("args, message", BAD_TARGETS)
-def test_bad_output_target_refused_before_computing(cli, listing, place, monkeypatch, args, message):
+def test_bad_output_target_refused_before_computing(
+    cli, listing, place, monkeypatch, args, message
+):
     monkeypatch.chdir(place)
     before = listing(place)
     err = cli(*PATCH, *args)
