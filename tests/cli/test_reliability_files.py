@@ -131,3 +131,20 @@ def test_bad_checkpoint(cli, tmp_path):
         err = cli("run", "infiernillo", "--set", f"restart={path}", "--set", "law=elastic")
         assert message in err and str(path) in err, err
         assert "allow_pickle" not in err  # numpy's advice is not a fix for a checkpoint
+
+
+def test_checkpoint_written_by_the_scene_passes_the_check(tmp_path):
+    # the checker's list of arrays is the writer's (scenes/infiernillo.py save_checkpoint)
+    from types import SimpleNamespace
+
+    from dolfinx_meshfree.io.readers import check_checkpoint
+    from dolfinx_meshfree.scenes import infiernillo as dam
+
+    z = np.zeros((4, 2))
+    state = SimpleNamespace(t=0.1, U=z, V=z, A=z, P=np.zeros(0), Pd=np.zeros(0),
+                            sigma=np.zeros((3, 3, 3)), grad_u=np.zeros((3, 2, 2)),
+                            law_state={"hujeux/r": np.ones(3)})
+    path = tmp_path / "checkpoint_fem-q1.npz"
+    dam.save_checkpoint(path, state, np.zeros((3, 3, 3)), dam.Parameters(), "fem-q1",
+                        [0.0, 0.1], [[0.0], [1.0]], {"steps": 5})
+    assert check_checkpoint(path) == {"steps": 5}
