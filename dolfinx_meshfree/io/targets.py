@@ -18,7 +18,10 @@ from pathlib import Path
 
 from dolfinx_meshfree.errors import InputError
 
-__all__ = ["ResultSet", "check_file_target", "check_folder_target", "existing_ancestor"]
+__all__ = [
+    "ResultSet", "check_file_target", "check_folder_target", "check_study_folder",
+    "existing_ancestor",
+]
 
 _LOCK_SUFFIX = ".dolfinx-meshfree.lock"
 
@@ -81,6 +84,19 @@ def check_folder_target(path: Path, overwrite: bool, flag: str = "--out") -> Pat
         _probe_writable(path.parent, flag, path)
     else:
         existing_ancestor(path, flag)
+    return path
+
+
+def check_study_folder(path: Path, flag: str = "--out") -> Path:
+    """Check a study's output folder (its files are rewritten in place) before computing.
+
+    Raises:
+        InputError: an existing file or device, or a path under a file or unwritable folder.
+    """
+    path = Path(os.path.abspath(path))
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{flag} {path} is an existing {_kind(path)}; give a folder path")
+    existing_ancestor(path, flag)
     return path
 
 

@@ -47,6 +47,9 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--modes", type=int, default=4)
     ap.add_argument("--out", type=Path, default=Path("results/dam-modes"))
     a = ap.parse_args(argv)
+    from dolfinx_meshfree.io.targets import check_study_folder
+
+    check_study_folder(a.out)  # before any computation
     from dolfinx_meshfree.meshing import build
     from dolfinx_meshfree.meshing.infiernillo import infiernillo, level_mesh_size
     from dolfinx_meshfree.solvers.modal import natural_frequencies

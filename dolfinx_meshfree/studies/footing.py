@@ -28,6 +28,9 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--support", type=float, default=2.0, help="radius factor (thesis: >= 2)")
     ap.add_argument("--out", type=Path, default=Path("results/footing"))
     a = ap.parse_args(argv)
+    from dolfinx_meshfree.io.targets import check_study_folder
+
+    check_study_folder(a.out)  # before any computation
     params, _ = split_overrides(load_scene("footing"), parse_set_items(a.set))
     methods = [m for m in a.methods.split(",") if m]
     unknown = [m for m in methods if m not in footing.SWEEP]

@@ -37,6 +37,9 @@ def main(argv: list[str]) -> int:
                     help="extra scene parameters")
     ap.add_argument("--out", type=Path, default=Path("results/infiernillo-study"))
     a = ap.parse_args(argv)
+    from dolfinx_meshfree.io.targets import check_study_folder
+
+    check_study_folder(a.out)  # before any computation
     try:
         levels = [int(v) for v in a.levels.split(",")]
     except ValueError as exc:

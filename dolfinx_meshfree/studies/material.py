@@ -152,9 +152,12 @@ def main(argv: list[str]) -> int:
     cls, run = PATHS[args.path]
     prm = apply_overrides(cls(), parse_set_items(args.set))
     law = _load_law(args.law, args.params)
+    out = args.out or Path(f"out_material_{args.path}")
+    from dolfinx_meshfree.io.targets import check_study_folder
+
+    check_study_folder(out)  # before any computation
     history = run(law, prm)
     table = history_table(history)
-    out = args.out or Path(f"out_material_{args.path}")
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "history.csv", "w", newline="") as fh:
         writer = csv.writer(fh)

@@ -128,6 +128,9 @@ def plot_shapes(settings: MeshfreeSettings, out: Path) -> list[Path]:
 def main(argv: list[str]) -> int:
     """Parse the options, draw the pictures, print where they are."""
     args = _parser().parse_args(argv)
+    from dolfinx_meshfree.io.targets import check_study_folder
+
+    check_study_folder(args.out)  # before any computation
     base = MeshfreeSettings(
         method=args.method,
         kernel=args.kernel,

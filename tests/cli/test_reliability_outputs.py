@@ -117,3 +117,20 @@ def test_rejected_study_creates_no_folder(cli, listing, tmp_path, monkeypatch):
     assert "unknown scene" in cli("study", "convergence", "nosuchscene")
     assert "unknown method" in cli("study", "cost", "patch36", "--methods", "rkpm,nosuch")
     assert listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("study", [
+    ["study", "shapes", "--method", "rkpm"],
+    ["study", "material", "triaxial-drained", "--law", "hooke", "--params", "p.toml"],
+    ["study", "dam-modes"],
+    ["study", "footing"],
+    ["study", "infiernillo"],
+    ["study", "convergence", "patch36"],
+])
+def test_study_out_on_a_file_refused_before_computing(cli, listing, place, monkeypatch, study):
+    monkeypatch.chdir(place)
+    (place / "p.toml").write_text("E = 1e6\nnu = 0.3\n")
+    before = listing(place)
+    assert "is an existing file" in cli(*study, "--out", "afile")
+    assert "is not a folder (it is a file)" in cli(*study, "--out", "afile/sub")
+    assert listing(place) == before
