@@ -18,13 +18,24 @@ __all__ = [
 ]
 
 
+def _finite_or_null(obj: Any) -> Any:
+    """NaN / infinity -> None (JSON null: "does not apply / not measurable"), recursively."""
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite_or_null(v) for v in obj]
+    return obj
+
+
 def write_json_to(path: str | Path, obj: Any) -> None:
     """Write ``obj`` as JSON to ``path`` (a staged file: :class:`io.targets.ResultSet`).
 
-    Raises:
-        ValueError: ``obj`` holds NaN or infinity (JSON has none; the caller reports it).
+    Non-finite numbers become null (a metric that cannot be measured, e.g. a peak frequency
+    of a record too short); the CLI refuses non-finite error indicators before this.
     """
-    text = json.dumps(obj, indent=2, allow_nan=False) + "\n"
+    text = json.dumps(_finite_or_null(obj), indent=2, allow_nan=False) + "\n"
     with open(path, "w") as f:
         f.write(text)
 

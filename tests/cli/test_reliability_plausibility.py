@@ -49,3 +49,31 @@ def test_tiny_mesh_size_refused_before_gmsh(cli, tmp_path):
     assert "would make about" in err
     assert time.process_time() - t0 < 5  # no meshing happened
     assert list(tmp_path.iterdir()) == []
+
+
+def test_non_finite_error_indicator_is_a_failure(cli, tmp_path, listing, monkeypatch):
+    # before: exit 0 and "e_energy=nan%"; a NaN metric (not measurable) is written as null
+    import json
+
+    import dolfinx_meshfree.scenes as scenes
+
+    real = scenes.run_scene
+
+    def nan_run(*args, **kw):
+        r = real(*args, **kw)
+        r["metrics"] = {"peak": float("nan")}
+        return r
+
+    monkeypatch.setattr(scenes, "run_scene", nan_run)
+    cli("run", "patch5", "--json", tmp_path / "ok.json", "--quiet", status=0)
+    assert json.loads((tmp_path / "ok.json").read_text())["metrics"] == {"peak": None}
+
+    def nan_errors(*args, **kw):
+        r = real(*args, **kw)
+        r["errors"]["e_energy"] = float("nan")
+        return r
+
+    monkeypatch.setattr(scenes, "run_scene", nan_errors)
+    err = cli("run", "patch5", "--out", tmp_path / "res", "--json", tmp_path / "r.json")
+    assert "the solution is not finite (e_energy=nan)" in err
+    assert listing(tmp_path) == ["ok.json"]
