@@ -71,3 +71,40 @@ def test_plate_hole_fem_p2_decreases_under_refinement():
     een = [x["e_energy"] for x in e]
     assert eu[0] > eu[1] > eu[2] and een[0] > een[1] > een[2]
     assert eu[2] < 0.05  # percent
+
+
+def l2_error_meshfree(method, n):
+    """Manufactured solution on an n x n node grid, the same as :func:`l2_error`.
+
+    The nodes are the quadrilateral mesh's vertices; the essential condition is the method's
+    ``auto`` technique (Nitsche for EFGM/RKPM, strong elimination for interpolating RPIM),
+    integrated with degree 4 on the cells (the rational shape functions are not polynomials).
+    """
+    tm = build(builders.rectangle, lx=1.0, ly=1.0, nx=n, ny=n, cell="quadrilateral")
+    space = make_space(method, tm.mesh)
+    zero = lambda x: np.zeros((len(x), 2))  # noqa: E731
+    bcs = [Dirichlet(g, (0, 1), zero) for g in ("bottom", "right", "top", "left")]
+    sol = solve_elasticity(tm, space, E, NU, bcs, quad_degree=4, body=body)
+    q = cell_quadrature(tm.mesh, 6)
+    err = elastic_error_indicators(
+        space.operators(q), q.x, sol.coefficients, u_exact, grad_exact, E, NU
+    )
+    return err["e_u"], err["e_energy"]
+
+
+# measured at n = 6, 12, 24 (percent): EFGM = RKPM (linear MLS and RK bases coincide)
+# e_u 0.1120, 0.02472, 0.004943, rates L2 2.25, energy 1.21; RPIM e_u 3.483, 0.7768, 0.1690,
+# rates 2.18 and 1.32. Linear-basis theory: L2 rate 2, energy rate 1.
+@pytest.mark.parametrize(
+    "method, finest",
+    [("efgm", 0.004943), ("rkpm", 0.004943), ("rpim", 0.1690)],
+)
+def test_meshfree_manufactured_rates(method, finest):
+    ns = np.array([6, 12, 24])
+    errs = np.array([l2_error_meshfree(method, n) for n in ns])
+    h = np.log(1.0 / ns)
+    rate_l2 = np.polyfit(h, np.log(errs[:, 0]), 1)[0]
+    rate_energy = np.polyfit(h, np.log(errs[:, 1]), 1)[0]
+    assert rate_l2 >= 1.9 and rate_energy >= 0.95, (errs, rate_l2, rate_energy)
+    # the finest error within 5 % of its measured value: a changed method shows here
+    assert errs[-1, 0] == pytest.approx(finest, rel=0.05), errs
