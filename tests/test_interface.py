@@ -67,8 +67,8 @@ def test_duplicated_nodes_reproduce_the_kink(bar, method, tie):
     err = l2_error(sol, bar.mesh)
     if tie == "lagrange":
         assert err < 1e-6
-    else:
-        assert 1e-6 < err < 1.0
+    else:  # measured 0.01335 % (RKPM), 0.06185 % (RPIM); 5 %
+        assert err == pytest.approx({"rkpm": 0.01335, "rpim": 0.06185}[method], rel=0.05)
 
 
 def test_single_space_smears_the_kink(bar):

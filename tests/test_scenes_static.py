@@ -30,6 +30,14 @@ def test_fem_passes_patch36(tmp_path, method, layout, field):
     assert max(r["errors"].values()) < 1e-10
 
 
+# e_u [%] measured on the irregular layout with Gauss quadrature (EFGM = RKPM: linear basis)
+PATCH36_GAUSS_E_U = {
+    ("elasticity", "efgm"): 0.07610, ("elasticity", "rkpm"): 0.07610,
+    ("elasticity", "rpim"): 1.0234, ("poisson", "efgm"): 0.02691,
+    ("poisson", "rkpm"): 0.02691, ("poisson", "rpim"): 0.3691,
+}  # fmt: skip
+
+
 @pytest.mark.parametrize("field", ["elasticity", "poisson"])
 @pytest.mark.parametrize("method", ["efgm", "rkpm", "rpim"])
 def test_meshfree_patch36_end_to_end(tmp_path, method, field):
@@ -45,7 +53,8 @@ def test_meshfree_patch36_end_to_end(tmp_path, method, field):
     )
     assert r["dofs"] == (72 if field == "elasticity" else 36)
     # Gauss quadrature of rational shape functions: small but non-zero patch-test error
-    assert 1e-8 < r["errors"]["e_u"] < 2.0
+    # (integration=vci removes it: tests/test_patch_every_method.py); measured values, 5 %
+    assert r["errors"]["e_u"] == pytest.approx(PATCH36_GAUSS_E_U[field, method], rel=0.05)
     assert r["parameters"]["kernel"] == ("wendland-c2" if method == "rpim" else "spline2")
 
 
