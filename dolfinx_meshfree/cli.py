@@ -18,6 +18,7 @@ import tempfile
 from pathlib import Path
 
 from dolfinx_meshfree.errors import InputError, MeshfreeError, NewtonDivergence
+from dolfinx_meshfree.parallel import SerialOnlyError, require_serial
 
 __all__ = ["main"]
 
@@ -139,11 +140,18 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "list":
             return _cmd_list()
+        require_serial(f"dolfinx-meshfree {args.command}")  # before any work or output
         if args.command == "mesh":
             return _cmd_mesh(args)
         if args.command == "run":
             return _cmd_run(args)
         return _cmd_study(args)
+    except SerialOnlyError as exc:  # one message, from rank 0
+        from dolfinx_meshfree._host import MPI
+
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"dolfinx-meshfree: error: {exc}", file=sys.stderr)
+        return 2
     except (InputError, MeshfreeError, NewtonDivergence) as exc:
         print(f"dolfinx-meshfree: error: {exc}", file=sys.stderr)
         return 2

@@ -15,6 +15,7 @@ import numpy.typing as npt
 
 from dolfinx_meshfree._host import basix, dolfinx
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.parallel import require_serial
 
 __all__ = ["Quadrature", "cell_quadrature", "facet_quadrature", "geometry_jacobian"]
 
@@ -82,6 +83,8 @@ def cell_quadrature(
     """
     if degree < 1:
         raise InputError(f"quad_degree={degree}: must be an integer >= 1")
+    # every assembly path starts here: the safety net for API users of a distributed mesh
+    require_serial("the custom assembler (quadrature of a distributed mesh)", mesh.comm)
     tdim = mesh.topology.dim
     if cells is None:
         cells = np.arange(mesh.topology.index_map(tdim).size_local, dtype=np.int32)
