@@ -30,6 +30,7 @@ from dolfinx_meshfree.errors import InputError
 __all__ = [
     "G",
     "Record",
+    "high_frequency_fraction",
     "VERTICAL_SCALES",
     "arias_intensity",
     "base_motion",
@@ -371,6 +372,23 @@ def response_spectrum(a: Array, dt: float, periods: Array, damping: float = 0.05
 def fourier_spectrum(a: Array, dt: float) -> tuple[Array, Array]:
     """Fourier amplitude spectrum: frequencies f (m,) [Hz] and dt |FFT(a)| (m,) [units of a * s]."""
     return np.fft.rfftfreq(a.size, dt), dt * np.abs(np.fft.rfft(a))
+
+
+def high_frequency_fraction(a: Array, dt: float, f_cut: float = 10.0) -> float:
+    """Fraction of the power of the history ``a`` above ``f_cut`` [Hz] (0..1).
+
+    The chatter indicator of a time integration: a converged dam response to a record whose
+    energy lies below ~10 Hz has little power above it, while an unconverged Newton with a
+    non-dissipative scheme leaves step-to-step sign alternation, i.e. power at the Nyquist
+    frequency 1/(2 dt). The mean is removed first (a static offset is no chatter).
+    """
+    a = np.asarray(a, dtype=float)
+    if a.size < 4:
+        raise InputError(f"high_frequency_fraction: need >= 4 samples, got {a.size}")
+    f, amp = fourier_spectrum(a - a.mean(), dt)
+    power = amp**2
+    total = power.sum()
+    return float(power[f > f_cut].sum() / total) if total > 0 else 0.0
 
 
 def peak_frequency(
