@@ -1,35 +1,95 @@
-"""Result files: XDMF (ParaView), PNG charts, JSON; written atomically (no half files)."""
+"""Result files: CSV, XDMF (ParaView), PNG charts, JSON; written atomically (no half files).
+
+One writer per format for the whole package: :func:`write_csv` (tables and histories),
+:func:`write_xdmf` (mesh and fields), :func:`write_json_atomic`; :func:`write_rows` is a
+study table as CSV and JSON with the same keys.
+"""
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import os
 import tempfile
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dolfinx_meshfree._host import MPI, dolfinx
+from dolfinx_meshfree._host import dolfinx
 
 __all__ = [
-    "nodal_displacement_function", "write_elastic_results", "write_json_atomic", "write_rows",
+    "nodal_displacement_function", "write_csv", "write_elastic_results", "write_json_atomic",
+    "write_rows", "write_text_atomic", "write_xdmf",
 ]
 
 
-def write_json_atomic(path: str | Path, obj: Any) -> None:
-    """Write ``obj`` as JSON to ``path`` through a temporary file and an atomic rename."""
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file and an atomic rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=2, allow_nan=False)
-            f.write("\n")
+            f.write(text)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    return path
+
+
+def write_json_atomic(path: str | Path, obj: Any) -> None:
+    """Write ``obj`` as JSON to ``path`` through a temporary file and an atomic rename."""
+    write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+def write_csv(
+    path: str | Path, rows: Iterable[Sequence[Any]], header: Sequence[str] | None = None,
+    comment: str | None = None, fmt: str | None = None,
+) -> Path:
+    """Write a table as CSV (atomically): optional ``# comment`` lines, a header row, the rows.
+
+    Args:
+        path: The .csv file.
+        rows: One sequence of cells per row. ``None`` is an empty cell; a float (also numpy's)
+            is written with ``fmt % value`` if ``fmt`` is given (``"%.18e"``: numpy.savetxt's
+            default), else ``str(value)``; anything else with ``str``.
+        header: Column names, written as the first row.
+        comment: Text written before the header, each of its lines prefixed by ``"# "``.
+        fmt: printf-style format of float cells.
+
+    Returns:
+        ``path``.
+    """
+    def cell(v: Any) -> Any:
+        if v is None:
+            return ""
+        if fmt is not None and isinstance(v, float | np.floating):
+            return fmt % v
+        return str(v)
+
+    buf = io.StringIO()
+    if comment is not None:
+        buf.write("".join(f"# {line}\n" for line in comment.split("\n")))
+    w = csv.writer(buf, lineterminator="\n")
+    if header is not None:
+        w.writerow(header)
+    w.writerows([cell(v) for v in row] for row in rows)
+    return write_text_atomic(path, buf.getvalue())
+
+
+def write_xdmf(path: str | Path, mesh: Any, *functions: Any) -> Path:
+    """Write ``mesh`` and dolfinx ``functions`` (at t = 0) to an XDMF/HDF5 pair for ParaView."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with dolfinx.io.XDMFFile(mesh.comm, str(path), "w") as f:
+        f.write_mesh(mesh)
+        for u in functions:
+            f.write_function(u)
+    return path
 
 
 def write_rows(stem: str | Path, rows: list[dict[str, Any]]) -> None:
@@ -45,19 +105,7 @@ def write_rows(stem: str | Path, rows: list[dict[str, Any]]) -> None:
         return None if isinstance(v, float) and not np.isfinite(v) else v
 
     table = [{k: clean(r[k]) for k in keys} for r in rows]
-    text = ",".join(keys) + "\n" + "".join(
-        ",".join("" if r[k] is None else str(r[k]) for k in keys) + "\n" for r in table
-    )
-    csv = stem.with_suffix(".csv")
-    csv.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=csv.parent, prefix=f".{csv.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, csv)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_csv(stem.with_suffix(".csv"), ([r[k] for k in keys] for r in table), header=keys)
     write_json_atomic(stem.with_suffix(".json"), table)
 
 
@@ -97,9 +145,7 @@ def write_elastic_results(
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"{scene}_{method}"
     u1 = nodal_displacement_function(tm, sol)
-    with dolfinx.io.XDMFFile(tm.mesh.comm, stem.with_suffix(".xdmf"), "w") as f:
-        f.write_mesh(tm.mesh)
-        f.write_function(u1)
+    write_xdmf(stem.with_suffix(".xdmf"), tm.mesh, u1)
     if tm.mesh.comm.size > 1:
         return [stem.with_suffix(".xdmf")]
     d = tm.mesh.geometry.dim
@@ -132,4 +178,3 @@ def write_elastic_results(
     return [stem.with_suffix(".xdmf"), stem.with_suffix(".png")]
 
 
-_ = MPI

@@ -50,7 +50,7 @@ import importlib.util
 import math
 import sys
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -277,6 +277,65 @@ class Hujeux:
         kernel = _K if self.backend == "numba" else reference_kernel()
         sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
         return sigma, D, {"hujeux": st_new}
+
+    def consolidated_pc(self, sigma: Array, target: float = 0.98) -> Array:
+        """Per point the smallest |p_c| >= |p_c0| that keeps every mechanism inside at ``sigma``.
+
+        Deviatoric mechanisms (docs/hujeux.md, yield functions): rho_k <= ``target``, i.e.
+        F_k >= q_k / (target sin phi |p_k|), i.e. |p_c| >= |p_k| exp(-(1 - q_k / (target
+        sin phi |p_k|)) / b) (capped at 50 |p_k|: beyond it the point keeps returning, which
+        the caller reports); isotropic mechanism: r_4 <= 1, i.e. |p_c| >= |p| / d. A relative
+        margin of 1e-9 keeps the point strictly inside.
+
+        Args:
+            sigma: Effective stress (nq, 3, 3) [Pa], compression negative.
+            target: Largest deviatoric mobilisation rho_k allowed at the start.
+
+        Returns:
+            |p_c| (nq,) [Pa], > 0.
+        """
+        sigma = np.asarray(sigma, dtype=np.float64)
+        p = np.trace(sigma, axis1=1, axis2=2) / 3.0 - self.ptrac
+        need = np.maximum(abs(self.pco), np.abs(p) / self.d)
+        sphi = np.sin(np.radians(self.phi))
+        for k in range(3):  # mechanism planes: a fixed axis
+            i, j = (k + 1) % 3, (k + 2) % 3
+            pk = np.abs(0.5 * (sigma[:, i, i] + sigma[:, j, j]) - self.ptrac)
+            qk = np.hypot(0.5 * (sigma[:, i, i] - sigma[:, j, j]), sigma[:, i, j])
+            ratio = qk / (target * sphi * np.maximum(pk, 1e-30))
+            if self.b > 0:
+                need = np.maximum(need, pk * np.exp(np.minimum(-(1.0 - ratio) / self.b,
+                                                               np.log(50.0))))
+        return need * (1.0 + 1e-9)
+
+    def consolidated_state(self, sigma: Array, target: float = 0.98) -> dict[str, Array]:
+        """Internal variables at ``sigma`` with a per-point critical pressure (over-consolidated).
+
+        :meth:`initial_state` starts every point at the law's p_c0 (``init_pc="harden"`` raises
+        p_c only where |p| > d |p_c0|, to r_4 = 1). For K0-like construction stresses that can
+        put a Cam-clay-like surface (b near 1) outside its deviatoric surfaces: at r_4 = 1 the
+        surface shrinks to its tip and the first update would return the stress without strain
+        (an unbalanced load at t = 0). Here each point gets the p_c of
+        :meth:`consolidated_pc`; eps_v^p = -ln(p_c / p_c0) / beta records that hardening
+        (p_c = p_c0 exp(-beta eps_v^p), docs/hujeux.md) and the radii are those of
+        :meth:`initial_state` at the point's own p_c.
+
+        Args:
+            sigma: Effective stress (nq, 3, 3) [Pa], compression negative.
+            target: Largest deviatoric mobilisation rho_k allowed at the start.
+
+        Returns:
+            ``{"hujeux": (nq, NS)}`` internal variables, as :meth:`initial_state`.
+        """
+        sigma = np.asarray(sigma, dtype=np.float64)
+        need = self.consolidated_pc(sigma, target)
+        rows = [  # once per run, outside any hot loop: the radii at each point's own p_c
+            replace(self, pco=-float(c), init_pc="error").initial_state(sigma[q:q + 1])["hujeux"]
+            for q, c in enumerate(need)
+        ]
+        st = np.concatenate(rows) if rows else np.zeros((0, _K.NS))
+        st[:, _K.EVP] = -np.log(need / abs(self.pco)) / self.beta
+        return {"hujeux": st}
 
 
 def hujeux_radii(state: dict[str, Array]) -> dict[str, Array]:

@@ -57,6 +57,7 @@ __all__ = [
     "Dirichlet",
     "ElasticSolution",
     "Traction",
+    "boundary_nodes",
     "solve_elasticity",
     "solve_linear",
     "solve_poisson",
@@ -94,7 +95,8 @@ class ElasticSolution:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-def _boundary_nodes(tm: TaggedMesh, space: Any, group: str) -> npt.NDArray[np.int64]:
+def boundary_nodes(tm: TaggedMesh, space: Any, group: str) -> npt.NDArray[np.int64]:
+    """Nodes (FE: DOFs) of ``space`` on the facets of the physical group ``group``."""
     mesh = tm.mesh
     fdim = mesh.topology.dim - 1
     facets = tm.facets(group)
@@ -284,7 +286,7 @@ def solve_linear(
     if technique in ("strong", *COUPLINGS):
         coords = space.node_coordinates()
         for bc in dirichlet:
-            nodes = _boundary_nodes(tm, space, bc.group)
+            nodes = boundary_nodes(tm, space, bc.group)
             vals = bc.value(coords[nodes])
             for i in bc.components:
                 strong_dofs.append(nodes * c + i)

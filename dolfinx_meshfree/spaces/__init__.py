@@ -20,6 +20,7 @@ __all__ = [
     "from_csr",
     "make_space",
     "mesh_nodes",
+    "quadrature_degree",
 ]
 
 # radial-basis methods need an RBF, not an MLS window: the thesis's Wendland C2 by default
@@ -32,6 +33,26 @@ def all_methods() -> tuple[str, ...]:
     from dolfinx_meshfree.meshfree import METHODS
 
     return tuple(FE_METHODS) + tuple(METHODS)
+
+
+def quadrature_degree(method: str, requested: int = 0, meshfree: int = 4) -> int:
+    """Degree of the cell quadrature of a run: the one policy every scene uses.
+
+    ``requested`` (a scene's ``quad_degree``) when > 0; else FE: twice the element degree
+    (exact for the stiffness and mass integrands on affine cells; Q1 -> 2x2 Gauss); meshfree:
+    ``meshfree``, the scene's documented default (rational shape functions have no exact
+    degree: the thesis's dam uses 3x3 Gauss per cell, its footing 2x2).
+
+    Args:
+        method: A method name (:func:`all_methods`).
+        requested: The degree asked for; 0 or less: the default.
+        meshfree: The degree of a meshfree method when none is asked for.
+    """
+    if requested > 0:
+        return requested
+    if method in FE_METHODS:
+        return 2 * FE_METHODS[method][1]
+    return meshfree
 
 
 def mesh_nodes(mesh: Any) -> np.ndarray:

@@ -1,0 +1,55 @@
+"""The El Infiernillo dam under the 14 March 1979 earthquake (thesis §4.4): the scene.
+
+A package along the data flow of a run: :mod:`.case` (parameters = ``--set`` keys, zones,
+water, seismic input), :mod:`.construction` (staged gravity construction, start of the
+laws), :mod:`.run` (one method from the mesh to the histories; the scene entry point) and
+:mod:`.outputs` (metrics, spectra, CSV / PNG / XDMF, Tables 4.2 and 4.3). The story, with the
+equations and the assumptions, is demos/demo_infiernillo.py; the measurements are in
+docs/infiernillo.md.
+"""
+
+from dolfinx_meshfree.scenes.infiernillo.case import (
+    G_STD,
+    MESHFREE_DEFAULTS,
+    NAME,
+    REQUIRED_GROUPS,
+    SUMMARY,
+    THESIS_CPU,
+    THESIS_T43,
+    ZONES,
+    Parameters,
+    mesh,
+    zone_laws,
+    zone_of_points,
+)
+from dolfinx_meshfree.scenes.infiernillo.construction import (
+    construct,
+    initial_law_state,
+    start_law,
+    tension_points,
+)
+from dolfinx_meshfree.scenes.infiernillo.outputs import spectra, write_outputs
+from dolfinx_meshfree.scenes.infiernillo.run import run, run_method
+
+__all__ = [
+    "G_STD",
+    "MESHFREE_DEFAULTS",
+    "NAME",
+    "REQUIRED_GROUPS",
+    "SUMMARY",
+    "THESIS_CPU",
+    "THESIS_T43",
+    "ZONES",
+    "Parameters",
+    "construct",
+    "initial_law_state",
+    "mesh",
+    "run",
+    "run_method",
+    "spectra",
+    "start_law",
+    "tension_points",
+    "write_outputs",
+    "zone_laws",
+    "zone_of_points",
+]

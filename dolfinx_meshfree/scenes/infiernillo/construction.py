@@ -1,0 +1,229 @@
+"""El Infiernillo construction: the built dam's stress and the law's state at it (thesis §4.4).
+
+**Staged construction** (the GEFDYN construction run of the thesis is not available).
+Sequential lifts by a soft-element activation scheme on the fixed mesh: the section is cut
+into ``lifts`` horizontal layers by cell centroid; at lift k the cells of layers <= k are
+active, the others keep a stiffness ``soft`` times smaller and no weight; the weight of layer k
+is applied and one linear drained solve gives the increment, with the tangent of Hujeux's
+nonlinear elasticity K = K_i (p/p_ref)^n, G = G_i (p/p_ref)^n (docs/hujeux.md) at the current
+stress (|p| floored at ``p_floor``); stress increments are added at every point (soft ones
+too), so the sum is in discrete equilibrium with the full weight to round-off (reported as
+``construction_residual``). A coupled run adds a last stage with the reservoir traction and
+int p0 div w (buoyancy and seepage forces): the construction is in effective stress.
+
+**Start of the law.** Hujeux zones start over-consolidated at the construction stress
+(:meth:`~dolfinx_meshfree.materials.hujeux.Hujeux.consolidated_state`); points in tension and
+points the consistent start cannot hold keep the linear elastic rockfill stand-in (zone
+``tension-cap``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse.linalg as spla
+
+from dolfinx_meshfree.scenes.infiernillo.case import (
+    G_STD,
+    ZONES,
+    Parameters,
+    water_traction,
+    zone_laws,
+)
+
+__all__ = [
+    "construct", "initial_law_state", "start_law", "static_base_reaction", "tension_points",
+]
+
+Array = npt.NDArray[np.float64]
+
+
+def _elastic_parameters(laws: dict[str, Any], zq: npt.NDArray[np.int64]):
+    """Per point K_ref, G_ref [Pa], exponent n, |p_ref| [Pa] of the construction tangent."""
+    K, G, n, pref = (np.zeros(len(zq)) for _ in range(4))
+    for z, name in enumerate(ZONES):
+        law, sel = laws[name], zq == z
+        if hasattr(law, "k"):  # Hujeux: K = k (p/pref)^n
+            K[sel], G[sel], n[sel], pref[sel] = law.k, law.g, law.n, abs(law.pref)
+        else:  # Hooke
+            mu = law.E / (2 * (1 + law.nu))
+            K[sel], G[sel], n[sel], pref[sel] = law.E / (3 * (1 - 2 * law.nu)), mu, 0.0, 1.0
+    return K, G, n, pref
+
+
+def _isotropic(K: Array, G: Array) -> Array:
+    """Per point isotropic tensors (nq, 3, 3, 3, 3) from bulk and shear moduli."""
+    d = np.eye(3)
+    II = np.einsum("ij,kl->ijkl", d, d)
+    Isym = 0.5 * (np.einsum("ik,jl->ijkl", d, d) + np.einsum("il,jk->ijkl", d, d))
+    lam = K - 2.0 * G / 3.0
+    return lam[:, None, None, None, None] * II + 2.0 * G[:, None, None, None, None] * Isym
+
+
+
+def construct(
+    p: Parameters, tm: Any, space: Any, quad: Any, op: Any, laws: dict, zq: npt.NDArray[np.int64],
+    rho: float | Array, p0: Array | None = None,
+) -> tuple[Array, dict[str, float]]:
+    """Initial effective stress (nq, 3, 3) [Pa] of the built dam and construction diagnostics.
+
+    See the module text for the scheme. The base is fixed (strong: ``space`` must be
+    interpolating, as all the thesis's methods are). ``rho``: mixture density [kg/m^3], one
+    value or per point (nq,). ``p0``: initial pore pressure at the points (nq,) [Pa] of a
+    coupled run (None: drained): the last stage ("impoundment", with the reservoir traction if
+    ``reservoir``) adds the effective-stress load int p0 div w, so that sigma' - p0 1 is in
+    discrete equilibrium with the weight and the water.
+    """
+    from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector, sparsity
+    from dolfinx_meshfree.quadrature import facet_quadrature
+    from dolfinx_meshfree.solvers.boundary import facet_load
+    from dolfinx_meshfree.solvers.static import boundary_nodes
+
+    nq, d = quad.size, 2
+    Kref, Gref, n, pref = _elastic_parameters(laws, zq)
+    ncell = int(quad.cell.max()) + 1
+    counts = np.bincount(quad.cell, minlength=ncell)
+    y_cell = np.bincount(quad.cell, quad.x[:, 1], minlength=ncell) / np.maximum(counts, 1)
+    height = float(tm.mesh.geometry.x[:, 1].max())
+    layer = np.minimum((y_cell[quad.cell] / height * p.lifts).astype(int), p.lifts - 1)
+    base = boundary_nodes(tm, space, "base")
+    fixed = np.concatenate([base * d, base * d + 1])
+    free = np.setdiff1d(np.arange(op.n * d), fixed)
+    pattern = sparsity(op, op)
+    sigma = np.zeros((nq, 3, 3))
+    gvec = np.array([0.0, -G_STD])
+    rho_col = np.reshape(rho, (-1, 1)) if np.ndim(rho) else rho
+    pore = p0 is not None and bool(np.any(p0))
+    stages = list(range(p.lifts)) + (["reservoir"] if p.reservoir or pore else [])
+    for k in stages:
+        active = np.ones(nq, bool) if k == "reservoir" else layer <= k
+        pm = np.maximum(-np.trace(sigma, axis1=1, axis2=2) / 3.0, p.p_floor)
+        fac = (pm / pref) ** n * np.where(active, 1.0, p.soft)
+        C = _isotropic(Kref * fac, Gref * fac)
+        a = np.zeros((nq, d, 1 + d, d, 1 + d))
+        a[:, :, 1:, :, 1:] = C[:, :d, :d, :d, :d]
+        Kmat = assemble_matrix(op, op, a, pattern)
+        if k == "reservoir":
+            F = np.zeros(op.n * d)
+            if p.reservoir:
+                fq = facet_quadrature(tm.mesh, tm.facets("upstream_face"), 3)
+                F += facet_load(space.operators(fq), water_traction(p)(fq.x, fq.normal))
+            if pore:  # int p0 div w: buoyancy and seepage forces on the skeleton
+                f = np.zeros((nq, d, 1 + d))
+                f[:, :, 1:] = p0[:, None, None] * np.eye(d)
+                F += assemble_vector(op, f)
+        else:
+            f = np.zeros((nq, d, 1 + d))
+            f[:, :, 0] = rho_col * gvec[None, :] * (layer == k)[:, None]
+            F = assemble_vector(op, f)
+        du = np.zeros(op.n * d)
+        du[free] = spla.spsolve(Kmat[free][:, free].tocsc(), F[free])
+        _, gu = op.interpolate(du.reshape(-1, d))
+        eps = np.zeros((nq, 3, 3))
+        eps[:, :d, :d] = 0.5 * (gu + np.swapaxes(gu, 1, 2))
+        sigma = sigma + np.einsum("qijkl,qkl->qij", C, eps)
+    # equilibrium of the summed stresses with the weight (and water) on the free DOFs
+    f = np.zeros((nq, d, 1 + d))
+    f[:, :, 0] = -rho_col * gvec[None, :]
+    f[:, :, 1:] = sigma[:, :d, :d]
+    if pore:
+        f[:, :, 1:] -= p0[:, None, None] * np.eye(d)
+    R = assemble_vector(op, f)
+    f_w = np.zeros((nq, d, 1 + d))
+    f_w[:, :, 0] = -rho_col * gvec[None, :]
+    weight = np.linalg.norm(assemble_vector(op, f_w)[free])
+    if p.reservoir:
+        fq = facet_quadrature(tm.mesh, tm.facets("upstream_face"), 3)
+        R -= facet_load(space.operators(fq), water_traction(p)(fq.x, fq.normal))
+    residual = float(np.linalg.norm(R[free]) / weight)
+    info = {
+        "construction_residual": residual,
+        "base_sigma_yy_min": float(sigma[:, 1, 1].min()),
+    }
+    return sigma, info
+
+
+def tension_points(sigma: Array, threshold: float = -1.0e3) -> npt.NDArray[np.bool_]:
+    """Points whose largest principal stress is above ``threshold`` [Pa] (tension or ~zero).
+
+    The elastic construction leaves such points near the crest (the cap over the softer core
+    hangs on the shells; a coarse-mesh arching artefact: 59 of 1324 points for FEM Q1 on the
+    default mesh). Hujeux cannot start there (its tension cut would return the stress at t = 0
+    and its switch makes Newton stall), so they keep the linear elastic rockfill stand-in
+    (zone ``tension-cap`` of the zoned law).
+    """
+    return np.linalg.eigvalsh(sigma)[:, -1] > threshold
+
+
+def initial_law_state(law: Any, sigma0: Array) -> tuple[dict[str, Array], dict[str, float]]:
+    """Zoned law state at the construction stress (``consolidated_state`` for Hujeux zones).
+
+    Also reports how far one update with a zero strain increment moves the stress (0 for a
+    consistent start) as ``initial_return`` [Pa].
+    """
+    out: dict[str, Array] = {}
+    for z, (name, zl) in enumerate(law.laws.items()):
+        idx = law.points(z)
+        start = getattr(zl, "consolidated_state", zl.initial_state)  # Hujeux: over-consolidated
+        st = start(sigma0[idx])
+        out.update({f"{name}/{k}": v for k, v in st.items()})
+    s1, _, _ = law.update(sigma0, out, np.zeros_like(sigma0))
+    return out, {"initial_return": float(np.max(np.abs(s1 - sigma0)))}
+
+
+def start_law(p: Parameters, laws: dict[str, Any], zq: npt.NDArray[np.int64], sigma0: Array
+              ) -> tuple[Any, dict[str, Array], dict[str, Any]]:
+    """The zoned law of the run and its state at the construction stress.
+
+    Hujeux: points in tension (:func:`tension_points`) and points the consistent start cannot
+    hold (one zero-increment update moves their stress by more than 1e-6 of max |sigma0|:
+    effective stresses beyond the failure surfaces, e.g. the upstream core under the seepage
+    force of a full reservoir in a coupled run) keep the linear elastic rockfill stand-in
+    (zone ``tension-cap``); their counts are ``tension_points`` and ``inadmissible_points``.
+    The drained default start has none of the second kind. A restart rebuilds the zones the
+    same way from the checkpoint's sigma0 (the state at t = 0 is also what the compliant base's
+    static reaction needs).
+    """
+    from dolfinx_meshfree.materials.zoned import Zoned
+
+    zq = zq.copy()
+    info: dict[str, Any] = {}
+    if p.law != "hujeux":
+        law = Zoned(laws, zq)
+        st, inf = initial_law_state(law, sigma0)
+        return law, st, {**info, **inf}
+    tens = tension_points(sigma0)
+    zq[tens] = len(ZONES)
+    info["tension_points"] = int(tens.sum())
+    laws = {**laws, "tension-cap": zone_laws(dataclasses.replace(p, law="elastic"))["rockfill"]}
+    law = Zoned(laws, zq)
+    st, inf = initial_law_state(law, sigma0)
+    s1, _, _ = law.update(sigma0, st, np.zeros_like(sigma0))
+    moved = np.abs(s1 - sigma0).max(axis=(1, 2)) > 1e-6 * np.abs(sigma0).max()
+    info["inadmissible_points"] = int(moved.sum())
+    if moved.any():
+        zq[moved] = len(ZONES)
+        law = Zoned(laws, zq)
+        st, inf = initial_law_state(law, sigma0)
+    return law, st, {**info, **inf}
+
+
+def static_base_reaction(s: Any, state: Any) -> Array:
+    """Constant nodal loads (N_u d,): the static residual of the built dam ``state``.
+
+    The driver's own residual (static: no inertia, damping or time terms) at U = 0, sigma0,
+    p0, weight and water. On the base DOFs it is minus the reaction of the fixed construction
+    base; elsewhere it is round-off (1e-14 of the weight, the construction being in discrete
+    equilibrium). Applied as a constant load (``Model.nodal_loads`` is subtracted from R_u) it
+    keeps the dam exactly at rest on the dashpots without input: the residual is then exactly
+    zero, not round-off.
+    """
+    from dolfinx_meshfree.solvers import dynamic as dyn
+
+    s0 = dataclasses.replace(s, options=dataclasses.replace(s.options, mode="static"),
+                             damping=None)
+    ev = dyn.evaluate(s0, state, state.U, state.P, 1.0, 0.0, {}, tangent=False)
+    return np.array(ev.R[:s.nu_dofs])
