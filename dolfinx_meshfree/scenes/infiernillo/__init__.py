@@ -28,8 +28,18 @@ from dolfinx_meshfree.scenes.infiernillo.construction import (
     start_law,
     tension_points,
 )
-from dolfinx_meshfree.scenes.infiernillo.outputs import spectra, write_outputs
-from dolfinx_meshfree.scenes.infiernillo.run import run, run_method
+from dolfinx_meshfree.scenes.infiernillo.outputs import save_final_state, spectra, write_outputs
+from dolfinx_meshfree.scenes.infiernillo.run import (
+    discretise,
+    histories,
+    method_result,
+    method_settings,
+    monitors,
+    run,
+    run_method,
+    seismic_problem,
+    shake,
+)
 
 __all__ = [
     "G_STD",
@@ -42,10 +52,18 @@ __all__ = [
     "ZONES",
     "Parameters",
     "construct",
+    "discretise",
+    "histories",
     "initial_law_state",
     "mesh",
+    "method_result",
+    "method_settings",
+    "monitors",
     "run",
     "run_method",
+    "save_final_state",
+    "seismic_problem",
+    "shake",
     "spectra",
     "start_law",
     "tension_points",

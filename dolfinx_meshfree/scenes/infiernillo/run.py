@@ -10,7 +10,6 @@ point (``dolfinx-meshfree run infiernillo``).
 from __future__ import annotations
 
 import dataclasses
-import json
 import resource
 import time
 from dataclasses import dataclass
@@ -40,6 +39,7 @@ from dolfinx_meshfree.scenes.infiernillo.case import (
     zone_laws,
     zone_of_points,
 )
+from dolfinx_meshfree.scenes.infiernillo.checkpoint import load_checkpoint, save_checkpoint
 from dolfinx_meshfree.scenes.infiernillo.construction import (
     construct,
     start_law,
@@ -57,12 +57,12 @@ __all__ = [
     "Problem",
     "discretise",
     "histories",
-    "load_checkpoint",
+    "method_result",
+    "method_settings",
     "monitors",
     "pressure_space",
     "run",
     "run_method",
-    "save_checkpoint",
     "seismic_problem",
     "shake",
 ]
@@ -85,44 +85,6 @@ def pressure_space(method: str, tm: Any, settings: Any) -> tuple[Any, str]:
     if method == "fem-q1":
         return make_space("fem-q1", tm.mesh), "projection"
     return make_space(method, tm.mesh, settings), "projection"
-
-
-def _checkpoint_signature(p: Parameters, method: str) -> str:
-    """The parameters a restart must share with its checkpoint (all but the run control)."""
-    keep = {k: v for k, v in dataclasses.asdict(p).items()
-            if k not in ("checkpoint", "stop", "restart", "methods", "output_every")}
-    return json.dumps({"method": method, **keep}, sort_keys=True, default=str)
-
-
-def save_checkpoint(path: Path, state: Any, sigma0: Array, p: Parameters, method: str,
-                    times: list, records: list, info: dict) -> None:
-    """Write the committed state (and the histories so far) to ``path`` (.npz, lossless)."""
-    arrays = {f"law::{k.replace('/', '::')}": v for k, v in state.law_state.items()}
-    np.savez(
-        path, t=state.t, U=state.U, V=state.V, A=state.A, P=state.P, Pd=state.Pd,
-        sigma=state.sigma, grad_u=state.grad_u, sigma0=sigma0, times=np.asarray(times),
-        records=np.asarray(records), signature=_checkpoint_signature(p, method),
-        info=json.dumps(info), **arrays,
-    )
-
-
-def load_checkpoint(path: str, p: Parameters, method: str):
-    """(state, sigma0, times, records, info) from a checkpoint; InputError if it does not fit."""
-    from dolfinx_meshfree.solvers.dynamic import State
-
-    if not Path(path).is_file():
-        raise InputError(f"restart={path!r}: checkpoint file not found")
-    with np.load(path) as z:
-        if str(z["signature"]) != _checkpoint_signature(p, method):
-            raise InputError(
-                f"restart={path!r} was written with other parameters or method; rerun with the "
-                f"same --method and --set values as the checkpointed run"
-            )
-        law_state = {k[5:].replace("::", "/"): z[k] for k in z.files if k.startswith("law::")}
-        state = State(float(z["t"]), z["U"], z["V"], z["A"], z["P"], z["Pd"], z["sigma"],
-                      law_state, z["grad_u"])
-        return (state, z["sigma0"], list(z["times"]), [r for r in z["records"]],
-                json.loads(str(z["info"])))
 
 
 @dataclass(frozen=True)
@@ -406,6 +368,21 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
     timings["total"] = time.perf_counter() - wall0
     cpu = time.process_time() - cpu0
     hist = histories(p, problem, times, records)
+    return method_result(p, method, d, state, hist, info, nodes, sigma0, iterations, cpu,
+                         timings)
+
+
+def method_result(p: Parameters, method: str, d: Discretisation, state: Any,
+                  hist: dict[str, Array], info: dict[str, Any], nodes: dict[str, Any],
+                  sigma0: Array, iterations: int, cpu: float,
+                  timings: dict[str, float]) -> dict[str, Any]:
+    """The run of one method as :func:`~.outputs.write_outputs` takes it, with its metrics.
+
+    ``metrics``: :func:`~.outputs.history_metrics`, the construction and start ``info``, the
+    core's excess pore pressures (coupled), ``cpu_time`` [s] (``cpu``), ``wall_time``
+    (``timings["total"]``), ``newton_iterations``, ``peak_memory_mb``, ``density`` (the
+    area-weighted mean [kg/m^3]) and ``steps``.
+    """
     metrics = history_metrics(p, hist)
     metrics.update(info)
     if p.drainage == "coupled":
@@ -415,18 +392,34 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
     metrics["newton_iterations"] = iterations
     metrics["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     metrics["density"] = area_mean(d.quad, d.rho)  # area-weighted mean of the zones' rho
-    metrics["steps"] = int(len(times) - 1)
+    metrics["steps"] = int(len(hist["t"]) - 1)
     return {
-        "method": method, "tm": tm, "space": d.space, "state": state, "history": hist,
+        "method": method, "tm": d.tm, "space": d.space, "state": state, "history": hist,
         "metrics": metrics, "timings": timings, "dofs": int(state.U.size + state.P.size),
         "nodes": {k: d.space.node_coordinates()[nodes[k]].tolist() for k in ("CC", "DM")},
         "p_space": d.p_space, "p0": d.P0,
     }
 
 
+def method_settings(settings: Any, method: str, first: str) -> Any:
+    """The meshfree settings of ``method`` in a run whose ``--method`` is ``first``.
+
+    Radial-basis methods get their RBF (``spaces.RBF_DEFAULT_KERNEL``) unless a kernel was
+    set; the others keep the thesis's quartic window when the registry gave ``first``'s RBF
+    default to all.
+    """
+    from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL
+
+    if method in RBF_DEFAULT_KERNEL and settings.kernel == MESHFREE_DEFAULTS["kernel"]:
+        return dataclasses.replace(settings, kernel=RBF_DEFAULT_KERNEL[method])
+    if method not in RBF_DEFAULT_KERNEL and settings.kernel == RBF_DEFAULT_KERNEL.get(first):
+        return dataclasses.replace(settings, kernel=MESHFREE_DEFAULTS["kernel"])
+    return settings
+
+
 def run(p: Parameters, method: str, settings: Any, out: Path | None) -> dict[str, Any]:
     """Run ``methods`` (or ``method``) and write the outputs; the CLI's JSON result (README.md)."""
-    from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL, all_methods
+    from dolfinx_meshfree.spaces import all_methods
 
     methods = list(p.methods) or [method]
     bad = [m for m in methods if m not in all_methods() or m.startswith("fem-p")]
@@ -439,13 +432,7 @@ def run(p: Parameters, method: str, settings: Any, out: Path | None) -> dict[str
     tm = mesh(p)
     runs = []
     for m in methods:
-        s_m = settings
-        if m in RBF_DEFAULT_KERNEL and settings.kernel == MESHFREE_DEFAULTS["kernel"]:
-            s_m = dataclasses.replace(settings, kernel=RBF_DEFAULT_KERNEL[m])
-        elif m not in RBF_DEFAULT_KERNEL and settings.kernel == RBF_DEFAULT_KERNEL.get(method):
-            # the registry gave --method's RBF default to all: EFGM/RKPM keep the quartic
-            s_m = dataclasses.replace(settings, kernel=MESHFREE_DEFAULTS["kernel"])
-        runs.append(run_method(p, m, s_m, out, tm))
+        runs.append(run_method(p, m, method_settings(settings, m, method), out, tm))
     if out is not None:
         write_outputs(out, runs, p)
         for r in runs:
