@@ -1,5 +1,10 @@
 """Meshfree shape-function library: every family of thesis Ch. 1, vectorised over points.
 
+Layers, each importing only those below it: ``settings`` (MeshfreeSettings, the method and
+kernel names) and ``neighbors``; the kernels (``kernels``, ``kernels_rbf``); the method
+families (``mls``, ``rk``, ``hpclouds``, ``rbf``, ``pim``, ``cpum``; ``_jit`` holds their numba
+twins); the dispatcher ``api`` (:func:`shape_functions`); ``multiscale`` above it.
+
 >>> import numpy as np
 >>> from dolfinx_meshfree.meshfree import MeshfreeSettings, shape_functions
 >>> nodes = np.linspace(0.0, 1.0, 11)[:, None]
@@ -9,15 +14,14 @@
 """
 
 from dolfinx_meshfree.meshfree.api import (
-    METHODS,
-    MeshfreeSettings,
     ShapeFunctions,
     method_function,
     settings_radii,
     shape_functions,
 )
-from dolfinx_meshfree.meshfree.kernels import KERNELS, get_kernel
+from dolfinx_meshfree.meshfree.kernels import get_kernel
 from dolfinx_meshfree.meshfree.neighbors import Neighbors, find_neighbors, support_radii
+from dolfinx_meshfree.meshfree.settings import KERNELS, METHODS, MeshfreeSettings
 
 __all__ = [
     "KERNELS",

@@ -44,7 +44,8 @@ import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from dolfinx_meshfree.errors import InputError, MeshfreeError
-from dolfinx_meshfree.meshfree.pim import _solve_subset, mta_select
+from dolfinx_meshfree.meshfree.kernels import get_kernel
+from dolfinx_meshfree.meshfree.pim import mta_select, solve_subset
 from dolfinx_meshfree.meshfree.rbf import (
     complete_size,
     inverse_with_condition,
@@ -54,8 +55,8 @@ from dolfinx_meshfree.meshfree.rbf import (
 )
 
 if TYPE_CHECKING:
-    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
     from dolfinx_meshfree.meshfree.neighbors import Neighbors
+    from dolfinx_meshfree.meshfree.settings import MeshfreeSettings
 
 __all__ = ["METHODS", "StarCoefficients", "cpum", "modified_shepard", "star_coefficients"]
 
@@ -214,7 +215,7 @@ def star_coefficients(
     alpha_e = np.where(extra[..., None], p / np.maximum((p * p).sum(axis=1), 1e-300)[:, None], 0)
     rhs = np.eye(k) - np.einsum("qnj,qni->qji", p, alpha_e)  # B_ij (1.154), indexed [j, i]
     full = np.ones((which.size, k), dtype=bool)
-    alpha_c, cond_c = _solve_subset(p, close, full, rhs)  # P_I A_i = B_i (1.152)-(1.155)
+    alpha_c, cond_c = solve_subset(p, close, full, rhs)  # P_I A_i = B_i (1.152)-(1.155)
     return StarCoefficients(which, star, alpha_c + alpha_e, scale, np.maximum(cond, cond_c))
 
 
@@ -234,8 +235,6 @@ def cpum(
         InputError: cpum_scale="pair" with basis_order > 1, or cpum_ratio outside (0, 1).
         MeshfreeError: a star node of an acting node is missing from the point's neighbours.
     """
-    from dolfinx_meshfree.meshfree.kernels import get_kernel  # A1's registry (windows + RBFs)
-
     if settings.cpum_scale == "pair" and settings.basis_order > 1:
         raise InputError(
             "cpum_scale='pair' (Krysl-Belytschko h_J = |x_J - x_I|) reproduces only linear "

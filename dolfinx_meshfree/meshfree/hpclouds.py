@@ -27,7 +27,7 @@ from dolfinx_meshfree.meshfree.mls import basis, efgm, exponents
 from dolfinx_meshfree.meshfree.neighbors import Neighbors
 
 if TYPE_CHECKING:
-    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
+    from dolfinx_meshfree.meshfree.settings import MeshfreeSettings
 
 __all__ = ["METHODS", "hpclouds", "secondary_exponents", "secondary_frame"]
 

@@ -2,8 +2,8 @@
 
 Every kernel maps the normalised distance r = ||x - x_I|| / h_I (r >= 0) to ``(W, dW/dr)``
 and is zero for r >= 1.  The compactly supported and global RBFs (wendland-*, buhmann, mq, imq,
-gaussian-rbf, tps) live in ``kernels_rbf.py`` (helper A2) and are merged into the registry by
-:func:`get_kernel` when that module exists.
+gaussian-rbf, tps) live in ``kernels_rbf.py``; :func:`get_kernel` serves both; the names are
+in ``settings.py``.
 
 :func:`window` turns a kernel into the weights W_I(x_q) and their x-gradients for padded
 neighbour lists, for radial supports (chain rule through r) and rectangular supports (the
@@ -12,20 +12,21 @@ tensor product (1.8)).
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
 from collections.abc import Callable
 from functools import partial
-from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.meshfree import kernels_rbf
 from dolfinx_meshfree.meshfree.neighbors import Neighbors
-
-if TYPE_CHECKING:
-    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
+from dolfinx_meshfree.meshfree.settings import (
+    COMPACT_KERNELS,
+    KERNELS,
+    WINDOW_KERNELS,
+    MeshfreeSettings,
+)
 
 __all__ = [
     "COMPACT_KERNELS",
@@ -44,33 +45,6 @@ __all__ = [
 
 Array = npt.NDArray[np.float64]
 Kernel = Callable[[Array], tuple[Array, Array]]
-
-#: Every kernel name of DESIGN.md (the RBF ones need ``kernels_rbf.py``).
-KERNELS: tuple[str, ...] = (
-    "gauss1",
-    "gauss2",
-    "conic",
-    "sinusoidal",
-    "spline1",
-    "spline2",
-    "quartic",
-    "wendland-c0",
-    "wendland-c2",
-    "wendland-c4",
-    "wendland-c6",
-    "buhmann",
-    "mq",
-    "imq",
-    "gaussian-rbf",
-    "tps",
-)
-
-#: The window functions defined in this module.
-WINDOW_KERNELS: tuple[str, ...] = KERNELS[:7]
-
-#: Kernels with compact support on r < 1 (usable as MLS / RKM windows).
-COMPACT_KERNELS: tuple[str, ...] = KERNELS[:12]
-
 
 def _inside(r: Array) -> npt.NDArray[np.bool_]:
     return r < 1.0
@@ -153,21 +127,13 @@ def quartic(r: Array) -> tuple[Array, Array]:
     return t**3 * (1.0 + 3.0 * r), -12.0 * r * t**2
 
 
-def _rbf_module():  # noqa: ANN202 - module or None
-    """``kernels_rbf`` (helper A2) if the file exists, else None (import errors propagate)."""
-    name = "dolfinx_meshfree.meshfree.kernels_rbf"
-    if importlib.util.find_spec(name) is None:
-        return None
-    return importlib.import_module(name)
-
-
 def get_kernel(name: str, settings: MeshfreeSettings, dim: int = 3) -> Kernel:
     """The kernel ``name`` with its parameters from ``settings`` bound: r -> (W, dW/dr).
 
     ``dim`` is the space dimension, used by the Wendland exponent (``kernels_rbf``).
 
     Raises:
-        InputError: unknown kernel name, or an RBF kernel while ``kernels_rbf`` is missing.
+        InputError: unknown kernel name.
     """
     windows: dict[str, Kernel] = {
         "gauss1": partial(gauss1, k=settings.gauss_k, c=settings.gauss_c),
@@ -182,13 +148,7 @@ def get_kernel(name: str, settings: MeshfreeSettings, dim: int = 3) -> Kernel:
         return windows[name]
     if name not in KERNELS:
         raise InputError(f"unknown kernel {name!r}; choose one of {', '.join(KERNELS)}")
-    rbf = _rbf_module()
-    if rbf is None:
-        raise InputError(
-            f"kernel {name!r} needs dolfinx_meshfree/meshfree/kernels_rbf.py, which is not "
-            f"installed; use one of {', '.join(WINDOW_KERNELS)}"
-        )
-    return rbf.get_kernel(name, settings, dim)
+    return kernels_rbf.get_kernel(name, settings, dim)
 
 
 def window(

@@ -35,7 +35,7 @@ import numpy.typing as npt
 from dolfinx_meshfree.errors import InputError
 
 if TYPE_CHECKING:
-    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
+    from dolfinx_meshfree.meshfree.settings import MeshfreeSettings
 
 __all__ = [
     "COMPACT_RBFS",
@@ -189,7 +189,7 @@ def tps(r: Array, beta: float = 1.0) -> tuple[Array, Array]:
     return sign * r**beta, db
 
 
-#: Kernels of this module under their DESIGN.md names, with default shape parameters.
+#: Kernels of this module under their names (``settings.KERNELS``), default shape parameters.
 RBF_KERNELS: dict[str, Callable[..., tuple[Array, Array]]] = {
     "wendland-c0": wendland_c0,
     "wendland-c2": wendland_c2,

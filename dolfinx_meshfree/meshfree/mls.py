@@ -36,7 +36,7 @@ from dolfinx_meshfree.meshfree.kernels import (
 from dolfinx_meshfree.meshfree.neighbors import Neighbors
 
 if TYPE_CHECKING:
-    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
+    from dolfinx_meshfree.meshfree.settings import MeshfreeSettings
 
 __all__ = [
     "METHODS",

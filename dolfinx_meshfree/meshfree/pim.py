@@ -70,9 +70,9 @@ from dolfinx_meshfree.meshfree.rbf import (
 )
 
 if TYPE_CHECKING:
-    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
+    from dolfinx_meshfree.meshfree.settings import MeshfreeSettings
 
-__all__ = ["METHODS", "mta_select", "pim", "pim_local", "random_rotations"]
+__all__ = ["METHODS", "mta_select", "pim", "pim_local", "random_rotations", "solve_subset"]
 
 log = logging.getLogger(__name__)
 
@@ -89,7 +89,7 @@ def _by_distance(points: Array, nodes: Array, nbr: Neighbors) -> npt.NDArray[np.
     return np.argsort(np.where(nbr.mask, dist, np.inf), axis=1, kind="stable")
 
 
-def _solve_subset(p: Array, row_keep: BoolArray, col_keep: BoolArray, rhs: Array):  # noqa: ANN202
+def solve_subset(p: Array, row_keep: BoolArray, col_keep: BoolArray, rhs: Array):  # noqa: ANN202
     """Solve P[rows, cols]^T z = rhs[cols] per point; equal row and column counts per point.
 
     Args:
@@ -164,7 +164,7 @@ def pim_local(
     cols = np.arange(k)[None, :] < count[:, None]
     rhs = basis_at_origin(exps, h)  # derivatives w.r.t. the rotated axes
     rhs[..., 1:] = np.einsum("qjk,...ki->qji", rhs[..., 1:], rot)  # d/dx_i = sum_k d/dy_k R_ki
-    z, cond = _solve_subset(p, rows, cols, rhs)
+    z, cond = solve_subset(p, rows, cols, rhs)
     return z[:, :n, 0], z[:, :n, 1:], cond
 
 
@@ -276,7 +276,7 @@ def pim(
         elif remedy == "mta":
             pb = monomials(y[b], exps)  # all neighbours as candidate rows
             rows, cols = mta_select(pb, mask[b])
-            z, cb = _solve_subset(pb, rows, cols, basis_at_origin(exps, h[b]))
+            z, cb = solve_subset(pb, rows, cols, basis_at_origin(exps, h[b]))
             phi_s[b], dphi_s[b], cond[b] = z[..., 0], z[..., 1:], cb
     phi = np.zeros((nb, m))
     dphi = np.zeros((nb, m, d))

@@ -1,4 +1,4 @@
-"""RBF shape functions: RPIM, plain CSRBF interpolation, MLS/RBF and the multilevel CSRBF.
+"""RBF shape functions: RPIM, plain CSRBF interpolation and MLS/RBF.
 
 Thesis Ch. 1 section 1.7 and Tabl. 1.3-1.4:
 
@@ -12,7 +12,8 @@ Thesis Ch. 1 section 1.7 and Tabl. 1.3-1.4:
 * **CSRBF** ("RBF" in Tabl. 1.4, (1.180)): phi_I(x) = sum_J B_J(x) [B^-1]_JI, local as above,
   i.e. RPIM without polynomial.  Interpolating, *not* a partition of unity.
 * **MLS/RBF** (Fasshauer, (1.181)-(1.184)): RKPM with a CSRBF window W_I = B(||x-x_I||/h_I).
-* **Multilevel CSRBF** (Tabl. 1.2): :func:`multilevel_csrbf_fit` / :func:`multilevel_csrbf_eval`.
+* **Multilevel CSRBF** (Tabl. 1.2): ``multiscale.multilevel_csrbf_fit`` / ``_eval`` (they
+  evaluate the dispatcher at several levels, so they live above it).
 
 Local frame: each evaluation point x_c is the origin of a frozen frame y = (x' - x_c) / h_c with
 one scale h_c per point (the largest support radius among its neighbours).  Polynomial spaces
@@ -33,33 +34,26 @@ Jacobi-scaled M.  The dispatcher (api.py) raises SingularMomentError above ``max
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
-from scipy.spatial import cKDTree
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.meshfree.kernels import window
 from dolfinx_meshfree.meshfree.kernels_rbf import COMPACT_RBFS, RBF_KERNELS, get_kernel
 
 if TYPE_CHECKING:
-    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
     from dolfinx_meshfree.meshfree.neighbors import Neighbors
+    from dolfinx_meshfree.meshfree.settings import MeshfreeSettings
 
 __all__ = [
     "METHODS",
-    "MultilevelCSRBF",
     "csrbf",
     "inverse_with_condition",
     "mlsrbf",
     "monomial_gradients",
     "monomials",
-    "multilevel_csrbf_eval",
-    "multilevel_csrbf_fit",
     "pascal_exponents",
     "point_scale",
     "rpim",
@@ -342,8 +336,6 @@ def mlsrbf(
     Returns:
         phi (nb, m), dphi (nb, m, d), cond (nb,) of the Jacobi-scaled M.
     """
-    from dolfinx_meshfree.meshfree.kernels import window  # A1's window, shared with RKPM
-
     d = points.shape[1]
     kernel, compact = _rbf_kernel(settings, d)
     if not compact:
@@ -374,157 +366,6 @@ def mlsrbf(
             w * np.einsum("qmi,qi->qm", pm, vi) + dw[..., i] * (pm @ v[..., None])[..., 0]
         )
     return phi, dphi, cond
-
-
-# --------------------------------------------------------------------------- multilevel CSRBF
-@dataclass(frozen=True)
-class MultilevelCSRBF:
-    """Multilevel CSRBF interpolant of Tabl. 1.2: u^h = sum_k sum_{I in S_k} a_kI B_k(x).
-
-    B_k(x) is B(||x - x_I|| / rho_k) ("csrbf" variant) or the MLS/RBF shape function of node I
-    on S_k with support rho_k ("mls" variant, then a_kI = r_k(x_I)).
-
-    Attributes:
-        centres: Node coordinates of each level S_k, shapes (N_k, d).
-        coefficients: alpha of each level, shapes (N_k,).
-        radii: CSRBF support radius rho_k of each level.
-        kernel: Name of the compactly supported RBF.
-        dim: Space dimension used for the Wendland exponent.
-        variant: "csrbf" (interpolation) or "mls" (MLS/RBF quasi-interpolation).
-        basis_order: MLS/RBF basis order of the "mls" variant.
-    """
-
-    centres: tuple[Array, ...]
-    coefficients: tuple[Array, ...]
-    radii: tuple[float, ...]
-    kernel: str
-    dim: int
-    variant: str = "csrbf"
-    basis_order: int = 1
-
-
-def _kernel_matrix(
-    x: Array, centres: Array, rho: float, kernel
-) -> tuple[sp.csr_array, tuple[sp.csr_array, ...]]:  # noqa: ANN001
-    """Sparse B(||x_q - c_I|| / rho) (nq, N) and its x-gradients (d arrays)."""
-    pairs = cKDTree(centres).sparse_distance_matrix(cKDTree(x), rho, output_type="ndarray")
-    i, q, dist = pairs["i"], pairs["j"], pairs["v"]
-    keep = dist < rho
-    i, q, dist = i[keep], q[keep], dist[keep]
-    b, db = kernel(dist / rho)
-    shape = (x.shape[0], centres.shape[0])
-    mat = sp.csr_array(sp.coo_array((b, (q, i)), shape=shape).tocsr())
-    with np.errstate(divide="ignore", invalid="ignore"):
-        fac = np.where(dist > 0, db / (rho * dist), 0.0)
-    grads = tuple(
-        sp.csr_array(sp.coo_array((fac * (x[q, j] - centres[i, j]), (q, i)), shape=shape).tocsr())
-        for j in range(x.shape[1])  # d <= 3
-    )
-    return mat, grads
-
-
-def _level_operator(fit: MultilevelCSRBF, x: Array, c: Array, rho: float):  # noqa: ANN202
-    """Values (nq, N_k) and gradients (d arrays) of level functions B_k at x."""
-    if fit.variant == "csrbf":
-        return _kernel_matrix(x, c, rho, get_kernel_by_name(fit.kernel, fit.dim))
-    from dolfinx_meshfree.meshfree.api import MeshfreeSettings, shape_functions
-
-    s = MeshfreeSettings(
-        method="mlsrbf", kernel=fit.kernel, radius=rho, basis_order=fit.basis_order
-    )
-    sf = shape_functions(c, x, s)
-    return sf.phi, sf.dphi
-
-
-def multilevel_csrbf_eval(fit: MultilevelCSRBF, x: Array) -> tuple[Array, Array]:
-    """Evaluate a multilevel CSRBF approximant and its gradient at points x (nq, d)."""
-    u = np.zeros(x.shape[0])
-    du = np.zeros(x.shape)
-    for c, a, rho in zip(fit.centres, fit.coefficients, fit.radii, strict=True):  # levels
-        mat, grads = _level_operator(fit, x, c, rho)
-        u += mat @ a
-        for j, g in enumerate(grads):  # d <= 3
-            du[:, j] += g @ a
-    return u, du
-
-
-def get_kernel_by_name(name: str, dim: int):  # noqa: ANN201
-    """Compactly supported RBF ``name`` with the Wendland exponent for dimension ``dim``."""
-    if name not in COMPACT_RBFS:
-        raise InputError(f"multilevel CSRBF needs one of {', '.join(sorted(COMPACT_RBFS))}")
-    fn = RBF_KERNELS[name]
-    return (lambda r: fn(r, dim=dim)) if name.startswith("wendland") else fn
-
-
-def multilevel_csrbf_fit(
-    nodes: Array,
-    values: Array,
-    levels: Sequence[npt.NDArray[np.int64]],
-    radii: Sequence[float],
-    kernel: str = "wendland-c2",
-    variant: str = "csrbf",
-    basis_order: int = 1,
-) -> MultilevelCSRBF:
-    """Hierarchical (multilevel) CSRBF interpolation, thesis Tabl. 1.2 (Floater-Iske, Fasshauer).
-
-    For k = 1..K, on the nested set S_k: approximate the residual r_k = u - u_{k-1}^h from its
-    values at the nodes of S_k, then u_k^h = u_{k-1}^h + r_k.  Variant "csrbf": interpolate
-    with a CSRBF of support rho_k (sparse SPD system, solved with scipy's sparse LU).  Variant
-    "mls" (the table's second line, read as Fasshauer's multilevel quasi-interpolation):
-    r_k(x) = sum_I r_k(x_I) phi_I(x) with MLS/RBF shape functions of support rho_k on S_k.
-    The thesis does not say how rho_k varies; the usual choice
-    (and the recommendation here) is to halve it per level with the node spacing.
-
-    Args:
-        nodes: All nodes S_K, shape (N, d).
-        values: u(x_I) at all nodes, shape (N,).
-        levels: Index arrays into ``nodes`` of S_1 ⊂ S_2 ⊂ ... (the last should be all nodes).
-        radii: Support radius rho_k of each level.
-        kernel: Compactly supported RBF name.
-        variant: "csrbf" or "mls".
-        basis_order: MLS/RBF basis order ("mls" only).
-
-    Returns:
-        The fitted approximant; with "csrbf" it interpolates ``values`` exactly at the last
-        level's nodes.
-
-    Raises:
-        InputError: levels and radii differ in length, or the sets are not nested.
-    """
-    if variant not in ("csrbf", "mls"):
-        raise InputError(f"multilevel variant {variant!r}: choose 'csrbf' or 'mls'")
-    if len(levels) != len(radii) or not levels:
-        raise InputError(f"give one radius per level: {len(levels)} levels, {len(radii)} radii")
-    for a, b in zip(levels[:-1], levels[1:], strict=True):
-        if not np.all(np.isin(a, b)):
-            raise InputError("multilevel CSRBF needs nested node sets S_1 ⊂ S_2 ⊂ ... ⊂ S_K")
-    d = nodes.shape[1]
-    fn = get_kernel_by_name(kernel, d)
-    centres: list[Array] = []
-    coefs: list[Array] = []
-    for idx, rho in zip(levels, radii, strict=True):  # levels, not points
-        c = nodes[np.asarray(idx)]
-        done = len(centres)
-        partial_fit = MultilevelCSRBF(
-            tuple(centres), tuple(coefs), tuple(radii[:done]), kernel, d, variant, basis_order
-        )
-        prev = multilevel_csrbf_eval(partial_fit, c)[0] if centres else 0.0
-        residual = values[np.asarray(idx)] - prev
-        if variant == "csrbf":
-            mat, _ = _kernel_matrix(c, c, float(rho), fn)
-            coefs.append(spla.spsolve(sp.csc_matrix(mat), residual))
-        else:
-            coefs.append(residual)
-        centres.append(c)
-    return MultilevelCSRBF(
-        tuple(centres),
-        tuple(coefs),
-        tuple(float(r) for r in radii),
-        kernel,
-        d,
-        variant,
-        basis_order,
-    )
 
 
 def rpim_matrix_condition(

@@ -4,8 +4,8 @@ SPH (1.85)-(1.96), RKPM (1.97)-(1.102) with derivative reproduction (1.80)-(1.84
 (Tabl. 1.3), RKI (1.112)-(1.115), the modified 1D windows (1.108)-(1.111) and the Gosz-Liu
 dilation window (1.103)-(1.107).
 
-The multi-scale (wavelet) decomposition (1.116)-(1.121) of an RK approximation is the utility
-:func:`multiscale_decomposition`.
+The multi-scale (wavelet) decomposition (1.116)-(1.121) of an RK approximation, which
+evaluates the dispatcher at several scales, is in ``multiscale.py``.
 
 RKPM nodal volumes: the thesis writes u^h = sum_I C_I W_I dV_I u_I with dV_I absorbed into the
 nodal parameter (Tabl. 1.3: phi_I = C_I W_I); we use dV_I = 1 in both M and phi, for which the
@@ -36,7 +36,7 @@ from dolfinx_meshfree.meshfree.mls import (
 from dolfinx_meshfree.meshfree.neighbors import Neighbors, find_neighbors, node_spacing
 
 if TYPE_CHECKING:
-    from dolfinx_meshfree.meshfree.api import MeshfreeSettings
+    from dolfinx_meshfree.meshfree.settings import MeshfreeSettings
 
 __all__ = [
     "METHODS",
@@ -48,7 +48,6 @@ __all__ = [
     "kernel_volume",
     "mlsrk",
     "modified_window_1d",
-    "multiscale_decomposition",
     "rki",
     "rkpm",
     "sph",
@@ -379,44 +378,6 @@ def dilation_window_1d(
     W, dW = kernel(np.abs(s))
     E = 1.0 / np.trapezoid(W, x)
     return E * W, E * dW * np.sign(s) * ds
-
-
-def multiscale_decomposition(
-    nodes: Array,
-    values: Array,
-    points: Array,
-    settings: MeshfreeSettings,
-    levels: int,
-) -> tuple[Array, Array]:
-    """Multi-scale split of the RK approximation, thesis (1.116)-(1.121).
-
-    P^{2^i h} u is the RK approximation with dilation 2^i h (support * 2^i); the wavelet part
-    Q^{2^i h} u = P^{2^(i-1) h} u - P^{2^i h} u (1.119)-(1.121), so that
-    P^h u = P^{2^levels h} u + sum_{i=1..levels} Q^{2^i h} u exactly.
-
-    Args:
-        nodes: Nodes (N, d).
-        values: Nodal parameters u_I, shape (N,).
-        points: Where to evaluate, (nq, d).
-        settings: The RK method settings at the finest scale h.
-        levels: Number of dilations k.
-
-    Returns:
-        coarse (nq,) = P^{2^k h} u and details (k, nq) with details[i-1] = Q^{2^i h} u.
-    """
-    from dolfinx_meshfree.meshfree.api import replace, shape_functions
-
-    proj = []
-    for i in range(levels + 1):  # scales, not points
-        s = replace(
-            settings,
-            support=settings.support * 2**i,
-            radius=settings.radius * 2**i,
-            radius_axes=tuple(r * 2**i for r in settings.radius_axes),
-        )
-        proj.append(shape_functions(nodes, points, s, gradient=False).phi @ values)
-    details = np.array([proj[i - 1] - proj[i] for i in range(1, levels + 1)])
-    return proj[-1], details.reshape(levels, points.shape[0])
 
 
 METHODS = {"sph": sph, "rkpm": rkpm, "mlsrk": mlsrk, "rki": rki}

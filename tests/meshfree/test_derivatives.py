@@ -4,9 +4,9 @@ import pytest
 from meshfree_clouds import cloud, fd_error, interior_points
 from meshfree_clouds import settings as mf
 
-from dolfinx_meshfree.meshfree.kernels import COMPACT_KERNELS, WINDOW_KERNELS, _rbf_module
+from dolfinx_meshfree.meshfree.kernels import COMPACT_KERNELS
 
-KERNELS_TESTED = COMPACT_KERNELS if _rbf_module() is not None else WINDOW_KERNELS
+KERNELS_TESTED = COMPACT_KERNELS  # the windows and the compactly supported RBFs
 
 
 @pytest.mark.parametrize("kernel", KERNELS_TESTED)

@@ -10,11 +10,10 @@ from meshfree_clouds import settings as mf
 from dolfinx_meshfree.errors import InputError, SingularMomentError
 from dolfinx_meshfree.meshfree import shape_functions
 from dolfinx_meshfree.meshfree.api import settings_radii
+from dolfinx_meshfree.meshfree.multiscale import multilevel_csrbf_eval, multilevel_csrbf_fit
 from dolfinx_meshfree.meshfree.neighbors import find_neighbors
 from dolfinx_meshfree.meshfree.rbf import (
     METHODS,
-    multilevel_csrbf_eval,
-    multilevel_csrbf_fit,
     pascal_exponents,
     rpim_matrix_condition,
 )

@@ -8,7 +8,8 @@ from meshfree_clouds import settings as mf
 
 from dolfinx_meshfree.meshfree import shape_functions
 from dolfinx_meshfree.meshfree.kernels import spline2
-from dolfinx_meshfree.meshfree.rk import dilation_window_1d, multiscale_decomposition
+from dolfinx_meshfree.meshfree.multiscale import multiscale_decomposition
+from dolfinx_meshfree.meshfree.rk import dilation_window_1d
 
 
 @pytest.mark.parametrize("d", [1, 2])
