@@ -65,16 +65,6 @@ def split_overrides(scene: ModuleType, overrides: dict[str, str]) -> tuple[Any, 
     return params, settings
 
 
-def _quad_degree(params: Any, method: str, settings: Any) -> int:
-    from dolfinx_meshfree.spaces import FE_METHODS
-
-    if getattr(params, "quad_degree", 0) > 0:
-        return params.quad_degree
-    if method in FE_METHODS:
-        return 2 * FE_METHODS[method][1]
-    return 2 * settings.basis_order + 2
-
-
 def scene_mesh(scene: ModuleType, params: Any, mesh_file: str | None):
     """The scene's own mesh, or ``mesh_file`` (a .msh with the scene's physical groups)."""
     from dolfinx_meshfree.meshing import read_msh
@@ -94,7 +84,7 @@ def run_elastostatic(
     from dolfinx_meshfree.metrics import elastic_error_indicators, scalar_error_indicators
     from dolfinx_meshfree.quadrature import cell_quadrature
     from dolfinx_meshfree.solvers.static import solve_elasticity, solve_poisson
-    from dolfinx_meshfree.spaces import make_space
+    from dolfinx_meshfree.spaces import make_space, quadrature_degree
 
     t_start = time.perf_counter()
     t0 = time.perf_counter()
@@ -104,7 +94,9 @@ def run_elastostatic(
     space = make_space(method, tm.mesh, settings)
     t_space = time.perf_counter() - t0
     dirichlet, tractions = scene.problem(params)
-    qdeg = _quad_degree(params, method, settings)
+    # meshfree: 2 x basis order + 2 (the linear patch tests pass to round-off with it)
+    meshfree = 2 * settings.basis_order + 2 if settings is not None else 0  # FE: no settings
+    qdeg = quadrature_degree(method, getattr(params, "quad_degree", 0), meshfree=meshfree)
     scalar = getattr(params, "field", "elasticity") == "poisson"
     options = {
         "quad_degree": qdeg, "technique": params.dirichlet, "nitsche_alpha": params.nitsche_alpha
@@ -149,7 +141,7 @@ def run_elastostatic(
 
 
 def run_scene(name: str, method: str, overrides: dict[str, str], out: Path | None) -> dict:
-    """Run scene ``name`` with ``method`` and ``--set`` overrides; the DESIGN.md JSON object."""
+    """Run scene ``name`` with ``method`` and ``--set`` overrides; the README.md ``--json`` dict."""
     from dolfinx_meshfree import __version__
     from dolfinx_meshfree._host import dolfinx
     from dolfinx_meshfree.params import to_jsonable

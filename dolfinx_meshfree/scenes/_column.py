@@ -70,14 +70,14 @@ def nodes_at(space: Any, points: np.ndarray) -> np.ndarray:
 
 
 def quad_degree(params: Any, method: str, settings: Any) -> int:
-    """The scene's quadrature degree: ``quad_degree`` if > 0, else 2 x the u degree."""
-    from dolfinx_meshfree.spaces import FE_METHODS
+    """The columns' quadrature degree (:func:`~dolfinx_meshfree.spaces.quadrature_degree`).
 
-    if getattr(params, "quad_degree", 0) > 0:
-        return params.quad_degree
-    if method in FE_METHODS:
-        return 2 * FE_METHODS[method][1]
-    return 2 * settings.basis_order
+    ``quad_degree`` if > 0, else 2 x the u degree (meshfree: 2 x ``basis_order``).
+    """
+    from dolfinx_meshfree.spaces import quadrature_degree
+
+    meshfree = 2 * settings.basis_order if settings is not None else 0  # FE: no settings
+    return quadrature_degree(method, getattr(params, "quad_degree", 0), meshfree=meshfree)
 
 
 def figure(out: Path | None):

@@ -38,6 +38,7 @@ from typing import Literal
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.io.output import write_csv
 from dolfinx_meshfree.meshing import build, builders
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.solvers.boundary import Displacement, Traction
@@ -117,18 +118,10 @@ def make_law(p: Parameters):
     return DruckerPrager(p.E, p.nu, p.phi, p.c, None if p.psi < 0 else p.psi)
 
 
-def _quad_degree(p: Parameters, method: str) -> int:
-    from dolfinx_meshfree.spaces import FE_METHODS
-
-    if p.quad_degree > 0:
-        return p.quad_degree
-    return 2 * FE_METHODS[method][1] if method in FE_METHODS else 2
-
-
 def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     """Run the scene; (JSON dict, history)."""
     from dolfinx_meshfree.integration import located_quadrature
-    from dolfinx_meshfree.spaces import make_space
+    from dolfinx_meshfree.spaces import make_space, quadrature_degree
 
     t_all = time.perf_counter()
     t0 = time.perf_counter()
@@ -163,7 +156,8 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
                   displacements=bcs, tractions=loads)
     opt = Options(
         mode=mode, rate="small" if p.strain == "small" else p.rate,
-        scheme=Newmark(p.beta, p.gamma), newton=p.newton, quad_degree=_quad_degree(p, method),
+        scheme=Newmark(p.beta, p.gamma), newton=p.newton,
+        quad_degree=quadrature_degree(method, p.quad_degree, meshfree=2),  # thesis: 2x2 Gauss
         dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha, max_halvings=8,
     )
     footing_force = None
@@ -221,8 +215,8 @@ def _footing_nodes(tm, space):
 
 
 def _write_csv(path, t, rec):
-    header = "t,uA_x,uA_y,uB_x,uB_y,footing_force"
-    np.savetxt(path, np.c_[t, rec], delimiter=",", header=header, comments="")
+    header = ("t", "uA_x", "uA_y", "uB_x", "uB_y", "footing_force")
+    write_csv(path, np.c_[t, rec], header=header, fmt="%.18e")
 
 
 def _plot(p, method, t, rec, out):

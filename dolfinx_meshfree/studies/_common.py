@@ -8,7 +8,6 @@ files.
 from __future__ import annotations
 
 import argparse
-import csv
 import logging
 import math
 from collections.abc import Sequence
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError, MeshfreeError
+from dolfinx_meshfree.io import output
 
 __all__ = ["fit_rate", "parse", "plot_lines", "run_case", "write_csv"]
 
@@ -71,18 +71,9 @@ def run_case(scene: str, method: str, overrides: dict[str, str]) -> dict[str, An
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    """Rows as CSV (columns = keys of the first row, floats with repr precision)."""
+    """Rows as CSV (columns = keys of the first row, floats with repr precision, None empty)."""
     keys = list(rows[0]) if rows else []
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys, lineterminator="\n")
-        w.writeheader()
-        for row in rows:
-            w.writerow(
-                {
-                    k: ("" if v is None else repr(v) if isinstance(v, float) else v)
-                    for k, v in row.items()
-                }
-            )
+    output.write_csv(path, ([row.get(k) for k in keys] for row in rows), header=keys)
 
 
 def fit_rate(x: Sequence[float], e: Sequence[float]) -> float:

@@ -12,7 +12,6 @@ p-q) into ``--out DIR``. Parameter files are TOML: for ``hujeux`` the code_aster
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import logging
 import tomllib
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.io.output import write_csv
 from dolfinx_meshfree.materials.driver import PATHS
 from dolfinx_meshfree.materials.drucker_prager import DruckerPrager
 from dolfinx_meshfree.materials.hooke import Hooke
@@ -160,10 +160,7 @@ def main(argv: list[str]) -> int:
     table = history_table(history)
     out = args.out or Path(f"out_material_{args.path}")
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "history.csv", "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(COLUMNS)
-        writer.writerows([[f"{v:.10g}" for v in row] for row in table])
+    write_csv(out / "history.csv", table, header=COLUMNS, fmt="%.10g")
     files = _charts(table, args.path, out)
     if not args.quiet:
         print(f"{args.path} ({args.law}): {len(table)} steps -> {out / 'history.csv'}, "
