@@ -29,9 +29,19 @@ def lame_parameters(E: float, nu: float) -> tuple[float, float]:
     return E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)), E / (2.0 * (1.0 + nu))
 
 
-def isotropic_tensor(lmbda: float, mu: float) -> Array:
-    """Fourth-order isotropic elasticity tensor C_ijkl = lambda d_ij d_kl + 2 mu I^sym_ijkl."""
+def isotropic_tensor(lmbda: float | Array, mu: float | Array) -> Array:
+    """Fourth-order isotropic elasticity tensor C_ijkl = lambda d_ij d_kl + 2 mu I^sym_ijkl.
+
+    Args:
+        lmbda: First Lamé constant [Pa]: a scalar, or per point (nq,).
+        mu: Shear modulus [Pa], shaped as ``lmbda``.
+
+    Returns:
+        C, shape (3, 3, 3, 3), or (nq, 3, 3, 3, 3) for per-point constants.
+    """
     d = np.eye(3)
+    lmbda = np.asarray(lmbda, dtype=np.float64)[..., None, None, None, None]
+    mu = np.asarray(mu, dtype=np.float64)[..., None, None, None, None]
     return lmbda * np.einsum("ij,kl->ijkl", d, d) + mu * (
         np.einsum("ik,jl->ijkl", d, d) + np.einsum("il,jk->ijkl", d, d)
     )

@@ -54,3 +54,22 @@ def test_tension_keeps_planes_compressive():
         i, j = (k + 1) % 3, (k + 2) % 3
         assert 0.5 * (sig[0, i, i] + sig[0, j, j]) < 0.0
     assert st["hujeux"][0, 51] > 0  # the cap (or the cut-off) acted
+
+
+def test_consolidated_state_starts_inside_every_surface():
+    """Core set, K0-like stresses: the harden start returns the stress at t = 0, this one not."""
+    law = load_hujeux_params(hujeux_data_path("core"), init_pc="harden")
+    sv = np.array([-0.3e6, -1.0e6, -2.5e6])  # vertical stress at three depths [Pa]
+    sig0 = np.zeros((3, 3, 3))
+    sig0[:, 1, 1], sig0[:, 0, 0], sig0[:, 2, 2] = sv, 0.5 * sv, 0.5 * sv
+    zero = np.zeros_like(sig0)
+    s_h, _, _ = law.update(sig0, law.initial_state(sig0), zero)
+    assert np.abs(s_h - sig0).max() > 1e3  # the plain start is inconsistent here (core: b = 0.9)
+    st = law.consolidated_state(sig0)
+    s_c, _, _ = law.update(sig0, st, zero)
+    assert np.abs(s_c - sig0).max() <= 1e-9 * np.abs(sig0).max()
+    R = hujeux_radii(st)
+    pc = law.pco * np.exp(-law.beta * R["eps_v_p"])
+    assert np.all(np.abs(pc) >= abs(law.pco)) and np.all(R["eps_v_p"] <= 0)  # hardened only
+    assert np.allclose(np.abs(pc), law.consolidated_pc(sig0))
+    assert np.all(R["r"][:, 3] <= 1.0) and np.all(R["r"][:, :3] <= 0.98 + 1e-12)

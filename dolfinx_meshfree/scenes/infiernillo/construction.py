@@ -26,6 +26,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.sparse.linalg as spla
 
+from dolfinx_meshfree.materials.hooke import isotropic_tensor
 from dolfinx_meshfree.scenes.infiernillo.case import (
     G_STD,
     ZONES,
@@ -52,16 +53,6 @@ def _elastic_parameters(laws: dict[str, Any], zq: npt.NDArray[np.int64]):
             mu = law.E / (2 * (1 + law.nu))
             K[sel], G[sel], n[sel], pref[sel] = law.E / (3 * (1 - 2 * law.nu)), mu, 0.0, 1.0
     return K, G, n, pref
-
-
-def _isotropic(K: Array, G: Array) -> Array:
-    """Per point isotropic tensors (nq, 3, 3, 3, 3) from bulk and shear moduli."""
-    d = np.eye(3)
-    II = np.einsum("ij,kl->ijkl", d, d)
-    Isym = 0.5 * (np.einsum("ik,jl->ijkl", d, d) + np.einsum("il,jk->ijkl", d, d))
-    lam = K - 2.0 * G / 3.0
-    return lam[:, None, None, None, None] * II + 2.0 * G[:, None, None, None, None] * Isym
-
 
 
 def construct(
@@ -102,7 +93,8 @@ def construct(
         active = np.ones(nq, bool) if k == "reservoir" else layer <= k
         pm = np.maximum(-np.trace(sigma, axis1=1, axis2=2) / 3.0, p.p_floor)
         fac = (pm / pref) ** n * np.where(active, 1.0, p.soft)
-        C = _isotropic(Kref * fac, Gref * fac)
+        K, G = Kref * fac, Gref * fac
+        C = isotropic_tensor(K - 2.0 * G / 3.0, G)  # (nq, 3, 3, 3, 3)
         a = np.zeros((nq, d, 1 + d, d, 1 + d))
         a[:, :, 1:, :, 1:] = C[:, :d, :d, :d, :d]
         Kmat = assemble_matrix(op, op, a, pattern)
