@@ -1,4 +1,4 @@
-"""Command line: ``dolfinx-meshfree list | mesh | run | study`` (DESIGN.md contract).
+"""Command line: ``dolfinx-meshfree list | mesh | run | study`` (the contract of README.md).
 
 Bad input (unknown scene, method or key, malformed value, missing mesh or physical group,
 singular moment matrix, Newton divergence) prints one message naming the problem and the fix

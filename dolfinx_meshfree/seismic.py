@@ -1,6 +1,6 @@
 """Seismic input for the El Infiernillo scene: records, a synthetic INCM stand-in, spectra.
 
-The thesis (Ch. 4 §4.4.2.2; reference note ``el-infiernillo.md`` §4) applied the INCM record of
+The thesis (Ch. 4 §4.4.2.2; docs/infiernillo.md, sources) applied the INCM record of
 14 March 1979 (PGA 0.10 g, dominant frequency about 2.3 Hz, 20 s used, dt = 0.02 s) at the
 rigid base, **horizontal and vertical components both equal to the record**. That record is
 not public here, so :func:`synthetic_infiernillo` builds a seeded stand-in: Kanai-Tajimi
@@ -249,7 +249,7 @@ def synthetic_infiernillo(
     duration: float = 20.0,
     dt: float = 0.02,
 ) -> Record:
-    """Seeded synthetic stand-in for the INCM 1979 record (reference note §4.4, option 1).
+    """Seeded synthetic stand-in for the INCM 1979 record (docs/infiernillo.md, sources).
 
     Spectral representation (Shinozuka): Fourier amplitudes |H(f)| of a Kanai-Tajimi filter
     (f_g, zeta_g) times a Clough-Penzien high-pass (f_f, zeta_f), with phases uniform in

@@ -164,5 +164,5 @@ def test_arias_and_significant_duration():
 
 
 def test_shipped_strong_part(shipped):
-    # reference note §4.4: strong part about 10-15 s within 20 s
+    # docs/infiernillo.md, sources: strong part about 10-15 s within 20 s
     assert 6.0 <= seismic.significant_duration(shipped) <= 15.0

@@ -1,6 +1,6 @@
 """Hujeux (ECP) elastoplastic multi-mechanism law: three plane deviatoric + one isotropic.
 
-Equations (``shared/reference/hujeux-law.md``, code_aster signs: compression negative;
+Equations (docs/hujeux.md, code_aster signs: compression negative;
 phi, psi, beta > 0; p, p_c, p_ref < 0; tensor shear strains):
 
 * elasticity (§1): K = K_i (p/p_ref)^n, G = G_i (p/p_ref)^n, p = tr(sigma)/3, integrated
@@ -197,7 +197,7 @@ class Hujeux:
         return P
 
     def initial_state(self, sigma0: Array) -> dict[str, Array]:
-        """Internal variables consistent with an existing stress (hujeux-law.md §6).
+        """Internal variables consistent with an existing stress (docs/hujeux.md §6).
 
         r_k = max(rd_ela, rho_k) (capped at 1), rho_k = q_k / (sin phi |p_k| F_k) at p_c0;
         r_4 = max(ri_ela, |p| / (d |p_c0|)); cyclic radii at rd_cyc / ri_cyc; no memory.

@@ -5,7 +5,7 @@ The builder :func:`infiernillo` follows the gmsh-builder contract of
 geometry, the named physical groups and the mesh to the *current* gmsh model. Use it through
 ``meshing.build(infiernillo, ...)`` (dolfinx mesh with tags) or ``meshing.write_msh(...)``.
 
-Geometry (reference note ``el-infiernillo.md`` §2.3; every default is an assumption stated
+Geometry (docs/infiernillo.md, sources; every default is an assumption stated
 there, none is from a drawing of the dam). x is horizontal, 0 on the dam axis, positive
 **downstream**; y is vertical, 0 on the rigid base. All lengths in metres.
 
@@ -32,7 +32,7 @@ Physical groups (name: dimension, tag). The 2-D tags are the thesis material num
 * ``base`` (1, 11) y = 0, ``upstream_face`` (1, 12), ``downstream_face`` (1, 13),
   ``crest`` (1, 14) y = height.
 * ``CC`` (0, 21) and ``DM`` (0, 22): monitoring points, mesh vertices at
-  :func:`monitoring_points` (reference note §2.4).
+  :func:`monitoring_points` (docs/infiernillo.md, sources).
 
 Zones are cut with ``occ.fragment``, so neighbouring zones share their interface curves and
 the mesh is conforming. Every curve gets ``max(1, round(length / h))`` segments.
@@ -238,7 +238,7 @@ def monitoring_points(
     downstream_slope: float | None = None,
     dm: str = "crest",
 ) -> dict[str, tuple[float, float]]:
-    """Coordinates (x, y) [m] of the monitoring points CC and DM, reference note §2.4.
+    """Coordinates (x, y) [m] of the monitoring points CC and DM (docs/infiernillo.md, sources).
 
     CC is the crest centre (0, height). DM ("downstream") is not located in the thesis text:
     ``dm="crest"`` (default) puts it on the downstream crest edge (crest/2, height);

@@ -10,7 +10,7 @@ An assembler turns the arrays returned here into a residual and a tangent::
 All arrays have a leading quadrature axis; ``d`` is the space dimension (2: plane strain,
 3D tensors embedded with F_zz = 1); gradients are with respect to X on Omega_0.
 
-Sign conventions (DESIGN.md): compression negative, p > 0 in compression, sigma = sigma' - p 1.
+Sign conventions (README.md): compression negative, p > 0 in compression, sigma = sigma' - p 1.
 Units: SI; pore pressure in Pa, permeability as the mobility K^ = k/mu [m^2/(Pa s)] made once
 by :func:`darcy_mobility`.
 

@@ -29,7 +29,7 @@ INTERPOLATING = {"rki", "cpum", "pim", "rpim", "csrbf"}  # Kronecker property wi
 
 
 def all_methods() -> tuple[str, ...]:
-    """FE and meshfree method names (DESIGN.md)."""
+    """FE and meshfree method names (README.md)."""
     from dolfinx_meshfree.meshfree import METHODS
 
     return tuple(FE_METHODS) + tuple(METHODS)
@@ -64,7 +64,7 @@ def make_space(method: str, mesh: Any, settings: Any = None, nodes: np.ndarray |
     """The scalar space of ``method`` on ``mesh`` (FE) or on ``nodes`` (meshfree, default vertices).
 
     Args:
-        method: A DESIGN.md method name.
+        method: A method name (:func:`all_methods`).
         mesh: The integration mesh.
         settings: :class:`~dolfinx_meshfree.meshfree.MeshfreeSettings` (meshfree only); its
             ``method`` is replaced by ``method``.

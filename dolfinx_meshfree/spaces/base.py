@@ -8,7 +8,7 @@ Storage is *padded neighbour form*: for each point q, the indices of the m basis
 that do not vanish there and their values and gradients. It is the natural output of both
 FE tabulation (m = DOFs per cell) and meshfree evaluation (m = neighbours in the support),
 and lets the assembler scatter without sparse-matrix products. ``phi`` and ``dphi`` give the
-same data as scipy CSR matrices (nq, N), the form DESIGN.md describes.
+same data as scipy CSR matrices (nq, N), the form of the data flow in docs/architecture.md.
 """
 
 from __future__ import annotations

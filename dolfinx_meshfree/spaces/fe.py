@@ -82,7 +82,7 @@ class FESpace:
 
 
 def fe_space(mesh: Any, method: str) -> FESpace:
-    """Scalar FE space for a DESIGN.md method name (``fem-p1`` ... ``fem-q2``) on ``mesh``.
+    """Scalar FE space for a method name (``fem-p1`` ... ``fem-q2``) on ``mesh``.
 
     Raises:
         InputError: Unknown method, or a cell type that does not match the method.

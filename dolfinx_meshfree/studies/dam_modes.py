@@ -1,7 +1,7 @@
 """``dolfinx-meshfree study dam-modes``: El Infiernillo linear eigenfrequencies, per unit reading.
 
 Table 4.1 gives the Hujeux moduli K_i, G_i as bare numbers; read as MPa the dam's first
-frequency is far below the 1.3 Hz recorded at the crest (reference note el-infiernillo.md).
+frequency is far below the 1.3 Hz recorded at the crest (thesis §4.4; docs/hujeux.md §8).
 This study decides the unit with a linear modal analysis of the section (rigid base, zone
 moduli = unit * Table 4.1 values at p' = p_ref, densities from
 ``data/infiernillo_materials.toml``) for FEM and meshfree spaces, and writes

@@ -1,4 +1,4 @@
-"""Reference values of hujeux-law.md §9 (LAWYER, quoted by code_aster ssnv197/ssnv204)."""
+"""Reference values of docs/hujeux.md §9 (LAWYER, quoted by code_aster ssnv197/ssnv204)."""
 
 # T1: p0 -> rows (eps_zz magnitude, q [kPa], eps_v (None: not tabulated), r1, r4)
 T1 = {

@@ -1,6 +1,6 @@
 """Rigid rotation with the Jaumann (Hughes-Winget) stress rotation and d_eps = 0.
 
-The mechanism planes are fixed global axes (hujeux-law.md §0). Consequence, shown by the
+The mechanism planes are fixed global axes (docs/hujeux.md §0). Consequence, shown by the
 second test: a point that is *at yield* does not keep its invariants under a pure rotation,
 because rotating the stress changes each plane's q_k/p_k and can load a mechanism (plastic
 flow without strain). A point inside all its surfaces keeps its invariants and its state

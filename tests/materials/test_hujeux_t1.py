@@ -1,4 +1,4 @@
-"""T1: drained triaxial compression of HOSTUN sand at 50, 100, 200 kPa (hujeux-law.md §9)."""
+"""T1: drained triaxial compression of HOSTUN sand at 50, 100, 200 kPa (docs/hujeux.md §9)."""
 
 import numpy as np
 import pytest
