@@ -284,6 +284,33 @@ def rpim_local(
     return phi, dphi, cond
 
 
+def _rpim_dispatch(
+    points: Array,
+    nodes: Array,
+    nbr: Neighbors,
+    radii: Array,
+    settings: MeshfreeSettings,
+    kernel,  # noqa: ANN001
+    compact: bool,
+    aug_order: int,
+) -> tuple[Array, Array, Array]:
+    """:func:`rpim_local`, or its compiled twin (``_rbf_jit.py``) unless ``backend="numpy"``."""
+    from dolfinx_meshfree.meshfree.mls import use_jit  # the EFGM/RKPM back-end choice
+
+    if not use_jit(settings):
+        return rpim_local(points, nodes, nbr, radii, kernel, compact, aug_order)
+    from dolfinx_meshfree.meshfree import _rbf_jit
+
+    d = points.shape[1]
+    kid, par = _rbf_jit.kernel_parameters(
+        settings.kernel, settings.wendland_dim or d, settings.rbf_c, settings.rbf_beta,
+        settings.rbf_b,
+    )  # fmt: skip
+    exps = pascal_exponents(d, complete_size(aug_order, d))
+    h = point_scale(radii, nbr)
+    return _rbf_jit.rpim_core(points, nodes, nbr.index, nbr.mask, h, compact, kid, par, exps)
+
+
 def rpim(
     points: Array, nodes: Array, nbr: Neighbors, radii: Array, settings: MeshfreeSettings
 ) -> tuple[Array, Array, Array]:
@@ -298,7 +325,8 @@ def rpim(
         phi (nb, m), dphi (nb, m, d), cond (nb,).
     """
     kernel, compact = _rbf_kernel(settings, points.shape[1])
-    return rpim_local(points, nodes, nbr, radii, kernel, compact, settings.rbf_augment)
+    aug = settings.rbf_augment
+    return _rpim_dispatch(points, nodes, nbr, radii, settings, kernel, compact, aug)
 
 
 def csrbf(
@@ -319,7 +347,7 @@ def csrbf(
             f"method 'csrbf' needs a compactly supported RBF, got kernel={settings.kernel!r}; "
             f"choose one of {', '.join(sorted(COMPACT_RBFS))}, or use method 'rpim'"
         )
-    return rpim_local(points, nodes, nbr, radii, kernel, True, -1)
+    return _rpim_dispatch(points, nodes, nbr, radii, settings, kernel, True, -1)
 
 
 # --------------------------------------------------------------------------- MLS/RBF
