@@ -11,11 +11,17 @@ The reference is a straightforward per-point Python loop (kept below: a k-d tree
 then small numpy arrays per point, as the thesis's MoveFree does per ``loopPoint``), timed on a
 subset of points; ``speedup_vs_loop`` is the ratio of the two rates.  PIM and RPIM come from
 the polynomial/RBF modules and are skipped if those are not installed.
+
+Methods of :data:`NUMPY_TWIN` are timed a second time with ``backend="numpy"`` (the vectorised
+reference path of the compiled kernel) in the same run: ``numpy_evals_per_s`` and
+``speedup_vs_numpy``.  Methods of :data:`TARGETS` also report ``target_evals_per_s`` and
+``ratio_to_target`` (the rate of the default backend over the target).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -32,6 +38,12 @@ Array = npt.NDArray[np.float64]
 
 #: (method, kernel) pairs benchmarked.
 CASES = {"efgm": "spline2", "rkpm": "spline2", "rpim": "wendland-c2", "pim": "spline2"}
+
+#: Methods with a numba kernel whose numpy path is timed too (RPIM: meshfree/_rbf_jit.py).
+NUMPY_TWIN = ("rpim",)
+
+#: Throughput targets, evaluations per CPU-second (issue 16: compiled RPIM >= 1.5e6).
+TARGETS = {"rpim": 1.5e6}
 
 
 def _loop_mls(nodes: Array, points: Array, radii: Array, s: MeshfreeSettings, rk: bool) -> int:
@@ -163,13 +175,26 @@ def run(n_points: int, loop_points: int = 2000, seed: int = 0, repeat: int = 2) 
         else:
             loop = (_loop_pim, nodes, sub, s)
         loop_cpu = max(_rate(*loop)[0] for _ in range(repeat))  # best of ``repeat`` too
-        out["methods"][method] = {
+        res = {
             "evals_per_s": cpu_rate,
             "speedup_vs_loop": cpu_rate / loop_cpu,
             "wall_evals_per_s": wall_rate,
             "loop_evals_per_s": loop_cpu,
             "neighbors_mean": evals / n_points,
         }
+        if method in NUMPY_TWIN:
+            s_np = dataclasses.replace(s, backend="numpy")
+
+            def vec_np(s_np=s_np) -> int:  # noqa: ANN001
+                return shape_functions(nodes, points, s_np).phi.nnz
+
+            np_cpu = max(_rate(vec_np)[0] for _ in range(repeat))
+            res.update(numpy_evals_per_s=np_cpu, speedup_vs_numpy=cpu_rate / np_cpu)
+        if method in TARGETS:
+            res.update(
+                target_evals_per_s=TARGETS[method], ratio_to_target=cpu_rate / TARGETS[method]
+            )
+        out["methods"][method] = res
     return out
 
 
@@ -186,6 +211,16 @@ def main(argv: list[str]) -> int:
             f"{name:6s} {r['evals_per_s']:.3e} evals/s (cpu)  {r['wall_evals_per_s']:.3e} (wall)"
             f"  x{r['speedup_vs_loop']:.1f} vs loop  ({r['neighbors_mean']:.1f} nbrs/pt)"
         )
+        if "numpy_evals_per_s" in r:
+            print(
+                f"{'':6s} numpy path {r['numpy_evals_per_s']:.3e} evals/s (cpu)"
+                f"  x{r['speedup_vs_numpy']:.1f} compiled vs numpy"
+            )
+        if "target_evals_per_s" in r:
+            print(
+                f"{'':6s} target {r['target_evals_per_s']:.3e} evals/s:"
+                f"  ratio {r['ratio_to_target']:.2f}"
+            )
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.json.with_suffix(args.json.suffix + ".tmp")

@@ -99,7 +99,8 @@ def _ipow(t, n):  # noqa: ANN001, ANN202
 def _rbf(kid, r, par):  # noqa: ANN001, ANN202
     """(B, dB/dr) of kernel ``kid`` (see KERNEL_IDS), thesis (1.174)-(1.194), kernels_rbf.py."""
     if kid <= 3:  # Wendland B_{l,s}, s = kid, (1.186)-(1.193)
-        r = min(r, 1.0)
+        if r >= 1.0:  # the formulas give exactly 0 at r = min(r, 1) = 1
+            return 0.0, 0.0
         t = 1.0 - r
         l = int(par[0])  # noqa: E741
         if kid == 0:
@@ -148,47 +149,97 @@ def _rbf(kid, r, par):  # noqa: ANN001, ANN202
 
 
 @numba.njit(cache=True)
-def _inverse(A, n, Ainv, L):  # noqa: ANN001, ANN202
-    """Ainv[:n, :n] = A[:n, :n]^-1 by Gauss-Jordan with partial pivoting; L is workspace.
+def _rbf_many(kid, par, r, n, tl, out):  # noqa: ANN001, ANN202
+    """out[:n] = B(r[:n]), values only, with the arithmetic of :func:`_rbf`.
 
-    Returns the 1-norm condition ||A||_1 ||A^-1||_1 (unscaled, as
-    ``rbf.inverse_with_condition``); inf and a zero inverse where a pivot is exactly zero or
-    the result is not finite.
+    Array-at-a-time with the kernel switch outside the loops, so that the Wendland loops
+    vectorise; ``r`` is clamped in place, ``tl`` is workspace (length >= n).
+    """
+    if kid > 3:  # global RBFs and Buhmann: pow / exp / log per entry anyway
+        for i in range(n):
+            out[i] = _rbf(kid, r[i], par)[0]
+        return
+    l = int(par[0])  # noqa: E741
+    for i in range(n):
+        r[i] = min(r[i], 1.0)
+        out[i] = 1.0 - r[i]
+        tl[i] = 1.0
+    e = l - 1 if kid == 0 else l  # tl = t**e by the repeated squaring of _ipow (base: out)
+    while e:
+        if e & 1:
+            for i in range(n):
+                tl[i] *= out[i]
+        e >>= 1
+        if e:
+            for i in range(n):
+                out[i] *= out[i]
+    if kid == 0:  # (1.186)
+        for i in range(n):
+            out[i] = tl[i] * (1.0 - r[i])
+    elif kid == 1:  # (1.187)
+        for i in range(n):
+            out[i] = tl[i] * (1.0 - r[i]) * ((l + 1) * r[i] + 1.0)
+    elif kid == 2:  # (1.188)
+        for i in range(n):
+            t, ri = 1.0 - r[i], r[i]
+            p2 = 1.0 + (l + 2) * ri + (l * l + 4 * l + 3) * ri * ri / 3.0
+            out[i] = tl[i] * t * t * p2
+    else:  # (1.189)
+        for i in range(n):
+            t, ri = 1.0 - r[i], r[i]
+            p3 = 1.0 + ri * (
+                (l + 3)
+                + ri
+                * ((2 * l * l + 12 * l + 15) / 5.0 + ri * (l**3 + 9 * l * l + 23 * l + 15) / 15.0)
+            )
+            out[i] = tl[i] * t * t * t * p3
+
+
+@numba.njit(cache=True)
+def _inverse(A, n, Ainv, perm):  # noqa: ANN001, ANN202
+    """Ainv[:n, :n] = A[:n, :n]^-1 by in-place Gauss-Jordan with partial pivoting.
+
+    ``perm`` (>= n ints) is workspace.  Returns the 1-norm condition ||A||_1 ||A^-1||_1
+    (unscaled, as ``rbf.inverse_with_condition``); inf and a zero inverse where a pivot is
+    exactly zero (LAPACK's singular case) or the result is not finite.
     """
     norm_a = 0.0
     for j in range(n):
         col = 0.0
         for i in range(n):
-            L[i, j] = A[i, j]
-            Ainv[i, j] = 1.0 if i == j else 0.0
+            Ainv[i, j] = A[i, j]
             col += abs(A[i, j])
         norm_a = max(norm_a, col)
     for c in range(n):
         piv = c
         for r in range(c + 1, n):
-            if abs(L[r, c]) > abs(L[piv, c]):
+            if abs(Ainv[r, c]) > abs(Ainv[piv, c]):
                 piv = r
-        if L[piv, c] == 0.0:
+        perm[c] = piv
+        if Ainv[piv, c] == 0.0:
             for a in range(n):
                 for b in range(n):
                     Ainv[a, b] = 0.0
             return np.inf
         if piv != c:
             for j in range(n):
-                L[c, j], L[piv, j] = L[piv, j], L[c, j]
                 Ainv[c, j], Ainv[piv, j] = Ainv[piv, j], Ainv[c, j]
-        inv_p = 1.0 / L[c, c]
+        inv_p = 1.0 / Ainv[c, c]
+        Ainv[c, c] = 1.0
         for j in range(n):
-            L[c, j] *= inv_p
             Ainv[c, j] *= inv_p
         for r in range(n):
             if r != c:
-                f = L[r, c]
+                f = Ainv[r, c]
                 if f != 0.0:
-                    for j in range(c, n):
-                        L[r, j] -= f * L[c, j]
+                    Ainv[r, c] = 0.0
                     for j in range(n):
                         Ainv[r, j] -= f * Ainv[c, j]
+    for c in range(n - 1, -1, -1):  # (P A)^-1 = A^-1 P^T: undo the row swaps on the columns
+        piv = perm[c]
+        if piv != c:
+            for i in range(n):
+                Ainv[i, c], Ainv[i, piv] = Ainv[i, piv], Ainv[i, c]
     norm_x = 0.0
     for j in range(n):
         col = 0.0
@@ -205,64 +256,81 @@ def _inverse(A, n, Ainv, L):  # noqa: ANN001, ANN202
 
 
 @numba.njit(cache=True)
-def _householder(P, c, k, tau):  # noqa: ANN001, ANN202
-    """In place QR of P[:c, :k] (LAPACK dgeqr2): R in the upper triangle, reflectors below.
+def _householder(V, c, k, tau, R):  # noqa: ANN001, ANN202
+    """QR of P[:c, :k] = V[:k, :c]^T in place, LAPACK ``dgeqr2`` conventions (dlarfg).
 
-    H_j = I - tau_j v_j v_j^T, v_j = (0, .., 0, 1, P[j+1:c, j]); Q = H_0 H_1 ... H_{k-1}.
+    On return V[j, :c] is the full reflector v_j (zeros before j, 1 at j), H_j = I - tau_j
+    v_j v_j^T, Q = H_0 H_1 ... H_{k-1}, and R[:k, :k] = R1 (upper triangular).  The
+    transposed storage keeps every loop contiguous.
     """
     for j in range(k):
-        alpha = P[j, j]
+        alpha = V[j, j]
         xnorm = 0.0
         for i in range(j + 1, c):
-            xnorm += P[i, j] * P[i, j]
+            xnorm += V[j, i] * V[j, i]
         xnorm = np.sqrt(xnorm)
         if xnorm == 0.0:  # dlarfg: H = I
             tau[j] = 0.0
-            continue
-        beta = -math.copysign(math.hypot(alpha, xnorm), alpha)
-        tau[j] = (beta - alpha) / beta
-        s = 1.0 / (alpha - beta)
-        for i in range(j + 1, c):
-            P[i, j] *= s
-        P[j, j] = beta
+            beta = alpha
+        else:
+            beta = -math.copysign(math.hypot(alpha, xnorm), alpha)
+            tau[j] = (beta - alpha) / beta
+            s = 1.0 / (alpha - beta)
+            for i in range(j + 1, c):
+                V[j, i] *= s
+        V[j, j] = 1.0
+        for i in range(j):
+            V[j, i] = 0.0
+        for i in range(k):
+            R[j, i] = 0.0
+        R[j, j] = beta
         for col in range(j + 1, k):  # apply H_j to the remaining columns
-            w = P[j, col]
-            for i in range(j + 1, c):
-                w += P[i, j] * P[i, col]
+            w = 0.0
+            for i in range(j, c):
+                w += V[j, i] * V[col, i]
             w *= tau[j]
-            P[j, col] -= w
-            for i in range(j + 1, c):
-                P[i, col] -= w * P[i, j]
+            for i in range(j, c):
+                V[col, i] -= w * V[j, i]
+            R[j, col] = V[col, j]
 
 
 @numba.njit(cache=True)
-def _reflect_rows(P, j, tau, c, X, ncol):  # noqa: ANN001, ANN202
-    """X[:c, :ncol] <- H_j X (H_j symmetric, so also H_j^T X)."""
+def _reflect_rows(v, tau, c, X, ncol):  # noqa: ANN001, ANN202
+    """X[:c, :ncol] <- H X, H = I - tau v v^T (symmetric, so also H^T X)."""
     if tau == 0.0:
         return
     for col in range(ncol):
-        w = X[j, col]
-        for i in range(j + 1, c):
-            w += P[i, j] * X[i, col]
+        w = 0.0
+        for i in range(c):
+            w += v[i] * X[i, col]
         w *= tau
-        X[j, col] -= w
-        for i in range(j + 1, c):
-            X[i, col] -= w * P[i, j]
+        for i in range(c):
+            X[i, col] -= w * v[i]
 
 
 @numba.njit(cache=True)
-def _reflect_cols(P, j, tau, c, X):  # noqa: ANN001, ANN202
-    """X[:c, :c] <- X H_j."""
+def _reflect_both(v, tau, c, X, p):  # noqa: ANN001, ANN202
+    """X[:c, :c] <- H X H for symmetric X, H = I - tau v v^T (p: workspace, length >= c).
+
+    H X H = X - v w^T - w v^T with p = tau X v, w = p - (tau / 2)(v^T p) v: one product and a
+    symmetric rank-2 update instead of two one-sided reflections.
+    """
     if tau == 0.0:
         return
-    for row in range(c):
-        w = X[row, j]
-        for i in range(j + 1, c):
-            w += X[row, i] * P[i, j]
-        w *= tau
-        X[row, j] -= w
-        for i in range(j + 1, c):
-            X[row, i] -= w * P[i, j]
+    vp = 0.0
+    for a in range(c):
+        acc = 0.0
+        for i in range(c):
+            acc += X[a, i] * v[i]
+        p[a] = tau * acc
+        vp += v[a] * p[a]
+    half = 0.5 * tau * vp
+    for a in range(c):
+        p[a] -= half * v[a]
+    for a in range(c):
+        va, pa = v[a], p[a]
+        for b in range(c):
+            X[a, b] -= va * p[b] + pa * v[b]
 
 
 @numba.njit(cache=True)
@@ -270,22 +338,42 @@ def _rpim(points, nodes, index, mask, h, compact, kid, par, exps, phi, dphi, con
     nb, m = index.shape
     d = points.shape[1]
     k = exps.shape[0]
+    k1 = max(k, 1)
     nr = 1 + d  # right-hand sides: value and d derivatives
+    # [p(0), dp/dx(0) h] in the frame y = (x - x_c)/h: which monomial is 1, which is y_j
+    p0 = np.zeros((k1, nr))
+    for t in range(k):
+        e_sum = 0
+        for j in range(d):
+            e_sum += exps[t, j]
+        if e_sum == 0:
+            p0[t, 0] = 1.0
+        elif e_sum == 1:
+            for j in range(d):
+                if exps[t, j] == 1:
+                    p0[t, 1 + j] = 1.0
     slot = np.empty(m, np.int64)
     D = np.empty((m, d))  # x_I - x
     Y = np.empty((m, d))  # frozen local frame
     sq = np.empty(m)
     Bm = np.empty((m, m))
     rhs = np.empty((m, nr))
-    P = np.empty((m, max(k, 1)))
-    tau = np.empty(max(k, 1))
-    R = np.zeros((max(k, 1), max(k, 1)))
-    Rinv = np.empty((max(k, 1), max(k, 1)))
-    u = np.empty((max(k, 1), nr))
+    V = np.empty((k1, m))  # P^T, then the reflectors
+    tau = np.empty(k1)
+    R = np.zeros((k1, k1))
+    Rinv = np.empty((k1, k1))
+    u = np.empty((k1, nr))
     A = np.empty((m, m))
     Ainv = np.empty((m, m))
-    L = np.empty((m, m))
+    perm = np.empty(m, np.int64)
+    work = np.empty(m)
     Z = np.empty((m, nr))
+    rp = np.empty(m * m)  # pair radii, kernel values, workspace, flat pair indices
+    bp = np.empty(m * m)
+    tp = np.empty(m * m)
+    ip = np.empty(m * m, np.int64)
+    b0 = _rbf(kid, 0.0, par)[0]
+    b1 = _rbf(kid, 1.0, par)[0]  # a compact kernel at r >= 1 (0 for all of them)
     for q in range(nb):
         c = 0
         for a in range(m):
@@ -306,17 +394,25 @@ def _rpim(points, nodes, index, mask, h, compact, kid, par, exps, phi, dphi, con
                 Y[i, j] = D[i, j] / hq
                 s2 += Y[i, j] * Y[i, j]
             sq[i] = s2
-        b0 = _rbf(kid, 0.0, par)[0]
-        for i in range(c):  # B_IJ = B(||x_I - x_J|| / a), via the Gram form of rbf.py
-            Bm[i, i] = b0
+        npair = 0  # B_IJ = B(||x_I - x_J|| / a), via the Gram form of rbf.py
+        for i in range(c):
             for jj in range(i):
                 dot = 0.0
                 for j in range(d):
                     dot += Y[i, j] * Y[jj, j]
                 g = max(sq[i] + sq[jj] - 2.0 * dot, 0.0)
-                bij = _rbf(kid, np.sqrt(g) * scale, par)[0]
-                Bm[i, jj] = bij
-                Bm[jj, i] = bij
+                if not (compact and g >= 1.0):  # else sqrt(g) * (h/h) >= 1: B = B(1)
+                    rp[npair] = np.sqrt(g) * scale
+                    ip[npair] = i * m + jj
+                    npair += 1
+                Bm[i, jj] = b1
+                Bm[jj, i] = b1
+            Bm[i, i] = b0
+        _rbf_many(kid, par, rp, npair, tp, bp)
+        for t in range(npair):
+            i, jj = ip[t] // m, ip[t] % m
+            Bm[i, jj] = bp[t]
+            Bm[jj, i] = bp[t]
         for i in range(c):  # [B_I(x), dB_I/dx], frame frozen
             dist = np.sqrt(sq[i]) * hq
             bv, dbv = _rbf(kid, dist / aq, par)
@@ -325,79 +421,65 @@ def _rpim(points, nodes, index, mask, h, compact, kid, par, exps, phi, dphi, con
             for j in range(d):
                 rhs[i, 1 + j] = fac * D[i, j]
         if k == 0:  # plain CSRBF: B z = rhs, z = B^-T rhs as rbf.py
-            cq = _inverse(Bm, c, Ainv, L)
+            cq = _inverse(Bm, c, Ainv, perm)
             for i in range(c):
                 for col in range(nr):
-                    acc = 0.0
-                    for jj in range(c):
-                        acc += Ainv[jj, i] * rhs[jj, col]
-                    Z[i, col] = acc
+                    Z[i, col] = 0.0
+            for jj in range(c):
+                for i in range(c):
+                    f = Ainv[jj, i]
+                    for col in range(nr):
+                        Z[i, col] += f * rhs[jj, col]
         else:
-            for i in range(c):  # P_Ij = p_j(y_I), thesis (1.4)
+            for i in range(c):  # P_It = p_t(y_I), thesis (1.4), stored transposed
                 for t in range(k):
                     v = 1.0
                     for j in range(d):
                         for _ in range(exps[t, j]):
                             v *= Y[i, j]
-                    P[i, t] = v
-            _householder(P, c, k, tau)
-            for i in range(k):
-                for j in range(k):
-                    R[i, j] = P[i, j] if j >= i else 0.0
-            cr = _inverse(R, k, Rinv, L)
+                    V[t, i] = v
+            _householder(V, c, k, tau, R)
+            cr = _inverse(R, k, Rinv, perm)
             cq = cr * cr
-            for i in range(k):  # u = R1^-T [p(0), dp/dx(0)] in the frame y = (x - x_c)/h
+            inv_h = 1.0 / hq
+            for i in range(k):  # u = R1^-T [p(0), dp/dx(0)]
                 for col in range(nr):
                     acc = 0.0
                     for t in range(k):
-                        e_sum = 0
-                        for j in range(d):
-                            e_sum += exps[t, j]
-                        if col == 0:
-                            pt = 1.0 if e_sum == 0 else 0.0
-                        else:
-                            pt = 1.0 / hq if e_sum == 1 and exps[t, col - 1] == 1 else 0.0
-                        acc += Rinv[t, i] * pt
-                    u[i, col] = acc
+                        acc += Rinv[t, i] * p0[t, col]
+                    u[i, col] = acc if col == 0 else acc * inv_h
             for i in range(c):
                 for col in range(nr):
                     Z[i, col] = u[i, col] if i < k else 0.0
             if c > k:
-                for i in range(c):
-                    for j in range(c):
-                        A[i, j] = Bm[i, j]
-                for t in range(k):  # A = Q^T B Q
-                    _reflect_rows(P, t, tau[t], c, A, c)
-                for t in range(k):
-                    _reflect_cols(P, t, tau[t], c, A)
+                for t in range(k):  # Q^T B Q = H_{k-1} .. H_0 B H_0 .. H_{k-1}, in place
+                    _reflect_both(V[t], tau[t], c, Bm, work)
                 for t in range(k):  # rhs <- Q^T rhs (rhs is not needed afterwards)
-                    _reflect_rows(P, t, tau[t], c, rhs, nr)
+                    _reflect_rows(V[t], tau[t], c, rhs, nr)
                 n2 = c - k
                 for i in range(n2):  # t2 = Q2^T b - (Q2^T B Q1) u, stored in Z[k:]
                     for col in range(nr):
                         acc = rhs[k + i, col]
                         for t in range(k):
-                            acc -= A[k + i, t] * u[t, col]
+                            acc -= Bm[k + i, t] * u[t, col]
                         Z[k + i, col] = acc
-                for i in range(n2):  # A2 = Q2^T B Q2 moved to the top-left corner
+                for i in range(n2):  # A2 = Q2^T B Q2, moved to the top-left corner of A
                     for j in range(n2):
-                        L[i, j] = A[k + i, k + j]
-                for i in range(n2):
-                    for j in range(n2):
-                        A[i, j] = L[i, j]
-                ca = _inverse(A, n2, Ainv, L)
+                        A[i, j] = Bm[k + i, k + j]
+                ca = _inverse(A, n2, Ainv, perm)
                 cq = max(cq, ca)
                 for i in range(n2):  # w = A2^-1 t2, in place of t2 (rhs as scratch)
                     for col in range(nr):
-                        acc = 0.0
-                        for j in range(n2):
-                            acc += Ainv[i, j] * Z[k + j, col]
-                        rhs[i, col] = acc
+                        rhs[i, col] = 0.0
+                    for j in range(n2):
+                        f = Ainv[i, j]
+                        for col in range(nr):
+                            rhs[i, col] += f * Z[k + j, col]
                 for i in range(n2):
                     for col in range(nr):
                         Z[k + i, col] = rhs[i, col]
             for t in range(k - 1, -1, -1):  # z = Q [u; w] = H_0 (H_1 (... H_{k-1} [u; w]))
-                _reflect_rows(P, t, tau[t], c, Z, nr)
+                _reflect_rows(V[t], tau[t], c, Z, nr)
         cond[q] = cq
         for i in range(c):
             phi[q, slot[i]] = Z[i, 0]
