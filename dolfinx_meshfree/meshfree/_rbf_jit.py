@@ -256,6 +256,58 @@ def _inverse(A, n, Ainv, perm):  # noqa: ANN001, ANN202
 
 
 @numba.njit(cache=True)
+def _definite_inverse(A, n, Ainv, L, W):  # noqa: ANN001, ANN202
+    """Ainv[:n, :n] = A[:n, :n]^-1 for a symmetric definite A (either sign), by Cholesky.
+
+    Half the work of :func:`_inverse` and no pivoting: L L^T = s A (s = sign of A[0, 0]),
+    W = L^-1, A^-1 = s W^T W.  ``L``, ``W`` are workspace.  Returns the 1-norm condition
+    ||A||_1 ||A^-1||_1, or -1 if s A is not numerically positive definite (the caller then
+    uses :func:`_inverse`, which decides singularity as LAPACK's LU does).
+    """
+    s = 1.0 if A[0, 0] > 0.0 else -1.0
+    for j in range(n):
+        acc = s * A[j, j]
+        for t in range(j):
+            acc -= L[j, t] * L[j, t]
+        if not acc > 0.0:
+            return -1.0
+        ljj = np.sqrt(acc)
+        L[j, j] = ljj
+        inv = 1.0 / ljj
+        for i in range(j + 1, n):
+            acc = s * A[i, j]
+            for t in range(j):
+                acc -= L[i, t] * L[j, t]
+            L[i, j] = acc * inv
+    for i in range(n):  # W = L^-1 (lower triangular), row by row
+        W[i, i] = 1.0 / L[i, i]
+        for j in range(i):
+            acc = 0.0
+            for t in range(j, i):
+                acc -= L[i, t] * W[t, j]
+            W[i, j] = acc * W[i, i]
+    for a in range(n):  # A^-1 = s W^T W; row a of W^T W = sum_{t >= a} W[t, a] W[t, :]
+        for b in range(a + 1):
+            acc = 0.0
+            for t in range(a, n):
+                acc += W[t, a] * W[t, b]
+            Ainv[a, b] = s * acc
+            Ainv[b, a] = s * acc
+    norm_a = 0.0
+    norm_x = 0.0
+    for j in range(n):
+        ca = 0.0
+        cx = 0.0
+        for i in range(n):
+            ca += abs(A[i, j])
+            cx += abs(Ainv[i, j])
+        norm_a = max(norm_a, ca)
+        norm_x = max(norm_x, cx)
+    cond = norm_a * norm_x
+    return cond if np.isfinite(cond) else -1.0
+
+
+@numba.njit(cache=True)
 def _householder(V, c, k, tau, R):  # noqa: ANN001, ANN202
     """QR of P[:c, :k] = V[:k, :c]^T in place, LAPACK ``dgeqr2`` conventions (dlarfg).
 
@@ -295,17 +347,17 @@ def _householder(V, c, k, tau, R):  # noqa: ANN001, ANN202
 
 
 @numba.njit(cache=True)
-def _reflect_rows(v, tau, c, X, ncol):  # noqa: ANN001, ANN202
-    """X[:c, :ncol] <- H X, H = I - tau v v^T (symmetric, so also H^T X)."""
+def _reflect_vectors(v, tau, c, X, nvec):  # noqa: ANN001, ANN202
+    """X[col, :c] <- H X[col, :c] for col < nvec: vectors stored as rows (contiguous)."""
     if tau == 0.0:
         return
-    for col in range(ncol):
+    for col in range(nvec):
         w = 0.0
         for i in range(c):
-            w += v[i] * X[i, col]
+            w += v[i] * X[col, i]
         w *= tau
         for i in range(c):
-            X[i, col] -= w * v[i]
+            X[col, i] -= w * v[i]
 
 
 @numba.njit(cache=True)
@@ -340,40 +392,41 @@ def _rpim(points, nodes, index, mask, h, compact, kid, par, exps, phi, dphi, con
     k = exps.shape[0]
     k1 = max(k, 1)
     nr = 1 + d  # right-hand sides: value and d derivatives
-    # [p(0), dp/dx(0) h] in the frame y = (x - x_c)/h: which monomial is 1, which is y_j
-    p0 = np.zeros((k1, nr))
+    # [p(0), h dp/dx(0)] in the frame y = (x - x_c)/h: which monomial is 1, which is y_j
+    p0 = np.zeros((nr, k1))
     for t in range(k):
         e_sum = 0
         for j in range(d):
             e_sum += exps[t, j]
         if e_sum == 0:
-            p0[t, 0] = 1.0
+            p0[0, t] = 1.0
         elif e_sum == 1:
             for j in range(d):
                 if exps[t, j] == 1:
-                    p0[t, 1 + j] = 1.0
+                    p0[1 + j, t] = 1.0
     slot = np.empty(m, np.int64)
-    D = np.empty((m, d))  # x_I - x
-    Y = np.empty((m, d))  # frozen local frame
+    Dt = np.empty((d, m))  # x_I - x, one row per axis
+    Yt = np.empty((d, m))  # frozen local frame
     sq = np.empty(m)
     Bm = np.empty((m, m))
-    rhs = np.empty((m, nr))
+    rhs = np.empty((nr, m))  # [B_I(x); dB_I/dx_j], one row per right-hand side
+    Z = np.empty((nr, m))  # solution z, rows as rhs
     V = np.empty((k1, m))  # P^T, then the reflectors
     tau = np.empty(k1)
     R = np.zeros((k1, k1))
     Rinv = np.empty((k1, k1))
-    u = np.empty((k1, nr))
+    u = np.empty((nr, k1))
     A = np.empty((m, m))
     Ainv = np.empty((m, m))
+    L = np.empty((m, m))
+    W = np.empty((m, m))
     perm = np.empty(m, np.int64)
     work = np.empty(m)
-    Z = np.empty((m, nr))
-    rp = np.empty(m * m)  # pair radii, kernel values, workspace, flat pair indices
-    bp = np.empty(m * m)
-    tp = np.empty(m * m)
-    ip = np.empty(m * m, np.int64)
+    npmax = m * (m - 1) // 2 + 1
+    rp = np.empty(npmax)  # pair radii, kernel values, workspace
+    bp = np.empty(npmax)
+    tp = np.empty(npmax)
     b0 = _rbf(kid, 0.0, par)[0]
-    b1 = _rbf(kid, 1.0, par)[0]  # a compact kernel at r >= 1 (0 for all of them)
     for q in range(nb):
         c = 0
         for a in range(m):
@@ -388,103 +441,102 @@ def _rpim(points, nodes, index, mask, h, compact, kid, par, exps, phi, dphi, con
         scale = hq / aq
         for i in range(c):
             node = index[q, slot[i]]
-            s2 = 0.0
             for j in range(d):
-                D[i, j] = nodes[node, j] - points[q, j]
-                Y[i, j] = D[i, j] / hq
-                s2 += Y[i, j] * Y[i, j]
-            sq[i] = s2
-        npair = 0  # B_IJ = B(||x_I - x_J|| / a), via the Gram form of rbf.py
+                Dt[j, i] = nodes[node, j] - points[q, j]
+                Yt[j, i] = Dt[j, i] / hq
         for i in range(c):
+            sq[i] = 0.0
+        for j in range(d):
+            for i in range(c):
+                sq[i] += Yt[j, i] * Yt[j, i]
+        npair = 0  # B_IJ = B(||x_I - x_J|| / a), J < I, via the Gram form of rbf.py
+        for i in range(c):
+            for jj in range(i):
+                work[jj] = sq[i] + sq[jj]
             for jj in range(i):
                 dot = 0.0
                 for j in range(d):
-                    dot += Y[i, j] * Y[jj, j]
-                g = max(sq[i] + sq[jj] - 2.0 * dot, 0.0)
-                if not (compact and g >= 1.0):  # else sqrt(g) * (h/h) >= 1: B = B(1)
-                    rp[npair] = np.sqrt(g) * scale
-                    ip[npair] = i * m + jj
-                    npair += 1
-                Bm[i, jj] = b1
-                Bm[jj, i] = b1
-            Bm[i, i] = b0
+                    dot += Yt[j, i] * Yt[j, jj]
+                rp[npair + jj] = np.sqrt(max(work[jj] - 2.0 * dot, 0.0)) * scale
+            npair += i
         _rbf_many(kid, par, rp, npair, tp, bp)
-        for t in range(npair):
-            i, jj = ip[t] // m, ip[t] % m
-            Bm[i, jj] = bp[t]
-            Bm[jj, i] = bp[t]
+        npair = 0
+        for i in range(c):
+            for jj in range(i):
+                Bm[i, jj] = bp[npair + jj]
+                Bm[jj, i] = bp[npair + jj]
+            Bm[i, i] = b0
+            npair += i
         for i in range(c):  # [B_I(x), dB_I/dx], frame frozen
             dist = np.sqrt(sq[i]) * hq
             bv, dbv = _rbf(kid, dist / aq, par)
             fac = -dbv / (aq * dist) if dist > 0.0 else 0.0
-            rhs[i, 0] = bv
+            rhs[0, i] = bv
             for j in range(d):
-                rhs[i, 1 + j] = fac * D[i, j]
+                rhs[1 + j, i] = fac * Dt[j, i]
         if k == 0:  # plain CSRBF: B z = rhs, z = B^-T rhs as rbf.py
-            cq = _inverse(Bm, c, Ainv, perm)
-            for i in range(c):
-                for col in range(nr):
-                    Z[i, col] = 0.0
-            for jj in range(c):
+            cq = _definite_inverse(Bm, c, Ainv, L, W)
+            if cq < 0.0:
+                cq = _inverse(Bm, c, Ainv, perm)
+            for col in range(nr):
                 for i in range(c):
-                    f = Ainv[jj, i]
-                    for col in range(nr):
-                        Z[i, col] += f * rhs[jj, col]
+                    acc = 0.0
+                    for jj in range(c):
+                        acc += Ainv[jj, i] * rhs[col, jj]
+                    Z[col, i] = acc
         else:
-            for i in range(c):  # P_It = p_t(y_I), thesis (1.4), stored transposed
-                for t in range(k):
-                    v = 1.0
-                    for j in range(d):
-                        for _ in range(exps[t, j]):
-                            v *= Y[i, j]
-                    V[t, i] = v
+            for t in range(k):  # P_It = p_t(y_I), thesis (1.4), stored transposed
+                for i in range(c):
+                    V[t, i] = 1.0
+                for j in range(d):
+                    for _ in range(exps[t, j]):
+                        for i in range(c):
+                            V[t, i] *= Yt[j, i]
             _householder(V, c, k, tau, R)
             cr = _inverse(R, k, Rinv, perm)
             cq = cr * cr
             inv_h = 1.0 / hq
-            for i in range(k):  # u = R1^-T [p(0), dp/dx(0)]
-                for col in range(nr):
+            for col in range(nr):  # u = R1^-T [p(0), dp/dx(0)]
+                f = 1.0 if col == 0 else inv_h
+                for i in range(k):
                     acc = 0.0
                     for t in range(k):
-                        acc += Rinv[t, i] * p0[t, col]
-                    u[i, col] = acc if col == 0 else acc * inv_h
-            for i in range(c):
-                for col in range(nr):
-                    Z[i, col] = u[i, col] if i < k else 0.0
+                        acc += Rinv[t, i] * p0[col, t]
+                    u[col, i] = acc * f
+            for col in range(nr):
+                for i in range(c):
+                    Z[col, i] = u[col, i] if i < k else 0.0
             if c > k:
                 for t in range(k):  # Q^T B Q = H_{k-1} .. H_0 B H_0 .. H_{k-1}, in place
                     _reflect_both(V[t], tau[t], c, Bm, work)
-                for t in range(k):  # rhs <- Q^T rhs (rhs is not needed afterwards)
-                    _reflect_rows(V[t], tau[t], c, rhs, nr)
+                for t in range(k):  # rhs <- Q^T rhs
+                    _reflect_vectors(V[t], tau[t], c, rhs, nr)
                 n2 = c - k
-                for i in range(n2):  # t2 = Q2^T b - (Q2^T B Q1) u, stored in Z[k:]
-                    for col in range(nr):
-                        acc = rhs[k + i, col]
-                        for t in range(k):
-                            acc -= Bm[k + i, t] * u[t, col]
-                        Z[k + i, col] = acc
+                for col in range(nr):  # t2 = Q2^T b - (Q2^T B Q1) u, stored in rhs[:, k:]
+                    for t in range(k):
+                        f = u[col, t]
+                        for i in range(n2):
+                            rhs[col, k + i] -= Bm[k + i, t] * f
                 for i in range(n2):  # A2 = Q2^T B Q2, moved to the top-left corner of A
                     for j in range(n2):
                         A[i, j] = Bm[k + i, k + j]
-                ca = _inverse(A, n2, Ainv, perm)
+                ca = _definite_inverse(A, n2, Ainv, L, W)
+                if ca < 0.0:
+                    ca = _inverse(A, n2, Ainv, perm)
                 cq = max(cq, ca)
-                for i in range(n2):  # w = A2^-1 t2, in place of t2 (rhs as scratch)
-                    for col in range(nr):
-                        rhs[i, col] = 0.0
-                    for j in range(n2):
-                        f = Ainv[i, j]
-                        for col in range(nr):
-                            rhs[i, col] += f * Z[k + j, col]
-                for i in range(n2):
-                    for col in range(nr):
-                        Z[k + i, col] = rhs[i, col]
+                for col in range(nr):  # w = A2^-1 t2 into Z[:, k:]
+                    for i in range(n2):
+                        acc = 0.0
+                        for j in range(n2):
+                            acc += Ainv[i, j] * rhs[col, k + j]
+                        Z[col, k + i] = acc
             for t in range(k - 1, -1, -1):  # z = Q [u; w] = H_0 (H_1 (... H_{k-1} [u; w]))
-                _reflect_rows(V[t], tau[t], c, Z, nr)
+                _reflect_vectors(V[t], tau[t], c, Z, nr)
         cond[q] = cq
         for i in range(c):
-            phi[q, slot[i]] = Z[i, 0]
+            phi[q, slot[i]] = Z[0, i]
             for j in range(d):
-                dphi[q, slot[i], j] = Z[i, 1 + j]
+                dphi[q, slot[i], j] = Z[1 + j, i]
 
 
 def rpim_core(
