@@ -29,6 +29,10 @@ def test_bench_shapes(tmp_path):
     assert d["points"] == 100 and set(d["methods"]) >= {"efgm", "rkpm", "rpim"}
     for m in d["methods"].values():
         assert _finite_positive(m["evals_per_s"], m["loop_evals_per_s"], m["neighbors_mean"])
+    r = d["methods"]["rpim"]  # compiled RPIM against its numpy path and the 1.5e6 target
+    assert _finite_positive(r["numpy_evals_per_s"], r["speedup_vs_numpy"], r["ratio_to_target"])
+    assert r["target_evals_per_s"] == 1.5e6
+    assert math.isclose(r["ratio_to_target"] * 1.5e6, r["evals_per_s"], rel_tol=1e-12)
 
 
 def test_bench_dynamic(tmp_path):

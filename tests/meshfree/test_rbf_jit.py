@@ -31,7 +31,8 @@ def both(nodes, pts, **kw):
     radii = settings_radii(nodes, pts, s)
     nbr = find_neighbors(nodes, pts, radii)
     fn = METHODS[s.method]
-    return fn(pts, nodes, nbr, radii, s), fn(pts, nodes, nbr, radii, rbf_settings(backend="numba", **kw))
+    jit = rbf_settings(backend="numba", **kw)
+    return fn(pts, nodes, nbr, radii, s), fn(pts, nodes, nbr, radii, jit)
 
 
 def assert_same(a, b):
@@ -65,10 +66,12 @@ def test_csrbf_numba_equals_numpy(d, kernel, shape):
     assert_same(*both(nodes, pts, method="csrbf", kernel=kernel, support_shape=shape))
 
 
-@pytest.mark.parametrize("kw", [{"rbf_beta": 2.0, "kernel": "tps"},
-                                {"rbf_beta": 3.0, "kernel": "mq"},
-                                {"wendland_dim": 1, "kernel": "wendland-c2"},
-                                {"support_shape": "rectangular", "kernel": "wendland-c4"}])  # fmt: skip
+OTHER = [{"rbf_beta": 2.0, "kernel": "tps"}, {"rbf_beta": 3.0, "kernel": "mq"},
+         {"wendland_dim": 1, "kernel": "wendland-c2"},
+         {"support_shape": "rectangular", "kernel": "wendland-c4"}]  # fmt: skip
+
+
+@pytest.mark.parametrize("kw", OTHER)
 def test_rpim_numba_equals_numpy_other_parameters(kw):
     nodes = cloud(2, 33, "irregular")
     pts = interior_points(2, 33, n=30, margin=0.0)
