@@ -29,6 +29,10 @@ Each method returns ``(phi (nb, m), dphi (nb, m, d), cond (nb,))`` in neighbour-
 (np.inf if singular): RPIM max(cond(Q2^T B Q2), cond(R1)^2), CSRBF cond(B), MLS/RBF the
 Jacobi-scaled M.  The dispatcher (api.py) raises SingularMomentError above ``max_condition``.
 :func:`rpim_matrix_condition` gives the textbook cond(G) of (1.171) for stability studies.
+
+RPIM and plain CSRBF run in a compiled twin of :func:`rpim_local` (``_rbf_jit.py``: the same
+frame, kernels, null-space method and ``cond``) when numba is installed, unless
+``backend="numpy"``; :func:`rpim_local` is the reference the tests compare it with.
 """
 
 from __future__ import annotations
