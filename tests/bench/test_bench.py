@@ -18,7 +18,9 @@ def test_bench_assembly(tmp_path):
     assert assembly.main(["--n", "10", "--repeat", "1", "--json", str(out)]) == 0
     d = json.loads(out.read_text())
     assert d["dofs"] == 2 * 11 * 11  # P1 vector field on a 10 x 10 square
-    assert _finite_positive(d["matrix_ratio_custom_over_dolfinx"], d["vector_ratio_custom_over_dolfinx"])
+    assert _finite_positive(
+        d["matrix_ratio_custom_over_dolfinx"], d["vector_ratio_custom_over_dolfinx"]
+    )
     assert d["custom_vector_scatter_only_s"] <= d["custom_vector_s"]
 
 
