@@ -90,7 +90,7 @@ class MeshfreeSettings:
     neighbor_mode: Literal["radius", "nearest"] = "radius"
     nearest_count: int = 0  # 0: number of basis terms + space dimension
     max_condition: float = 1e12  # Jacobi-scaled condition above which a point is singular
-    backend: Literal["auto", "numpy", "numba"] = "auto"  # EFGM-fast / RKPM / MLS-RK / RPIM / CSRBF core
+    backend: Literal["auto", "numpy", "numba"] = "auto"  # EFGM-fast/RKPM/MLS-RK/RPIM/CSRBF
     # --- kernel parameters
     gauss_k: int = 1  # exponent k of gauss1/gauss2 (1.21)-(1.22)
     gauss_c: float = 0.6  # gauss1 width c_I relative to the radius (Fig. 1.6)

@@ -17,8 +17,9 @@ repeats, a weak-record settlement below 1 mm, Newton at most 3 iterations per st
 average, and no numerical chatter. Chatter is measured as the fraction of the power of the
 crest acceleration above 10 Hz over the last 6 s of shaking
 (:func:`dolfinx_meshfree.seismic.high_frequency_fraction`), allowed up to 5 % or the record's
-own fraction over the same window, whichever is larger (input above 10 Hz may pass through). Writes ``dam_convergence.csv/.json`` (one row per run) and
-``dam_convergence.md`` (the checks) into ``--out``; each run's outputs in ``<out>/<run>/``.
+own fraction over the same window, whichever is larger (input above 10 Hz may pass
+through). Writes ``dam_convergence.csv/.json`` (one row per run) and ``dam_convergence.md``
+(the checks) into ``--out``; each run's outputs in ``<out>/<run>/``.
 Example::
 
     dolfinx-meshfree study dam-convergence --method fem-q1 --duration 20
