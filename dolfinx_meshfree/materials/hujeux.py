@@ -308,7 +308,9 @@ class Hujeux:
                                                                np.log(50.0))))
         return need * (1.0 + 1e-9)
 
-    def consolidated_state(self, sigma: Array, target: float = 0.98) -> dict[str, Array]:
+    def consolidated_state(
+        self, sigma: Array, target: float = 0.98, ocr: float = 1.0
+    ) -> dict[str, Array]:
         """Internal variables at ``sigma`` with a per-point critical pressure (over-consolidated).
 
         :meth:`initial_state` starts every point at the law's p_c0 (``init_pc="harden"`` raises
@@ -320,13 +322,25 @@ class Hujeux:
         (p_c = p_c0 exp(-beta eps_v^p), docs/hujeux.md) and the radii are those of
         :meth:`initial_state` at the point's own p_c.
 
+        ``ocr`` > 1 starts the point over-consolidated with an elastic range: the radii r_k,
+        r_4 are those of the normally consolidated state above (every mechanism on its
+        surface), then |p_c| is raised by the factor ``ocr`` (a further plastic compaction
+        eps_v^p -= ln(ocr) / beta, as a past load above today's would have left). At the
+        same stress that lowers every mobilisation, rho_k = q_k / (sin phi |p_k| F_k) with
+        F_k = 1 - b ln(p_k / p_c) larger by b ln(ocr), and rho_4 = |p| / (d |p_c|) smaller by
+        1 / ocr: the stress lies strictly inside every surface and a small load cycle stays
+        elastic. ``ocr`` = 1 is the start on the surfaces.
+
         Args:
             sigma: Effective stress (nq, 3, 3) [Pa], compression negative.
             target: Largest deviatoric mobilisation rho_k allowed at the start.
+            ocr: Over-consolidation ratio on p_c, >= 1.
 
         Returns:
             ``{"hujeux": (nq, NS)}`` internal variables, as :meth:`initial_state`.
         """
+        if not (math.isfinite(ocr) and ocr >= 1.0):
+            raise InputError(f"ocr={ocr}: need a finite over-consolidation ratio >= 1 [-]")
         sigma = np.asarray(sigma, dtype=np.float64)
         need = self.consolidated_pc(sigma, target)
         rows = [  # once per run, outside any hot loop: the radii at each point's own p_c
@@ -334,7 +348,7 @@ class Hujeux:
             for q, c in enumerate(need)
         ]
         st = np.concatenate(rows) if rows else np.zeros((0, _K.NS))
-        st[:, _K.EVP] = -np.log(need / abs(self.pco)) / self.beta
+        st[:, _K.EVP] = -np.log(ocr * need / abs(self.pco)) / self.beta
         return {"hujeux": st}
 
 

@@ -73,3 +73,41 @@ def test_consolidated_state_starts_inside_every_surface():
     assert np.all(np.abs(pc) >= abs(law.pco)) and np.all(R["eps_v_p"] <= 0)  # hardened only
     assert np.allclose(np.abs(pc), law.consolidated_pc(sig0))
     assert np.all(R["r"][:, 3] <= 1.0) and np.all(R["r"][:, :3] <= 0.98 + 1e-12)
+
+
+def _small_cycle(law, sig0, st, amplitude):
+    """Stress after a shear-compression strain cycle 0 -> +a -> -a -> 0 and its plastic trace."""
+    de = np.zeros((len(sig0), 3, 3))
+    de[:, 0, 1] = de[:, 1, 0] = amplitude
+    de[:, 1, 1] = -0.5 * amplitude
+    sig, state = sig0, st
+    for f in (1.0, -2.0, 1.0):
+        sig, _, state = law.update(sig, state, f * de)
+    return sig, hujeux_radii(state)["eps_v_p"] - hujeux_radii(st)["eps_v_p"]
+
+
+@pytest.mark.parametrize("zone", ["core", "rockfill"])
+def test_overconsolidated_start_has_an_elastic_range(zone):
+    """ocr = 1.3: a 1e-5 strain cycle is elastic (the stress comes back, no plastic strain);
+    ocr = 1: the same cycle plastifies (every mechanism starts on its surface)."""
+    law = load_hujeux_params(hujeux_data_path(zone), init_pc="harden")
+    sv = np.array([-0.3e6, -1.0e6, -2.5e6])
+    sig0 = np.zeros((3, 3, 3))
+    sig0[:, 1, 1], sig0[:, 0, 0], sig0[:, 2, 2] = sv, 0.6 * sv, 0.6 * sv
+    sig0[:, 0, 1] = sig0[:, 1, 0] = 0.1 * sv
+    nc, oc = law.consolidated_state(sig0), law.consolidated_state(sig0, ocr=1.3)
+    pc_nc = law.pco * np.exp(-law.beta * hujeux_radii(nc)["eps_v_p"])
+    pc_oc = law.pco * np.exp(-law.beta * hujeux_radii(oc)["eps_v_p"])
+    assert np.allclose(pc_oc, 1.3 * pc_nc, rtol=1e-12)
+    assert np.array_equal(hujeux_radii(oc)["r"], hujeux_radii(nc)["r"])  # same surfaces' radii
+    s_oc, devp_oc = _small_cycle(law, sig0, oc, 1e-5)
+    # back to the start but for the hypoelastic path dependence of K(p), G(p) (~2e-8)
+    assert np.abs(s_oc - sig0).max() < 1e-7 * np.abs(sig0).max() and np.all(devp_oc == 0)
+    s_nc, devp_nc = _small_cycle(law, sig0, nc, 1e-5)
+    assert np.abs(s_nc - sig0).max() > 1e-5 * np.abs(sig0).max() and np.any(devp_nc != 0)
+
+
+def test_ocr_below_one_is_refused():
+    law = load_hujeux_params(hujeux_data_path("core"), init_pc="harden")
+    with pytest.raises(InputError, match="ocr=0.9"):
+        law.consolidated_state(np.diag([-1e5, -1e5, -1e5])[None], ocr=0.9)

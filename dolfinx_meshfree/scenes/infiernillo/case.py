@@ -115,6 +115,7 @@ class Parameters:
     stop: float = 0.0  # stop at this time [s] (0: duration); with checkpoint: a stopped run
     restart: str = ""  # continue from this checkpoint .npz (written by checkpoint=...)
     output_every: int = 1  # record histories every n steps
+    ocr: float = 1.0  # Hujeux start: over-consolidation ratio on p_c (1: on the surfaces)
 
     def check(self) -> None:
         """Validate values (InputError names the key and the fix)."""
@@ -138,6 +139,9 @@ class Parameters:
         if not (np.isfinite(self.fluid_compressibility) and self.fluid_compressibility >= 0):
             raise InputError(f"fluid_compressibility={self.fluid_compressibility}: give beta_w "
                              ">= 0 in 1/Pa (water: 4.5e-10)")
+        if not (np.isfinite(self.ocr) and self.ocr >= 1):
+            raise InputError(f"ocr={self.ocr}: give an over-consolidation ratio >= 1 [-] "
+                             "(1: every Hujeux mechanism starts on its surface)")
         if not (np.isfinite(self.record_scale) and self.record_scale >= 0):
             raise InputError(f"record_scale={self.record_scale}: give a factor >= 0 (0: no input)")
         if not (self.rock_density > 0 and self.rock_vs > 0 and self.rock_vp > self.rock_vs):

@@ -150,8 +150,11 @@ def tension_points(sigma: Array, threshold: float = -1.0e3) -> npt.NDArray[np.bo
     return np.linalg.eigvalsh(sigma)[:, -1] > threshold
 
 
-def initial_law_state(law: Any, sigma0: Array) -> tuple[dict[str, Array], dict[str, float]]:
+def initial_law_state(law: Any, sigma0: Array, ocr: float = 1.0
+                      ) -> tuple[dict[str, Array], dict[str, float]]:
     """Zoned law state at the construction stress (``consolidated_state`` for Hujeux zones).
+
+    ``ocr``: over-consolidation ratio of the Hujeux zones (their elastic range at the start).
 
     Also reports how far one update with a zero strain increment moves the stress (0 for a
     consistent start) as ``initial_return`` [Pa].
@@ -159,8 +162,10 @@ def initial_law_state(law: Any, sigma0: Array) -> tuple[dict[str, Array], dict[s
     out: dict[str, Array] = {}
     for z, (name, zl) in enumerate(law.laws.items()):
         idx = law.points(z)
-        start = getattr(zl, "consolidated_state", zl.initial_state)  # Hujeux: over-consolidated
-        st = start(sigma0[idx])
+        if hasattr(zl, "consolidated_state"):  # Hujeux: over-consolidated
+            st = zl.consolidated_state(sigma0[idx], ocr=ocr)
+        else:
+            st = zl.initial_state(sigma0[idx])
         out.update({f"{name}/{k}": v for k, v in st.items()})
     s1, _, _ = law.update(sigma0, out, np.zeros_like(sigma0))
     return out, {"initial_return": float(np.max(np.abs(s1 - sigma0)))}
@@ -192,14 +197,14 @@ def start_law(p: Parameters, laws: dict[str, Any], zq: npt.NDArray[np.int64], si
     info["tension_points"] = int(tens.sum())
     laws = {**laws, "tension-cap": zone_laws(dataclasses.replace(p, law="elastic"))["rockfill"]}
     law = Zoned(laws, zq)
-    st, inf = initial_law_state(law, sigma0)
+    st, inf = initial_law_state(law, sigma0, p.ocr)
     s1, _, _ = law.update(sigma0, st, np.zeros_like(sigma0))
     moved = np.abs(s1 - sigma0).max(axis=(1, 2)) > 1e-6 * np.abs(sigma0).max()
     info["inadmissible_points"] = int(moved.sum())
     if moved.any():
         zq[moved] = len(ZONES)
         law = Zoned(laws, zq)
-        st, inf = initial_law_state(law, sigma0)
+        st, inf = initial_law_state(law, sigma0, p.ocr)
     return law, st, {**info, **inf}
 
 
