@@ -1,4 +1,4 @@
-"""Command line: ``dolfinx-meshfree list | mesh | run | study`` (DESIGN.md contract).
+"""Command line: ``dolfinx-meshfree list | mesh | run | study`` (the contract of README.md).
 
 Exit status: 0 success; 2 bad input or numerical failure (one message naming the problem and
 a fix that exists); 1 an internal error (one line; ``--verbose`` shows the traceback); 130 /
@@ -20,6 +20,7 @@ from pathlib import Path
 
 from dolfinx_meshfree import interrupt
 from dolfinx_meshfree.errors import InputError, MeshfreeError, NewtonDivergence
+from dolfinx_meshfree.parallel import SerialOnlyError, require_serial
 
 __all__ = ["main"]
 
@@ -246,6 +247,7 @@ def main(argv: list[str] | None = None) -> int:
         _set_verbosity(args)
         if args.command == "list":
             return _cmd_list(args)
+        require_serial(f"dolfinx-meshfree {args.command}")  # before any work or output
         if args.command == "mesh":
             return _cmd_mesh(args)
         if args.command == "run":
@@ -266,6 +268,12 @@ def main(argv: list[str] | None = None) -> int:
 
 def _failure(exc: BaseException, verbose: bool) -> int:
     """Exit status and one message for an exception that is not an interruption."""
+    if isinstance(exc, SerialOnlyError):  # one message, from rank 0
+        from dolfinx_meshfree._host import MPI
+
+        if MPI.COMM_WORLD.rank == 0:
+            _error(str(exc))
+        return 2
     if isinstance(exc, InputError | MeshfreeError | NewtonDivergence):
         _error(str(exc))
         return 2

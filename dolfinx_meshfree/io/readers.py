@@ -23,7 +23,7 @@ __all__ = [
     "read_text", "read_toml",
 ]
 
-#: Arrays every checkpoint holds (``scenes/infiernillo.py`` save_checkpoint).
+#: Arrays every checkpoint holds (``scenes/infiernillo/checkpoint.py`` save_checkpoint).
 CHECKPOINT_ARRAYS = (
     "t", "U", "V", "A", "P", "Pd", "sigma", "grad_u", "sigma0", "times", "records",
     "signature", "info",

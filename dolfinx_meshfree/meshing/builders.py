@@ -59,7 +59,7 @@ def check_node_count(area: float, mesh_size: float, factor: float = 1.0) -> int:
     estimate = factor * area / mesh_size**2
     cap = node_cap()
     if not estimate <= cap:
-        smallest = mesh_size * (estimate / cap) ** 0.5
+        smallest = 1.2 * mesh_size * (estimate / cap) ** 0.5  # margin: free memory moves
         raise InputError(
             f"mesh_size={mesh_size:g} m would make about {estimate:.3g} nodes; the cap here is "
             f"{cap:,} (~{BYTES_PER_NODE // 1000} kB per node in memory): use mesh_size >= "

@@ -1,9 +1,11 @@
 """Units, admissible ranges and meanings of the El Infiernillo scene's ``--set`` keys.
 
-Kept beside ``scenes/infiernillo.py`` (its ``Parameters`` dataclass is not edited here); the
-generic checker :func:`dolfinx_meshfree.params.check_values` reads :data:`SPECS` through
-:func:`dolfinx_meshfree.scenes.scene_specs`, which finds ``<scene module>_specs``. To fold them
-into the dataclass, move each entry into its field as ``spec(default, **SPECS[name])``.
+Kept beside the scene package ``scenes/infiernillo/`` (its ``Parameters`` dataclass in
+``case.py`` is not edited here); the generic checker :func:`dolfinx_meshfree.params.check_values`
+reads :data:`SPECS` through :func:`dolfinx_meshfree.scenes.scene_specs`, which finds
+``<scene module>_specs``. To fold them into the dataclass, move each entry into its field as
+``spec(default, **SPECS[name])`` (or give the package a ``SPECS`` dict), :func:`check` into
+``Parameters.check`` and :data:`PLAUSIBILITY` into the package.
 :func:`check` holds the checks that need several keys or a file's content (record PGA).
 """
 
@@ -54,6 +56,8 @@ SPECS: dict[str, dict[str, Any]] = {
     "rock_vp": {"unit": "m/s", "range": "(0, 1e5]",
                 "meaning": "compliant base: rock P-wave speed (> rock_vs)"},
     "lifts": {"range": "[1, 200]", "meaning": "construction layers"},
+    "ocr": {"range": "[1, 1e3]", "meaning": "Hujeux start: over-consolidation ratio on p_c "
+                                            "(1: on the surfaces)"},
     "soft": {"range": "(0, 1)", "meaning": "stiffness factor of not-yet-placed layers"},
     "p_floor": {"unit": "Pa", "range": "(0, 1e9]", "meaning": "|p'| floor of construction moduli"},
     "rayleigh": {"range": "[0, 1e3]", "length": 2,

@@ -69,8 +69,11 @@ def test_record_in_cm_per_s2_declared_as_g(cli, tmp_path):
     assert pr.params.record_unit == "m/s2"  # accepted: PGA 0.1 g
 
 
-def test_mesh_size_guard_names_a_size_that_passes(cli):
+def test_mesh_size_guard_names_a_size_that_passes(cli, monkeypatch):
+    from dolfinx_meshfree.meshing import builders
     from dolfinx_meshfree.meshing.builders import check_node_count
+
+    monkeypatch.setattr(builders, "node_cap", lambda: 500_000)  # free memory moves meanwhile
 
     err = cli("mesh", "plate-hole", "--set", "mesh_size=1e-4", "-o", "/tmp/never.msh")
     size = float(re.search(r"use mesh_size >= ([0-9.e-]+) m", err)[1])
@@ -78,7 +81,7 @@ def test_mesh_size_guard_names_a_size_that_passes(cli):
     area = length**2 - np.pi * a**2 / 4 + 8 * (np.pi * (3 * a) ** 2 / 4 - np.pi * a**2 / 4)
     with pytest.raises(InputError):
         check_node_count(area, 1e-4)
-    check_node_count(area, size * 1.001)  # the suggested size is admitted
+    check_node_count(area, size)  # the suggested size is admitted
 
 
 def test_step_cap_names_a_dt_that_passes(cli):
