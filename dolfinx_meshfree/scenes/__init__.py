@@ -47,31 +47,15 @@ def load_scene(name: str) -> ModuleType:
     return importlib.import_module(SCENES[name])
 
 
-def _specs_module(scene: ModuleType) -> ModuleType | None:
-    """``<scene module>_specs`` if it exists (specs kept beside a scene, e.g. the dam's)."""
-    import importlib.util
-
-    name = f"{scene.__name__}_specs"
-    try:
-        found = importlib.util.find_spec(name)
-    except ModuleNotFoundError:
-        found = None
-    return importlib.import_module(name) if found is not None else None
-
-
 def scene_specs(scene: ModuleType) -> dict[str, Any]:
     """Spec of every ``Parameters`` key of ``scene``.
 
-    Precedence: the scene's ``SPECS`` dict or ``<module>_specs.SPECS`` (by field name), then
-    the field metadata, then :data:`dolfinx_meshfree.params.COMMON`.
+    Precedence: the scene's ``SPECS`` dict (by field name), then the field metadata, then
+    :data:`dolfinx_meshfree.params.COMMON`.
     """
     from dolfinx_meshfree.params import collect_specs
 
-    extra = dict(getattr(scene, "SPECS", {}) or {})
-    mod = _specs_module(scene)
-    if mod is not None:
-        extra = {**getattr(mod, "SPECS", {}), **extra}
-    return collect_specs(scene.Parameters, extra)
+    return collect_specs(scene.Parameters, dict(getattr(scene, "SPECS", {}) or {}))
 
 
 def meshfree_specs() -> dict[str, Any]:
@@ -84,9 +68,8 @@ def meshfree_specs() -> dict[str, Any]:
 
 
 def _scene_check(scene: ModuleType, params: Any) -> None:
-    """Cross-key checks kept outside the dataclass (``<module>_specs.check``), if any."""
-    mod = _specs_module(scene)
-    check = getattr(mod, "check", None) if mod is not None else None
+    """The scene's cross-key checks kept outside the dataclass (``check_inputs``), if any."""
+    check = getattr(scene, "check_inputs", None)
     if callable(check):
         check(params)
 
@@ -264,8 +247,7 @@ def check_plausible(scene: ModuleType, params: Any, result: dict) -> None:
     Raises:
         InputError: the largest displacement exceeds the body size, naming the load to lower.
     """
-    mod = _specs_module(scene)
-    rule = getattr(scene, "PLAUSIBILITY", None) or getattr(mod, "PLAUSIBILITY", None)
+    rule = getattr(scene, "PLAUSIBILITY", None)
     if not rule:
         return
     metrics = result.get("metrics") or {}

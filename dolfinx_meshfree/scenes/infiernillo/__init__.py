@@ -3,7 +3,8 @@
 A package along the data flow of a run: :mod:`.case` (parameters = ``--set`` keys, zones,
 water, seismic input), :mod:`.construction` (staged gravity construction, start of the
 laws), :mod:`.run` (one method from the mesh to the histories; the scene entry point) and
-:mod:`.outputs` (metrics, spectra, CSV / PNG / XDMF, Tables 4.2 and 4.3). The story, with the
+:mod:`.outputs` (metrics, spectra, CSV / PNG / XDMF, Tables 4.2 and 4.3); :mod:`.specs` holds
+the units, ranges and meanings of the keys (``list infiernillo``). The story, with the
 equations and the assumptions, is demos/demo_infiernillo.py; the measurements are in
 docs/infiernillo.md.
 """
@@ -40,17 +41,22 @@ from dolfinx_meshfree.scenes.infiernillo.run import (
     seismic_problem,
     shake,
 )
+from dolfinx_meshfree.scenes.infiernillo.specs import PLAUSIBILITY, SPECS
+from dolfinx_meshfree.scenes.infiernillo.specs import check as check_inputs
 
 __all__ = [
     "G_STD",
     "MESHFREE_DEFAULTS",
     "NAME",
+    "PLAUSIBILITY",
     "REQUIRED_GROUPS",
+    "SPECS",
     "SUMMARY",
     "THESIS_CPU",
     "THESIS_T43",
     "ZONES",
     "Parameters",
+    "check_inputs",
     "construct",
     "discretise",
     "histories",

@@ -1,12 +1,9 @@
 """Units, admissible ranges and meanings of the El Infiernillo scene's ``--set`` keys.
 
-Kept beside the scene package ``scenes/infiernillo/`` (its ``Parameters`` dataclass in
-``case.py`` is not edited here); the generic checker :func:`dolfinx_meshfree.params.check_values`
-reads :data:`SPECS` through :func:`dolfinx_meshfree.scenes.scene_specs`, which finds
-``<scene module>_specs``. To fold them into the dataclass, move each entry into its field as
-``spec(default, **SPECS[name])`` (or give the package a ``SPECS`` dict), :func:`check` into
-``Parameters.check`` and :data:`PLAUSIBILITY` into the package.
-:func:`check` holds the checks that need several keys or a file's content (record PGA).
+The generic checker :func:`dolfinx_meshfree.params.check_values` reads :data:`SPECS` (keyed by
+the field names of ``case.Parameters``) through :func:`dolfinx_meshfree.scenes.scene_specs`;
+:func:`check` holds the checks that need several keys or a file's content (record PGA), run as
+the scene's ``check_inputs``; :data:`PLAUSIBILITY` is the scene's displacement guard.
 """
 
 from __future__ import annotations
