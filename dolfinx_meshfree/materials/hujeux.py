@@ -57,6 +57,7 @@ import numpy as np
 import numpy.typing as npt
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.materials import _hujeux_implicit as _I
 from dolfinx_meshfree.materials import _hujeux_kernel as _K
 
 __all__ = [
@@ -65,6 +66,7 @@ __all__ = [
     "hujeux_data_path",
     "hujeux_radii",
     "load_hujeux_params",
+    "reference_implicit_kernel",
     "reference_kernel",
 ]
 
@@ -93,6 +95,18 @@ def reference_kernel():
     name = "dolfinx_meshfree.materials._hujeux_kernel_py"
     if name not in sys.modules:
         spec = importlib.util.spec_from_file_location(name, _K.__file__)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+def reference_implicit_kernel():
+    """The pure-Python copy of the implicit point kernel (same source, no numba)."""
+    reference_kernel()  # the implicit twin reuses the explicit twin's helpers
+    name = "dolfinx_meshfree.materials._hujeux_implicit_py"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, _I.__file__)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
         spec.loader.exec_module(module)
@@ -131,6 +145,11 @@ class Hujeux:
         tangent: ``"continuum"`` or ``"elastic"``. backend: ``"numba"`` or ``"reference"``.
         init_pc: where the initial |p| > d |p_c0|: ``"error"`` or ``"harden"`` (eps_v^p set so
             that d |p_c| = |p|, i.e. r_4 = 1, normally consolidated).
+        integration: ``"implicit"`` (backward Euler, local Newton, algorithmic tangent:
+            ``_hujeux_implicit.py``; ``tangent="continuum"`` then returns the exact
+            d sigma / d d_eps of the step) or ``"explicit"`` (sub-stepping, continuum tangent:
+            ``_hujeux_kernel.py``; ``substep_tol``, ``substep_floor`` and ``drift_tol`` only
+            act there; ``max_substeps`` is shared).
     """
 
     k: float
@@ -165,6 +184,7 @@ class Hujeux:
     tangent: str = "continuum"
     backend: str = "numba"
     init_pc: str = "error"
+    integration: str = "implicit"
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -274,8 +294,12 @@ class Hujeux:
                 f"need (nq, 3, 3), (nq, 3, 3), (nq, {_K.NS})."
             )
         mode = 1 if self.tangent == "continuum" else 0
-        kernel = _K if self.backend == "numba" else reference_kernel()
-        sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
+        if self.integration == "implicit":
+            kernel = _I if self.backend == "numba" else reference_implicit_kernel()
+            sigma, st_new, D, _its = kernel.update_points(self._packed, sig, st, de, mode)
+        else:
+            kernel = _K if self.backend == "numba" else reference_kernel()
+            sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
         return sigma, D, {"hujeux": st_new}
 
 
@@ -360,6 +384,8 @@ def _validate(law: Hujeux) -> None:
         bad(f"tangent = {law.tangent!r}: use 'continuum' or 'elastic'.")
     if law.backend not in ("numba", "reference"):
         bad(f"backend = {law.backend!r}: use 'numba' or 'reference'.")
+    if law.integration not in ("implicit", "explicit"):
+        bad(f"integration = {law.integration!r}: use 'implicit' or 'explicit'.")
     if law.init_pc not in ("error", "harden"):
         bad(f"init_pc = {law.init_pc!r}: use 'error' or 'harden'.")
 

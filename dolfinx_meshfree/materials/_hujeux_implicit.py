@@ -1,0 +1,929 @@
+"""Point kernel of the Hujeux law: implicit (backward Euler) integration, algorithmic tangent.
+
+The code_aster scheme (``nmhuj``/``hujmid``/``hujjid``; docs/hujeux.md and the module
+docstring of ``hujeux.py``): one backward-Euler step per strain increment on the unknowns
+
+    Y = (sigma (6), eps_v^p, r_a (active mechanisms), dlambda_a (active), dlambda_t (traction))
+
+with the residuals
+
+    R_sigma = sigma - sigma_n - C(p) : (d_eps - sum_a dlambda_a Psi_a - sum_t dlambda_t T_t)
+    R_e     = eps_v^p - eps_v^p_n - sum_a dlambda_a tr Psi_a
+    R_r,a   = r_a - r_a,n - dlambda_a h_a          (h = dr/dlambda of §3, §5)
+    R_f,a   = f_a(sigma, eps_v^p, r_a)             (yield surfaces of §2, §5)
+    R_t     = p_k - ptol                           (traction mechanisms, code_aster k = 9-11)
+
+solved by a local Newton with the analytic Jacobian. C(p) is evaluated at the unknown end
+stress: the pressure-dependent elasticity K_i (p/p_ref)^n is integrated implicitly (code_aster
+solves p+ implicitly, §1), and the tangent differentiates it. The active set is found by the
+usual loop: elastic trial -> candidates f > 0; dlambda < 0 -> drop; inactive f > 0 -> add;
+re-solve. The algorithmic tangent is d sigma / d d_eps = (J^-1)_{sigma sigma} : C(p): the
+implicit-function theorem on the converged system (dR/d d_eps = -C(p) on the stress rows).
+
+Loading/unloading, reversal (cyclic memory, §5) and the cyclic -> monotonic return are
+decided from the state at the start of the step, with the elastic trial direction
+C(p_n) : d_eps, so within a step the update is a smooth function of d_eps (one active set).
+A cyclic mechanism whose converged end stress lies outside its monotonic surface is switched
+to monotonic and the step re-solved. Memory slots, modes and conventions are those of the
+explicit kernel (``_hujeux_kernel.py``), whose reversal and tension helpers are reused, so
+both integrations share one state layout.
+
+Fallback: when the local Newton fails (no convergence, singular Jacobian, a plane goes into
+tension, active-set cycling), the increment is split into 2, 4, ... equal sub-steps (each a
+full implicit step; the tangent is chained through sigma, eps_v^p and the radii, the reversal
+memory being held fixed); ``NSUB`` reports the number of sub-steps (1 normally). If 64
+sub-steps still fail, the explicit kernel's update is used for that point (``NSUB`` then holds
+the explicit sub-step count + 1000). ``DRIFT`` holds the largest |f|/scale left at the
+converged state.
+
+Same jit / pure-Python twin pattern as ``_hujeux_kernel.py``: loaded under a name ending in
+``_py`` it runs as plain Python (with the explicit kernel's pure-Python twin).
+"""
+
+import math
+import sys
+
+import numpy as np
+
+if __name__.endswith("_py"):
+
+    def jit(f):
+        """Identity decorator: pure-Python reference copy."""
+        return f
+
+    jit_alloc = jit_inline = jit
+    _E = sys.modules["dolfinx_meshfree.materials._hujeux_kernel_py"]
+else:
+    import numba
+    from numba.core.options import DefaultOptions as _Options
+
+    from dolfinx_meshfree.materials import _hujeux_kernel as _E
+
+    _NO_NRT = {"_nrt": False} if hasattr(_Options, "_nrt") else {}
+
+    def jit(f):
+        """Compile with numba, cached on disk, no reference counting (allocates nothing)."""
+        return numba.njit(cache=True, error_model="numpy", **_NO_NRT)(f)
+
+    def jit_inline(f):
+        """As :func:`jit`, inlined into its callers."""
+        return numba.njit(cache=True, error_model="numpy", inline="always", **_NO_NRT)(f)
+
+    def jit_alloc(f):
+        """Compile with numba, cached on disk (may allocate arrays)."""
+        return numba.njit(cache=True, error_model="numpy")(f)
+
+
+# parameter and state indices: those of the explicit kernel (one packed layout for both)
+K_, G_, N_, BETA, D_, B_, SPHI, SPSI = _E.K_, _E.G_, _E.N_, _E.BETA, _E.D_, _E.B_, _E.SPHI, _E.SPSI
+PCO, PREF, AMON, ACYC, CMON, CCYC = _E.PCO, _E.PREF, _E.AMON, _E.ACYC, _E.CMON, _E.CCYC
+RDCYC, RHYS, RMOB, XM, DILA, PTRAC, XKIMIN = _E.RDCYC, _E.RHYS, _E.RMOB, _E.XM, _E.DILA, _E.PTRAC, _E.XKIMIN
+MAXSUB = _E.MAXSUB
+RM, R4, RC, R4C, EVP, MODE, MODE4 = _E.RM, _E.R4, _E.RC, _E.R4C, _E.EVP, _E.MODE, _E.MODE4
+XIR, NR, X4R, S4, ACT, HASP, XIP, NPV, RCP = (
+    _E.XIR, _E.NR, _E.X4R, _E.S4, _E.ACT, _E.HASP, _E.XIP, _E.NPV, _E.RCP)  # fmt: skip
+NSUB, DRIFT, TENS, NS, NC = _E.NSUB, _E.DRIFT, _E.TENS, _E.NS, _E.NC
+
+alpha_domain = _E.alpha_domain
+mechanism = _E.mechanism
+mono_value = _E.mono_value
+reverse = _E._reverse
+tension = _E._tension
+lu_factor = _E.lu_factor
+lu_solve = _E.lu_solve
+explicit_point = _E.update_point
+
+# 6-vector order (tensor components): xx, yy, zz, yz, zx, xy, so plane k's shear is 3 + k
+V_I = (0, 1, 2, 1, 2, 0)
+V_J = (0, 1, 2, 2, 0, 1)
+
+NM = 7  # mechanism slots: 0-2 deviatoric, 3 isotropic, 4-6 traction of planes 0-2
+NY = 18  # 6 + 1 + 4 radii + 4 dlambda + 3 traction dlambda
+MAXIT = 30  # local Newton iterations
+RTOL = 1e-11  # local Newton tolerance (scaled residuals)
+FTOL = 1e-9  # relative yield value that activates a mechanism
+MAXSPLIT = 64  # sub-steps of the fallback before the explicit kernel takes over
+NZ = 15  # chained tangent rows: sigma (6), eps_v^p, 8 radius slots (RM..R4C)
+
+# per-mechanism scalars SC[k, .]
+S_F, S_FE, S_FR, S_H, S_HE, S_HR, S_SC, S_OK = 0, 1, 2, 3, 4, 5, 6, 7
+# per-mechanism 6-vectors MV[k, ., :]
+V_FS, V_PS, V_PE, V_PR, V_HS = 0, 1, 2, 3, 4
+
+
+@jit
+def alpha_slope(P, r):
+    """d alpha / d r of :func:`alpha_domain` (0 outside the mobilised domain)."""
+    if r <= P[RHYS] or r >= P[RMOB]:
+        return 0.0
+    w = P[RMOB] - P[RHYS]
+    x = (r - P[RHYS]) / w
+    return 1.0 / w if P[XM] == 1.0 else P[XM] * x ** (P[XM] - 1.0) / w
+
+
+@jit
+def c6(K, G, X, out, o):
+    """out[o] = C(K, G) : X for a 6-vector X of tensor components (shear: 2 G X)."""
+    lam = K - 2.0 * G / 3.0
+    tr = X[0] + X[1] + X[2]
+    for a in range(3):
+        out[o + a] = 2.0 * G * X[a] + lam * tr
+    for a in range(3, 6):
+        out[o + a] = 2.0 * G * X[a]
+
+
+@jit
+def moduli6(P, s6):
+    """(K, G, dln c / dp) at p = tr(sigma) / 3, c = (p / p_ref)^n floored at 1e-7 (§1)."""
+    p = (s6[0] + s6[1] + s6[2]) / 3.0
+    ratio = p / P[PREF]
+    if ratio > 1e-7:
+        c = 1.0 if P[N_] == 0.0 else ratio ** P[N_]
+        return P[K_] * c, P[G_] * c, P[N_] / p
+    c = 1.0 if P[N_] == 0.0 else 1e-7 ** P[N_]
+    return P[K_] * c, P[G_] * c, 0.0
+
+
+@jit
+def _clear(MV, DPS, SC, k):
+    for a in range(5):
+        for b in range(6):
+            MV[k, a, b] = 0.0
+    for a in range(6):
+        for b in range(6):
+            DPS[k, a, b] = 0.0
+    for a in range(8):
+        SC[k, a] = 0.0
+
+
+@jit
+def _plane_out(MV, DPS, k, i, j, fy0, fy1, fy2, m1, m2, lam, dm1, dm2, dl, hy0, hy1, hy2):
+    """Map plane derivatives (d/dp_k, d/ds1, d/ds2) of f, Psi, h to 6-vector derivatives.
+
+    p_k = (s_i + s_j)/2, s1 = (s_i - s_j)/2, s2 = s_ij: d/ds_i = (d/dp + d/ds1)/2,
+    d/ds_j = (d/dp - d/ds1)/2, d/ds_ij = d/ds2. Flow: Psi_i = (m1 + Lam)/2, Psi_j = (-m1 +
+    Lam)/2, Psi_ij = m2/2 (tensor strain). dm1, dm2, dl hold (d/dp, d/ds1, d/ds2) at [0:3].
+    """
+    sh = 3 + k
+    MV[k, V_FS, i] = 0.5 * (fy0 + fy1)
+    MV[k, V_FS, j] = 0.5 * (fy0 - fy1)
+    MV[k, V_FS, sh] = fy2
+    MV[k, V_HS, i] = 0.5 * (hy0 + hy1)
+    MV[k, V_HS, j] = 0.5 * (hy0 - hy1)
+    MV[k, V_HS, sh] = hy2
+    MV[k, V_PS, i] = 0.5 * (m1 + lam)
+    MV[k, V_PS, j] = 0.5 * (-m1 + lam)
+    MV[k, V_PS, sh] = 0.5 * m2
+    # rows: Psi_i, Psi_j, Psi_sh; columns: sigma_i, sigma_j, sigma_sh
+    gi0 = 0.5 * (dm1[0] + dl[0])
+    gi1 = 0.5 * (dm1[1] + dl[1])
+    gi2 = 0.5 * (dm1[2] + dl[2])
+    gj0 = 0.5 * (-dm1[0] + dl[0])
+    gj1 = 0.5 * (-dm1[1] + dl[1])
+    gj2 = 0.5 * (-dm1[2] + dl[2])
+    gs0 = 0.5 * dm2[0]
+    gs1 = 0.5 * dm2[1]
+    gs2 = 0.5 * dm2[2]
+    DPS[k, i, i] = 0.5 * (gi0 + gi1)
+    DPS[k, i, j] = 0.5 * (gi0 - gi1)
+    DPS[k, i, sh] = gi2
+    DPS[k, j, i] = 0.5 * (gj0 + gj1)
+    DPS[k, j, j] = 0.5 * (gj0 - gj1)
+    DPS[k, j, sh] = gj2
+    DPS[k, sh, i] = 0.5 * (gs0 + gs1)
+    DPS[k, sh, j] = 0.5 * (gs0 - gs1)
+    DPS[k, sh, sh] = gs2
+    # eps_v^p and r derivatives of Psi sit at [3] and [4] of dm1, dm2, dl
+    MV[k, V_PE, i] = 0.5 * (dm1[3] + dl[3])
+    MV[k, V_PE, j] = 0.5 * (-dm1[3] + dl[3])
+    MV[k, V_PE, sh] = 0.5 * dm2[3]
+    MV[k, V_PR, i] = 0.5 * (dm1[4] + dl[4])
+    MV[k, V_PR, j] = 0.5 * (-dm1[4] + dl[4])
+    MV[k, V_PR, sh] = 0.5 * dm2[4]
+
+
+@jit
+def eval_mech(P, st, k, s6, evp, r, MV, DPS, SC, Q):
+    """Yield value, flow and hardening of mechanism slot k with all first derivatives.
+
+    k = 0, 1, 2: deviatoric plane (monotonic or cyclic by st's mode; §2, §3, §4.1, §5.1),
+    3: isotropic (§2, §4.2, §4.3, §5.2), 4-6: traction of plane k - 4 (code_aster k = 9-11,
+    perfectly plastic f = p_k - ptol, flow (e_i e_i + e_j e_j)/2, not in eps_v^p).
+    r is the radius of the current surface (an unknown of the local system). Q (3, 5) scratch.
+    Writes SC[k] (f, df/de, df/dr, h, dh/de, dh/dr, scale, ok), MV[k] (df/dsigma, Psi,
+    dPsi/de, dPsi/dr, dh/dsigma), DPS[k] = dPsi/dsigma. Returns ok (False: plane in tension).
+    """
+    _clear(MV, DPS, SC, k)
+    beta = P[BETA]
+    tol_p = -1e-9 * abs(P[PREF])
+    if k >= 4:
+        kk = k - 4
+        i = (kk + 1) % 3
+        j = (kk + 2) % 3
+        ptol = P[PTRAC] - 1e-6 * abs(P[PREF])
+        SC[k, S_F] = 0.5 * (s6[i] + s6[j]) - ptol
+        SC[k, S_SC] = abs(P[PREF])
+        SC[k, S_OK] = 1.0
+        MV[k, V_FS, i] = 0.5
+        MV[k, V_FS, j] = 0.5
+        MV[k, V_PS, i] = 0.5
+        MV[k, V_PS, j] = 0.5
+        return True
+    pcr = P[PCO] * math.exp(-beta * evp)  # p_c < 0
+    if k == 3:
+        p = (s6[0] + s6[1] + s6[2]) / 3.0 - P[PTRAC]
+        if p >= tol_p:
+            return False
+        dpc = -P[D_] * pcr  # d |p_c| > 0, d(d|p_c|)/de = -beta d|p_c|
+        om = (1.0 - r) ** 2
+        dom = -2.0 * (1.0 - r)
+        if om < P[XKIMIN]:
+            om = P[XKIMIN]
+            dom = 0.0
+        if st[MODE4] < 0.5:
+            sg = -1.0
+            f = -p - dpc * r
+            fe = beta * dpc * r
+            cc = P[CMON]
+        else:
+            s4 = st[S4]
+            sg = -s4
+            f = s4 * (-p - dpc * st[X4R]) - dpc * r
+            fe = beta * dpc * (s4 * st[X4R] + r)
+            cc = P[CCYC]
+        den = cc * pcr / P[PREF]  # > 0, proportional to exp(-beta e)
+        h = om / den
+        SC[k, S_F] = f
+        SC[k, S_FE] = fe
+        SC[k, S_FR] = -dpc
+        SC[k, S_H] = h
+        SC[k, S_HE] = beta * h
+        SC[k, S_HR] = dom / den
+        SC[k, S_SC] = dpc
+        SC[k, S_OK] = 1.0
+        for a in range(3):
+            MV[k, V_FS, a] = sg / 3.0
+            MV[k, V_PS, a] = sg / 3.0
+        return True
+    i = (k + 1) % 3
+    j = (k + 2) % 3
+    pk = 0.5 * (s6[i] + s6[j]) - P[PTRAC]
+    s1 = 0.5 * (s6[i] - s6[j])
+    s2 = s6[3 + k]
+    if pk >= tol_p:
+        return False
+    bb = P[B_]
+    sphi = P[SPHI]
+    F = 1.0 - bb * math.log(pk / pcr)
+    if F <= 0.0:
+        return False
+    S = -sphi * pk * F
+    Sp = -sphi * (F - bb)  # dS/dp_k
+    Se = sphi * bb * beta * pk  # dS/deps_v^p (dF/de = -b beta)
+    al = alpha_domain(P, r)
+    alp = alpha_slope(P, r)
+    da = P[AMON] - P[ACYC]
+    a_r = P[ACYC] + da * al
+    g = (1.0 - r) ** 2 / a_r
+    gr = -2.0 * (1.0 - r) / a_r - (1.0 - r) ** 2 * da * alp / (a_r * a_r)
+    dila = P[DILA]
+    spsi = P[SPSI]
+    dm1 = Q[0]
+    dm2 = Q[1]
+    dl = Q[2]
+    for a in range(5):
+        dm1[a] = 0.0
+        dm2[a] = 0.0
+        dl[a] = 0.0
+    if st[MODE + k] < 0.5:
+        q = math.sqrt(s1 * s1 + s2 * s2)
+        if q <= 0.0:
+            return False
+        u1 = s1 / q
+        u2 = s2 / q
+        f = q - S * r
+        SC[k, S_F] = f
+        SC[k, S_FE] = -r * Se
+        SC[k, S_FR] = -S
+        SC[k, S_H] = g
+        SC[k, S_HR] = gr
+        SC[k, S_SC] = S
+        SC[k, S_OK] = 1.0
+        lam = -dila * al * (spsi + q / pk)
+        dl[0] = dila * al * q / (pk * pk)
+        dl[1] = -dila * al * u1 / pk
+        dl[2] = -dila * al * u2 / pk
+        dl[4] = -dila * alp * (spsi + q / pk)
+        dm1[1] = (1.0 - u1 * u1) / q
+        dm1[2] = -u1 * u2 / q
+        dm2[1] = -u1 * u2 / q
+        dm2[2] = (1.0 - u2 * u2) / q
+        _plane_out(MV, DPS, k, i, j, -r * Sp, u1, u2, u1, u2, lam, dm1, dm2, dl, 0.0, 0.0, 0.0)
+        return True
+    xr1 = st[XIR + 2 * k]
+    xr2 = st[XIR + 2 * k + 1]
+    nr1 = st[NR + 2 * k]
+    nr2 = st[NR + 2 * k + 1]
+    c1 = xr1 - r * nr1
+    c2 = xr2 - r * nr2
+    v1 = s1 - S * c1
+    v2 = s2 - S * c2
+    qc = math.sqrt(v1 * v1 + v2 * v2)
+    if qc <= 0.0:
+        return False
+    m1 = v1 / qc
+    m2 = v2 / qc
+    f = qc - S * r
+    w = m1 * c1 + m2 * c2 + r
+    SC[k, S_F] = f
+    SC[k, S_FE] = -Se * w
+    SC[k, S_FR] = S * (m1 * nr1 + m2 * nr2) - S
+    SC[k, S_SC] = S
+    SC[k, S_OK] = 1.0
+    fy0 = -Sp * w
+    # d v / d x for x = p_k, eps_v^p, r (d v / d s = I)
+    vp1, vp2 = -Sp * c1, -Sp * c2
+    ve1, ve2 = -Se * c1, -Se * c2
+    vr1, vr2 = S * nr1, S * nr2
+    P11 = (1.0 - m1 * m1) / qc
+    P12 = -m1 * m2 / qc
+    P22 = (1.0 - m2 * m2) / qc
+    # d m: rows m1, m2; index 0 p_k, 1 s1, 2 s2, 3 e, 4 r
+    dm1[0] = P11 * vp1 + P12 * vp2
+    dm2[0] = P12 * vp1 + P22 * vp2
+    dm1[1] = P11
+    dm2[1] = P12
+    dm1[2] = P12
+    dm2[2] = P22
+    dm1[3] = P11 * ve1 + P12 * ve2
+    dm2[3] = P12 * ve1 + P22 * ve2
+    dm1[4] = P11 * vr1 + P12 * vr2
+    dm2[4] = P12 * vr1 + P22 * vr2
+    proj = s1 * m1 + s2 * m2
+    lam = -dila * al * (spsi + proj / pk)
+    # d proj = m . ds + s . dm
+    for a in range(5):
+        dpr = s1 * dm1[a] + s2 * dm2[a]
+        if a == 1:
+            dpr += m1
+        elif a == 2:
+            dpr += m2
+        dl[a] = -dila * al * dpr / pk
+    dl[0] += dila * al * proj / (pk * pk)
+    dl[4] += -dila * alp * (spsi + proj / pk)
+    # hardening h = g(r) / den, den = max(1 - m . n_R, 1e-3)
+    den = 1.0 - (m1 * nr1 + m2 * nr2)
+    floored = den < 1e-3
+    if floored:
+        den = 1e-3
+    h = g / den
+    SC[k, S_H] = h
+    hq0 = 0.0
+    hq1 = 0.0
+    hq2 = 0.0
+    he = 0.0
+    hr = gr / den
+    if not floored:
+        fac = g / (den * den)  # dh = -g/den^2 dden, dden = -(n_R . dm)
+        hq0 = fac * (nr1 * dm1[0] + nr2 * dm2[0])
+        hq1 = fac * (nr1 * dm1[1] + nr2 * dm2[1])
+        hq2 = fac * (nr1 * dm1[2] + nr2 * dm2[2])
+        he = fac * (nr1 * dm1[3] + nr2 * dm2[3])
+        hr += fac * (nr1 * dm1[4] + nr2 * dm2[4])
+    SC[k, S_HE] = he
+    SC[k, S_HR] = hr
+    _plane_out(MV, DPS, k, i, j, fy0, m1, m2, m1, m2, lam, dm1, dm2, dl, hq0, hq1, hq2)
+    return True
+
+
+@jit
+def current_radius_slot(st, k):
+    """State slot of the radius of mechanism k's current surface (monotonic or cyclic)."""
+    if k == 3:
+        return R4 if st[MODE4] < 0.5 else R4C
+    return RM + k if st[MODE + k] < 0.5 else RC + k
+
+
+@jit
+def assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V):
+    """Residual R and Jacobian J (n x n, n = 7 + 2 m + mt) of the local system at Y.
+
+    Rows and stress unknowns are in Pa scaled by 1/|p_ref|. V (4, 6) scratch.
+    Returns False if an active mechanism cannot be evaluated (its plane is in tension).
+    """
+    n = 7 + 2 * m + mt
+    sc = 1.0 / abs(P[PREF])
+    s6 = V[0]
+    for a in range(6):
+        s6[a] = Y[a]
+    evp = Y[6]
+    for a in range(m):
+        if not eval_mech(P, st, idx[a], s6, evp, Y[7 + a], MV, DPS, SC, Q):
+            return False
+    for t in range(mt):
+        eval_mech(P, st, tidx[t], s6, evp, 0.0, MV, DPS, SC, Q)
+    K, G, dlnc = moduli6(P, s6)
+    E = V[1]
+    for a in range(6):
+        E[a] = de6[a]
+    for a in range(m):
+        dlam = Y[7 + m + a]
+        for b in range(6):
+            E[b] -= dlam * MV[idx[a], V_PS, b]
+    for t in range(mt):
+        dlam = Y[7 + 2 * m + t]
+        for b in range(6):
+            E[b] -= dlam * MV[tidx[t], V_PS, b]
+    CE = V[2]
+    c6(K, G, E, CE, 0)
+    for r in range(n):
+        for c in range(n):
+            J[r, c] = 0.0
+    # stress rows
+    for a in range(6):
+        R[a] = (s6[a] - sn6[a] - CE[a]) * sc
+        J[a, a] = 1.0
+        for c in range(3):
+            J[a, c] -= dlnc * CE[a] / 3.0
+    tmp = V[3]
+    for a in range(m):
+        ka = idx[a]
+        dlam = Y[7 + m + a]
+        c6(K, G, MV[ka, V_PS], tmp, 0)
+        for b in range(6):
+            J[b, 7 + m + a] = tmp[b] * sc
+        for c in range(6):
+            c6(K, G, DPS[ka, :, c], tmp, 0)
+            for b in range(6):
+                J[b, c] += dlam * tmp[b]
+        c6(K, G, MV[ka, V_PE], tmp, 0)
+        for b in range(6):
+            J[b, 6] += dlam * tmp[b] * sc
+        c6(K, G, MV[ka, V_PR], tmp, 0)
+        for b in range(6):
+            J[b, 7 + a] += dlam * tmp[b] * sc
+    for t in range(mt):
+        c6(K, G, MV[tidx[t], V_PS], tmp, 0)
+        for b in range(6):
+            J[b, 7 + 2 * m + t] = tmp[b] * sc
+    # eps_v^p row
+    R[6] = Y[6] - evpn
+    J[6, 6] = 1.0
+    for a in range(m):
+        ka = idx[a]
+        dlam = Y[7 + m + a]
+        trp = MV[ka, V_PS, 0] + MV[ka, V_PS, 1] + MV[ka, V_PS, 2]
+        R[6] -= dlam * trp
+        J[6, 7 + m + a] = -trp
+        for c in range(6):
+            J[6, c] -= dlam * (DPS[ka, 0, c] + DPS[ka, 1, c] + DPS[ka, 2, c]) / sc
+        J[6, 6] -= dlam * (MV[ka, V_PE, 0] + MV[ka, V_PE, 1] + MV[ka, V_PE, 2])
+        J[6, 7 + a] -= dlam * (MV[ka, V_PR, 0] + MV[ka, V_PR, 1] + MV[ka, V_PR, 2])
+    # radius and yield rows
+    for a in range(m):
+        ka = idx[a]
+        dlam = Y[7 + m + a]
+        rr = 7 + a
+        R[rr] = Y[7 + a] - st[current_radius_slot(st, ka)] - dlam * SC[ka, S_H]
+        for c in range(6):
+            J[rr, c] = -dlam * MV[ka, V_HS, c] / sc
+        J[rr, 6] = -dlam * SC[ka, S_HE]
+        J[rr, 7 + a] = 1.0 - dlam * SC[ka, S_HR]
+        J[rr, 7 + m + a] = -SC[ka, S_H]
+        rf = 7 + m + a
+        R[rf] = SC[ka, S_F] * sc
+        for c in range(6):
+            J[rf, c] = MV[ka, V_FS, c]
+        J[rf, 6] = SC[ka, S_FE] * sc
+        J[rf, 7 + a] = SC[ka, S_FR] * sc
+    for t in range(mt):
+        rt = 7 + 2 * m + t
+        R[rt] = SC[tidx[t], S_F] * sc
+        for c in range(6):
+            J[rt, c] = MV[tidx[t], V_FS, c]
+    return True
+
+
+@jit
+def _merit(R, n):
+    e2 = 0.0
+    for a in range(n):
+        e2 += R[a] * R[a]
+    return e2
+
+
+@jit
+def newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, SC, Q, V, Ys):
+    """Local Newton on the system of :func:`assemble`; J is left factorised at the solution.
+
+    Unknowns in Y: stresses in Pa (the Jacobian's stress columns are per Pa scaled by
+    |p_ref|: J[:, 0:6] is d R / d (sigma / |p_ref|)). Backtracking on |R|^2 (halvings; the
+    full step when none decreases it). Ys (NY,) scratch. Returns the iteration count (> 0)
+    or -1 on failure.
+    """
+    n = 7 + 2 * m + mt
+    ps = abs(P[PREF])
+    if not assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V):
+        return -1
+    for it in range(MAXIT):
+        err = 0.0
+        for a in range(n):
+            err = max(err, abs(R[a]))
+        if not math.isfinite(err):
+            return -1
+        e2 = _merit(R, n)
+        if not lu_factor(J, n, piv):
+            return -1
+        if err <= RTOL:
+            return it + 1
+        for a in range(n):
+            Ys[a] = Y[a]
+            R[a] = -R[a]
+        lu_solve(J, piv, n, R, dY)
+        step = 1.0
+        accepted = False
+        for _ls in range(8):
+            for a in range(6):
+                Y[a] = Ys[a] + step * dY[a] * ps
+            for a in range(6, n):
+                Y[a] = Ys[a] + step * dY[a]
+            for a in range(m):  # radii stay below 1 (the hardening vanishes there)
+                Y[7 + a] = min(Y[7 + a], 1.0 - 1e-12)
+            if assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V):
+                if _merit(R, n) < e2:
+                    accepted = True
+                    break
+            step *= 0.5
+        if not accepted:  # no decrease along the Newton direction: take the full step
+            for a in range(6):
+                Y[a] = Ys[a] + dY[a] * ps
+            for a in range(6, n):
+                Y[a] = Ys[a] + dY[a]
+            for a in range(m):
+                Y[7 + a] = min(Y[7 + a], 1.0 - 1e-12)
+            if not assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V):
+                return -1
+    return -1
+
+
+@jit
+def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT):
+    """One backward-Euler step from (sig6, st) with the increment de6 (in place).
+
+    Start-of-step decisions (return to the monotonic surface, reversals) use the elastic
+    trial direction C(p_n) : d_eps; then the active-set loop around :func:`newton`. With
+    ``chain`` the chained tangent T (NZ, 6) (d Z_n / d d_eps_total, Z = sigma, eps_v^p,
+    radii) is propagated: on return T[0:6] = d sigma / d d_eps_total, where this step's
+    increment is ``frac`` times the total.
+    WS (10, NY) float scratch, WI (4, NY) int scratch, WT explicit-kernel (16, 3, 3) scratch.
+    Returns (total Newton iterations, ok).
+    """
+    Y, R, dY, sn6, Ytr, dse6 = WS[0], WS[1], WS[2], WS[3], WS[4], WS[5]
+    idx, tidx, cand, Wf = WI[0], WI[1], WI[2], WI[3]
+    Yw, Wr, Wl = WS[7], WS[8], WS[9]
+    warm = False
+    for a in range(6):
+        sn6[a] = sig6[a]
+    evpn = st[EVP]
+    pcn = P[PCO] * math.exp(-P[BETA] * evpn)
+    Kn, Gn, _d = moduli6(P, sn6)
+    # tensor views for the explicit kernel's helpers
+    sig_t = WT[14]
+    dse_t = WT[15]
+    for a in range(6):
+        sig_t[V_I[a], V_J[a]] = sn6[a]
+        sig_t[V_J[a], V_I[a]] = sn6[a]
+    c6(Kn, Gn, de6, dse6, 0)
+    for a in range(6):
+        dse_t[V_I[a], V_J[a]] = dse6[a]
+        dse_t[V_J[a], V_I[a]] = dse6[a]
+    Nm = WT[0:1]
+    PSI = WT[1:2]
+    # 1. a cyclic mechanism on its monotonic surface that loads it returns to monotonic
+    for k in range(4):
+        cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
+        if cyc:
+            fm, sm, okm = mono_value(P, sig_t, st, k, pcn)
+            if okm and fm > -1e-6 * sm:
+                mechanism(P, sig_t, st, k, pcn, True, Nm, PSI, 0)
+                if _E.ddot32(Nm, 0, dse_t) > 0.0:
+                    if k == 3:
+                        st[MODE4] = 0.0
+                    else:
+                        st[MODE + k] = 0.0
+                        st[HASP + k] = 0.0
+    # 2. reversal: a mechanism plastic in the last step that the trial direction unloads
+    for k in range(4):
+        if st[ACT + k] > 0.5:
+            f0, d0, h0, r0, s0, ok0 = mechanism(P, sig_t, st, k, pcn, False, Nm, PSI, 0)
+            if ok0 and _E.ddot32(Nm, 0, dse_t) < 0.0:
+                reverse(P, st, k, sig_t, pcn)
+                if chain:  # the new cyclic radius is a constant
+                    slot = R4C if k == 3 else RC + k
+                    for c in range(6):
+                        T[7 + slot, c] = 0.0
+    its = 0
+    settled = False
+    m = 0
+    mt = 0
+    for _mode_pass in range(4):
+        # 3. elastic trial (implicit p): m = 0
+        for a in range(6):
+            Ytr[a] = sn6[a] + dse6[a]
+        Ytr[6] = evpn
+        for a in range(7):
+            Y[a] = Ytr[a]
+        nit = newton(P, st, sn6, evpn, de6, Y, 0, idx, 0, tidx, R, J, dY, piv, MV, DPS, SC, Q, V,
+                     WS[6])
+        if nit < 0:
+            return its, False
+        its += nit
+        for a in range(7):
+            Ytr[a] = Y[a]
+        # candidates at the trial
+        for k in range(NM):
+            cand[k] = 0
+            r = 0.0 if k >= 4 else st[current_radius_slot(st, k)]
+            if eval_mech(P, st, k, Ytr, evpn, r, MV, DPS, SC, Q):
+                if SC[k, S_F] > FTOL * SC[k, S_SC]:
+                    cand[k] = 1
+        m = 0
+        mt = 0
+        done = False
+        for _pass in range(16):
+            m = 0
+            mt = 0
+            for k in range(4):
+                if cand[k] == 1:
+                    idx[m] = k
+                    m += 1
+            for k in range(4, NM):
+                if cand[k] == 1:
+                    tidx[mt] = k
+                    mt += 1
+            # warm start from the last converged set (the root does not depend on it)
+            for a in range(7):
+                Y[a] = Yw[a] if warm else Ytr[a]
+            for a in range(m):
+                k = idx[a]
+                Y[7 + a] = Wr[k] if (warm and Wf[k] == 1) else st[current_radius_slot(st, k)]
+                Y[7 + m + a] = Wl[k] if (warm and Wf[k] == 1) else 0.0
+            for t in range(mt):
+                k = tidx[t]
+                Y[7 + 2 * m + t] = Wl[k] if (warm and Wf[k] == 1) else 0.0
+            nit = newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS,
+                         SC, Q, V, WS[6])  # fmt: skip
+            if nit < 0:
+                return its, False
+            its += nit
+            warm = True
+            for a in range(7):
+                Yw[a] = Y[a]
+            for k in range(NM):
+                Wf[k] = 0
+            for a in range(m):
+                Wf[idx[a]] = 1
+                Wr[idx[a]] = Y[7 + a]
+                Wl[idx[a]] = Y[7 + m + a]
+            for t in range(mt):
+                Wf[tidx[t]] = 1
+                Wl[tidx[t]] = Y[7 + 2 * m + t]
+            # drop the most negative multiplier
+            worst = 0.0
+            wk = -1
+            for a in range(m):
+                if Y[7 + m + a] < worst:
+                    worst = Y[7 + m + a]
+                    wk = idx[a]
+            for t in range(mt):
+                if Y[7 + 2 * m + t] < worst:
+                    worst = Y[7 + 2 * m + t]
+                    wk = tidx[t]
+            if wk >= 0:
+                cand[wk] = 2  # dropped: not re-added in this step
+                continue
+            # add a violated inactive mechanism
+            added = False
+            for k in range(NM):
+                if cand[k] != 1:
+                    r = 0.0 if k >= 4 else st[current_radius_slot(st, k)]
+                    if eval_mech(P, st, k, Y, Y[6], r, MV, DPS, SC, Q):
+                        if SC[k, S_F] > FTOL * SC[k, S_SC]:
+                            cand[k] = 1
+                            added = True
+            if added:
+                continue
+            done = True
+            break
+        if not done:
+            return its, False
+        # 4. cyclic mechanisms whose end stress is outside the monotonic surface
+        switched = False
+        pce = P[PCO] * math.exp(-P[BETA] * Y[6])
+        for a in range(6):
+            sig_t[V_I[a], V_J[a]] = Y[a]
+            sig_t[V_J[a], V_I[a]] = Y[a]
+        for k in range(4):
+            cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
+            if cyc:
+                fm, sm, okm = mono_value(P, sig_t, st, k, pce)
+                if okm and fm > FTOL * sm:
+                    if k == 3:
+                        st[MODE4] = 0.0
+                    else:
+                        st[MODE + k] = 0.0
+                        st[HASP + k] = 0.0
+                    Wf[k] = 0
+                    switched = True
+        if not switched:
+            settled = True
+            break
+    if not settled:
+        return its, False
+    # the tangent from the converged, factorised J (rows scaled 1/|p_ref|, sigma columns
+    # per |p_ref|): J dY = -dR/d d_eps d(d_eps) - dR/dZ_n dZ_n, with dR_sigma/d d_eps =
+    # -C(p_{n+1}) and dR/dZ_n = -1 on the rows of sigma, eps_v^p and the active radii
+    n = 7 + 2 * m + mt
+    sc = 1.0 / abs(P[PREF])
+    if chain:
+        K1, G1, _d1 = moduli6(P, Y)
+        for c in range(6):
+            for a in range(n):
+                R[a] = 0.0
+            for a in range(6):
+                dse6[a] = 0.0
+            dse6[c] = frac
+            c6(K1, G1, dse6, dY, 0)
+            for a in range(6):
+                R[a] = (dY[a] + T[a, c]) * sc
+            R[6] = T[6, c]
+            for a in range(m):
+                R[7 + a] = T[7 + current_radius_slot(st, idx[a]), c]
+            lu_solve(J, piv, n, R, dY)
+            for a in range(6):
+                T[a, c] = dY[a] * abs(P[PREF])
+            T[6, c] = dY[6]
+            for a in range(m):
+                T[7 + current_radius_slot(st, idx[a]), c] = dY[7 + a]
+    # write back
+    for a in range(6):
+        sig6[a] = Y[a]
+    st[EVP] = Y[6]
+    drift = 0.0
+    for k in range(4):
+        st[ACT + k] = 0.0
+    for a in range(m):
+        k = idx[a]
+        st[current_radius_slot(st, k)] = Y[7 + a]
+        st[ACT + k] = 1.0
+        drift = max(drift, abs(SC[k, S_F]) / max(SC[k, S_SC], 1e-300))
+    if mt > 0:
+        st[TENS] = max(st[TENS], 0.5)
+    st[DRIFT] = max(st[DRIFT], drift)
+    # double memory and return to the monotonic mechanism (as the explicit kernel)
+    for k in range(3):
+        if st[MODE + k] > 0.5:
+            if st[HASP + k] > 0.5 and st[RC + k] >= st[RCP + k]:
+                st[XIR + 2 * k] = st[XIP + 2 * k]
+                st[XIR + 2 * k + 1] = st[XIP + 2 * k + 1]
+                st[NR + 2 * k] = st[NPV + 2 * k]
+                st[NR + 2 * k + 1] = st[NPV + 2 * k + 1]
+                st[HASP + k] = 0.0
+            if st[RC + k] >= st[RM + k]:
+                st[MODE + k] = 0.0
+    return its, True
+
+
+@jit
+def elastic_tangent6(P, s6, T):
+    """T[0:6] = C(p) at the stress s6 (d sigma / d d_eps of a frozen-moduli step)."""
+    K, G, _d = moduli6(P, s6)
+    lam = K - 2.0 * G / 3.0
+    for a in range(6):
+        for c in range(6):
+            T[a, c] = 0.0
+    for a in range(3):
+        for c in range(3):
+            T[a, c] = lam
+        T[a, a] += 2.0 * G
+    for a in range(3, 6):
+        T[a, a] = 2.0 * G
+
+
+@jit
+def tangent_out(T, D):
+    """D (3, 3, 3, 3) from T[0:6] = d sigma6 / d eps6 (tensor shear: D_ijkl = T / 2, k != l)."""
+    for i in range(3):
+        for j in range(3):
+            a = i if i == j else 6 - i - j
+            for k in range(3):
+                for q in range(3):
+                    if k == q:
+                        D[i, j, k, q] = T[a, k]
+                    else:
+                        D[i, j, k, q] = 0.5 * T[a, 6 - k - q]
+
+
+@jit
+def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv, MV, DPS, SC,
+                 Q, V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds):  # fmt: skip
+    """Implicit Hujeux update at one point (outputs in place); returns Newton iterations.
+
+    One backward-Euler step; on failure 2, 4, ... MAXSPLIT equal sub-steps with the chained
+    tangent; beyond, the explicit kernel. deps is symmetrised here.
+    """
+    for a in range(6):
+        de6[a] = 0.5 * (deps[V_I[a], V_J[a]] + deps[V_J[a], V_I[a]])
+    ns = 1
+    total = 0
+    ok = False
+    while ns <= MAXSPLIT:
+        for a in range(NS):
+            st[a] = st_n[a]
+        st[TENS] = 0.0
+        st[DRIFT] = 0.0
+        for a in range(6):
+            s6[a] = sig_n[V_I[a], V_J[a]]
+            ds6[a] = de6[a] / ns
+        for a in range(NZ):
+            for c in range(6):
+                T[a, c] = 0.0
+        ok = True
+        for _s in range(ns):
+            its, ok = implicit_step(P, s6, st, ds6, T, True, 1.0 / ns, WS, WI, J, piv, MV, DPS,
+                                    SC, Q, V, WT)  # fmt: skip
+            total += its
+            if not ok:
+                break
+        if ok:
+            break
+        ns *= 2
+    if not ok:
+        # the implicit fallback failed too: the explicit sub-stepped update for this point
+        explicit_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, EWI, A, de,
+                       sb, stb, WC, ds)  # fmt: skip
+        n = st[NSUB]
+        st[NSUB] = 1000.0 + n if n >= 0 else n - 1000.0
+        return -total
+    st[NSUB] = ns
+    for a in range(6):
+        sig[V_I[a], V_J[a]] = s6[a]
+        sig[V_J[a], V_I[a]] = s6[a]
+    if tension(P, sig, st):
+        for a in range(6):
+            s6[a] = sig[V_I[a], V_J[a]]
+        elastic_tangent6(P, s6, T)
+    elif tangent_mode == 0:
+        elastic_tangent6(P, s6, T)
+    tangent_out(T, D)
+    return total
+
+
+@jit_alloc
+def update_points(P, sig_n, st_n, deps, tangent_mode):
+    """Loop of :func:`update_point` over points: (nq,3,3), (nq,NS), (nq,3,3) -> new arrays.
+
+    Returns sigma, state, D and the local Newton iterations per point (negative: the point
+    fell back to the explicit kernel).
+    """
+    nq = sig_n.shape[0]
+    sig = np.empty_like(sig_n)
+    st = np.empty_like(st_n)
+    D = np.empty((nq, 3, 3, 3, 3))
+    its = np.zeros(nq, dtype=np.int64)
+    WS = np.zeros((10, NY))
+    WI = np.zeros((4, NY), dtype=np.int64)
+    J = np.zeros((NY, NY))
+    piv = np.zeros(NY, dtype=np.int64)
+    MV = np.zeros((NM, 5, 6))
+    DPS = np.zeros((NM, 6, 6))
+    SC = np.zeros((NM, 8))
+    Q = np.zeros((3, 5))
+    V = np.zeros((4, 6))
+    WT = np.zeros((16, 3, 3))
+    T = np.zeros((NZ, 6))
+    s6 = np.zeros(6)
+    de6 = np.zeros(6)
+    ds6 = np.zeros(6)
+    WV = np.zeros((12, 4))
+    WB = np.zeros((2, 4), dtype=np.bool_)
+    EWI = np.zeros((2, 4), dtype=np.int64)
+    A = np.zeros((4, 4))
+    de = np.empty((3, 3))
+    sb = np.empty((3, 3))
+    stb = np.empty(NS)
+    WC = np.full(NC, np.nan)
+    ds = np.empty((3, 3))
+    _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
+            V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds)  # fmt: skip
+    return sig, st, D, its
+
+
+@jit
+def _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
+            V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds):  # fmt: skip
+    """The point loop of :func:`update_points` (compiled without reference counting)."""
+    for q in range(sig_n.shape[0]):
+        its[q] = update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode,
+                              WS, WI, J, piv, MV, DPS, SC, Q, V, WT, T, s6, de6, ds6, WV, WB,
+                              EWI, A, de, sb, stb, WC, ds)  # fmt: skip
