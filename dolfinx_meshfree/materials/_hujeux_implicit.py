@@ -612,16 +612,15 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                     else:
                         st[MODE + k] = 0.0
                         st[HASP + k] = 0.0
-    # 2. reversal: a mechanism plastic in the last step that the trial direction unloads
+    # 2. reversals are decided in the active-set loop below: a mechanism plastic in the last
+    # step that ends this step elastic on its current surface unloaded; its cyclic surface,
+    # pinned at sigma_n (the start of the step), joins the candidates of the same step
+    sn_t = WT[13]
+    for a in range(3):
+        for b in range(3):
+            sn_t[a, b] = sig_t[a, b]
     for k in range(4):
-        if st[ACT + k] > 0.5:
-            f0, d0, h0, r0, s0, ok0 = mechanism(P, sig_t, st, k, pcn, False, Nm, PSI, 0)
-            if ok0 and _E.ddot32(Nm, 0, dse_t) < 0.0:
-                reverse(P, st, k, sig_t, pcn)
-                if chain:  # the new cyclic radius is a constant
-                    slot = R4C if k == 3 else RC + k
-                    for c in range(6):
-                        T[7 + slot, c] = 0.0
+        WI[3, NM + k] = 0  # reversed in this step
     its = 0
     settled = False
     m = 0
@@ -713,6 +712,30 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                             added = True
             if added:
                 continue
+            # unloading of a mechanism plastic in the last step: reversal (§5), re-solve
+            rev = False
+            for k in range(4):
+                if st[ACT + k] > 0.5 and cand[k] != 1 and WI[3, NM + k] == 0:
+                    reverse(P, st, k, sn_t, pcn)
+                    WI[3, NM + k] = 1
+                    Wf[k] = 0
+                    cand[k] = 0
+                    rev = True
+                    if chain:  # the new cyclic radius is a constant
+                        slot = R4C if k == 3 else RC + k
+                        for c in range(6):
+                            T[7 + slot, c] = 0.0
+            if rev:
+                r_any = False
+                for k in range(4):
+                    if WI[3, NM + k] == 1 and cand[k] == 0:
+                        r = st[current_radius_slot(st, k)]
+                        if eval_mech(P, st, k, Y, Y[6], r, MV, DPS, SC, Q):
+                            if SC[k, S_F] > FTOL * SC[k, S_SC]:
+                                cand[k] = 1
+                                r_any = True
+                if r_any:
+                    continue
             done = True
             break
         if not done:

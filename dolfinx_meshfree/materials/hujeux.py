@@ -184,7 +184,7 @@ class Hujeux:
     tangent: str = "continuum"
     backend: str = "numba"
     init_pc: str = "error"
-    integration: str = "implicit"
+    integration: str = "explicit"
 
     def __post_init__(self) -> None:
         _validate(self)
