@@ -663,6 +663,19 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             # warm start from the last converged set (the root does not depend on it)
             for a in range(7):
                 Y[a] = Yw[a] if warm else Ytr[a]
+            if not warm and mt > 0:
+                # a trial in tension: start on the segment sigma_n -> trial where every plane
+                # keeps a tenth of its start compression (the criteria need p_k < 0)
+                tt = 1.0
+                for kk in range(3):
+                    i = (kk + 1) % 3
+                    j = (kk + 2) % 3
+                    p0 = 0.5 * (sn6[i] + sn6[j]) - P[PTRAC]
+                    p1 = 0.5 * (Ytr[i] + Ytr[j]) - P[PTRAC]
+                    if p1 > 0.1 * p0 and p0 < 0.0:
+                        tt = min(tt, 0.9 * p0 / (p0 - p1))
+                for a in range(6):
+                    Y[a] = sn6[a] + tt * (Ytr[a] - sn6[a])
             for a in range(m):
                 k = idx[a]
                 Y[7 + a] = Wr[k] if (warm and Wf[k] == 1) else st[current_radius_slot(st, k)]

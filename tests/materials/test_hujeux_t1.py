@@ -16,8 +16,8 @@ Q_TOL = 0.03
 EV_REL, EV_ABS = 0.05, 2e-4
 
 
-def _check(p0, steps):
-    law = load_hujeux_params(hujeux_data_path("hostun"))
+def _check(p0, steps, integration="explicit"):
+    law = load_hujeux_params(hujeux_data_path("hostun"), integration=integration)
     h = triaxial_drained(law, TriaxialDrained(p0=p0, eps_max=0.2, steps=steps))
     ezz = -h["eps"][:, 2]
     q = h["sig"][:, 0] - h["sig"][:, 2]  # sigma_xx - sigma_zz > 0 in compression
@@ -38,6 +38,14 @@ def _check(p0, steps):
 @pytest.mark.parametrize("p0", sorted(T1))
 def test_t1_drained_triaxial(p0):
     _check(p0, 400)
+
+
+# Implicit (one backward-Euler step per increment, no accuracy sub-stepping): first order in
+# the step; at 400 steps q is 4.8 % low at 1 % (50 kPa), so the tolerances need 1000 steps
+# (2e-4 axial strain per step; measured worst |dq|/q 2.7 %, r1 1.4 %, r4 1.3 %).
+@pytest.mark.parametrize("p0", sorted(T1))
+def test_t1_drained_triaxial_implicit(p0):
+    _check(p0, 1000, "implicit")
 
 
 @pytest.mark.validate

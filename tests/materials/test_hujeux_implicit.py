@@ -1,0 +1,162 @@
+"""Implicit Hujeux integration: algorithmic tangent vs finite differences, twin, T1/T2."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from _hujeux_refs import T2
+
+from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.materials import _hujeux_implicit as KI
+from dolfinx_meshfree.materials.driver import IsotropicCycle, isotropic_cycle
+from dolfinx_meshfree.materials.hujeux import (
+    Hujeux,
+    hujeux_data_path,
+    load_hujeux_params,
+    reference_implicit_kernel,
+)
+
+FD_TOL = 1e-6
+
+
+def _law(**kw):
+    kw.setdefault("integration", "implicit")
+    return load_hujeux_params(hujeux_data_path("hostun"), **kw)
+
+
+def _inc(rng, size, nq=1):
+    B = rng.normal(size=(nq, 3, 3))
+    B = 0.5 * (B + np.swapaxes(B, 1, 2))
+    B[:, 2, 2] -= 1.0
+    return size * B
+
+
+def _fd(P, sig, st, de, h):
+    """Central differences of the numba kernel's stress in each d_eps component."""
+    D = np.zeros((3, 3, 3, 3))
+    for k in range(3):
+        for m in range(3):
+            dp, dm = de.copy(), de.copy()
+            dp[0, k, m] += h
+            dm[0, k, m] -= h
+            sp = KI.update_points(P, sig, st, dp, 1)[0][0]
+            sm = KI.update_points(P, sig, st, dm, 1)[0][0]
+            D[..., k, m] = (sp - sm) / (2 * h)
+    return D
+
+
+def _history(law, n, size, seed, sig0=(-60e3, -60e3, -100e3), unload_every=0):
+    """(sig, state, d_eps) of n random steps; every unload_every-th increment is reversed."""
+    rng = np.random.default_rng(seed)
+    sig = np.diag(sig0)[None].astype(float)
+    st = law.initial_state(sig)["hujeux"]
+    out = []
+    de_prev = _inc(rng, size)
+    for i in range(n):
+        de = -de_prev if unload_every and i % unload_every == unload_every - 1 else _inc(rng, size)
+        out.append((sig, st, de))
+        sig, st, _, _ = KI.update_points(law.packed, sig, st, de, 1)
+        de_prev = de
+    return out
+
+
+def test_tangent_matches_finite_differences_for_every_active_set():
+    """0..4 active mechanisms, monotonic and cyclic surfaces (after reversals)."""
+    law = _law()
+    P = law.packed
+    seen = {}
+    iso = -60e3 * np.eye(3)[None]
+    st_iso = law.initial_state(iso)["hujeux"]
+    st_iso[0, KI.R4] *= 1.5  # off the isotropic surface (a kink of sigma(d_eps) there)
+    shear = np.zeros((1, 3, 3))
+    shear[0, 0, 1] = shear[0, 1, 0] = 1e-5  # plane xy only
+    cases = [(iso, st_iso, 1e-6 * np.eye(3)[None]), (iso, st_iso, shear)]
+    for sig, st, de in cases + _history(law, 40, 1e-5, 0, unload_every=5):
+        s, st1, D, its = KI.update_points(P, sig, st, de, 1)
+        if st1[0, KI.NSUB] != 1 or its[0] <= 0:
+            continue  # the sub-stepped fallback chains an approximate tangent
+        Dfd = _fd(P, sig, st, de, 1e-10)
+        err = np.abs(D[0] - Dfd).max() / np.abs(Dfd).max()
+        nact = int(st1[0, KI.ACT : KI.ACT + 4].sum())
+        cyc = bool(np.any(st1[0, KI.ACT : KI.ACT + 3] * st1[0, KI.MODE : KI.MODE + 3] > 0))
+        assert err < FD_TOL, (nact, cyc, err)
+        seen.setdefault((nact, cyc), err)
+    counts = {n for n, _ in seen}
+    assert counts >= {0, 1, 2, 3, 4}, seen
+    assert any(c for _, c in seen), seen  # a cyclic surface was plastic
+
+
+def test_near_the_tension_cap():
+    """Near p' = 0: exact tangent while the implicit step converges; beyond, the cap holds.
+
+    An increment that reaches the traction mechanisms (planes capped at p_k = ptrac - 1e-6
+    |p_ref|) currently defeats the local Newton: the point falls back to the explicit kernel
+    (NSUB >= 1000), whose traction cap then acts (TENS = 0.5).
+    """
+    law = _law()
+    P = law.packed
+    sig = np.diag([-3e3, -3e3, -3e3])[None]
+    st = law.initial_state(sig)["hujeux"]
+    shape = np.array([[1.0, 0.1, 0.0], [0.1, 0.5, 0.0], [0.0, 0.0, -0.2]])[None]
+    s, st1, D, its = KI.update_points(P, sig, st, 5e-5 * shape, 1)
+    assert st1[0, KI.NSUB] == 1 and np.trace(s[0]) / 3 > -1e3  # within 1 kPa of p' = 0
+    Dfd = _fd(P, sig, st, 5e-5 * shape, 1e-11)
+    assert np.abs(D[0] - Dfd).max() / np.abs(Dfd).max() < FD_TOL
+    s, st1, D, its = KI.update_points(P, sig, st, 1e-4 * shape, 1)
+    assert st1[0, KI.NSUB] >= 1000 and st1[0, KI.TENS] == 0.5
+    for k in range(3):
+        i, j = (k + 1) % 3, (k + 2) % 3
+        assert 0.5 * (s[0, i, i] + s[0, j, j]) <= law.ptrac - 1e-6 * abs(law.pref) + 1e-6
+
+
+def test_numba_matches_reference_twin():
+    law = _law()
+    hist = _history(law, 12, 2e-5, 3, unload_every=4)
+    sig = np.concatenate([h[0] for h in hist])
+    st = np.concatenate([h[1] for h in hist])
+    de = np.concatenate([h[2] for h in hist])
+    fast = law.update(sig, {"hujeux": st}, de)
+    slow = replace(law, backend="reference").update(sig, {"hujeux": st}, de)
+    assert np.abs(fast[0] - slow[0]).max() <= 1e-9 * np.abs(slow[0]).max()
+    assert np.abs(fast[1] - slow[1]).max() <= 1e-8 * np.abs(slow[1]).max()
+    assert np.allclose(fast[2]["hujeux"], slow[2]["hujeux"], rtol=1e-9, atol=1e-12)
+    its = reference_implicit_kernel().update_points(law.packed, sig, st, de, 1)[3]
+    assert np.array_equal(its, KI.update_points(law.packed, sig, st, de, 1)[3])
+
+
+def test_elastic_step_integrates_p_implicitly():
+    """p+ = p_n + K_i (p+/p_ref)^n tr(d_eps) (code_aster hujci1), tangent included."""
+    law = _law()
+    P = law.packed
+    sig = np.diag([-80e3, -80e3, -80e3])[None]
+    st = law.initial_state(sig)["hujeux"]
+    st[0, KI.R4] = 0.5  # far inside: elastic
+    de = -2e-5 * np.eye(3)[None] * -1.0  # isotropic swelling
+    s, st1, D, _ = KI.update_points(P, sig, st, de, 1)
+    p = np.trace(s[0]) / 3
+    assert p == pytest.approx(-80e3 + law.k * (p / law.pref) ** law.n * 6e-5, rel=1e-10)
+    assert st1[0, KI.ACT : KI.ACT + 4].sum() == 0
+    Dfd = _fd(P, sig, st, de, 1e-10)
+    assert np.abs(D[0] - Dfd).max() / np.abs(Dfd).max() < FD_TOL
+
+
+def test_t2_isotropic_cycle_implicit():
+    law = _law()
+    steps = 200
+    h = isotropic_cycle(law, IsotropicCycle(steps=steps))
+    p = -h["sig"][:, :3].mean(axis=1)
+    from dolfinx_meshfree.materials.hujeux import hujeux_radii
+
+    for branch, p_ref, r4, r4c, evp in T2:
+        lo = (branch - 1) * steps
+        i = lo + int(np.argmin(np.abs(p[lo : lo + steps + 1] - p_ref)))
+        R = hujeux_radii(h["states"][i])
+        assert abs(R["r"][0, 3] / r4 - 1) <= 0.03
+        assert abs(R["rc"][0, 3] / r4c - 1) <= 0.03
+        assert abs(R["eps_v_p"][0] / evp - 1) <= 0.03
+
+
+def test_integration_is_validated():
+    with pytest.raises(InputError, match="integration = 'rk4'"):
+        _law(integration="rk4")
+    assert Hujeux.__dataclass_fields__["integration"].default in ("implicit", "explicit")
