@@ -9,6 +9,10 @@ time, so other jobs on shared cores distort it less), after a JIT warm-up call:
   ``--increment`` (default 1e-5) and ``--large-increment`` (default 1e-4, 0: skip). Printed:
   updates/s, the ratio to the 2e5 target, sub-steps per update (mean, max, share of points
   with more than one), share of points plastic after the update;
+* the implicit integration (``integration="implicit"``: backward Euler, algorithmic
+  tangent) on the same pre-loaded batch at ``--increment``: updates/s, its ratio to the
+  explicit kernel's in the same run, local Newton iterations per update (mean, max), share
+  of points that needed the fallback (sub-steps or the explicit kernel);
 * the cost of one ``Hujeux.update`` call on a 330-point batch (a dam zone) and on an empty
   batch (the fixed per-call cost: wrapper + numba dispatch);
 * Drucker-Prager (vectorised numpy closed-form return) on the same number of points.
@@ -81,6 +85,28 @@ def _hujeux_case(law, nq: int, size: float, repeat: int, seed: int = 0) -> dict:
     }
 
 
+def _implicit_case(law, sig, state, d_eps, repeat: int, explicit_rate: float) -> dict:
+    """The implicit kernel on the explicit case's batch: rate, ratio, Newton iterations."""
+    from dolfinx_meshfree.materials import _hujeux_implicit as KI
+
+    law_i = replace(law, integration="implicit")
+    nq = len(sig)
+    law_i.update(sig[:10], {"hujeux": state["hujeux"][:10]}, d_eps[:10])  # JIT warm-up
+    t = _time(lambda: law_i.update(sig, state, d_eps), repeat)
+    _, st, _, its = KI.update_points(law_i.packed, sig, state["hujeux"], d_eps, 1)
+    nsub = st[:, KI.NSUB]
+    return {
+        "increment_updates_per_s": nq / t,
+        "ratio_to_explicit": nq / t / explicit_rate,
+        "ratio_to_target": nq / t / TARGET,
+        "mean_newton_iterations": float(np.abs(its).mean()),
+        "max_newton_iterations": int(np.abs(its).max()),
+        "substepped_fraction": float(np.mean((nsub > 1) & (nsub < 1000))),
+        "explicit_fallback_fraction": float(np.mean(nsub >= 1000)),
+        "plastic_fraction": float(np.mean(st[:, KI.ACT : KI.ACT + 4].sum(axis=1) > 0)),
+    }
+
+
 def _call_cost(law, sig, state, d_eps, nq: int) -> tuple[float, float]:
     """CPU seconds of one ``update`` call on nq points and on an empty batch (best of many)."""
     s, st, d = sig[:nq].copy(), {"hujeux": state["hujeux"][:nq].copy()}, d_eps[:nq].copy()
@@ -120,6 +146,7 @@ def main(argv: list[str]) -> int:
     sig, state, d_eps = cases[0].pop("_batch")
     for c in cases[1:]:
         c.pop("_batch")
+    implicit = _implicit_case(law, sig, state, d_eps, args.repeat, cases[0]["updates_per_s"])
     n_call = min(DAM_BATCH, nq)
     t_call, t_empty = _call_cost(law, sig, state, d_eps, n_call)
 
@@ -144,6 +171,7 @@ def main(argv: list[str]) -> int:
         "hujeux_substep_updates_per_s": main_case["substep_updates_per_s"],
         "hujeux_mean_active_mechanisms": main_case["mean_active_mechanisms"],
         "hujeux_cases": cases,
+        "hujeux_implicit": implicit,
         "hujeux_call_points": n_call,
         "hujeux_call_us": t_call * 1e6,
         "hujeux_call_fixed_us": t_empty * 1e6,
@@ -166,6 +194,14 @@ def main(argv: list[str]) -> int:
                 f"{c['substepped_fraction']:11.0%} {c['plastic_fraction']:8.0%} "
                 f"{c['mean_active_mechanisms']:7.2f}"
             )
+    print(
+        f"implicit {args.increment:.0e}: {implicit['increment_updates_per_s']:.3g} updates/s "
+        f"(/ 2e5 {implicit['ratio_to_target']:.2f}, / explicit "
+        f"{implicit['ratio_to_explicit']:.2f}), Newton iterations/update "
+        f"{implicit['mean_newton_iterations']:.1f} (max {implicit['max_newton_iterations']}), "
+        f"sub-stepped {implicit['substepped_fraction']:.1%}, explicit fallback "
+        f"{implicit['explicit_fallback_fraction']:.1%}, plastic {implicit['plastic_fraction']:.0%}"
+    )
     print(
         f"one Hujeux.update call: {n_call} points {t_call * 1e6:.0f} us "
         f"({t_call / n_call * 1e6:.2f} us/point), empty batch (fixed cost) {t_empty * 1e6:.1f} us"

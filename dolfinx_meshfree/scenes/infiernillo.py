@@ -156,6 +156,7 @@ class Parameters:
     law: Literal["hujeux", "elastic"] = "hujeux"
     stiffness_unit: float = 100.0e6  # Pa per Table 4.1 unit (study dam-modes)
     hujeux_tangent: Literal["continuum", "elastic"] = "continuum"  # Hujeux tangent operator
+    law_integration: Literal["explicit", "implicit"] = "explicit"  # Hujeux: sub-steps | Euler
     rate: Literal[
         "small", "jaumann", "hughes-winget", "green-naghdi", "ul-plain", "tl-incremental"
     ] = "jaumann"  # the thesis's rate; both run the 20 s record with the line search
@@ -287,7 +288,7 @@ def zone_laws(p: Parameters) -> dict[str, Any]:
 
             name = Path(data[z]["hujeux"]).stem
             law = load_hujeux_params(hujeux_data_path(name), init_pc="harden",
-                                     tangent=p.hujeux_tangent)
+                                     tangent=p.hujeux_tangent, integration=p.law_integration)
             f = p.stiffness_unit / 1.0e6  # the toml files hold the 1 MPa reading
             laws[z] = dataclasses.replace(law, k=law.k * f, g=law.g * f)
     return laws

@@ -38,14 +38,18 @@ COLUMNS = (
 LAWS = ("hujeux", "drucker-prager", "hooke")
 
 
-def _load_law(name: str, path: Path | None):
-    """Build the law from its TOML file (validated before any computation)."""
+def _load_law(name: str, path: Path | None, integration: str = "explicit"):
+    """Build the law from its TOML file (validated before any computation).
+
+    ``integration`` (``--set law_integration=explicit|implicit``) selects the Hujeux
+    integration (sub-stepped explicit or backward Euler with the algorithmic tangent).
+    """
     if name not in LAWS:
         raise InputError(f"unknown --law {name!r}; choose one of {', '.join(LAWS)}")
     if path is None:
         raise InputError(f"--law {name} needs --params FILE (TOML)")
     if name == "hujeux":
-        return load_hujeux_params(path)
+        return load_hujeux_params(path, integration=integration)
     if not path.is_file():
         raise InputError(f"--params {str(path)!r}: file not found")
     try:
@@ -127,7 +131,11 @@ def _charts(table: np.ndarray, path: str, out: Path) -> list[Path]:
 
 
 def _epilog() -> str:
-    lines = ["paths and their --set keys (defaults):"]
+    lines = [
+        "every path also takes --set law_integration=explicit|implicit (Hujeux; default "
+        "explicit)",
+        "paths and their --set keys (defaults):",
+    ]
     for name, (cls, _) in PATHS.items():
         keys = ", ".join(f"{f.name}={f.default}" for f in dataclasses.fields(cls))
         doc = " ".join((cls.__doc__ or "").split())
@@ -154,8 +162,14 @@ def main(argv: list[str]) -> int:
     if args.path not in PATHS:
         raise InputError(f"unknown material path {args.path!r}; choose one of {', '.join(PATHS)}")
     cls, run = PATHS[args.path]
-    prm = apply_overrides(cls(), parse_set_items(args.set))
-    law = _load_law(args.law, args.params)
+    items = parse_set_items(args.set)
+    integration = items.pop("law_integration", "explicit")
+    if integration not in ("explicit", "implicit"):
+        raise InputError(
+            f"--set law_integration={integration}: use law_integration=explicit or implicit"
+        )
+    prm = apply_overrides(cls(), items)
+    law = _load_law(args.law, args.params, integration)
     history = run(law, prm)
     table = history_table(history)
     out = args.out or Path(f"out_material_{args.path}")

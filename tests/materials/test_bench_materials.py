@@ -14,5 +14,7 @@ def test_bench_runs_and_writes_json(tmp_path, capsys):
     assert [c["increment"] for c in cases] == [1e-5, 1e-4]
     assert cases[1]["mean_substeps"] > cases[0]["mean_substeps"] >= 1  # sub-stepping active
     assert data["hujeux_call_us"] > data["hujeux_call_fixed_us"] > 0
+    imp = data["hujeux_implicit"]  # the implicit integration on the same batch
+    assert imp["increment_updates_per_s"] > 0 and imp["mean_newton_iterations"] >= 1
     text = capsys.readouterr().out
     assert "continuum" in text and "elastic" in text and "/ 2e5" in text
