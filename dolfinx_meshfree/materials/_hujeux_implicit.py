@@ -1,6 +1,6 @@
 """Point kernel of the Hujeux law: implicit (backward Euler) integration, algorithmic tangent.
 
-The code_aster scheme (``nmhuj``/``hujmid``/``hujjid``; docs/hujeux.md and the module
+The code_aster scheme (code_aster ``nmhuj``/``hujmid``/``hujjid``; equations in the module
 docstring of ``hujeux.py``): one backward-Euler step per strain increment on the unknowns
 
     Y = (sigma (6), eps_v^p, r_a (active mechanisms), dlambda_a (active), dlambda_t (traction))
@@ -77,7 +77,8 @@ else:
 # parameter and state indices: those of the explicit kernel (one packed layout for both)
 K_, G_, N_, BETA, D_, B_, SPHI, SPSI = _E.K_, _E.G_, _E.N_, _E.BETA, _E.D_, _E.B_, _E.SPHI, _E.SPSI
 PCO, PREF, AMON, ACYC, CMON, CCYC = _E.PCO, _E.PREF, _E.AMON, _E.ACYC, _E.CMON, _E.CCYC
-RDCYC, RHYS, RMOB, XM, DILA, PTRAC, XKIMIN = _E.RDCYC, _E.RHYS, _E.RMOB, _E.XM, _E.DILA, _E.PTRAC, _E.XKIMIN
+RDCYC, RHYS, RMOB, XM, DILA = _E.RDCYC, _E.RHYS, _E.RMOB, _E.XM, _E.DILA
+PTRAC, XKIMIN = _E.PTRAC, _E.XKIMIN
 MAXSUB = _E.MAXSUB
 RM, R4, RC, R4C, EVP, MODE, MODE4 = _E.RM, _E.R4, _E.RC, _E.R4C, _E.EVP, _E.MODE, _E.MODE4
 XIR, NR, X4R, S4, ACT, HASP, XIP, NPV, RCP = (
@@ -113,7 +114,7 @@ V_FS, V_PS, V_PE, V_PR, V_HS = 0, 1, 2, 3, 4
 
 @jit
 def alpha_slope(P, r):
-    """d alpha / d r of :func:`alpha_domain` (0 outside the mobilised domain)."""
+    """Slope d alpha / d r of :func:`alpha_domain` (0 outside the mobilised domain)."""
     if r <= P[RHYS] or r >= P[RMOB]:
         return 0.0
     w = P[RMOB] - P[RHYS]

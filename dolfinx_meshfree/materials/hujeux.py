@@ -31,6 +31,18 @@ then a **drift check** evaluates every active criterion and applies up to three 
 corrections when |f|/scale > ``drift_tol`` (the psd code has none). Tangent: ``elastic``
 (C(p) at the end state) or ``continuum`` (elastoplastic, active set of the last sub-step).
 
+Implicit integration (``integration="implicit"``, ``_hujeux_implicit.py``; the code_aster
+scheme, ``nmhuj``/``hujmid``): one backward-Euler step per increment on (sigma, eps_v^p, active
+radii, active dlambda, traction dlambda), a local Newton with the analytic Jacobian, the
+active-set loop (drop dlambda < 0, add f > 0, reversal of a mechanism that was plastic and
+ends the step elastic, re-solve), K and G at the end pressure (p+ implicit), and the exact
+algorithmic tangent (J^-1 C(p+), checked against finite differences in
+tests/materials/test_hujeux_implicit.py). First order in the step: T1 keeps its tolerances at
+1000 steps (not 400). Not the default yet: at the bench's 1e-5 increments it is ~60 times
+slower than the explicit kernel (tens of Newton iterations per update; 15 % of the points
+need the sub-stepped fallback and 5 % the explicit kernel), and an increment that reaches the
+traction mechanisms (near p' = 0) falls back to the explicit kernel.
+
 Tension: when p - ptrac >= -1e-7 |p_ref| the stress is reset to a tiny isotropic compression
 (code_aster ``hujela``); planes in tension skip their mechanism.
 
