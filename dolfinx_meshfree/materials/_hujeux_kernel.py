@@ -75,7 +75,8 @@ XIR = 13  # 13..18 reversal point xi_R (2 per plane, reduced coordinates)
 NR = 19  # 19..24 unit normal n_R at the reversal point
 X4R = 25  # isotropic reversal point |p_R| / (d |p_c|)
 S4 = 26  # isotropic cyclic direction (-1 unloading, +1 reloading)
-ACT = 27  # 27..30 activity flags (plastic in the last sub-step)
+ACT = 27  # 27..30 activity flags: 1 plastic in the last sub-step, NEUTRAL, 0 elastic
+NEUTRAL = 0.5  # isotropic: plastic before, neither plastic nor reversed since (not in tangent)
 HASP = 31  # 31..33 previous cyclic surface stored (double memory)
 XIP = 34  # 34..39 previous xi_R
 NPV = 40  # 40..45 previous n_R
@@ -444,6 +445,20 @@ def _harden(P, st, k, dl, drdl):
     st[slot] = min(st[slot] + dl * drdl, 1.0)
 
 
+@jit_inline
+def iso_reversed(P, st, sig0, pc0, sig1, pc1):
+    """Whether the isotropic mobilisation |p| / (d |p_c|) moved against the current branch.
+
+    Branch: loading (monotonic, or cyclic with S4 = +1: |p| / (d |p_c|) increasing) or
+    unloading (cyclic, S4 = -1). From sig0, p_c0 (sub-step start) to sig1, p_c1 (end); a
+    relative change below 1e-12 is neutral (not a reversal).
+    """
+    rho0 = abs(_trace(sig0) / 3.0 - P[PTRAC]) / (P[D_] * abs(pc0))
+    rho1 = abs(_trace(sig1) / 3.0 - P[PTRAC]) / (P[D_] * abs(pc1))
+    branch = -1.0 if (st[MODE4] > 0.5 and st[S4] < 0.0) else 1.0
+    return branch * (rho1 - rho0) < -1e-12 * rho0
+
+
 @jit
 def _reverse(P, st, k, sig0, pc0):
     """Load reversal of mechanism k at the stress sig0: start a cyclic surface (§5)."""
@@ -676,11 +691,19 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A, WC):
     for k in range(4):
         if cand[k] and dl[k] > 0.0:
             _harden(P, st, k, dl[k], drdl[k])
-    # reversals: mechanisms plastic before, elastic now (stress at the sub-step start)
+    # reversals: mechanisms plastic before (or neutral since), elastic now (stress at the
+    # sub-step start). The isotropic mechanism reverses only if its mobilisation moved
+    # against its branch; a neutral sub-step (undrained and elastic: p' and p_c unchanged)
+    # marks it ACT = NEUTRAL instead (neither plastic nor reversed), as code_aster keeps a
+    # mechanism whose loading index is >= 0 active (hujpot).
     pc0 = critical(P, evp0, WC)
+    pc1 = critical(P, st[EVP], WC)
     for k in range(4):
         now = cand[k] and dl[k] > 0.0
-        if st[ACT + k] > 0.5 and not now:
+        if st[ACT + k] > 0.25 and not now:
+            if k == 3 and not iso_reversed(P, st, sig0, pc0, sig, pc1):
+                st[ACT + 3] = NEUTRAL
+                continue
             _reverse(P, st, k, sig0, pc0)
         st[ACT + k] = 1.0 if now else 0.0
     # cyclic deviatoric surfaces: double memory and return to the monotonic surface
@@ -694,6 +717,14 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A, WC):
                 st[HASP + k] = 0.0
             if st[RC + k] >= st[RM + k]:
                 st[MODE + k] = 0.0
+    # cyclic isotropic segment: back to the monotonic mechanism once the stress has crossed
+    # the monotonic surface (code_aster hujact: the monotonic criterion is checked at the end
+    # stress). The start-of-sub-step test above needs an elastic trial that loads it, which
+    # an undrained path (tr d_eps = 0) never gives: there |p'| rises by dilatancy alone.
+    if st[MODE4] > 0.5:
+        fm, sm, okm = mono_value(P, sig, st, 3, critical(P, st[EVP], WC))
+        if okm and fm > P[DRIFTTOL] * sm:
+            st[MODE4] = 0.0
     # drift check and consistent correction (Potts & Gens) on the active set
     drift = 0.0
     nact = 0

@@ -279,10 +279,13 @@ class TriaxialUndrained:
 class TriaxialUndrainedCyclic:
     """Loading of the ``TriaxialUndrainedCyclic`` path (T6); fields are the ``--set`` keys.
 
-    Undrained cyclic triaxial (T6): isotropic p0, eps_v = 0, total lateral stress fixed,
-    axial stress increment amplitude * triangle(t): 0 at t=0, +amplitude (compression) at
-    t_peak, then alternating every period/2, to t_end. Keys: p0 [Pa], amplitude [Pa],
-    period [s], t_peak [s], t_end [s], steps [-].
+    Undrained cyclic triaxial (T6, code_aster wtnv134a): isotropic p0, eps_v = 0, total
+    lateral stress fixed, axial stress increment d_sigma_zz = first_sign * amplitude *
+    triangle(t) (tension positive): 0 at t=0, first_sign * amplitude at t_peak, then
+    alternating every period/2, to t_end. wtnv134a starts with an axial *extension*
+    (its pressure multiplier on the top face is -15 kPa at t = 10 s): first_sign = +1; give
+    -1 for compression first. Keys: p0 [Pa], amplitude [Pa], period [s], t_peak [s],
+    t_end [s], first_sign (+1 or -1), steps [-].
     """
 
     p0: float = 30e3
@@ -290,6 +293,7 @@ class TriaxialUndrainedCyclic:
     period: float = 20.0
     t_peak: float = 10.0
     t_end: float = 55.0
+    first_sign: float = 1.0
     steps: int = 4400
 
 
@@ -372,10 +376,13 @@ def triaxial_undrained_cyclic(law, prm: TriaxialUndrainedCyclic) -> dict[str, Ar
     """T6 path (see :class:`TriaxialUndrainedCyclic`)."""
     _check_positive(p0=prm.p0, amplitude=prm.amplitude, period=prm.period, t_peak=prm.t_peak,
                     t_end=prm.t_end, steps=prm.steps)  # fmt: skip
+    if prm.first_sign not in (-1.0, 1.0):
+        raise InputError(f"--set first_sign={prm.first_sign}: give 1 (extension) or -1.")
     t = np.linspace(0.0, prm.t_end, prm.steps + 1)
     A = np.array([[-0.5, -0.5, 1.0, 0.0, 0.0, 0.0]]).T
     G = np.array([[-1.0, 0.0, 1.0, 0.0, 0.0, 0.0]])  # sigma_zz - sigma_xx (total = effective)
-    target = -prm.amplitude * triangle_signal(t, prm.t_peak, prm.period)[:, None]
+    tri = triangle_signal(t, prm.t_peak, prm.period, prm.first_sign)
+    target = prm.amplitude * tri[:, None]
     return run_controlled(law, -prm.p0 * np.eye(3), t, A, np.zeros((len(t), 6)), G, target)
 
 

@@ -233,7 +233,13 @@ class Hujeux:
         evp = np.where(over, -np.log(np.maximum(ratio, 1.0)) / self.beta, 0.0)
         pc = self.pco * np.exp(-self.beta * evp)
         st[:, _K.EVP] = evp
-        st[:, _K.R4] = np.maximum(self.ri_ela, np.minimum(np.abs(p) / (self.d * np.abs(pc)), 1.0))
+        rho4 = np.abs(p) / (self.d * np.abs(pc))
+        st[:, _K.R4] = np.maximum(self.ri_ela, np.minimum(rho4, 1.0))
+        # a mechanism that starts on its surface (rho > r_el) is marked active, as code_aster
+        # nmhuj does (V24-V27 = 1): its first unloading is then a load reversal that opens a
+        # cyclic surface. Without it, the isotropic mechanism of a sample consolidated to p0
+        # stayed elastic while p' fell (wtnv133a/wtnv134a: no swelling, 5-12x the contraction)
+        st[:, _K.ACT + 3] = rho4 > self.ri_ela
         sphi = math.sin(math.radians(self.phi))
         for k in range(3):
             i, j = (k + 1) % 3, (k + 2) % 3
@@ -243,6 +249,7 @@ class Hujeux:
             S = sphi * np.abs(pk) * F
             rho = np.where(S > 0, qk / np.where(S > 0, S, 1.0), 1.0)
             st[:, _K.RM + k] = np.clip(rho, self.rd_ela, 1.0)
+            st[:, _K.ACT + k] = rho > self.rd_ela
             st[:, _K.RC + k] = self.rd_cyc
         st[:, _K.R4C] = self.ri_cyc
         st[:, _K.S4] = 1.0

@@ -49,9 +49,10 @@ def test_hujeux_paths_write_histories(tmp_path, path, sets, nrows):
     if path.startswith("triaxial-undrained"):
         assert np.allclose(c["eps_v"], 0.0, atol=1e-14)
     if path == "triaxial-undrained-cyclic":
-        q_signed = c["sig_xx"] - c["sig_zz"]  # compression first
+        q_signed = c["sig_xx"] - c["sig_zz"]  # extension first (wtnv134a)
         assert abs(q_signed.max() - 15e3) < 30 and abs(q_signed.min() + 15e3) < 30
-        assert c["p"].max() > -1e3  # liquefaction: p' drops to ~0
+        assert q_signed[np.argmin(np.abs(c["t"] - 10.0))] < -14.9e3
+        assert c["p"][-1] > -20e3  # pore pressure builds up: p' falls from 30 kPa
 
 
 def test_biaxial_plane_strain_t4(tmp_path):
