@@ -1,4 +1,8 @@
-"""Reference values of hujeux-law.md §9 (LAWYER, quoted by code_aster ssnv197/ssnv204)."""
+"""LAWYER reference values quoted by the code_aster verification tests (REFERENCE='SOURCE_EXTERNE').
+
+T1: ssnv197a/b/c (drained triaxial); T2: ssnv204a (isotropic cycle); T5: wtnv133a (undrained
+triaxial); T6: wtnv134a (undrained cyclic triaxial).
+"""
 
 # T1: p0 -> rows (eps_zz magnitude, q [kPa], eps_v (None: not tabulated), r1, r4)
 T1 = {
@@ -33,4 +37,64 @@ T2 = [
     (2, 100e3, 0.0883, 0.0491, -9.15e-4),
     (3, 220e3, 0.0883, 0.0329, -8.29e-3),
     (3, 340e3, 0.0948, 0.0491, -1.50e-2),
+]
+
+# T5: code_aster wtnv133a (undrained triaxial compression, HOSTUN, p0 = 50 kPa, incompressible
+# water, eps_zz to -2 %); LAWYER values (VALE_REFE) with code_aster's own tolerance
+# (PRECISION, relative) against them. Rows (quantity, -eps_zz, reference, tolerance):
+# q = VMIS [Pa], tr = TRACE of the effective stress [Pa], r1 = V1, r4 = V4, r4c = V8,
+# evp = V23 (eps_v^p).
+T5_WTNV133A = [
+    ("q", 1e-3, 31547.0, 0.03),
+    ("q", 2e-3, 40129.0, 0.02),
+    ("q", 5e-3, 51937.0, 0.01),
+    ("q", 1e-2, 68286.0, 0.01),
+    ("q", 2e-2, 103161.0, 0.01),
+    ("tr", 1e-3, -138887.0, 0.01),
+    ("tr", 2e-3, -133789.0, 0.01),
+    ("tr", 5e-3, -124952.0, 0.01),
+    ("tr", 1e-2, -136801.0, 0.01),
+    ("tr", 2e-2, -185971.0, 0.01),
+    ("r1", 1e-3, 0.353, 0.03),
+    ("r1", 2e-3, 0.451, 0.02),
+    ("r1", 5e-3, 0.593, 0.01),
+    ("r1", 1e-2, 0.699, 0.01),
+    ("r1", 2e-2, 0.794, 0.01),
+    ("r4", 1e-3, 0.0200, 0.01),
+    ("r4", 2e-2, 0.0248, 0.01),
+    ("r4c", 1e-3, 1.49e-3, 0.02),
+    ("r4c", 2e-3, 2.18e-3, 0.02),
+    ("r4c", 5e-3, 3.36e-3, 0.02),
+    ("r4c", 1e-2, 1.68e-3, 0.03),
+    ("evp", 1e-3, -2.42e-5, 0.06),
+    ("evp", 2e-3, -3.55e-5, 0.04),
+    ("evp", 5e-3, -5.56e-5, 0.03),
+    ("evp", 1e-2, -2.88e-5, 0.05),
+    ("evp", 2e-2, 7.37e-5, 0.05),
+]
+
+# T6: code_aster wtnv134a (undrained cyclic triaxial, HOSTUN, p0 = 30 kPa, axial stress
+# increment +-15 kPa, triangular, period 20 s, first peak an extension at t = 10 s);
+# rows (quantity, t [s], reference, tolerance) as T5_WTNV133A.
+T6_WTNV134A = [
+    ("tr", 10.0, -80193.7, 0.01),
+    ("tr", 20.0, -74078.1, 0.01),
+    ("tr", 30.0, -66250.1, 0.01),
+    ("tr", 40.0, -52999.0, 0.02),
+    ("tr", 50.0, -45671.9, 0.02),
+    ("r4c", 15.0, 1.38e-3, 0.02),
+    ("r4c", 25.0, 2.17e-3, 0.02),
+    ("r4c", 35.0, 3.37e-3, 0.03),
+    ("r4c", 45.0, 5.10e-3, 0.04),
+    ("r4c", 55.0, 1.89e-3, 0.07),
+    ("r1", 20.0, 0.326, 0.01),
+    ("r1", 30.0, 0.394, 0.01),
+    ("r1", 40.0, 0.394, 0.01),
+    ("r1", 50.0, 0.578, 0.02),
+    ("evp", 10.0, -2.63e-5, 0.01),
+    ("evp", 15.0, -2.78e-5, 0.02),
+    ("evp", 25.0, -4.43e-5, 0.02),
+    ("evp", 35.0, -7.05e-5, 0.03),
+    ("evp", 45.0, -1.11e-4, 0.04),
+    ("evp", 55.0, -1.85e-4, 0.04),
 ]
