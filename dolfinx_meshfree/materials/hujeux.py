@@ -20,6 +20,11 @@ phi, psi, beta > 0; p, p_c, p_ref < 0; tensor shear strains):
   monotonic surface when the stress reaches it or r^c reaches r_k. Isotropic: a one-sided
   cyclic segment pinned at the reversal point (reduced |p_R|/(d|p_c|), so it scales with p_c),
   flow +-I/3 (swelling on unloading), hardening with c_cyc' = ``ccyc_factor`` * ``ccyc``.
+  The isotropic mechanism reverses only when |p|/(d|p_c|) moves against its branch (a
+  neutral sub-step, e.g. undrained and elastic, keeps it as it was: code_aster ``hujpot``
+  keeps a mechanism whose loading index is >= 0), and its cyclic segment gives way to the
+  monotonic surface as soon as the stress crosses that surface (``hujact``), whatever the
+  elastic trial (undrained: tr d_eps = 0, |p'| rises by dilatancy alone).
   **ccyc_factor = 2** (code_aster's ``deux*mater(11,2)``) is the default: it is what the T2
   isotropic load-unload-reload reference (LAWYER) requires (tests/materials/test_hujeux_t2.py).
 
@@ -201,6 +206,11 @@ class Hujeux:
 
         r_k = max(rd_ela, rho_k) (capped at 1), rho_k = q_k / (sin phi |p_k| F_k) at p_c0;
         r_4 = max(ri_ela, |p| / (d |p_c0|)); cyclic radii at rd_cyc / ri_cyc; no memory.
+        A mechanism that starts on its surface (rho_k > rd_ela, |p| / (d |p_c0|) > ri_ela)
+        starts active, as in code_aster ``nmhuj`` (V24-V27 = 1): a sample consolidated to
+        p0 is normally consolidated, and its first unloading (p' falling in an undrained
+        test) is a reversal onto the cyclic isotropic segment (swelling), as code_aster
+        wtnv133a/wtnv134a require.
 
         Args:
             sigma0: Initial effective stress (nq, 3, 3) [Pa], compression negative.

@@ -110,3 +110,28 @@ def test_small_solver_matches_numpy():
             assert np.allclose(x[:m], np.linalg.solve(M, b), rtol=1e-8, atol=1e-10)
     A = np.zeros((4, 4))
     assert not K.solve_small(A, np.ones(4), 2, np.zeros(4), np.zeros(4, dtype=np.int64))
+
+
+def test_numba_matches_reference_undrained():
+    """States of the T6 undrained cyclic path (cyclic isotropic branch, neutral isotropic
+    flag), advanced by isochoric increments (the neutral-step branch): both twins agree."""
+    from dolfinx_meshfree.materials.driver import (
+        TriaxialUndrainedCyclic,
+        triaxial_undrained_cyclic,
+    )
+
+    law = load_hujeux_params(hujeux_data_path("hostun"))
+    h = triaxial_undrained_cyclic(law, TriaxialUndrainedCyclic(t_end=25.0, steps=500))
+    idx = np.arange(5, 500, 15)
+    st = np.concatenate([h["states"][i]["hujeux"] for i in idx])
+    assert np.any(st[:, 12] == 1.0) and np.any(st[:, 30] == 0.5)  # cyclic iso, neutral
+    sig = np.zeros((len(idx), 3, 3))
+    for c, (i, j) in enumerate(((0, 0), (1, 1), (2, 2))):
+        sig[:, i, j] = h["sig"][idx, c]
+    d_eps = np.zeros_like(sig)
+    d_eps[:, 2, 2] = np.where(np.arange(len(idx)) % 2, 2e-5, -2e-5)
+    d_eps[:, 0, 0] = d_eps[:, 1, 1] = -0.5 * d_eps[:, 2, 2]  # tr d_eps = 0
+    s1, D1, n1 = law.update(sig, {"hujeux": st}, d_eps)
+    s2, D2, n2 = replace(law, backend="reference").update(sig, {"hujeux": st}, d_eps)
+    assert np.array_equal(s1, s2) and np.array_equal(D1, D2)
+    assert np.array_equal(n1["hujeux"], n2["hujeux"])
