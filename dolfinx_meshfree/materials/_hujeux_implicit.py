@@ -88,6 +88,8 @@ NSUB, DRIFT, TENS, NS, NC = _E.NSUB, _E.DRIFT, _E.TENS, _E.NS, _E.NC
 alpha_domain = _E.alpha_domain
 mechanism = _E.mechanism
 mono_value = _E.mono_value
+iso_reversed = _E.iso_reversed
+NEUTRAL = _E.NEUTRAL
 reverse = _E._reverse
 tension = _E._tension
 lu_factor = _E.lu_factor
@@ -395,6 +397,21 @@ def eval_mech(P, st, k, s6, evp, r, MV, DPS, SC, Q):
     SC[k, S_HR] = hr
     _plane_out(MV, DPS, k, i, j, fy0, m1, m2, m1, m2, lam, dm1, dm2, dl, hq0, hq1, hq2)
     return True
+
+
+@jit
+def _iso_reversed_at(P, st, sn_t, pcn, Y, W):
+    """:func:`iso_reversed` of the explicit kernel from sigma_n to the stress Y[0:6] at Y[6].
+
+    The isotropic mechanism reverses only if |p| / (d |p_c|) moved against its branch; a
+    neutral step (undrained and elastic: p' and p_c unchanged) keeps it (ACT = NEUTRAL), as
+    code_aster keeps a mechanism whose loading index is >= 0 (``hujpot``). W (3, 3) scratch.
+    """
+    for a in range(6):
+        W[V_I[a], V_J[a]] = Y[a]
+        W[V_J[a], V_I[a]] = Y[a]
+    pc1 = P[PCO] * math.exp(-P[BETA] * Y[6])
+    return iso_reversed(P, st, sn_t, pcn, W, pc1)
 
 
 @jit
@@ -729,7 +746,11 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             # unloading of a mechanism plastic in the last step: reversal (§5), re-solve
             rev = False
             for k in range(4):
-                if st[ACT + k] > 0.5 and cand[k] != 1 and WI[3, NM + k] == 0:
+                if st[ACT + k] > 0.25 and cand[k] != 1 and WI[3, NM + k] == 0:
+                    if k == 3 and not _iso_reversed_at(P, st, sn_t, pcn, Y, WT[12]):
+                        # neutral (e.g. undrained and elastic): neither plastic nor reversed
+                        WI[3, NM + 3] = 2
+                        continue
                     reverse(P, st, k, sn_t, pcn)
                     WI[3, NM + k] = 1
                     Wf[k] = 0
@@ -808,7 +829,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
     st[EVP] = Y[6]
     drift = 0.0
     for k in range(4):
-        st[ACT + k] = 0.0
+        st[ACT + k] = NEUTRAL if WI[3, NM + k] == 2 else 0.0
     for a in range(m):
         k = idx[a]
         st[current_radius_slot(st, k)] = Y[7 + a]

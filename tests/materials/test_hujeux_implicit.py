@@ -90,8 +90,8 @@ def test_near_the_tension_cap():
     """Near p' = 0: exact tangent while the implicit step converges; beyond, the cap holds.
 
     An increment that reaches the traction mechanisms (planes capped at p_k = ptrac - 1e-6
-    |p_ref|) currently defeats the local Newton: the point falls back to the explicit kernel
-    (NSUB >= 1000), whose traction cap then acts (TENS = 0.5).
+    |p_ref|): the cap holds, whether the implicit sub-steps converge (NSUB < 1000) or the
+    point falls back to the explicit kernel (NSUB >= 1000).
     """
     law = _law()
     P = law.packed
@@ -103,7 +103,7 @@ def test_near_the_tension_cap():
     Dfd = _fd(P, sig, st, 5e-5 * shape, 1e-11)
     assert np.abs(D[0] - Dfd).max() / np.abs(Dfd).max() < FD_TOL
     s, st1, D, its = KI.update_points(P, sig, st, 1e-4 * shape, 1)
-    assert st1[0, KI.NSUB] >= 1000 and st1[0, KI.TENS] == 0.5
+    assert st1[0, KI.NSUB] > 1  # no longer one step
     for k in range(3):
         i, j = (k + 1) % 3, (k + 2) % 3
         assert 0.5 * (s[0, i, i] + s[0, j, j]) <= law.ptrac - 1e-6 * abs(law.pref) + 1e-6
@@ -130,7 +130,8 @@ def test_elastic_step_integrates_p_implicitly():
     P = law.packed
     sig = np.diag([-80e3, -80e3, -80e3])[None]
     st = law.initial_state(sig)["hujeux"]
-    st[0, KI.R4] = 0.5  # far inside: elastic
+    st[0, KI.R4] = 0.5  # far inside: elastic (and not active: no reversal)
+    st[0, KI.ACT + 3] = 0.0
     de = -2e-5 * np.eye(3)[None] * -1.0  # isotropic swelling
     s, st1, D, _ = KI.update_points(P, sig, st, de, 1)
     p = np.trace(s[0]) / 3

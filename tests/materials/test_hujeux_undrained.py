@@ -27,8 +27,8 @@ from dolfinx_meshfree.materials.driver import (
 from dolfinx_meshfree.materials.hujeux import hujeux_data_path, hujeux_radii, load_hujeux_params
 
 
-def _law():
-    return load_hujeux_params(hujeux_data_path("hostun"))
+def _law(integration="explicit"):
+    return load_hujeux_params(hujeux_data_path("hostun"), integration=integration)
 
 
 def _response(h, i):
@@ -56,14 +56,14 @@ def _errors(h, x, refs):
     return rows
 
 
-def _t5(steps):
-    h = triaxial_undrained(_law(), TriaxialUndrained(p0=50e3, eps_max=0.02, steps=steps))
+def _t5(steps, integration="explicit"):
+    h = triaxial_undrained(_law(integration), TriaxialUndrained(p0=50e3, eps_max=0.02, steps=steps))
     assert np.allclose(h["eps"][:, :3].sum(axis=1), 0.0, atol=1e-15)  # undrained
     return h, _errors(h, -h["eps"][:, 2], T5_WTNV133A)
 
 
-def _t6(steps):
-    h = triaxial_undrained_cyclic(_law(), TriaxialUndrainedCyclic(steps=steps))
+def _t6(steps, integration="explicit"):
+    h = triaxial_undrained_cyclic(_law(integration), TriaxialUndrainedCyclic(steps=steps))
     assert np.allclose(h["eps"][:, :3].sum(axis=1), 0.0, atol=1e-15)
     return h, _errors(h, h["t"], T6_WTNV134A)
 
@@ -73,9 +73,20 @@ def _assert_within(rows):
     assert not bad, "\n".join(f"{n} at {a:g}: {v:.5g} vs {r:.5g}" for n, a, v, r, _ in bad)
 
 
-@pytest.mark.parametrize("steps", [200, pytest.param(4000, marks=pytest.mark.validate)])
-def test_t5_undrained_triaxial_wtnv133a(steps):
-    h, rows = _t5(steps)
+INTEGRATIONS = pytest.mark.parametrize("integration", ["explicit", "implicit"])
+
+
+# implicit: one backward-Euler step per increment is first order in the step; at 200 steps
+# (1e-4 axial strain, 10 steps to the first table point) q at 0.1 % is 5.2 % low (1.75 x its
+# 3 % tolerance), so it is held at 1000 steps (measured worst 0.40, 4000 steps 0.15)
+@pytest.mark.parametrize(
+    "steps, integration",
+    [(200, "explicit"), (1000, "implicit"),
+     pytest.param(4000, "explicit", marks=pytest.mark.validate),
+     pytest.param(4000, "implicit", marks=pytest.mark.validate)],
+)  # fmt: skip
+def test_t5_undrained_triaxial_wtnv133a(steps, integration):
+    h, rows = _t5(steps, integration)
     _assert_within(rows)
     # phase transformation: p' first falls (contractant), then rises (dilatant)
     tr = h["sig"][:, :3].sum(axis=1)
@@ -83,9 +94,10 @@ def test_t5_undrained_triaxial_wtnv133a(steps):
     assert 1e-3 < -h["eps"][i_min, 2] < 1e-2 and tr[-1] < tr[0]
 
 
+@INTEGRATIONS
 @pytest.mark.parametrize("steps", [2200, pytest.param(4400, marks=pytest.mark.validate)])
-def test_t6_undrained_cyclic_triaxial_wtnv134a(steps):
-    h, rows = _t6(steps)
+def test_t6_undrained_cyclic_triaxial_wtnv134a(steps, integration):
+    h, rows = _t6(steps, integration)
     _assert_within(rows)
     R = hujeux_radii(h["states"][-1])
     assert np.isclose(R["r"][0, 0], R["r"][0, 1])  # planes yz and zx load alike
