@@ -109,7 +109,8 @@ MAXSPLIT = 64  # sub-steps of the fallback before the explicit kernel takes over
 NZ = 15  # chained tangent rows: sigma (6), eps_v^p, 8 radius slots (RM..R4C)
 
 # per-mechanism scalars SC[k, .]
-S_F, S_FE, S_FR, S_H, S_HE, S_HR, S_SC, S_OK = 0, 1, 2, 3, 4, 5, 6, 7
+S_F, S_FE, S_FR, S_H, S_HE, S_HR, S_SC, S_OK, S_W = 0, 1, 2, 3, 4, 5, 6, 7, 8
+HMIN = 1e-6  # below this hardening modulus the radius row is not divided by it
 # per-mechanism 6-vectors MV[k, ., :]
 V_FS, V_PS, V_PE, V_PR, V_HS = 0, 1, 2, 3, 4
 
@@ -155,7 +156,7 @@ def _clear(MV, DPS, SC, k):
     for a in range(6):
         for b in range(6):
             DPS[k, a, b] = 0.0
-    for a in range(8):
+    for a in range(9):
         SC[k, a] = 0.0
 
 
@@ -502,12 +503,31 @@ def assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V
         ka = idx[a]
         dlam = Y[7 + m + a]
         rr = 7 + a
-        R[rr] = Y[7 + a] - st[current_radius_slot(st, ka)] - dlam * SC[ka, S_H]
-        for c in range(6):
-            J[rr, c] = -dlam * MV[ka, V_HS, c] / sc
-        J[rr, 6] = -dlam * SC[ka, S_HE]
-        J[rr, 7 + a] = 1.0 - dlam * SC[ka, S_HR]
-        J[rr, 7 + m + a] = -SC[ka, S_H]
+        h = SC[ka, S_H]
+        dr = Y[7 + a] - st[current_radius_slot(st, ka)]
+        if h > HMIN:
+            # (r - r_n) / h - dlambda: in units of dlambda, and nearly linear in r where
+            # r - r_n - dlambda h is not (h ~ (1-r)^2 / a is 1e4 on a fresh cyclic surface,
+            # and the Newton steps of that form overshoot r = 1)
+            # row scale 2 G_ref / |p_ref|: a multiplier error of the stress rows' tolerance
+            cs = 2.0 * P[G_] * sc
+            w = cs / h
+            R[rr] = dr * w - cs * dlam
+            g = dr * w / h
+            for c in range(6):
+                J[rr, c] = -g * MV[ka, V_HS, c] / sc
+            J[rr, 6] = -g * SC[ka, S_HE]
+            J[rr, 7 + a] = w - g * SC[ka, S_HR]
+            J[rr, 7 + m + a] = -cs
+        else:
+            w = 1.0
+            R[rr] = dr - dlam * h
+            for c in range(6):
+                J[rr, c] = -dlam * MV[ka, V_HS, c] / sc
+            J[rr, 6] = -dlam * SC[ka, S_HE]
+            J[rr, 7 + a] = 1.0 - dlam * SC[ka, S_HR]
+            J[rr, 7 + m + a] = -h
+        SC[ka, S_W] = w  # d R_r / d r_n = -w (the chained tangent)
         rf = 7 + m + a
         R[rf] = SC[ka, S_F] * sc
         for c in range(6):
@@ -585,7 +605,61 @@ def newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, S
 
 
 @jit
-def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT):
+def _reversed_by(st, ste, k):
+    """Whether the explicit predictor's state ste reversed mechanism k of st (a new memory)."""
+    if k == 3:
+        if ste[MODE4] > 0.5 and st[MODE4] < 0.5:
+            return True
+        return ste[X4R] != st[X4R] or ste[S4] != st[S4]
+    if ste[MODE + k] > 0.5 and st[MODE + k] < 0.5:
+        return True
+    for a in range(2):
+        if ste[XIR + 2 * k + a] != st[XIR + 2 * k + a] or ste[NR + 2 * k + a] != st[NR + 2 * k + a]:
+            return True
+    return False
+
+
+@jit
+def predict_multipliers(P, st, sn6, de6, Y, m, idx, MV, DPS, SC, Q, V, A, piv):
+    """Y[7+m : 7+2m] = dlambda of the predictor (sigma, eps_v^p, radii in Y) by least squares.
+
+    The plastic strain of the predictor, d_eps - C(p)^-1 : (sigma - sigma_n), projected on
+    the flows Psi_a at the predictor (normal equations, shear components weighted 2: the
+    tensor inner product), clipped at 0. A (NY, NY) scratch (its leading m x m block).
+    """
+    K, G, _d = moduli6(P, Y)
+    E = V[1]
+    tr = (Y[0] - sn6[0]) + (Y[1] - sn6[1]) + (Y[2] - sn6[2])
+    for a in range(3):
+        E[a] = de6[a] - ((Y[a] - sn6[a]) - tr / 3.0) / (2.0 * G) - tr / (9.0 * K)
+    for a in range(3, 6):
+        E[a] = de6[a] - (Y[a] - sn6[a]) / (2.0 * G)
+    for a in range(m):
+        Y[7 + m + a] = 0.0
+        if not eval_mech(P, st, idx[a], Y, Y[6], Y[7 + a], MV, DPS, SC, Q):
+            return
+    rhs = V[2]
+    for a in range(m):
+        rhs[a] = 0.0
+        for c in range(6):
+            w = 1.0 if c < 3 else 2.0
+            rhs[a] += w * MV[idx[a], V_PS, c] * E[c]
+        for b in range(m):
+            A[a, b] = 0.0
+            for c in range(6):
+                w = 1.0 if c < 3 else 2.0
+                A[a, b] += w * MV[idx[a], V_PS, c] * MV[idx[b], V_PS, c]
+    if m == 0 or not lu_factor(A, m, piv):
+        return
+    out = V[3]
+    lu_solve(A, piv, m, rhs, out)
+    for a in range(m):
+        Y[7 + m + a] = max(out[a], 0.0)
+
+
+@jit
+def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT, pred,
+                  ste):  # fmt: skip
     """One backward-Euler step from (sig6, st) with the increment de6 (in place).
 
     Start-of-step decisions (return to the monotonic surface, reversals) use the elastic
@@ -593,7 +667,13 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
     ``chain`` the chained tangent T (NZ, 6) (d Z_n / d d_eps_total, Z = sigma, eps_v^p,
     radii) is propagated: on return T[0:6] = d sigma / d d_eps_total, where this step's
     increment is ``frac`` times the total.
-    WS (10, NY) float scratch, WI (4, NY) int scratch, WT explicit-kernel (16, 3, 3) scratch.
+    With ``pred`` the explicit kernel's end state of the same step (stress in ``WS[10, 0:6]``,
+    state ``ste``) is the predictor: the mechanisms it reversed are reversed at sigma_n before
+    the solve, the mechanisms plastic in its last sub-step are the first active set, and its
+    stress, eps_v^p, radii and least-squares multipliers are the Newton start. The converged
+    backward-Euler solution and its checks (dlambda >= 0, f <= 0 of the inactive mechanisms,
+    reversal of an unloaded one) stay the decision, as without a predictor.
+    WS (11, NY) float scratch, WI (4, NY) int scratch, WT explicit-kernel (16, 3, 3) scratch.
     Returns (total Newton iterations, ok).
     """
     Y, R, dY, sn6, Ytr, dse6 = WS[0], WS[1], WS[2], WS[3], WS[4], WS[5]
@@ -639,31 +719,66 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             sn_t[a, b] = sig_t[a, b]
     for k in range(4):
         WI[3, NM + k] = 0  # reversed in this step
+    for k in range(NM):
+        Wf[k] = 0
+    if pred:
+        # the explicit predictor's reversals (pinned at sigma_n) and active set
+        for k in range(4):
+            if st[ACT + k] > 0.25 and _reversed_by(st, ste, k):
+                reverse(P, st, k, sn_t, pcn)
+                WI[3, NM + k] = 1
+                if chain:  # the new cyclic radius is a constant
+                    slot = R4C if k == 3 else RC + k
+                    for c in range(6):
+                        T[7 + slot, c] = 0.0
+        Yp = WS[10]
+        m = 0
+        for k in range(4):
+            if ste[ACT + k] > 0.75:
+                idx[m] = k
+                m += 1
+        for a in range(6):
+            Yw[a] = Yp[a]
+        Yw[6] = ste[EVP]
+        for a in range(m):
+            slot = current_radius_slot(st, idx[a])
+            Yw[7 + a] = max(ste[slot], st[slot])  # radii only grow
+        predict_multipliers(P, st, sn6, de6, Yw, m, idx, MV, DPS, SC, Q, V, J, piv)
+        for a in range(m):
+            k = idx[a]
+            Wf[k] = 1
+            Wr[k] = Yw[7 + a]
+            Wl[k] = Yw[7 + m + a]
+        warm = True
     its = 0
     settled = False
     m = 0
     mt = 0
     for _mode_pass in range(4):
-        # 3. elastic trial (implicit p): m = 0
-        for a in range(6):
-            Ytr[a] = sn6[a] + dse6[a]
-        Ytr[6] = evpn
-        for a in range(7):
-            Y[a] = Ytr[a]
-        nit = newton(P, st, sn6, evpn, de6, Y, 0, idx, 0, tidx, R, J, dY, piv, MV, DPS, SC, Q, V,
-                     WS[6])
-        if nit < 0:
-            return its, False
-        its += nit
-        for a in range(7):
-            Ytr[a] = Y[a]
-        # candidates at the trial
-        for k in range(NM):
-            cand[k] = 0
-            r = 0.0 if k >= 4 else st[current_radius_slot(st, k)]
-            if eval_mech(P, st, k, Ytr, evpn, r, MV, DPS, SC, Q):
-                if SC[k, S_F] > FTOL * SC[k, S_SC]:
-                    cand[k] = 1
+        if warm:
+            # the last converged (or the predicted) active set and solution are the start
+            for k in range(NM):
+                cand[k] = 1 if Wf[k] == 1 else 0
+        else:
+            # 3. elastic trial (implicit p): m = 0; its violated criteria are the candidates
+            for a in range(6):
+                Ytr[a] = sn6[a] + dse6[a]
+            Ytr[6] = evpn
+            for a in range(7):
+                Y[a] = Ytr[a]
+            nit = newton(P, st, sn6, evpn, de6, Y, 0, idx, 0, tidx, R, J, dY, piv, MV, DPS, SC,
+                         Q, V, WS[6])  # fmt: skip
+            if nit < 0:
+                return its, False
+            its += nit
+            for a in range(7):
+                Ytr[a] = Y[a]
+            for k in range(NM):
+                cand[k] = 0
+                r = 0.0 if k >= 4 else st[current_radius_slot(st, k)]
+                if eval_mech(P, st, k, Ytr, evpn, r, MV, DPS, SC, Q):
+                    if SC[k, S_F] > FTOL * SC[k, S_SC]:
+                        cand[k] = 1
         m = 0
         mt = 0
         done = False
@@ -791,7 +906,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                     else:
                         st[MODE + k] = 0.0
                         st[HASP + k] = 0.0
-                    Wf[k] = 0
+                    Wr[k] = st[current_radius_slot(st, k)]  # same multiplier, monotonic radius
                     switched = True
         if not switched:
             settled = True
@@ -816,7 +931,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                 R[a] = (dY[a] + T[a, c]) * sc
             R[6] = T[6, c]
             for a in range(m):
-                R[7 + a] = T[7 + current_radius_slot(st, idx[a]), c]
+                R[7 + a] = T[7 + current_radius_slot(st, idx[a]), c] * SC[idx[a], S_W]
             lu_solve(J, piv, n, R, dY)
             for a in range(6):
                 T[a, c] = dY[a] * abs(P[PREF])
@@ -884,11 +999,14 @@ def tangent_out(T, D):
 
 @jit
 def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv, MV, DPS, SC,
-                 Q, V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds):  # fmt: skip
+                 Q, V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
+                 DE):  # fmt: skip
     """Implicit Hujeux update at one point (outputs in place); returns Newton iterations.
 
-    One backward-Euler step; on failure 2, 4, ... MAXSPLIT equal sub-steps with the chained
-    tangent; beyond, the explicit kernel. deps is symmetrised here.
+    One backward-Euler step started from the explicit kernel's update of the same step
+    (:func:`implicit_step`); on failure 2, 4, ... MAXSPLIT equal sub-steps with the chained
+    tangent; beyond, the explicit kernel. deps is symmetrised here. XS, XD, SE (3, 3), STE
+    (NS,), DE (3, 3, 3, 3): the predictor's input and output scratch.
     """
     for a in range(6):
         de6[a] = 0.5 * (deps[V_I[a], V_J[a]] + deps[V_J[a], V_I[a]])
@@ -908,8 +1026,20 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
                 T[a, c] = 0.0
         ok = True
         for _s in range(ns):
+            # the explicit kernel's sub-stepped update of this step is the predictor
+            for a in range(6):
+                XS[V_I[a], V_J[a]] = s6[a]
+                XS[V_J[a], V_I[a]] = s6[a]
+                XD[V_I[a], V_J[a]] = ds6[a]
+                XD[V_J[a], V_I[a]] = ds6[a]
+            explicit_point(P, XS, st, XD, SE, STE, DE, 0, WT, WV, WB, EWI, A, de, sb, stb, WC,
+                           ds)  # fmt: skip
+            # a predictor that covered the step and was not reset by the tension cut-off
+            pred = STE[NSUB] > 0 and STE[TENS] < 0.75
+            for a in range(6):
+                WS[10, a] = SE[V_I[a], V_J[a]]
             its, ok = implicit_step(P, s6, st, ds6, T, True, 1.0 / ns, WS, WI, J, piv, MV, DPS,
-                                    SC, Q, V, WT)  # fmt: skip
+                                    SC, Q, V, WT, pred, STE)  # fmt: skip
             total += its
             if not ok:
                 break
@@ -949,13 +1079,13 @@ def update_points(P, sig_n, st_n, deps, tangent_mode):
     st = np.empty_like(st_n)
     D = np.empty((nq, 3, 3, 3, 3))
     its = np.zeros(nq, dtype=np.int64)
-    WS = np.zeros((10, NY))
+    WS = np.zeros((11, NY))
     WI = np.zeros((4, NY), dtype=np.int64)
     J = np.zeros((NY, NY))
     piv = np.zeros(NY, dtype=np.int64)
     MV = np.zeros((NM, 5, 6))
     DPS = np.zeros((NM, 6, 6))
-    SC = np.zeros((NM, 8))
+    SC = np.zeros((NM, 9))
     Q = np.zeros((3, 5))
     V = np.zeros((4, 6))
     WT = np.zeros((16, 3, 3))
@@ -972,16 +1102,23 @@ def update_points(P, sig_n, st_n, deps, tangent_mode):
     stb = np.empty(NS)
     WC = np.full(NC, np.nan)
     ds = np.empty((3, 3))
+    XS = np.zeros((3, 3))
+    XD = np.zeros((3, 3))
+    SE = np.zeros((3, 3))
+    STE = np.zeros(NS)
+    DE = np.zeros((3, 3, 3, 3))
     _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
-            V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds)  # fmt: skip
+            V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
+            DE)  # fmt: skip
     return sig, st, D, its
 
 
 @jit
 def _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
-            V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds):  # fmt: skip
+            V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
+            DE):  # fmt: skip
     """The point loop of :func:`update_points` (compiled without reference counting)."""
     for q in range(sig_n.shape[0]):
         its[q] = update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode,
                               WS, WI, J, piv, MV, DPS, SC, Q, V, WT, T, s6, de6, ds6, WV, WB,
-                              EWI, A, de, sb, stb, WC, ds)  # fmt: skip
+                              EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE)  # fmt: skip

@@ -103,7 +103,7 @@ def test_near_the_tension_cap():
     Dfd = _fd(P, sig, st, 5e-5 * shape, 1e-11)
     assert np.abs(D[0] - Dfd).max() / np.abs(Dfd).max() < FD_TOL
     s, st1, D, its = KI.update_points(P, sig, st, 1e-4 * shape, 1)
-    assert st1[0, KI.NSUB] > 1  # no longer one step
+    assert st1[0, KI.NSUB] < 1000  # the implicit step converged (no explicit fallback)
     for k in range(3):
         i, j = (k + 1) % 3, (k + 2) % 3
         assert 0.5 * (s[0, i, i] + s[0, j, j]) <= law.ptrac - 1e-6 * abs(law.pref) + 1e-6
