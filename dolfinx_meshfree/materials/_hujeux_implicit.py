@@ -106,6 +106,7 @@ MAXIT = 30  # local Newton iterations
 RTOL = 1e-11  # local Newton tolerance (scaled residuals)
 FTOL = 1e-9  # relative yield value that activates a mechanism
 MAXSPLIT = 64  # sub-steps of the fallback before the explicit kernel takes over
+SUBTOL_IMPLICIT = 0.25  # accuracy sub-steps: mobilisation change per backward-Euler step
 NZ = 15  # chained tangent rows: sigma (6), eps_v^p, 8 radius slots (RM..R4C)
 
 # per-mechanism scalars SC[k, .]
@@ -749,6 +750,16 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             Wf[k] = 1
             Wr[k] = Yw[7 + a]
             Wl[k] = Yw[7 + m + a]
+        # a mechanism the predictor ends outside of (its last sub-step elastic, or a first-order
+        # miss) joins the first set at its start radius and dlambda = 0: one solve less
+        for k in range(4):
+            if Wf[k] == 0:
+                r = st[current_radius_slot(st, k)]
+                if eval_mech(P, st, k, Yw, Yw[6], r, MV, DPS, SC, Q):
+                    if SC[k, S_F] > FTOL * SC[k, S_SC]:
+                        Wf[k] = 1
+                        Wr[k] = r
+                        Wl[k] = 0.0
         warm = True
     its = 0
     settled = False
@@ -968,6 +979,36 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
 
 
 @jit
+def accuracy_substeps(P, s6, st, de6, dse6):
+    """Equal sub-steps for accuracy (code_aster ``hujdp``): ceil(ratio / SUBTOL_IMPLICIT).
+
+    ratio = max(|dp| / |p|, |dp| / (d |p_c|), |dq_k| / (sin phi |p_k| F_k)) of the elastic
+    trial C(p_n) : d_eps: the change of the mean stress and of each plane's mobilisation
+    that one backward-Euler step would have to take (its error is first order in them).
+    dse6 (6,) scratch.
+    """
+    K, G, _d = moduli6(P, s6)
+    c6(K, G, de6, dse6, 0)
+    p = (s6[0] + s6[1] + s6[2]) / 3.0 - P[PTRAC]
+    dp = abs(dse6[0] + dse6[1] + dse6[2]) / 3.0
+    pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
+    ratio = dp / max(abs(p), 1e-3 * abs(P[PREF]))
+    ratio = max(ratio, dp / (P[D_] * abs(pc)))
+    for k in range(3):
+        i = (k + 1) % 3
+        j = (k + 2) % 3
+        pk = 0.5 * (s6[i] + s6[j]) - P[PTRAC]
+        if pk < 0.0:
+            F = 1.0 - P[B_] * math.log(pk / pc)
+            S = -P[SPHI] * pk * F
+            if S > 0.0:
+                d1 = 0.5 * (dse6[i] - dse6[j])
+                d2 = dse6[3 + k]
+                ratio = max(ratio, math.sqrt(d1 * d1 + d2 * d2) / S)
+    return int(min(max(1.0, math.ceil(ratio / SUBTOL_IMPLICIT)), MAXSPLIT))
+
+
+@jit
 def elastic_tangent6(P, s6, T):
     """T[0:6] = C(p) at the stress s6 (d sigma / d d_eps of a frozen-moduli step)."""
     K, G, _d = moduli6(P, s6)
@@ -1010,10 +1051,12 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
     """
     for a in range(6):
         de6[a] = 0.5 * (deps[V_I[a], V_J[a]] + deps[V_J[a], V_I[a]])
-    ns = 1
+    for a in range(6):
+        s6[a] = sig_n[V_I[a], V_J[a]]
+    ns = accuracy_substeps(P, s6, st_n, de6, ds6)
     total = 0
     ok = False
-    while ns <= MAXSPLIT:
+    while ns <= 2 * MAXSPLIT:
         for a in range(NS):
             st[a] = st_n[a]
         st[TENS] = 0.0

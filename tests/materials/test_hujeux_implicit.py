@@ -99,7 +99,8 @@ def test_near_the_tension_cap():
     st = law.initial_state(sig)["hujeux"]
     shape = np.array([[1.0, 0.1, 0.0], [0.1, 0.5, 0.0], [0.0, 0.0, -0.2]])[None]
     s, st1, D, its = KI.update_points(P, sig, st, 5e-5 * shape, 1)
-    assert st1[0, KI.NSUB] == 1 and np.trace(s[0]) / 3 > -1e3  # within 1 kPa of p' = 0
+    # accuracy sub-steps (|dp| / |p| is large near p' = 0), chained tangent, no fallback
+    assert 1 < st1[0, KI.NSUB] < 1000 and np.trace(s[0]) / 3 > -1e3  # within 1 kPa of p' = 0
     Dfd = _fd(P, sig, st, 5e-5 * shape, 1e-11)
     assert np.abs(D[0] - Dfd).max() / np.abs(Dfd).max() < FD_TOL
     s, st1, D, its = KI.update_points(P, sig, st, 1e-4 * shape, 1)

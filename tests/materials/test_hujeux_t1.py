@@ -40,12 +40,12 @@ def test_t1_drained_triaxial(p0):
     _check(p0, 400)
 
 
-# Implicit (one backward-Euler step per increment, no accuracy sub-stepping): first order in
-# the step; at 400 steps q is 4.8 % low at 1 % (50 kPa), so the tolerances need 1000 steps
-# (2e-4 axial strain per step; measured worst |dq|/q 2.7 %, r1 1.4 %, r4 1.3 %).
+# Implicit: backward Euler, first order in the step, on equal accuracy sub-steps (the trial
+# mobilisation change per sub-step <= 0.25, code_aster hujdp). At 400 steps measured worst
+# |dq|/q 2.05 % (one step per increment: 4.8 %), r1 1.3 %, r4 1.0 %, eps_v 0.35 of its tol.
 @pytest.mark.parametrize("p0", sorted(T1))
 def test_t1_drained_triaxial_implicit(p0):
-    _check(p0, 1000, "implicit")
+    _check(p0, 400, "implicit")
 
 
 @pytest.mark.validate

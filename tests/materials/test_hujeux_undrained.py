@@ -76,9 +76,10 @@ def _assert_within(rows):
 INTEGRATIONS = pytest.mark.parametrize("integration", ["explicit", "implicit"])
 
 
-# implicit: one backward-Euler step per increment is first order in the step; at 200 steps
-# (1e-4 axial strain, 10 steps to the first table point) q at 0.1 % is 5.2 % low (1.75 x its
-# 3 % tolerance), so it is held at 1000 steps (measured worst 0.40, 4000 steps 0.15)
+# implicit: backward Euler is first order in the step; at 200 steps (1e-4 axial strain, 10
+# steps to the first table point, trial mobilisation change 0.245: one accuracy sub-step) q
+# at 0.1 % is 5.2 % low (1.75 x its 3 % tolerance), so it is held at 1000 steps (measured
+# worst 0.40, 4000 steps 0.15)
 @pytest.mark.parametrize(
     "steps, integration",
     [(200, "explicit"), (1000, "implicit"),
