@@ -108,6 +108,7 @@ FTOL = 1e-9  # relative yield value that activates a mechanism
 MAXSPLIT = 64  # sub-steps of the fallback before the explicit kernel takes over
 SUBTOL_IMPLICIT = 0.25  # accuracy sub-steps: mobilisation change per backward-Euler step
 NZ = 15  # chained tangent rows: sigma (6), eps_v^p, 8 radius slots (RM..R4C)
+# chained tangent columns: 0-5 d / d d_eps (total), 6-11 d / d sigma_start (6-vectors)
 
 # per-mechanism scalars SC[k, .]
 S_F, S_FE, S_FR, S_H, S_HE, S_HR, S_SC, S_OK, S_W = 0, 1, 2, 3, 4, 5, 6, 7, 8
@@ -730,7 +731,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                 WI[3, NM + k] = 1
                 if chain:  # the new cyclic radius is a constant
                     slot = R4C if k == 3 else RC + k
-                    for c in range(6):
+                    for c in range(12):
                         T[7 + slot, c] = 0.0
         Yp = WS[10]
         m = 0
@@ -884,7 +885,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                     rev = True
                     if chain:  # the new cyclic radius is a constant
                         slot = R4C if k == 3 else RC + k
-                        for c in range(6):
+                        for c in range(12):
                             T[7 + slot, c] = 0.0
             if rev:
                 r_any = False
@@ -931,13 +932,15 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
     sc = 1.0 / abs(P[PREF])
     if chain:
         K1, G1, _d1 = moduli6(P, Y)
-        for c in range(6):
+        for c in range(12):
             for a in range(n):
                 R[a] = 0.0
             for a in range(6):
                 dse6[a] = 0.0
-            dse6[c] = frac
-            c6(K1, G1, dse6, dY, 0)
+                dY[a] = 0.0
+            if c < 6:  # d R_sigma / d d_eps = -C(p_{n+1}); columns 6-11: sigma_start only
+                dse6[c] = frac
+                c6(K1, G1, dse6, dY, 0)
             for a in range(6):
                 R[a] = (dY[a] + T[a, c]) * sc
             R[6] = T[6, c]
@@ -1025,6 +1028,14 @@ def elastic_tangent6(P, s6, T):
 
 
 @jit
+def identity_sensitivity(T):
+    """T[0:6, 6:12] = identity (d sigma / d sigma_start of an elastic frozen-moduli step)."""
+    for a in range(6):
+        for c in range(6):
+            T[a, 6 + c] = 1.0 if a == c else 0.0
+
+
+@jit
 def tangent_out(T, D):
     """D (3, 3, 3, 3) from T[0:6] = d sigma6 / d eps6 (tensor shear: D_ijkl = T / 2, k != l)."""
     for i in range(3):
@@ -1041,13 +1052,15 @@ def tangent_out(T, D):
 @jit
 def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv, MV, DPS, SC,
                  Q, V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-                 DE):  # fmt: skip
+                 DE, DS):  # fmt: skip
     """Implicit Hujeux update at one point (outputs in place); returns Newton iterations.
 
     One backward-Euler step started from the explicit kernel's update of the same step
     (:func:`implicit_step`); on failure 2, 4, ... MAXSPLIT equal sub-steps with the chained
     tangent; beyond, the explicit kernel. deps is symmetrised here. XS, XD, SE (3, 3), STE
-    (NS,), DE (3, 3, 3, 3): the predictor's input and output scratch.
+    (NS,), DE (3, 3, 3, 3): the predictor's input and output scratch. DS (3, 3, 3, 3) output:
+    d sigma / d sigma_start at fixed d_eps (the identity for the explicit fallback and for
+    ``tangent_mode`` 0, zero after the tension reset).
     """
     for a in range(6):
         de6[a] = 0.5 * (deps[V_I[a], V_J[a]] + deps[V_J[a], V_I[a]])
@@ -1065,8 +1078,10 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
             s6[a] = sig_n[V_I[a], V_J[a]]
             ds6[a] = de6[a] / ns
         for a in range(NZ):
-            for c in range(6):
+            for c in range(12):
                 T[a, c] = 0.0
+        for a in range(6):
+            T[a, 6 + a] = 1.0  # d sigma_0 / d sigma_start
         ok = True
         for _s in range(ns):
             # the explicit kernel's sub-stepped update of this step is the predictor
@@ -1095,6 +1110,8 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
                        sb, stb, WC, ds)  # fmt: skip
         n = st[NSUB]
         st[NSUB] = 1000.0 + n if n >= 0 else n - 1000.0
+        identity_sensitivity(T)  # the explicit kernel has none: the identity
+        tangent_out(T[:, 6:12], DS)
         return -total
     st[NSUB] = ns
     for a in range(6):
@@ -1104,9 +1121,14 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
         for a in range(6):
             s6[a] = sig[V_I[a], V_J[a]]
         elastic_tangent6(P, s6, T)
+        for a in range(6):  # reset to a fixed stress: no dependence on sigma_start
+            for c in range(6, 12):
+                T[a, c] = 0.0
     elif tangent_mode == 0:
         elastic_tangent6(P, s6, T)
+        identity_sensitivity(T)
     tangent_out(T, D)
+    tangent_out(T[:, 6:12], DS)
     return total
 
 
@@ -1117,7 +1139,21 @@ def update_points(P, sig_n, st_n, deps, tangent_mode):
     Returns sigma, state, D and the local Newton iterations per point (negative: the point
     fell back to the explicit kernel).
     """
+    sig, st, D, _DS, its = update_points_start(P, sig_n, st_n, deps, tangent_mode)
+    return sig, st, D, its
+
+
+@jit_alloc
+def update_points_start(P, sig_n, st_n, deps, tangent_mode):
+    """As :func:`update_points`, also returning DS = d sigma / d sigma_start (nq, 3, 3, 3, 3).
+
+    Returns sigma, state, D, DS, iterations. DS is the implicit-function derivative of the
+    converged backward-Euler system(s) in the start stress (dR_sigma / d sigma_n = -1), chained
+    through the sub-steps as D; the finite-strain stress update needs it for its rotated start
+    stress (:mod:`dolfinx_meshfree.physics.stress_update`).
+    """
     nq = sig_n.shape[0]
+    DS = np.empty((nq, 3, 3, 3, 3))
     sig = np.empty_like(sig_n)
     st = np.empty_like(st_n)
     D = np.empty((nq, 3, 3, 3, 3))
@@ -1132,7 +1168,7 @@ def update_points(P, sig_n, st_n, deps, tangent_mode):
     Q = np.zeros((3, 5))
     V = np.zeros((4, 6))
     WT = np.zeros((16, 3, 3))
-    T = np.zeros((NZ, 6))
+    T = np.zeros((NZ, 12))
     s6 = np.zeros(6)
     de6 = np.zeros(6)
     ds6 = np.zeros(6)
@@ -1152,16 +1188,17 @@ def update_points(P, sig_n, st_n, deps, tangent_mode):
     DE = np.zeros((3, 3, 3, 3))
     _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
             V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-            DE)  # fmt: skip
-    return sig, st, D, its
+            DE, DS)  # fmt: skip
+    return sig, st, D, DS, its
 
 
 @jit
 def _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
             V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-            DE):  # fmt: skip
+            DE, DS):  # fmt: skip
     """The point loop of :func:`update_points` (compiled without reference counting)."""
     for q in range(sig_n.shape[0]):
         its[q] = update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode,
                               WS, WI, J, piv, MV, DPS, SC, Q, V, WT, T, s6, de6, ds6, WV, WB,
-                              EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE)  # fmt: skip
+                              EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE,
+                              DS[q])  # fmt: skip

@@ -300,7 +300,7 @@ class Hujeux:
     def update(
         self, sigma_n: Array, state_n: dict[str, Array], d_eps: Array
     ) -> tuple[Array, Array, dict[str, Array]]:
-        """Explicit sub-stepped update (module docstring).
+        """Update by the chosen ``integration`` (module docstring).
 
         Args:
             sigma_n: Effective stress at the start (nq, 3, 3) [Pa], already rotated.
@@ -314,6 +314,23 @@ class Hujeux:
         (the kernel symmetrises d_eps itself; the parameters are packed once per law), the
         rest numba's dispatch.
         """
+        return self.update_with_start_sensitivity(sigma_n, state_n, d_eps)[:3]
+
+    def update_with_start_sensitivity(
+        self, sigma_n: Array, state_n: dict[str, Array], d_eps: Array
+    ) -> tuple[Array, Array, dict[str, Array], Array | None]:
+        """As :meth:`update`, plus S = d sigma / d sigma_n at fixed d_eps, per point.
+
+        The finite-strain stress update rotates the start stress with Grad u, so its
+        consistent tangent needs S (``physics/stress_update.py``). Implicit: the exact
+        derivative of the converged backward-Euler system(s) (dR_sigma / d sigma_n = -1),
+        chained through the sub-steps; the reversal memory pinned at a start stress is held
+        fixed, so S is exact except in a step that opens a cyclic surface. Explicit: None
+        (the caller uses the identity).
+
+        Returns:
+            sigma (nq, 3, 3), tangent (nq, 3, 3, 3, 3), new state, S (nq, 3, 3, 3, 3) or None.
+        """
         sig = np.ascontiguousarray(sigma_n, dtype=np.float64)
         st = np.ascontiguousarray(state_n["hujeux"], dtype=np.float64)
         de = np.ascontiguousarray(d_eps, dtype=np.float64)  # symmetrised by the kernel
@@ -323,13 +340,14 @@ class Hujeux:
                 f"need (nq, 3, 3), (nq, 3, 3), (nq, {_K.NS})."
             )
         mode = 1 if self.tangent == "continuum" else 0
+        S = None
         if self.integration == "implicit":
             kernel = _I if self.backend == "numba" else reference_implicit_kernel()
-            sigma, st_new, D, _its = kernel.update_points(self._packed, sig, st, de, mode)
+            sigma, st_new, D, S, _its = kernel.update_points_start(self._packed, sig, st, de, mode)
         else:
             kernel = _K if self.backend == "numba" else reference_kernel()
             sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
-        return sigma, D, {"hujeux": st_new}
+        return sigma, D, {"hujeux": st_new}, S
 
 
 def hujeux_radii(state: dict[str, Array]) -> dict[str, Array]:

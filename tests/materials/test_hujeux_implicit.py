@@ -162,3 +162,33 @@ def test_integration_is_validated():
     with pytest.raises(InputError, match="integration = 'rk4'"):
         _law(integration="rk4")
     assert Hujeux.__dataclass_fields__["integration"].default in ("implicit", "explicit")
+
+
+def test_start_sensitivity_matches_finite_differences():
+    """S = d sigma / d sigma_start (fixed d_eps) of update_with_start_sensitivity == central FD.
+
+    Steps that open a cyclic surface are skipped: the reversal memory pinned at the start
+    stress is held fixed in S (documented).
+    """
+    law = _law()
+    P = law.packed
+    checked = 0
+    mem = slice(KI.XIR, KI.S4 + 1)
+    for sig, st, de in _history(law, 30, 1e-5, 2):
+        s, D, st1, S = law.update_with_start_sensitivity(sig, {"hujeux": st}, de)
+        st1 = st1["hujeux"]
+        if st1[0, KI.NSUB] >= 1000 or not np.array_equal(st1[0, mem], st[0, mem]):
+            continue
+        h = 1e-6 * np.abs(sig).max()
+        Sfd = np.zeros((3, 3, 3, 3))
+        for k in range(3):
+            for m in range(3):
+                E = np.zeros((3, 3))
+                E[k, m] += 0.5 * h
+                E[m, k] += 0.5 * h
+                sp = KI.update_points(P, sig + E, st, de, 1)[0][0]
+                sm = KI.update_points(P, sig - E, st, de, 1)[0][0]
+                Sfd[..., k, m] = (sp - sm) / (2 * h)
+        assert np.abs(S[0] - Sfd).max() < 1e-5 * np.abs(Sfd).max(), np.abs(S[0] - Sfd).max()
+        checked += int(st1[0, KI.ACT : KI.ACT + 4].sum() > 0)
+    assert checked >= 5
