@@ -97,9 +97,58 @@ class Zoned:
             new.update({prefix + k: v for k, v in st_new.items()})
         return sigma, tangent, new
 
+    def update_with_start_sensitivity(
+        self, sigma_n: Array, state_n: dict[str, Array], d_eps: Array
+    ) -> tuple[Array, Array, dict[str, Array], Array | None]:
+        """As :meth:`update`, plus S = d sigma / d sigma_n per point (or None).
+
+        None when no zone's law gives one (the stress update then uses its own rule); else
+        each zone's: the law's own S, T : C^-1 for a law with a constant ``C``, or the
+        identity (the rules of ``physics/stress_update.py``).
+        """
+        if not any(hasattr(law, "update_with_start_sensitivity") for law in self.laws.values()):
+            return (*self.update(sigma_n, state_n, d_eps), None)
+        nq = len(sigma_n)
+        self._check(nq)
+        sigma = np.empty((nq, 3, 3))
+        tangent = np.empty((nq, 3, 3, 3, 3))
+        S = np.empty((nq, 3, 3, 3, 3))
+        new: dict[str, Array] = {}
+        for z, (name, law) in enumerate(self.laws.items()):
+            idx = self.points(z)
+            prefix = f"{name}/"
+            st = {k[len(prefix):]: v for k, v in state_n.items() if k.startswith(prefix)}
+            if not state_n:
+                st = law.initial_state(sigma_n[idx])
+            method = getattr(law, "update_with_start_sensitivity", None)
+            if method is not None:
+                s, t, st_new, sz = method(sigma_n[idx], st, d_eps[idx])
+            else:
+                (s, t, st_new), sz = law.update(sigma_n[idx], st, d_eps[idx]), None
+            if sz is None:
+                sz = _fallback_sensitivity(law, np.asarray(t, dtype=np.float64))
+            sigma[idx] = s
+            tangent[idx] = t
+            S[idx] = sz
+            new.update({prefix + k: v for k, v in st_new.items()})
+        return sigma, tangent, new, S
+
     def _check(self, nq: int) -> None:
         if nq != len(self.zone_of_point):
             raise InputError(
                 f"Zoned law built for {len(self.zone_of_point)} points got {nq}; build it on the "
                 "quadrature of the run (same quad_degree)"
             )
+
+
+def _fallback_sensitivity(law: Any, T: Array) -> Array:
+    """The d sigma / d sigma_start of a zone whose law gives none: T : C^-1, else identity.
+
+    C^-1: pseudo-inverse of the law's constant elastic ``C`` (it acts on symmetric tensors).
+    """
+    C = getattr(law, "C", None)
+    if C is None:
+        eye = np.eye(9).reshape(3, 3, 3, 3)
+        return np.broadcast_to(eye, T.shape[:1] + (3, 3, 3, 3))
+    Cinv = np.linalg.pinv(np.asarray(C, dtype=np.float64).reshape(9, 9)).reshape(3, 3, 3, 3)
+    return np.einsum("qijab,abkl->qijkl", np.broadcast_to(T, T.shape), Cinv)

@@ -12,10 +12,11 @@ around it:
 
 1. ``*_inputs(F_n, F, sigma_n)``: the law inputs (rotated start stress, strain increment) and a
    small per-point kinematic pack ``kin`` (nq, m, 3, 3) (a few 3x3 matrices, not derivatives);
-2. ``*_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C)``: per point, the derivative pieces
-   ``dd_eps = d(Delta eps)/dH`` and ``dsig_rot = d(sigma_rot)/dH`` in local 9x9 buffers,
-   ``dsigma/dH = T : dd_eps + S : dsig_rot`` with ``S = T : C^-1`` (``use_C``) or the
-   identity (see the tangent note of :mod:`~dolfinx_meshfree.physics.stress_update`), and the
+2. ``*_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C, S, use_S)``: per point, the
+   derivative pieces ``dd_eps = d(Delta eps)/dH`` and ``dsig_rot = d(sigma_rot)/dH`` in
+   local 9x9 buffers, ``dsigma/dH = T : dd_eps + S : dsig_rot`` with the law's per-point S
+   (``use_S``), ``S = T : C^-1`` (``use_C``) or the identity (see the tangent note of
+   :mod:`~dolfinx_meshfree.physics.stress_update`), and the
    first Piola ``P = J sigma F^-T`` with ``A = dP/dH``.
 
 The derivative pieces are formed in stage 2 from ``kin`` rather than in stage 1, so no
@@ -94,7 +95,7 @@ def _mmt(A, B, out):  # noqa: ANN001, ANN202
 
 
 @numba.njit(cache=True)
-def _finish(q, F, sigma, T, E, R, Cinv, use_C, Tq, W, Fi, Pq, P, A):  # noqa: ANN001, ANN202
+def _finish(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A):  # noqa: ANN001, ANN202
     """dsigma/dH from the pieces, then P[q] = J sigma F^-T and A[q] = dP/dH (``_first_piola``).
 
     Every fourth-order quantity is a 9x9 matrix X[3i+j, 3k+L] (local, C-contiguous), so the
@@ -103,22 +104,29 @@ def _finish(q, F, sigma, T, E, R, Cinv, use_C, Tq, W, Fi, Pq, P, A):  # noqa: AN
     (overwritten), ``Tq``, ``W`` (9, 9), ``Fi``, ``Pq`` (3, 3) work buffers (allocated once
     by the caller, not per point), ``A`` (nq, 9, 9). With a constant C the chain
     rule T : dd_eps + (T : C^-1) : dsig_rot is evaluated as T : (dd_eps + C^-1 : dsig_rot):
-    C^-1 is the same for every point, so T : C^-1 is never formed (one product fewer).
+    C^-1 is the same for every point, so T : C^-1 is never formed (one product fewer). With
+    a per-point S (``use_S``, (nq, 3, 3, 3, 3): the law's d sigma / d sigma_start) the
+    start term is S[q] : dsig_rot instead (it takes precedence over C).
     """
     for i in range(3):  # local copy: T may be a broadcast (stride 0) or strided view
         for j in range(3):
             for a in range(3):
                 for b in range(3):
                     Tq[3 * i + j, 3 * a + b] = T[q, i, j, a, b]
-    if use_C:
+    if use_C and not use_S:
         for r in range(9):
             for c in range(9):
                 cv = Cinv[r, c]
                 for s in range(9):
                     E[r, s] += cv * R[c, s]
-    for r in range(9):  # W = dsigma = T : E (+ dsig_rot when S is the identity)
+    for r in range(9):  # W = dsigma = T : E (+ dsig_rot when S is the identity, S : dsig_rot)
         for s in range(9):
-            W[r, s] = 0.0 if use_C else R[r, s]
+            W[r, s] = 0.0 if (use_C or use_S) else R[r, s]
+        if use_S:
+            for c in range(9):
+                sv = S[q, r // 3, r % 3, c // 3, c % 3]
+                for s in range(9):
+                    W[r, s] += sv * R[c, s]
         for c in range(9):
             tv = Tq[r, c]
             for s in range(9):
@@ -194,7 +202,7 @@ def jaumann_inputs(F_n, F, sigma_n):  # noqa: ANN001, ANN201
 
 
 @numba.njit(cache=True)
-def jaumann_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C):  # noqa: ANN001, ANN201
+def jaumann_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C, S, use_S):  # noqa: ANN001, ANN201
     """P and A = dP/dH of the Jaumann update from the law's sigma and T.
 
     ``dh_ijkL = delta_ik Fni_Lj``; ``dd_eps = sym(f^T dh)``, ``dd_omega = skew dh``,
@@ -230,7 +238,7 @@ def jaumann_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C):  # noqa: ANN001, AN
                         if j == k:
                             v += kin[q, 2, i, L]
                         R[r, c] = 0.5 * v
-        _finish(q, F, sigma, T, E, R, Cinv, use_C, Tq, W, Fi, Pq, P, A)
+        _finish(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A)
     return P, A.reshape((nq, 3, 3, 3, 3))
 
 
@@ -301,7 +309,7 @@ def hughes_winget_inputs(F_n, F, sigma_n):  # noqa: ANN001, ANN201
 
 
 @numba.njit(cache=True)
-def hughes_winget_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C):  # noqa: ANN001, ANN201
+def hughes_winget_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C, S, use_S):  # noqa: ANN001, ANN201
     """P and A = dP/dH of the Hughes-Winget update from the law's sigma and T (``_mid_step``).
 
     ``dG_ijkL = B_ik M_Lj``, ``dd_eps = sym dG``, ``dd_omega = skew dG``,
@@ -336,7 +344,7 @@ def hughes_winget_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C):  # noqa: ANN0
                             U[i, k] * YM[L, j] - V[i, L] * YB[k, j]
                             + U[j, k] * YM[L, i] - V[j, L] * YB[k, i]
                         )  # fmt: skip
-        _finish(q, F, sigma, T, E, R, Cinv, use_C, Tq, W, Fi, Pq, P, A)
+        _finish(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A)
     return P, A.reshape((nq, 3, 3, 3, 3))
 
 

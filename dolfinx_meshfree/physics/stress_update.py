@@ -47,11 +47,14 @@ Measured behaviour (tests/physics/test_material_point.py, E = 250 kPa, nu = 0):
 
 Tangent note: the laws return ``T = d sigma / d d_eps`` at fixed start stress, but the rotated
 start stress of the objective rates depends on Grad u too. The chain rule needs
-``d sigma / d sigma_start``: when the law exposes a constant elastic tensor ``law.C``
-(Hooke, Drucker-Prager) we use ``T : C^-1``, exact for every law whose result depends on
-(sigma_start, d_eps) only through the trial stress sigma_start + C : d_eps (elastic and
-perfectly plastic return mappings); otherwise (e.g. Hujeux) the identity, exact in elastic
-steps and an approximation in plastic ones.
+``d sigma / d sigma_start``: a law with ``update_with_start_sensitivity(sigma_n, state_n,
+d_eps) -> (sigma, T, state, S)`` gives it per point (S (nq, 3, 3, 3, 3), or None; the
+implicit Hujeux law: the exact derivative of its backward-Euler system); when the law
+exposes a constant elastic tensor ``law.C`` (Hooke, Drucker-Prager) we use ``T : C^-1``,
+exact for every law whose result depends on (sigma_start, d_eps) only through the trial
+stress sigma_start + C : d_eps (elastic and perfectly plastic return mappings); otherwise
+(e.g. explicit Hujeux) the identity, exact in elastic steps and an approximation in plastic
+ones.
 
 Back ends (``backend=``): ``"numba"`` (the default) runs ``"small"``, ``"jaumann"`` and
 ``"hughes-winget"`` through the compiled per-point kernels of
@@ -217,8 +220,23 @@ def _compliance(law: Law) -> Array | None:
     return _pinv9(np.ascontiguousarray(C, dtype=np.float64).tobytes())
 
 
-def _start_sensitivity(law: Law, T: Array, dsig_start: Array) -> Array:
-    """Stress change from a change of the rotated start stress: (T : C^-1) : dsig or identity."""
+def _law_update(law: Law, sigma_n: Array, state_n: dict, d_eps: Array) -> tuple:
+    """(sigma, T, state, S): the law's update and its per-point d sigma / d sigma_start.
+
+    S comes from ``law.update_with_start_sensitivity`` when the law has it (implicit Hujeux:
+    the exact derivative of its backward-Euler system), else None (the caller then uses
+    T : C^-1 or the identity).
+    """
+    method = getattr(law, "update_with_start_sensitivity", None)
+    if method is None:
+        return (*law.update(sigma_n, state_n, d_eps), None)
+    return method(sigma_n, state_n, d_eps)
+
+
+def _start_sensitivity(law: Law, T: Array, dsig_start: Array, S: Array | None = None) -> Array:
+    """Stress change from a change of the rotated start stress: S, (T : C^-1) or identity."""
+    if S is not None:
+        return _ddot(np.asarray(S, dtype=np.float64), dsig_start)
     Cinv = _compliance(law)
     if Cinv is None:
         return dsig_start
@@ -232,8 +250,8 @@ def _jaumann(F_n, F, sigma_n, state_n, law):
     dd_omega = _skew(dh)
     sig_rot = sigma_n + d_omega @ sigma_n - sigma_n @ d_omega
     dsig_rot = _rmul(dd_omega, sigma_n) - _lmul(sigma_n, dd_omega)
-    sigma, T, state = law.update(sig_rot, state_n, d_eps)
-    return sigma, _ddot(T, dd_eps) + _start_sensitivity(law, T, dsig_rot), state
+    sigma, T, state, S = _law_update(law, sig_rot, state_n, d_eps)
+    return sigma, _ddot(T, dd_eps) + _start_sensitivity(law, T, dsig_rot, S), state
 
 
 def _mid_step(F_n, F):
@@ -250,8 +268,8 @@ def _mid_step(F_n, F):
 def _hughes_winget(F_n, F, sigma_n, state_n, law):
     d_eps, Q, dd_eps, dQ = _mid_step(F_n, F)
     X = _rmul(dQ, sigma_n @ _t(Q))
-    sigma, T, state = law.update(Q @ sigma_n @ _t(Q), state_n, d_eps)
-    return sigma, _ddot(T, dd_eps) + _start_sensitivity(law, T, X + _tr(X)), state
+    sigma, T, state, S = _law_update(law, Q @ sigma_n @ _t(Q), state_n, d_eps)
+    return sigma, _ddot(T, dd_eps) + _start_sensitivity(law, T, X + _tr(X), S), state
 
 
 def _green_naghdi(F_n, F, sigma_n, state_n, law):
@@ -269,8 +287,8 @@ def _green_naghdi(F_n, F, sigma_n, state_n, law):
     Y = _rmul(dQh, d_eps @ _t(Qh))
     deps_rot = Y + _tr(Y) + _rmul(_lmul(Qh, dd_eps), _t(Qh))
     X = _rmul(ddRot, sigma_n @ _t(dRot))
-    sigma, T, state = law.update(dRot @ sigma_n @ _t(dRot), state_n, eps_rot)
-    return sigma, _ddot(T, deps_rot) + _start_sensitivity(law, T, X + _tr(X)), state
+    sigma, T, state, S = _law_update(law, dRot @ sigma_n @ _t(dRot), state_n, eps_rot)
+    return sigma, _ddot(T, deps_rot) + _start_sensitivity(law, T, X + _tr(X), S), state
 
 
 def _ul_plain(F_n, F, sigma_n, state_n, law):
@@ -309,6 +327,8 @@ def _tl_incremental(F_n, F, sigma_n, state_n, law):
 # compile a single specialisation for both cases.
 _NO_C = np.zeros((9, 9))
 _NO_C.flags.writeable = False
+_NO_S = np.zeros((1, 3, 3, 3, 3))  # placeholder per-point S (law without one)
+_NO_S.flags.writeable = False
 
 _JIT_STAGES = {
     "jaumann": ("jaumann_inputs", "jaumann_tangent"),
@@ -325,12 +345,14 @@ def _compiled(F_n, F, sigma_n, state_n, law, rate):
     """
     inputs, tangent = (getattr(_stress_jit, name) for name in _JIT_STAGES[rate])
     sig_rot, d_eps, kin = inputs(F_n, F, sigma_n)
-    sigma, T, state = law.update(sig_rot, state_n, d_eps)
+    sigma, T, state, S = _law_update(law, sig_rot, state_n, d_eps)
     sigma = np.asarray(sigma, dtype=np.float64)
     T = np.asarray(T, dtype=np.float64)  # a broadcast view (Hooke) is read in place, not copied
     Cinv = _compliance(law)
     use_C = Cinv is not None
-    P, A = tangent(F, kin, sigma_n, sigma, T, Cinv if use_C else _NO_C, use_C)
+    use_S = S is not None
+    S = np.asarray(S, dtype=np.float64) if use_S else _NO_S
+    P, A = tangent(F, kin, sigma_n, sigma, T, Cinv if use_C else _NO_C, use_C, S, use_S)
     return P, A, sigma, state
 
 

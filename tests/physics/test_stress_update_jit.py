@@ -175,3 +175,73 @@ def test_bench_runs_and_writes_json(tmp_path):
     data = json.loads(out.read_text())
     assert {r["rate"] for r in data["runs"]} == {"jaumann", "hughes-winget"}
     assert all(r["numpy_s"] > 0 and r["numba_s"] > 0 for r in data["runs"])
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@pytest.mark.parametrize("rate", [r for r in JIT_RATES if r != "small"])
+def test_implicit_hujeux_tangent_matches_finite_differences(rate, backend):
+    """Rotation included: A uses the law's per-point d sigma / d sigma_start (implicit Hujeux).
+
+    Points whose step opens a cyclic surface (memory pinned at the rotated start stress, held
+    fixed in that derivative) or leaves the implicit kernel are not compared.
+    """
+    law, s, state, inc = _law_and_state("hujeux", 3, 5)
+    law = load_hujeux_params(hujeux_data_path("hostun"), integration="implicit")
+    from dolfinx_meshfree.materials import _hujeux_implicit as KI
+
+    state = law.initial_state(s)
+    state["hujeux"][:, KI.ACT : KI.ACT + 4] = 0.0  # no unloading of an active one: monotonic
+    grad_u_n, grad_u = _gradients("rotation", 3, inc, 5)
+    up = update_stress(grad_u_n, grad_u, s, state, law, rate, backend=backend)
+
+    st0, st1 = state["hujeux"], up.state["hujeux"]
+    mem = slice(KI.XIR, KI.S4 + 1)  # the reversal memory
+    keep = np.all(st1[:, mem] == st0[:, mem], axis=1) & (st1[:, KI.NSUB] < 1000)
+    plastic = keep & (st1[:, KI.ACT : KI.ACT + 4].max(axis=1) > 0.75)
+    assert plastic.sum() >= 5
+    eps = 1e-7
+    A_fd = np.zeros_like(up.A)
+    for k in range(3):
+        for m in range(3):
+            hp, hm = grad_u.copy(), grad_u.copy()
+            hp[:, k, m] += eps
+            hm[:, k, m] -= eps
+            A_fd[..., k, m] = (
+                update_stress(grad_u_n, hp, s, state, law, rate, backend=backend).P
+                - update_stress(grad_u_n, hm, s, state, law, rate, backend=backend).P
+            ) / (2 * eps)
+    err = np.abs(up.A - A_fd)[keep].max() / np.abs(A_fd[keep]).max()
+    assert err < 1e-6, err
+
+
+def test_zoned_law_forwards_the_start_sensitivity():
+    """A Zoned law with an implicit Hujeux zone and a Hooke zone: each zone's S (the law's,
+    T : C^-1) reaches the stress update; A == central FD on the kept points."""
+    from dolfinx_meshfree.materials import _hujeux_implicit as KI
+    from dolfinx_meshfree.materials.zoned import Zoned
+
+    _, s, _, inc = _law_and_state("hujeux", 3, 5)
+    huj = load_hujeux_params(hujeux_data_path("hostun"), integration="implicit")
+    zone = (np.arange(NQ) % 4 == 0).astype(np.int64)  # zone 1: Hooke
+    law = Zoned({"soil": huj, "rock": Hooke(250e6, 0.3)}, zone)
+    state = law.initial_state(s)
+    state["soil/hujeux"][:, KI.ACT : KI.ACT + 4] = 0.0
+    grad_u_n, grad_u = _gradients("rotation", 3, inc, 5)
+    up = update_stress(grad_u_n, grad_u, s, state, law, "jaumann")
+    keep = np.ones(NQ, dtype=bool)
+    st0, st1 = state["soil/hujeux"], up.state["soil/hujeux"]
+    mem = slice(KI.XIR, KI.S4 + 1)
+    keep[zone == 0] = np.all(st1[:, mem] == st0[:, mem], axis=1) & (st1[:, KI.NSUB] < 1000)
+    eps = 1e-7
+    A_fd = np.zeros_like(up.A)
+    for k in range(3):
+        for m in range(3):
+            hp, hm = grad_u.copy(), grad_u.copy()
+            hp[:, k, m] += eps
+            hm[:, k, m] -= eps
+            A_fd[..., k, m] = (
+                update_stress(grad_u_n, hp, s, state, law, "jaumann").P
+                - update_stress(grad_u_n, hm, s, state, law, "jaumann").P
+            ) / (2 * eps)
+    assert keep[zone == 1].all() and keep.sum() >= 15
+    assert np.abs(up.A - A_fd)[keep].max() / np.abs(A_fd[keep]).max() < 1e-6
