@@ -63,7 +63,7 @@ def _hujeux_case(law, nq: int, size: float, repeat: int, seed: int = 0) -> dict:
     law_el.update(sig[:10], {"hujeux": state["hujeux"][:10]}, d_eps[:10])
     t_el = _time(lambda: law_el.update(sig, state, d_eps), repeat)
     st = hujeux_radii(out["h"][2])
-    act = out["h"][2]["hujeux"][:, 27:31].sum(axis=1)
+    act = (out["h"][2]["hujeux"][:, 27:31] == 1.0).sum(axis=1)  # plastic (not neutral, 0.5)
     nsub = st["nsub"]
     return {
         "increment": size,
