@@ -721,9 +721,10 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A, WC):
     # the monotonic surface (code_aster hujact: the monotonic criterion is checked at the end
     # stress). The start-of-sub-step test above needs an elastic trial that loads it, which
     # an undrained path (tr d_eps = 0) never gives: there |p'| rises by dilatancy alone.
+    # Tolerance 1e-7 on |p|/(d|p_c|) - r_4, code_aster's tole1.
     if st[MODE4] > 0.5:
         fm, sm, okm = mono_value(P, sig, st, 3, critical(P, st[EVP], WC))
-        if okm and fm > P[DRIFTTOL] * sm:
+        if okm and fm > 1e-7 * sm:
             st[MODE4] = 0.0
     # drift check and consistent correction (Potts & Gens) on the active set
     drift = 0.0
