@@ -377,7 +377,10 @@ def triaxial_undrained_cyclic(law, prm: TriaxialUndrainedCyclic) -> dict[str, Ar
     _check_positive(p0=prm.p0, amplitude=prm.amplitude, period=prm.period, t_peak=prm.t_peak,
                     t_end=prm.t_end, steps=prm.steps)  # fmt: skip
     if prm.first_sign not in (-1.0, 1.0):
-        raise InputError(f"--set first_sign={prm.first_sign}: give 1 (extension first, as wtnv134a) or -1 (compression first).")
+        raise InputError(
+            f"--set first_sign={prm.first_sign}: give 1 (extension first, as wtnv134a) or -1 "
+            "(compression first)."
+        )
     t = np.linspace(0.0, prm.t_end, prm.steps + 1)
     A = np.array([[-0.5, -0.5, 1.0, 0.0, 0.0, 0.0]]).T
     G = np.array([[-1.0, 0.0, 1.0, 0.0, 0.0, 0.0]])  # sigma_zz - sigma_xx (total = effective)
