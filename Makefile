@@ -27,7 +27,8 @@ lint: $(STAMP)
 
 # Mutation testing of the Hujeux kernel (dev only, not run by CI): cosmic-ray (the `dev`
 # extra of pyproject.toml) in its own venv .venv-mutate; the mutants run the tests with .venv.
-# MUTATE_SAMPLE mutants (seeded, MUTATE_SEED) out of ~3400 (~7 s each); 0 runs them all.
+# MUTATE_SAMPLE mutants (seeded, MUTATE_SEED) out of ~3400 (15 s each on an idle
+# core: recompile + tests; 70 s measured on a loaded 2-core machine); 0 runs them all.
 # cosmic-ray rewrites the kernel in place while it runs: do not edit it meanwhile.
 MUT := .venv-mutate/bin
 MUTATE_SAMPLE ?= 80

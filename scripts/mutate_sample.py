@@ -2,7 +2,8 @@
 
 Usage: python scripts/mutate_sample.py SESSION N [SEED]. N <= 0 keeps them all. Run it
 after ``cosmic-ray init`` and ``cr-filter-operators`` (``make mutate`` does), so a mutation
-score can be estimated in minutes instead of the hours the full set takes (~7 s a mutant).
+score can be estimated in an hour or less instead of the ~14 h the full set takes (~15 s a
+mutant on an idle core: numba recompiles the mutated kernel, then the tests run).
 """
 
 import random
