@@ -45,10 +45,10 @@ mutate: $(STAMP) $(MUT)/cosmic-ray
 	mkdir -p out_mutate
 	$(MUT)/cosmic-ray init scripts/cosmic-ray.toml $(MUTATE_DB) --force
 	$(MUT)/cr-filter-operators $(MUTATE_DB) scripts/cosmic-ray.toml
-	$(MUT)/python scripts/mutate_sample.py $(MUTATE_DB) $(MUTATE_SAMPLE) $(MUTATE_SEED)
+	$(MUT)/python scripts/mutate_sample.py sample $(MUTATE_DB) $(MUTATE_SAMPLE) $(MUTATE_SEED)
 	$(MUT)/cosmic-ray exec scripts/cosmic-ray.toml $(MUTATE_DB)
 	$(MUT)/cr-report $(MUTATE_DB) --surviving-only --show-diff > out_mutate/survivors.txt
-	$(MUT)/cr-rate $(MUTATE_DB) --estimate
+	$(MUT)/python scripts/mutate_sample.py score $(MUTATE_DB)
 	git diff --quiet -- dolfinx_meshfree/materials/_hujeux_kernel.py
 
 clean-venv:
