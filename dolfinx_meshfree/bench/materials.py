@@ -103,7 +103,7 @@ def _implicit_case(law, sig, state, d_eps, repeat: int, explicit_rate: float) ->
         "max_newton_iterations": int(np.abs(its).max()),
         "substepped_fraction": float(np.mean((nsub > 1) & (nsub < 1000))),
         "explicit_fallback_fraction": float(np.mean(nsub >= 1000)),
-        "plastic_fraction": float(np.mean(st[:, KI.ACT : KI.ACT + 4].sum(axis=1) > 0)),
+        "plastic_fraction": float(np.mean((st[:, KI.ACT : KI.ACT + 4] > 0.75).any(axis=1))),
     }
 
 

@@ -9,32 +9,58 @@ with the residuals
 
     R_sigma = sigma - sigma_n - C(p) : (d_eps - sum_a dlambda_a Psi_a - sum_t dlambda_t T_t)
     R_e     = eps_v^p - eps_v^p_n - sum_a dlambda_a tr Psi_a
-    R_r,a   = r_a - r_a,n - dlambda_a h_a          (h = dr/dlambda of §3, §5)
+    R_r,a   = c ((r_a - r_a,n) / h_a - dlambda_a)  (h = dr/dlambda of §3, §5; c = 2G/|p_ref|)
     R_f,a   = f_a(sigma, eps_v^p, r_a)             (yield surfaces of §2, §5)
     R_t     = p_k - ptol                           (traction mechanisms, code_aster k = 9-11)
 
-solved by a local Newton with the analytic Jacobian. C(p) is evaluated at the unknown end
+solved by a local Newton with the analytic Jacobian. The radius rows are divided by h (in
+units of dlambda): with h ~ (1 - r)^2 / a ~ 1e4 on a fresh surface, the form r - r_n -
+dlambda h made the Newton steps overshoot r = 1 and stall in backtracking (measured on the
+bench batch: 32 -> 13 iterations per update, 15 % -> 0.8 % sub-stepped, 6 % -> 0 % explicit
+fallback); the scale c puts their tolerance on dlambda at the stress rows' (1e-11 |p_ref| /
+2G); a radius with h <= 1e-6 keeps the undivided form. C(p) is evaluated at the unknown end
 stress: the pressure-dependent elasticity K_i (p/p_ref)^n is integrated implicitly (code_aster
 solves p+ implicitly, §1), and the tangent differentiates it. The active set is found by the
 usual loop: elastic trial -> candidates f > 0; dlambda < 0 -> drop; inactive f > 0 -> add;
 re-solve. The algorithmic tangent is d sigma / d d_eps = (J^-1)_{sigma sigma} : C(p): the
 implicit-function theorem on the converged system (dR/d d_eps = -C(p) on the stress rows).
 
+Predictor: the explicit kernel's sub-stepped update of the same step (``_hujeux_kernel.py``,
+elastic tangent) gives the Newton start (its stress, eps_v^p, radii; multipliers by least
+squares on the flows), the first active set (its mechanisms plastic in the last sub-step and
+those violated at its end state) and the reversals it made (reversed here at sigma_n). The
+converged backward-Euler solution and its checks (dlambda >= 0, f <= FTOL of the inactive
+ones, reversal of an unloaded mechanism) stay the decision: the predictor only chooses the
+start. The isotropic mechanism reverses only if |p| / (d |p_c|) moved against its branch
+(else it is neutral, ACT = NEUTRAL), as in the explicit kernel (code_aster ``hujpot``).
+
 Loading/unloading, reversal (cyclic memory, §5) and the cyclic -> monotonic return are
 decided from the state at the start of the step, with the elastic trial direction
 C(p_n) : d_eps, so within a step the update is a smooth function of d_eps (one active set).
+
+Accuracy sub-steps (code_aster ``hujdp``): the increment is split into n equal backward-Euler
+sub-steps, n = ceil(ratio / SUBTOL_IMPLICIT), ratio the largest trial change of |p| / |p|,
+|p| / (d |p_c|) and each plane's q / (sin phi |p_k| F_k) (:func:`accuracy_substeps`);
+SUBTOL_IMPLICIT = 0.25 puts T1 at 400 steps at 2.05 % in q (one step per increment: 4.8 %),
+while the dam's increments (1e-5) take one step. The tangent is chained through the
+sub-steps (d Z_{k+1} / d Z_k by the implicit-function theorem on each sub-step's system,
+Z = sigma, eps_v^p, radii): exact, except that the reversal memory opened at a sub-step's
+start stress is held fixed (a step that opens a cyclic surface after its first sub-step has
+an approximate tangent; measured 1e-2-1 relative on random 2e-4 increments, 1e-9 without).
+The same chain, started from the identity, gives d sigma / d sigma_start
+(:func:`update_points_start`), which the finite-strain stress update needs.
 A cyclic mechanism whose converged end stress lies outside its monotonic surface is switched
 to monotonic and the step re-solved. Memory slots, modes and conventions are those of the
 explicit kernel (``_hujeux_kernel.py``), whose reversal and tension helpers are reused, so
 both integrations share one state layout.
 
 Fallback: when the local Newton fails (no convergence, singular Jacobian, a plane goes into
-tension, active-set cycling), the increment is split into 2, 4, ... equal sub-steps (each a
-full implicit step; the tangent is chained through sigma, eps_v^p and the radii, the reversal
-memory being held fixed); ``NSUB`` reports the number of sub-steps (1 normally). If 64
-sub-steps still fail, the explicit kernel's update is used for that point (``NSUB`` then holds
-the explicit sub-step count + 1000). ``DRIFT`` holds the largest |f|/scale left at the
-converged state.
+tension, active-set cycling), the number of sub-steps is doubled (each a full implicit step
+with its own explicit predictor); ``NSUB`` reports the number of sub-steps. If 128 sub-steps
+still fail, the explicit kernel's update is used for that point (``NSUB`` then holds the
+explicit sub-step count + 1000; measured: 0.00 % of the bench batch at 1e-5, 4 % of a
+batch at p' = 3-5 kPa with 1e-4 increments). ``DRIFT`` holds the largest |f|/scale left at
+the converged state.
 
 Same jit / pure-Python twin pattern as ``_hujeux_kernel.py``: loaded under a name ending in
 ``_py`` it runs as plain Python (with the explicit kernel's pure-Python twin).
@@ -912,7 +938,8 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
             if cyc:
                 fm, sm, okm = mono_value(P, sig_t, st, k, pce)
-                if okm and fm > FTOL * sm:
+                # isotropic: 1e-7 on |p|/(d|p_c|) - r_4 (code_aster tole1, as the explicit kernel)
+                if okm and fm > (1e-7 if k == 3 else FTOL) * sm:
                     if k == 3:
                         st[MODE4] = 0.0
                     else:
@@ -1055,9 +1082,10 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
                  DE, DS):  # fmt: skip
     """Implicit Hujeux update at one point (outputs in place); returns Newton iterations.
 
-    One backward-Euler step started from the explicit kernel's update of the same step
-    (:func:`implicit_step`); on failure 2, 4, ... MAXSPLIT equal sub-steps with the chained
-    tangent; beyond, the explicit kernel. deps is symmetrised here. XS, XD, SE (3, 3), STE
+    :func:`accuracy_substeps` equal backward-Euler sub-steps, each started from the explicit
+    kernel's update of that sub-step (:func:`implicit_step`), with the chained tangent; on
+    failure the count doubles, up to 2 MAXSPLIT; beyond, the explicit kernel. deps is
+    symmetrised here. XS, XD, SE (3, 3), STE
     (NS,), DE (3, 3, 3, 3): the predictor's input and output scratch. DS (3, 3, 3, 3) output:
     d sigma / d sigma_start at fixed d_eps (the identity for the explicit fallback and for
     ``tangent_mode`` 0, zero after the tension reset).

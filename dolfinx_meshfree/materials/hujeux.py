@@ -37,16 +37,21 @@ corrections when |f|/scale > ``drift_tol`` (the psd code has none). Tangent: ``e
 (C(p) at the end state) or ``continuum`` (elastoplastic, active set of the last sub-step).
 
 Implicit integration (``integration="implicit"``, ``_hujeux_implicit.py``; the code_aster
-scheme, ``nmhuj``/``hujmid``): one backward-Euler step per increment on (sigma, eps_v^p, active
-radii, active dlambda, traction dlambda), a local Newton with the analytic Jacobian, the
-active-set loop (drop dlambda < 0, add f > 0, reversal of a mechanism that was plastic and
-ends the step elastic, re-solve), K and G at the end pressure (p+ implicit), and the exact
-algorithmic tangent (J^-1 C(p+), checked against finite differences in
-tests/materials/test_hujeux_implicit.py). First order in the step: T1 keeps its tolerances at
-1000 steps (not 400). Not the default yet: at the bench's 1e-5 increments it is ~60 times
-slower than the explicit kernel (tens of Newton iterations per update; 15 % of the points
-need the sub-stepped fallback and 5 % the explicit kernel), and an increment that reaches the
-traction mechanisms (near p' = 0) falls back to the explicit kernel.
+scheme, ``nmhuj``/``hujmid``/``hujdp``): backward-Euler sub-steps on (sigma, eps_v^p, active
+radii, active dlambda, traction dlambda), as many as the trial mobilisation change needs
+(<= 0.25 per sub-step; one at the dam's 1e-5 increments), each a local Newton with the
+analytic Jacobian started from the explicit kernel's update of that sub-step, the active-set
+loop (drop dlambda < 0, add f > 0, reversal of a mechanism that was plastic and ends the step
+elastic, re-solve), K and G at the end pressure (p+ implicit), the exact algorithmic tangent
+(J^-1 C(p+), chained through the sub-steps) and d sigma / d sigma_start
+(:meth:`Hujeux.update_with_start_sensitivity`, for the finite-strain stress update), both
+checked against finite differences in tests/materials/test_hujeux_implicit.py. Same law as
+the explicit kernel (start-on-surface activity, isotropic reversal against its branch only,
+cyclic isotropic -> monotonic at the end stress): T1 (400 steps), T2, T6 (2200) pass, T5 at
+1000 steps (at 200: q at 0.1 % is 5.2 % low, first order). Not the default: at the bench's
+1e-5 increments it is ~11 times slower than the explicit kernel (2.8e4 updates/s, ~11 local
+Newton iterations per update, 0.6 % of the points sub-stepped, no explicit fallback); near
+p' = 0 with 1e-4 increments 4 % of the points still fall back to the explicit kernel.
 
 Tension: when p - ptrac >= -1e-7 |p_ref| the stress is reset to a tiny isotropic compression
 (code_aster ``hujela``); planes in tension skip their mechanism.
