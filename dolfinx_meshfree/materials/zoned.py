@@ -102,9 +102,10 @@ class Zoned:
     ) -> tuple[Array, Array, dict[str, Array], Array | None]:
         """As :meth:`update`, plus S = d sigma / d sigma_n per point (or None).
 
-        None when no zone's law gives one (the stress update then uses its own rule); else
-        each zone's: the law's own S, T : C^-1 for a law with a constant ``C``, or the
-        identity (the rules of ``physics/stress_update.py``).
+        None when no zone's law gives one (the stress update then uses its own rule, as for
+        :meth:`update`: explicit runs are unchanged); else each zone's: the law's own S,
+        T : C^-1 for a law with a constant ``C``, or the identity (the rules of
+        ``physics/stress_update.py``).
         """
         if not any(hasattr(law, "update_with_start_sensitivity") for law in self.laws.values()):
             return (*self.update(sigma_n, state_n, d_eps), None)
@@ -112,7 +113,7 @@ class Zoned:
         self._check(nq)
         sigma = np.empty((nq, 3, 3))
         tangent = np.empty((nq, 3, 3, 3, 3))
-        S = np.empty((nq, 3, 3, 3, 3))
+        parts = []
         new: dict[str, Array] = {}
         for z, (name, law) in enumerate(self.laws.items()):
             idx = self.points(z)
@@ -125,12 +126,15 @@ class Zoned:
                 s, t, st_new, sz = method(sigma_n[idx], st, d_eps[idx])
             else:
                 (s, t, st_new), sz = law.update(sigma_n[idx], st, d_eps[idx]), None
-            if sz is None:
-                sz = _fallback_sensitivity(law, np.asarray(t, dtype=np.float64))
             sigma[idx] = s
             tangent[idx] = t
-            S[idx] = sz
+            parts.append((law, idx, sz))
             new.update({prefix + k: v for k, v in st_new.items()})
+        if all(sz is None for _, _, sz in parts):
+            return sigma, tangent, new, None
+        S = np.empty((nq, 3, 3, 3, 3))
+        for law, idx, sz in parts:
+            S[idx] = _fallback_sensitivity(law, tangent[idx]) if sz is None else sz
         return sigma, tangent, new, S
 
     def _check(self, nq: int) -> None:
