@@ -20,6 +20,11 @@ phi, psi, beta > 0; p, p_c, p_ref < 0; tensor shear strains):
   monotonic surface when the stress reaches it or r^c reaches r_k. Isotropic: a one-sided
   cyclic segment pinned at the reversal point (reduced |p_R|/(d|p_c|), so it scales with p_c),
   flow +-I/3 (swelling on unloading), hardening with c_cyc' = ``ccyc_factor`` * ``ccyc``.
+  The isotropic mechanism reverses only when |p|/(d|p_c|) moves against its branch (a
+  neutral sub-step, e.g. undrained and elastic, keeps it as it was: code_aster ``hujpot``
+  keeps a mechanism whose loading index is >= 0), and its cyclic segment gives way to the
+  monotonic surface as soon as the stress crosses that surface (``hujact``), whatever the
+  elastic trial (undrained: tr d_eps = 0, |p'| rises by dilatancy alone).
   **ccyc_factor = 2** (code_aster's ``deux*mater(11,2)``) is the default: it is what the T2
   isotropic load-unload-reload reference (LAWYER) requires (tests/materials/test_hujeux_t2.py).
 
@@ -30,6 +35,23 @@ active set (drop dlambda < 0, add mechanisms violated after coupling through eps
 then a **drift check** evaluates every active criterion and applies up to three consistent
 corrections when |f|/scale > ``drift_tol`` (the psd code has none). Tangent: ``elastic``
 (C(p) at the end state) or ``continuum`` (elastoplastic, active set of the last sub-step).
+
+Implicit integration (``integration="implicit"``, ``_hujeux_implicit.py``; the code_aster
+scheme, ``nmhuj``/``hujmid``/``hujdp``): backward-Euler sub-steps on (sigma, eps_v^p, active
+radii, active dlambda, traction dlambda), as many as the trial mobilisation change needs
+(<= 0.25 per sub-step; one at the dam's 1e-5 increments), each a local Newton with the
+analytic Jacobian started from the explicit kernel's update of that sub-step, the active-set
+loop (drop dlambda < 0, add f > 0, reversal of a mechanism that was plastic and ends the step
+elastic, re-solve), K and G at the end pressure (p+ implicit), the exact algorithmic tangent
+(J^-1 C(p+), chained through the sub-steps) and d sigma / d sigma_start
+(:meth:`Hujeux.update_with_start_sensitivity`, for the finite-strain stress update), both
+checked against finite differences in tests/materials/test_hujeux_implicit.py. Same law as
+the explicit kernel (start-on-surface activity, isotropic reversal against its branch only,
+cyclic isotropic -> monotonic at the end stress): T1 (400 steps), T2, T6 (2200) pass, T5 at
+1000 steps (at 200: q at 0.1 % is 5.2 % low, first order). Not the default: at the bench's
+1e-5 increments it is ~11 times slower than the explicit kernel (2.8e4 updates/s, ~11 local
+Newton iterations per update, 0.6 % of the points sub-stepped, no explicit fallback); near
+p' = 0 with 1e-4 increments 4 % of the points still fall back to the explicit kernel.
 
 Tension: when p - ptrac >= -1e-7 |p_ref| the stress is reset to a tiny isotropic compression
 (code_aster ``hujela``); planes in tension skip their mechanism.
@@ -56,6 +78,7 @@ import numpy as np
 import numpy.typing as npt
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.materials import _hujeux_implicit as _I
 from dolfinx_meshfree.materials import _hujeux_kernel as _K
 
 __all__ = [
@@ -64,6 +87,7 @@ __all__ = [
     "hujeux_data_path",
     "hujeux_radii",
     "load_hujeux_params",
+    "reference_implicit_kernel",
     "reference_kernel",
 ]
 
@@ -92,6 +116,18 @@ def reference_kernel():
     name = "dolfinx_meshfree.materials._hujeux_kernel_py"
     if name not in sys.modules:
         spec = importlib.util.spec_from_file_location(name, _K.__file__)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+def reference_implicit_kernel():
+    """The pure-Python copy of the implicit point kernel (same source, no numba)."""
+    reference_kernel()  # the implicit twin reuses the explicit twin's helpers
+    name = "dolfinx_meshfree.materials._hujeux_implicit_py"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, _I.__file__)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
         spec.loader.exec_module(module)
@@ -130,6 +166,11 @@ class Hujeux:
         tangent: ``"continuum"`` or ``"elastic"``. backend: ``"numba"`` or ``"reference"``.
         init_pc: where the initial |p| > d |p_c0|: ``"error"`` or ``"harden"`` (eps_v^p set so
             that d |p_c| = |p|, i.e. r_4 = 1, normally consolidated).
+        integration: ``"implicit"`` (backward Euler, local Newton, algorithmic tangent:
+            ``_hujeux_implicit.py``; ``tangent="continuum"`` then returns the exact
+            d sigma / d d_eps of the step) or ``"explicit"`` (sub-stepping, continuum tangent:
+            ``_hujeux_kernel.py``; ``substep_tol``, ``substep_floor`` and ``drift_tol`` only
+            act there; ``max_substeps`` is shared).
     """
 
     k: float
@@ -164,6 +205,7 @@ class Hujeux:
     tangent: str = "continuum"
     backend: str = "numba"
     init_pc: str = "error"
+    integration: str = "explicit"
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -200,6 +242,11 @@ class Hujeux:
 
         r_k = max(rd_ela, rho_k) (capped at 1), rho_k = q_k / (sin phi |p_k| F_k) at p_c0;
         r_4 = max(ri_ela, |p| / (d |p_c0|)); cyclic radii at rd_cyc / ri_cyc; no memory.
+        A mechanism that starts on its surface (rho_k > rd_ela, |p| / (d |p_c0|) > ri_ela)
+        starts active, as in code_aster ``nmhuj`` (V24-V27 = 1): a sample consolidated to
+        p0 is normally consolidated, and its first unloading (p' falling in an undrained
+        test) is a reversal onto the cyclic isotropic segment (swelling), as code_aster
+        wtnv133a/wtnv134a require.
 
         Args:
             sigma0: Initial effective stress (nq, 3, 3) [Pa], compression negative.
@@ -234,7 +281,13 @@ class Hujeux:
         evp = np.where(over, -np.log(np.maximum(ratio, 1.0)) / self.beta, 0.0)
         pc = self.pco * np.exp(-self.beta * evp)
         st[:, _K.EVP] = evp
-        st[:, _K.R4] = np.maximum(self.ri_ela, np.minimum(np.abs(p) / (self.d * np.abs(pc)), 1.0))
+        rho4 = np.abs(p) / (self.d * np.abs(pc))
+        st[:, _K.R4] = np.maximum(self.ri_ela, np.minimum(rho4, 1.0))
+        # a mechanism that starts on its surface (rho > r_el) is marked active, as code_aster
+        # nmhuj does (V24-V27 = 1): its first unloading is then a load reversal that opens a
+        # cyclic surface. Without it, the isotropic mechanism of a sample consolidated to p0
+        # stayed elastic while p' fell (wtnv133a/wtnv134a: no swelling, 5-12x the contraction)
+        st[:, _K.ACT + 3] = rho4 > self.ri_ela
         sphi = math.sin(math.radians(self.phi))
         for k in range(3):
             i, j = (k + 1) % 3, (k + 2) % 3
@@ -244,6 +297,7 @@ class Hujeux:
             S = sphi * np.abs(pk) * F
             rho = np.where(S > 0, qk / np.where(S > 0, S, 1.0), 1.0)
             st[:, _K.RM + k] = np.clip(rho, self.rd_ela, 1.0)
+            st[:, _K.ACT + k] = rho > self.rd_ela
             st[:, _K.RC + k] = self.rd_cyc
         st[:, _K.R4C] = self.ri_cyc
         st[:, _K.S4] = 1.0
@@ -252,7 +306,7 @@ class Hujeux:
     def update(
         self, sigma_n: Array, state_n: dict[str, Array], d_eps: Array
     ) -> tuple[Array, Array, dict[str, Array]]:
-        """Explicit sub-stepped update (module docstring).
+        """Update by the chosen ``integration`` (module docstring).
 
         Args:
             sigma_n: Effective stress at the start (nq, 3, 3) [Pa], already rotated.
@@ -266,6 +320,23 @@ class Hujeux:
         (the kernel symmetrises d_eps itself; the parameters are packed once per law), the
         rest numba's dispatch.
         """
+        return self.update_with_start_sensitivity(sigma_n, state_n, d_eps)[:3]
+
+    def update_with_start_sensitivity(
+        self, sigma_n: Array, state_n: dict[str, Array], d_eps: Array
+    ) -> tuple[Array, Array, dict[str, Array], Array | None]:
+        """As :meth:`update`, plus S = d sigma / d sigma_n at fixed d_eps, per point.
+
+        The finite-strain stress update rotates the start stress with Grad u, so its
+        consistent tangent needs S (``physics/stress_update.py``). Implicit: the exact
+        derivative of the converged backward-Euler system(s) (dR_sigma / d sigma_n = -1),
+        chained through the sub-steps; the reversal memory pinned at a start stress is held
+        fixed, so S is exact except in a step that opens a cyclic surface. Explicit: None
+        (the caller uses the identity).
+
+        Returns:
+            sigma (nq, 3, 3), tangent (nq, 3, 3, 3, 3), new state, S (nq, 3, 3, 3, 3) or None.
+        """
         sig = np.ascontiguousarray(sigma_n, dtype=np.float64)
         st = np.ascontiguousarray(state_n["hujeux"], dtype=np.float64)
         de = np.ascontiguousarray(d_eps, dtype=np.float64)  # symmetrised by the kernel
@@ -275,9 +346,14 @@ class Hujeux:
                 f"need (nq, 3, 3), (nq, 3, 3), (nq, {_K.NS})."
             )
         mode = 1 if self.tangent == "continuum" else 0
-        kernel = _K if self.backend == "numba" else reference_kernel()
-        sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
-        return sigma, D, {"hujeux": st_new}
+        S = None
+        if self.integration == "implicit":
+            kernel = _I if self.backend == "numba" else reference_implicit_kernel()
+            sigma, st_new, D, S, _its = kernel.update_points_start(self._packed, sig, st, de, mode)
+        else:
+            kernel = _K if self.backend == "numba" else reference_kernel()
+            sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
+        return sigma, D, {"hujeux": st_new}, S
 
     def consolidated_pc(self, sigma: Array, target: float = 0.98) -> Array:
         """Per point the smallest |p_c| >= |p_c0| that keeps every mechanism inside at ``sigma``.
@@ -350,6 +426,8 @@ class Hujeux:
         ]
         st = np.concatenate(rows) if rows else np.zeros((0, _K.NS))
         st[:, _K.EVP] = -np.log(ocr * need / abs(self.pco)) / self.beta
+        if ocr > 1.0:  # strictly inside every surface: no mechanism starts active
+            st[:, _K.ACT:_K.ACT + 4] = 0.0
         return {"hujeux": st}
 
 
@@ -434,6 +512,8 @@ def _validate(law: Hujeux) -> None:
         bad(f"tangent = {law.tangent!r}: use 'continuum' or 'elastic'.")
     if law.backend not in ("numba", "reference"):
         bad(f"backend = {law.backend!r}: use 'numba' or 'reference'.")
+    if law.integration not in ("implicit", "explicit"):
+        bad(f"integration = {law.integration!r}: use 'implicit' or 'explicit'.")
     if law.init_pc not in ("error", "harden"):
         bad(f"init_pc = {law.init_pc!r}: use 'error' or 'harden'.")
 

@@ -37,6 +37,8 @@ SPECS: dict[str, dict[str, Any]] = {
     "stiffness_unit": {"unit": "Pa", "range": "(0, 1e12]",
                        "meaning": "Pa per Table 4.1 stiffness unit (study dam-modes)"},
     "hujeux_tangent": {"meaning": "Hujeux tangent operator"},
+    "law_integration": {"meaning": "Hujeux integration: explicit sub-steps or implicit "
+                        "backward Euler with its algorithmic tangent (docs/hujeux.md)"},
     "rate": {"meaning": "stress rate (small: small strain)"},
     "drainage": {"meaning": "drained, or coupled u-p with per-zone permeability"},
     "base": {"meaning": "rigid base, or compliant Lysmer-Kuhlemeyer rock base"},
