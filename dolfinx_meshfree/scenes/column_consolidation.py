@@ -55,7 +55,7 @@ from dolfinx_meshfree.scenes import _column
 from dolfinx_meshfree.scenes._column import REQUIRED_GROUPS, mesh  # noqa: F401
 from dolfinx_meshfree.solvers.boundary import Pressure
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
-from dolfinx_meshfree.solvers.newmark import Newmark
+from dolfinx_meshfree.solvers.newmark import make_scheme
 
 NAME = "column-consolidation"
 SUMMARY = (
@@ -84,10 +84,15 @@ class Parameters:
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"  # stress rate when strain=finite
     newton: Literal["full", "modified"] = "full"
-    theta: float = 1.0  # GN11 theta (thesis: 1)
+    # time scheme (docs/time-integration.md); rho_inf: spectral radius at infinite frequency
+    integrator: Literal["newmark", "generalized-alpha", "hht"] = "newmark"
+    rho_inf: float = 1.0  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
+    theta: float = 1.0  # GN11 theta (thesis: 1; integrator=newmark only)
+    tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.dynamic._step)
     dt: float = 0.1  # largest step [s] (thesis: 0.1 s)
     dt_first: float = 1.0e-3  # first step [s]
     dt_growth: float = 1.1  # step growth factor up to dt
+    substeps: int = 1  # split every step of the grid into this many equal steps (time studies)
     t_end: float = 16.0  # [s] (~3 t_50)
     error_from: float = 0.02  # terzaghi_error over t >= error_from * t_50
     p_method: str = ""  # pressure space ("" = same as --method)
@@ -105,12 +110,33 @@ def time_grid(p: Parameters) -> np.ndarray:
     """Step end times: dt_first, growing by dt_growth up to dt, then dt, to t_end."""
     if not (p.dt > 0 and 0 < p.dt_first <= p.dt and p.dt_growth >= 1 and p.t_end > 0):
         raise InputError("need dt > 0, 0 < dt_first <= dt, dt_growth >= 1, t_end > 0")
+    if p.substeps < 1:
+        raise InputError(f"substeps={p.substeps}: give an integer >= 1")
     steps = [p.dt_first]
     while sum(steps) < p.t_end:
         steps.append(min(p.dt, steps[-1] * p.dt_growth))
     t = np.cumsum(steps)
     t[-1] = min(t[-1], p.t_end) if t[-1] - p.t_end < 0.5 * steps[-1] else t[-1]
-    return t[t <= p.t_end + 1e-12]
+    t = t[t <= p.t_end + 1e-12]
+    if p.substeps > 1:  # every step split in equal parts: the same grid, refined
+        t0 = np.concatenate([[0.0], t[:-1]])
+        frac = np.arange(1, p.substeps + 1) / p.substeps
+        fine = (t0[:, None] + (t - t0)[:, None] * frac[None, :]).ravel()
+        fine[p.substeps - 1 :: p.substeps] = t  # the coarse grid's points, exactly
+        t = fine
+    return t
+
+
+def oscillation_indicator(t: np.ndarray, p_h: np.ndarray, p0: float) -> float:
+    """Temporal oscillation of the probe pressures after the step load, in units of p0.
+
+    Terzaghi's p(z, t) falls monotonically at every depth, so the total variation of each
+    probe's history over t > 0 equals its net fall; the excess, summed over the probes,
+    measures the spurious (Crank-Nicolson-type) oscillation: sum_k (TV_k - (max_k - min_k))/p0.
+    """
+    ph = p_h[t > 0]
+    tv = np.abs(np.diff(ph, axis=0)).sum(axis=0)
+    return float((tv - (ph.max(axis=0) - ph.min(axis=0))).sum() / p0) if len(ph) > 1 else 0.0
 
 
 def run(p: Parameters, method: str, settings, out):
@@ -146,7 +172,8 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         stab = "projection" if equal else "none"
     opt = Options(
         mode="quasi-static", rate="small" if p.strain == "small" else p.rate,
-        scheme=Newmark(theta=p.theta), newton=p.newton,
+        scheme=make_scheme(p.integrator, p.rho_inf, theta=p.theta), newton=p.newton,
+        tol_residual=p.tol, tol_increment=p.tol,
         quad_degree=_column.quad_degree(p, method, settings), stabilization=stab,
         dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha, backend=p.assembler,
     )
@@ -183,8 +210,9 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         "errors": None,
         "metrics": {
             "terzaghi_error": err,
-            "newton_iterations": res.newton_iterations,
+            "oscillation": oscillation_indicator(t, p_h, p0),
             "steps": len(res.iterations),
+            **res.newton_metrics(),
         },
         "timings": timings,
     }

@@ -39,7 +39,7 @@ from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.scenes import _column
 from dolfinx_meshfree.scenes._column import REQUIRED_GROUPS, mesh  # noqa: F401
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
-from dolfinx_meshfree.solvers.newmark import Newmark
+from dolfinx_meshfree.solvers.newmark import make_scheme
 
 NAME = "column-dynamic"
 SUMMARY = "drained elastic column H=10 m, surface step load, P wave (§4.3.1.1); load in kPa"
@@ -61,8 +61,12 @@ class Parameters:
     load: float = 0.2  # surface load P [kPa] (thesis: 0.2 and 10 kPa)
     dt: float = 0.01  # [s]
     t_end: float = 2.5  # [s] (~2 periods)
-    beta: float = 0.25  # Newmark beta
-    gamma: float = 0.5  # Newmark gamma
+    # time scheme (docs/time-integration.md); rho_inf: spectral radius at infinite frequency
+    integrator: Literal["newmark", "generalized-alpha", "hht"] = "newmark"
+    rho_inf: float = 1.0  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
+    beta: float = 0.25  # Newmark beta (integrator=newmark only)
+    gamma: float = 0.5  # Newmark gamma (integrator=newmark only)
+    tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.dynamic._step)
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"  # stress rate when strain=finite
     newton: Literal["full", "modified"] = "full"
@@ -108,7 +112,8 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     )
     opt = Options(
         mode="dynamic", rate="small" if p.strain == "small" else p.rate,
-        scheme=Newmark(p.beta, p.gamma), newton=p.newton,
+        scheme=make_scheme(p.integrator, p.rho_inf, p.beta, p.gamma), newton=p.newton,
+        tol_residual=p.tol, tol_increment=p.tol,
         quad_degree=_column.quad_degree(p, method, settings),
         rayleigh=(p.rayleigh_alpha, p.rayleigh_beta), dirichlet=p.dirichlet,
         nitsche_alpha=p.nitsche_alpha, backend=p.assembler,
@@ -161,8 +166,8 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         "metrics": {
             "period_error": period_error,
             "arrival_error": arrival_error,
-            "newton_iterations": res.newton_iterations,
             "steps": len(res.iterations),
+            **res.newton_metrics(),
         },
         "timings": timings,
     }

@@ -42,7 +42,7 @@ from dolfinx_meshfree.meshing import build, builders
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.solvers.boundary import Displacement, Traction
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
-from dolfinx_meshfree.solvers.newmark import Newmark
+from dolfinx_meshfree.solvers.newmark import make_scheme
 
 NAME = "footing"
 SUMMARY = (
@@ -71,8 +71,12 @@ class Parameters:
     load: float = 20.0  # footing pressure [kPa] (dynamic analysis)
     t_end: float = 2.0  # [s]
     dt: float = 0.05  # [s]
-    beta: float = 0.25
-    gamma: float = 0.5
+    # time scheme (docs/time-integration.md); rho_inf: spectral radius at infinite frequency
+    integrator: Literal["newmark", "generalized-alpha", "hht"] = "newmark"
+    rho_inf: float = 1.0  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
+    beta: float = 0.25  # Newmark beta (integrator=newmark only)
+    gamma: float = 0.5  # Newmark gamma (integrator=newmark only)
+    tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.dynamic._step)
     settlement: float = 0.05  # imposed footing settlement [m] (bearing analysis)
     steps: int = 20  # load steps (bearing analysis)
     strain: Literal["small", "finite"] = "small"
@@ -163,7 +167,8 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
                   displacements=bcs, tractions=loads)
     opt = Options(
         mode=mode, rate="small" if p.strain == "small" else p.rate,
-        scheme=Newmark(p.beta, p.gamma), newton=p.newton, quad_degree=_quad_degree(p, method),
+        scheme=make_scheme(p.integrator, p.rho_inf, p.beta, p.gamma), newton=p.newton,
+        tol_residual=p.tol, tol_increment=p.tol, quad_degree=_quad_degree(p, method),
         dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha, max_halvings=8,
     )
     footing_force = None
@@ -189,7 +194,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     metrics = {
         "uA_y_min": float(rec[:, 1].min()), "uB_y_min": float(rec[:, 3].min()),
         "uA_y_final": float(rec[-1, 1]), "uB_x_final": float(rec[-1, 2]),
-        "newton_iterations": res.newton_iterations, "steps": len(res.iterations),
+        "steps": len(res.iterations), **res.newton_metrics(),
     }
     if p.analysis == "bearing":
         q_peak = float(np.nanmax(rec[:, 4])) / p.footing_width

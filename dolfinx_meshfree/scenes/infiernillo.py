@@ -122,6 +122,7 @@ import numpy.typing as npt
 import scipy.sparse.linalg as spla
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.solvers.newmark import make_scheme
 
 NAME = "infiernillo"
 SUMMARY = "El Infiernillo dam, 1979 earthquake: staged construction + seismic run (thesis §4.4)"
@@ -176,9 +177,13 @@ class Parameters:
     # if the undamped run is noisy: it is, the crest node rattles to 6 g in 2 s; thesis: none)
     rayleigh: tuple[float, ...] = (0.377, 7.96e-4)
     newton: Literal["full", "modified"] = "full"  # thesis: modified (L10467); it diverges here
-    tol: float = 1.0e-2  # relative Newton tolerance (increments, residuals): above the floor
-    # the explicitly sub-stepped Hujeux update leaves (its result jumps with the increment at
-    # mechanism reversals: 1e-3 stalls in the strong motion; 1e-2 vs 3e-3: settlement +3 %)
+    integrator: Literal["newmark", "generalized-alpha", "hht"] = "newmark"  # see docs/ (time)
+    rho_inf: float = 1.0  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
+    tol: float = 1.0e-2  # relative Newton tolerance (increments; residuals against ||M g||, the
+    # loads and the step's own first residual: solvers.dynamic._step), loose until the implicit
+    # Hujeux law lands: it is above the floor the explicitly sub-stepped Hujeux update leaves (its
+    # result jumps with the increment at mechanism reversals: 1e-3 stalls in the strong motion;
+    # 1e-2 vs 3e-3: settlement +3 %)
     max_iterations: int = 12  # Newton iterations before a step is halved
     line_search: int = 3  # backtracking halvings of a Newton step that raises the residual
     quad_degree: int = 0  # 0: 2 for fem-q1 (2x2), 4 otherwise (3x3 Gauss, as the thesis)
@@ -791,7 +796,7 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
     )
     options = dyn.Options(
         mode="dynamic", rate=p.rate, newton=p.newton, tol_increment=p.tol, tol_residual=p.tol,
-        atol=p.tol,  # floor relative to the run-wide residual scale (Hujeux sub-step noise)
+        scheme=make_scheme(p.integrator, p.rho_inf),
         max_iterations=p.max_iterations, line_search=p.line_search,
         quad_degree=qdeg, dirichlet="strong", rayleigh=tuple(p.rayleigh),
         base_acceleration=None if compliant else ab, stabilization=stabilization,
@@ -844,12 +849,14 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
     else:
         segments = [t_end]
     state = state0
-    iterations = 0
+    iterations, relative, halvings = 0, [0.0], 0
     t0 = time.perf_counter()
     for seg_end in segments:
         ts = t_all[(t_all > state.t + 1e-9 * p.dt) & (t_all <= seg_end + 1e-9 * p.dt)]
         res = dyn.simulate(model, options, ts, record=record, state=state, prepared=s)
         iterations += res.newton_iterations
+        relative += res.relative
+        halvings += res.halvings
         first = 0 if not times_done else 1  # drop the repeated start record of a segment
         times_done += res.times[first:]
         records += res.records[first:]
@@ -886,6 +893,9 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
     metrics["cpu_time"] = cpu
     metrics["wall_time"] = timings["total"]
     metrics["newton_iterations"] = iterations
+    metrics["newton_iterations_mean"] = iterations / max(len(relative) - 1, 1)
+    metrics["halvings"] = halvings
+    metrics["worst_relative_residual"] = float(max(relative))
     metrics["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     metrics["density"] = area_mean(quad, rho)  # area-weighted mean of the zones' rho [kg/m^3]
     metrics["steps"] = int(len(times) - 1)

@@ -111,7 +111,10 @@ from dolfinx_meshfree.solvers.newmark import (
     tangent_coefficients,
 )
 
-__all__ = ["Model", "Options", "Result", "Setup", "State", "initial_state", "setup", "simulate"]
+__all__ = [
+    "Model", "Options", "Result", "Setup", "State", "StepReport", "committed_forces",
+    "initial_state", "setup", "simulate",
+]
 
 log = logging.getLogger(__name__)
 Array = npt.NDArray[np.float64]
@@ -126,11 +129,27 @@ class Result:
     state: State
     setup: Setup
     timings: dict[str, float]
+    relative: list[float] = dataclasses.field(default_factory=list)  # ||R|| / F at acceptance
+    halvings: int = 0  # step halvings after a failed Newton step
 
     @property
     def newton_iterations(self) -> int:
         """Total Newton iterations."""
         return int(sum(self.iterations))
+
+    def newton_metrics(self) -> dict[str, float | int]:
+        """JSON ``metrics`` of the Newton solver.
+
+        Iterations (total, mean per accepted step), step halvings, and the worst accepted
+        relative residual max_f ||R_f|| / F_f (:func:`_step`).
+        """
+        n = len(self.iterations)
+        return {
+            "newton_iterations": self.newton_iterations,
+            "newton_iterations_mean": self.newton_iterations / n if n else 0.0,
+            "halvings": int(self.halvings),
+            "worst_relative_residual": float(max(self.relative)) if self.relative else 0.0,
+        }
 
 
 @dataclass
@@ -184,78 +203,180 @@ def _cells_custom(
     return Ru, Rp, blocks, st, gu
 
 
+@dataclass(frozen=True)
+class _Weights:
+    """How a step's residual is composed (the alpha points, :mod:`~.newmark`).
+
+    R_f = s_f [G_f(x_{n+1}, rates at the alpha points / s_f)] + (1 - s_f) G_f(x_n) + B_f(x_{n+1})
+    for each equation f (u, p): G the averaged group (cell terms, loads, damping, projection
+    stabilisation), B the boundary constraints (Nitsche / penalty: at t_{n+1}).
+    """
+
+    u: float  # s_u: weight of t_{n+1} in the momentum balance (1 in quasi-static mode)
+    p: float  # s_p: weight of t_{n+1} in the mass balance
+    m: float  # weight of a_{n+1} in the acceleration
+    r: float  # weight of the end-of-step first-order rates (pdot; v in quasi-static)
+
+    @property
+    def trivial(self) -> bool:
+        """True for the thesis's GN22/GN11: everything at t_{n+1}."""
+        return self.u == self.p == self.m == self.r == 1.0
+
+
+def _weights(o: Options) -> _Weights:
+    wf, wm, wr = o.scheme.weights
+    if o.mode == "static":
+        return _Weights(1.0, 1.0, 1.0, 1.0)
+    # quasi-static: the momentum balance has no rate, it is a constraint enforced at t_{n+1}
+    # (Arnold & Bruls, Multibody Syst. Dyn. 18, 2007); the mass balance is averaged
+    return _Weights(wf if o.mode == "dynamic" else 1.0, wf, wm, wr)
+
+
 def evaluate(
     s: Setup, state: State, U: Array, P: Array, dt: float, t: float, predictor: dict,
     tangent: bool = True,
 ) -> Evaluation:
     """Residual (N_u d + N_p,) and block tangent at the iterate (U, P) of the step to t.
 
-    ``predictor`` holds the GN22/GN11 predictors of the step (``Ut``, ``Vt``, ``Pt``).
+    ``predictor`` holds the GN22/GN11 predictors of the step (``Ut``, ``Vt``, ``Pt``). With an
+    alpha scheme the residual is the balance at the alpha points in the generalised
+    trapezoidal form (:class:`_Weights`; ``state.forces`` holds G(x_n), see
+    :func:`committed_forces`), and the tangent is its exact derivative with respect to the
+    end-of-step unknowns, e.g. K_eff = (1 - alpha_m)/(beta dt^2) M + (1 - alpha_f) gamma/(beta dt)
+    C + (1 - alpha_f) K_t for the momentum balance.
     """
-    m, o = s.model, s.options
+    o = s.options
     d = s.opu.gdim
     co = tangent_coefficients(dt, o.scheme)
+    w = _weights(o)
+    base = {"Ut": predictor.get("Ut", U), "Pt": predictor.get("Pt", P)}
     if o.mode == "dynamic":
         V, A = gn22_correct(U, predictor["Ut"], predictor["Vt"], state.A, dt, o.scheme)
-        c_damp = co.damping
+        # acceleration at the alpha point, over s_u: A_n / s_u + w_m c_mass / s_u (U - U~)
+        A_c = (w.m * A + (1.0 - w.m) * state.A) / w.u
+        c_mass, c_damp = w.m * co.mass / w.u, co.damping
+        V_c = V
+        base.update(An=state.A / w.u, Vt=predictor["Vt"])
     elif o.mode == "quasi-static":
         V = gn11_correct(U, predictor["Ut"], state.V, dt, o.scheme)
-        A = np.zeros_like(U)
-        c_damp = co.storage
+        A = A_c = np.zeros_like(U)
+        # dJ/dt: a first-order rate of the mass balance, at its alpha point over s_p
+        V_c = (w.r * V + (1.0 - w.r) * state.V) / w.p
+        c_mass, c_damp = co.mass, w.r * co.storage / w.p
+        base.update(An=np.zeros_like(U), Vt=state.V / w.p)
     else:
-        V, A, c_damp = np.zeros_like(U), np.zeros_like(U), 0.0
-    params_m = m.params
-    if o.base_acceleration is not None:
-        ab = np.asarray(o.base_acceleration(t), float)
-        params_m = dataclasses.replace(m.params, gravity=tuple(np.asarray(m.params.gravity) - ab))
-    Pd = None
+        V, A, c_damp, c_mass = np.zeros_like(U), np.zeros_like(U), 0.0, co.mass
+        V_c, A_c = V, A
+        base.update(An=A, Vt=V)
+    params_m = _momentum_params(s, t)
+    Pd = Pd_c = None
+    c_store = 0.0
     if s.coupled:
         Pd = gn11_correct(P, predictor["Pt"], state.Pd, dt, o.scheme) if predictor else state.Pd
-    c_store = co.storage if o.mode != "static" else 0.0
+        Pd_c = (w.r * Pd + (1.0 - w.r) * state.Pd) / w.p
+        c_store = w.r * co.storage / w.p if o.mode != "static" else 0.0
+        base.update(Pdn=state.Pd / w.p)
     cells = _cells_custom if s.cells is None else s.cells
     Ru, Rp, blocks, st, gu = cells(
-        s, state, (U, V, A, P, Pd), predictor, (co.mass, c_damp, c_store), params_m, tangent
+        s, state, (U, V_c, A_c, P, Pd_c), base, (c_mass, c_damp, c_store), params_m, tangent
     )
-    if m.nodal_loads is not None:
-        Ru = Ru - np.asarray(m.nodal_loads, float)
-    for fop, fq, bc in s.facet_tr:
-        Ru -= facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d))
-    if s.damping is not None and o.mode != "static":
-        Ru += s.damping @ V.ravel()
+    Ru, Rp = _averaged_terms(s, Ru, Rp, V, Pd_c, t)
+    if not w.trivial:
+        if state.forces is None:
+            raise ValueError("evaluate: an alpha scheme needs state.forces (committed_forces)")
+        nu = s.nu_dofs
+        Ru = w.u * Ru + (1.0 - w.u) * state.forces[:nu]
+        if s.coupled:
+            Rp = w.p * Rp + (1.0 - w.p) * state.forces[nu:]
     for entry in s.nitsche_u:
         Ru += entry[5] @ U.ravel()
     if s.nitsche_u:
         Ru -= _nitsche_rhs(s.nitsche_u, t, d)
     R = Ru
+    rate_p = co.storage if o.mode != "static" else 0.0  # d pdot_{n+1} / d p_{n+1}
     if s.coupled:
-        for fop, fq, bc in s.facet_fx:
-            Rp -= facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1))
-        rate_p = c_store  # d pdot / d p (0 in static mode)
         for e in s.nitsche_p:
             beta_p = e.beta(rate_p)
             Rp += e.matrix(beta_p) @ P - e.rhs(t, beta_p)
-        if s.stab is not None:
-            Rp += s.stab @ Pd
         R = np.concatenate([Ru, Rp])
     K = None
     if tangent:
         Kuu = blocks["uu"]
         if s.damping is not None and o.mode != "static":
-            Kuu = Kuu + c_damp * s.damping
+            Kuu = Kuu + (co.damping if o.mode == "dynamic" else co.storage) * s.damping
+        Kuu = w.u * Kuu
         for entry in s.nitsche_u:
             Kuu = Kuu + entry[5]
         if s.coupled:
             Kpp = blocks["pp"]
-            for e in s.nitsche_p:
-                Kpp = Kpp + e.matrix(e.beta(c_store))
             if s.stab is not None:
-                Kpp = Kpp + co.storage * s.stab
+                Kpp = Kpp + c_store * s.stab
+            Kpp = w.p * Kpp
+            for e in s.nitsche_p:
+                Kpp = Kpp + e.matrix(e.beta(rate_p))
             K = sp.csr_array(
-                sp.block_array([[Kuu, blocks["up"]], [blocks["pu"], Kpp]], format="csr")
+                sp.block_array(
+                    [[Kuu, w.u * blocks["up"]], [w.p * blocks["pu"], Kpp]], format="csr"
+                )
             )
         else:
             K = sp.csr_array(Kuu)
     return Evaluation(R, K, st, gu)
+
+
+def _momentum_params(s: Setup, t: float) -> BiotParameters:
+    """Material data of the momentum balance at t (gravity minus the base acceleration)."""
+    o, m = s.options, s.model
+    if o.base_acceleration is None:
+        return m.params
+    ab = np.asarray(o.base_acceleration(t), float)
+    return dataclasses.replace(m.params, gravity=tuple(np.asarray(m.params.gravity) - ab))
+
+
+def _averaged_terms(
+    s: Setup, Ru: Array, Rp: Array | None, V: Array, Pd_c: Array | None, t: float
+) -> tuple[Array, Array | None]:
+    """Add the loads at t, the damping C v and the projection stabilisation to the cell terms."""
+    m, o = s.model, s.options
+    d = s.opu.gdim
+    if m.nodal_loads is not None:
+        Ru = Ru - np.asarray(m.nodal_loads, float)
+    for fop, fq, bc in s.facet_tr:
+        Ru = Ru - facet_load(
+            fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d)
+        )
+    if s.damping is not None and o.mode != "static":
+        Ru = Ru + s.damping @ V.ravel()
+    if Rp is not None:
+        for fop, fq, bc in s.facet_fx:
+            Rp = Rp - facet_load(
+                fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1)
+            )
+        if s.stab is not None:
+            Rp = Rp + s.stab @ Pd_c
+    return Ru, Rp
+
+
+def committed_forces(s: Setup, state: State) -> Array:
+    """G(x_n): the averaged group of the residual at a committed state, rates set to zero.
+
+    The cell terms without inertia, storage and (quasi-static) dJ/dt, with the loads at
+    ``state.t``, the damping force C v_n (dynamic) and the internal force of the committed
+    stress (the update from sigma_n with a zero increment): the (1 - s) part of the
+    generalised trapezoidal residual (:class:`_Weights`). (N_u d + N_p,).
+    """
+    o = s.options
+    U, P = state.U, state.P
+    z = np.zeros_like(U)
+    V = state.V if o.mode == "dynamic" else z
+    Pd = np.zeros_like(P) if s.coupled else None
+    base = {"Ut": U, "Pt": P, "An": z, "Vt": V, "Pdn": Pd}
+    cells = _cells_custom if s.cells is None else s.cells
+    Ru, Rp, _, _, _ = cells(
+        s, state, (U, V, z, P, Pd), base, (0.0, 0.0, 0.0), _momentum_params(s, state.t), False
+    )
+    Ru, Rp = _averaged_terms(s, Ru, Rp, state.V, Pd, state.t)
+    return Ru if Rp is None else np.concatenate([Ru, Rp])
 
 
 class _Factor:
@@ -320,15 +441,13 @@ def _restrict(K: sp.csr_array, free: npt.NDArray[np.int64]) -> sp.csr_array:
 
 
 class _Scales:
-    """Run-wide solver state: tolerance scales and the reusable factorisation.
+    """Run-wide solver state: the reusable factorisation of the tangent.
 
-    The scales of the absolute tolerances are the largest first residual and step change met
-    so far; the tangent's factorisation is reused while its sparsity pattern holds.
+    (The convergence scales are per step and physical, see :func:`_step`; nothing is taken
+    from earlier steps.)
     """
 
     def __init__(self) -> None:
-        self.r = np.zeros(2)
-        self.x = np.zeros(2)
         self.factor: _Factor | None = None
 
     def destroy(self) -> None:
@@ -383,14 +502,74 @@ def _line_search(
     return best[1], best[2]
 
 
-def _step(
-    s: Setup, state: State, dt: float, scales: _Scales
-) -> tuple[State, int, list[tuple[float, float]]]:
-    """One Newton-Newmark step from ``state``; raises _NoConvergence on failure."""
+@dataclass
+class StepReport:
+    """Newton record of an accepted step.
+
+    Attributes:
+        iterations: Newton solves.
+        residuals: (||R_u||, ||R_p||) per evaluation, the first one is the predictor's.
+        reference: (R_u, R_p) reference forces of the test (:func:`_step`).
+        relative: max over the fields of ||R_f|| / reference_f at acceptance.
+    """
+
+    iterations: int
+    residuals: list[tuple[float, float]]
+    reference: tuple[float, float]
+    relative: float
+
+
+def _physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.NDArray[np.bool_]
+                    ) -> Array:
+    """(F_u, F_p): the step's external load on the free DOFs and the body-load scales.
+
+    F_u = max(||M g||, ||f_ext(t)||) [N], f_ext the tractions and nodal loads; F_p =
+    max(||gravity Darcy flux||, ||inflow(t)||) [m^3/s]. Both are 0 for a problem driven only by
+    its initial state or prescribed motion (then the step's own residuals set the scale).
+    """
+    d = s.opu.gdim
+    m = s.model
+    fu = np.zeros(s.nu_dofs)
+    if m.nodal_loads is not None:
+        fu += np.asarray(m.nodal_loads, float)
+    for fop, fq, bc in s.facet_tr:
+        fu += facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d))
+    f = np.zeros(s.nu_dofs + s.np_dofs)
+    f[: s.nu_dofs] = fu
+    for fop, fq, bc in s.facet_fx:
+        f[s.nu_dofs :] += facet_load(
+            fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1)
+        )
+    ext = _norms(f[free], is_u)
+    return np.maximum(ext, [s.force_scale, s.flux_scale])
+
+
+def _step(s: Setup, state: State, dt: float, scales: _Scales) -> tuple[State, StepReport]:
+    """One Newton step of the time scheme from ``state``; raises _NoConvergence on failure.
+
+    Convergence (every field f = u, p, Euclidean norms over the free DOFs), after at least one
+    Newton solve:
+
+    * residual (3.152): ||R_f|| <= tol_residual * F_f with the reference
+      F_f = max(||R_f^0||, ||(K dx^0)_f||, physical scale) -- the step's first residual, the
+      size of the change its first increment makes in the equation, and the load / body-force
+      scale of :func:`_physical_scale`: the internal forces of the step balance these, so
+      the test measures the out-of-balance against the forces in play, never against an
+      earlier step;
+    * increment (3.151): ||dx_f|| <= tol_increment * max(||x_{n+1} - x_n||_f,
+      ||dx^0_f|| ||F|| / ||R^0||): against the step's change, or, in a step that changes
+      (almost) nothing, against the response the reference force would produce (the first
+      increment scaled from R^0 to F);
+
+    or the residual is at round-off, ||R_f|| <= atol * F_f (the predictor is accepted without
+    a solve only then).
+    """
     o = s.options
     t = state.t + dt
     d = s.opu.gdim
     nu = s.nu_dofs
+    if not _weights(o).trivial and state.forces is None:
+        state = dataclasses.replace(state, forces=committed_forces(s, state))
     if o.mode == "dynamic":
         Ut, Vt = gn22_predict(state.U, state.V, state.A, dt)
     elif o.mode == "quasi-static":
@@ -405,10 +584,11 @@ def _step(
     free = np.setdiff1d(np.arange(x.size), fixed)
     is_u = free < nu
     x_n = np.concatenate([state.U.ravel(), state.P])
+    phys = _physical_scale(s, t, free, is_u)
     factor = None  # this step's factorisation (scales.factor, refactorised in place)
     history: list[tuple[float, float]] = []
-    r0 = None
-    dx_norm = None
+    r0 = ref = dx0 = dx_norm = None
+    rel = 0.0
     try:
         ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor)
         for it in range(o.max_iterations + 1):
@@ -417,27 +597,27 @@ def _step(
             if not np.all(np.isfinite(r)):
                 raise _NoConvergence(f"non-finite residual at iteration {it}")
             history.append((float(r[0]), float(r[1])))
-            step_change = _norms((x - x_n)[free], is_u)
-            scales.x = np.maximum(scales.x, step_change)
             if r0 is None:
                 r0 = r
-                scales.r = np.maximum(scales.r, r0)
-                if not np.any(scales.r > 0):
-                    break  # nothing to solve: zero residual since the start of the run
-                if np.all(r <= o.atol * scales.r):
-                    break  # the predictor is already the solution
-                if r[0] <= 1e-12 * s.force_scale and r[1] <= o.atol * scales.r[1]:
-                    break  # R_u at the round-off of the body load (e.g. at rest under gravity)
+                ref = np.maximum(r0, phys)
+                if np.all(r <= o.atol * phys):
+                    break  # the predictor balances the loads to round-off (e.g. at rest)
             else:
-                res_ok = np.all(r <= o.tol_residual * r0 + o.atol * scales.r)
-                inc_ok = np.all(dx_norm <= o.tol_increment * step_change + o.atol * scales.x)
+                rel = float(np.max(r / np.where(ref > 0, ref, 1.0)))
+                if np.all(r <= o.atol * ref):
+                    break  # residual at round-off: the increments carry no information
+                step_change = _norms((x - x_n)[free], is_u)
+                kappa = min(np.linalg.norm(ref) / max(np.linalg.norm(r0), 1e-300), 1.0 / o.atol)
+                inc_ref = np.maximum(step_change, dx0 * kappa)
+                res_ok = np.all(r <= o.tol_residual * ref)
+                inc_ok = np.all(dx_norm <= o.tol_increment * inc_ref)
                 if res_ok and inc_ok:
                     break
             if it == o.max_iterations:
-                tail = ", ".join(f"{a / max(r0[0], 1e-300):.2e}" for a, _ in history[-4:])
+                tail = ", ".join(f"{a / max(ref[0], 1e-300):.2e}" for a, _ in history[-4:])
                 raise _NoConvergence(
-                    f"no convergence in {o.max_iterations} iterations (last ||R_u|| / ||R_u^0||: "
-                    f"{tail})"
+                    f"no convergence in {o.max_iterations} iterations (last ||R_u|| / F_u: "
+                    f"{tail}; tol_residual = {o.tol_residual:g})"
                 )
             if need_K:
                 Kf = _restrict(ev.K, free)
@@ -454,9 +634,9 @@ def _step(
                 # change the first increment makes in each equation (a field whose own residual
                 # starts at zero, e.g. the mass equation under a mechanical load)
                 for part in (is_u, ~is_u):
-                    r0 = np.maximum(r0, _norms(Kf[:, part] @ dx[part], is_u))
-                scales.r = np.maximum(scales.r, r0)
-            x, ev = _line_search(s, state, x, dx, free, is_u, r, r0, dt, t, predictor)
+                    ref = np.maximum(ref, _norms(Kf[:, part] @ dx[part], is_u))
+                dx0 = _norms(dx, is_u)
+            x, ev = _line_search(s, state, x, dx, free, is_u, r, ref, dt, t, predictor)
             dx_norm = _norms(dx, is_u)  # the full Newton correction, also after backtracking
     except (np.linalg.LinAlgError, FloatingPointError) as err:
         raise _NoConvergence(str(err)) from err
@@ -469,7 +649,9 @@ def _step(
         V, A = state.V, state.A
     Pd = gn11_correct(P, Pt, state.Pd, dt, o.scheme) if s.coupled else state.Pd
     new = State(t, U, V, A, P, Pd, ev.stress.sigma, ev.stress.state, ev.grad_u)
-    return new, it, history
+    if history and len(history) == 1:
+        rel = float(np.max(np.asarray(history[0]) / np.where(ref > 0, ref, 1.0)))
+    return new, StepReport(it, history, (float(ref[0]), float(ref[1])), rel)
 
 
 class _NoConvergence(Exception):
@@ -529,7 +711,8 @@ def simulate(
     if times.size and (times[0] <= state.t or np.any(np.diff(times) <= 0)):
         raise InputError("simulate: times must increase and start after the initial time")
     records = [record(state, s)] if record else []
-    out_times, iterations, residuals = [state.t], [], []
+    out_times, iterations, residuals, relative = [state.t], [], [], []
+    halvings = 0
     scales = _Scales()
     bar = _progress(len(times), options.quiet)
     t_solve = 0.0
@@ -542,7 +725,7 @@ def simulate(
                 lvl = depth.pop(0)
                 t0 = time.perf_counter()
                 try:
-                    new, its, hist = _step(s, state, dt, scales)
+                    new, report = _step(s, state, dt, scales)
                 except _NoConvergence as err:
                     if lvl >= options.max_halvings:
                         raise NewtonDivergence(
@@ -551,14 +734,16 @@ def simulate(
                             "newton=full, or check the loads and boundary conditions"
                         ) from None
                     log.info("halving dt = %g at t = %g: %s", dt, state.t, err)
+                    halvings += 1
                     pending[:0] = [dt / 2, dt / 2]
                     depth[:0] = [lvl + 1, lvl + 1]
                     continue
                 finally:
                     t_solve += time.perf_counter() - t0
                 state = new
-                iterations.append(its)
-                residuals.append(hist)
+                iterations.append(report.iterations)
+                residuals.append(report.residuals)
+                relative.append(report.relative)
             state.t = float(t_target)
             out_times.append(state.t)
             if record:
@@ -572,7 +757,9 @@ def simulate(
     timings = dict(s.timings)
     timings["steps"] = t_solve
     timings["total"] = time.perf_counter() - t_start
-    return Result(out_times, records, iterations, residuals, state, s, timings)
+    return Result(
+        out_times, records, iterations, residuals, state, s, timings, relative, halvings
+    )
 
 
 def _progress(n: int, quiet: bool):

@@ -243,18 +243,15 @@ class DolfinxCells:
         o = s.options
         f["u"].x.array[:] = U.ravel()
         f["u_n"].x.array[:] = state.U.ravel()
-        f["a_n"].x.array[:] = state.A.ravel()
-        f["u_tilde"].x.array[:] = predictor.get("Ut", U).ravel()
-        if o.mode == "dynamic" and predictor:
-            f["v_tilde"].x.array[:] = predictor["Vt"].ravel()
-        elif o.mode == "quasi-static":
-            f["v_tilde"].x.array[:] = state.V.ravel()
-        else:
-            f["v_tilde"].x.array[:] = V.ravel()
+        # the driver's effective bases (dynamic.evaluate): a = An + c_mass (u - Ut),
+        # v = Vt + c_damping (u - Ut), pdot = Pdn + c_storage (p - Pt)
+        f["a_n"].x.array[:] = predictor["An"].ravel()
+        f["u_tilde"].x.array[:] = predictor["Ut"].ravel()
+        f["v_tilde"].x.array[:] = predictor["Vt"].ravel()
         if self.coupled:
             f["p"].x.array[:] = P
-            f["p_tilde"].x.array[:] = predictor.get("Pt", P)
-            f["pdot_n"].x.array[:] = state.Pd
+            f["p_tilde"].x.array[:] = predictor["Pt"]
+            f["pdot_n"].x.array[:] = predictor["Pdn"]
         for name, value in zip(("c_mass", "c_damping", "c_storage"), coefficients, strict=True):
             c[name].value = value
         c["gravity"].value[:] = params_m.gravity

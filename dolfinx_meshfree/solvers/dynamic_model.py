@@ -138,6 +138,9 @@ class State:
     sigma: Array  # (nq, 3, 3) effective Cauchy stress
     law_state: dict[str, Array]
     grad_u: Array  # (nq, d, d)
+    # alpha schemes: G(x_n), the averaged group of the residual at this state (None: not yet
+    # computed; dynamic.committed_forces), (N_u d + N_p,)
+    forces: Array | None = None
 
 
 @dataclass
@@ -163,7 +166,8 @@ class Setup:
     np_dofs: int
     timings: dict[str, float] = field(default_factory=dict)
     cells: Any = None  # cell-integral backend; None: the one assembler (see Options.backend)
-    force_scale: float = 0.0  # ||M g||: the body load, the round-off scale of R_u [N]
+    force_scale: float = 0.0  # ||M g||: the body load, a physical scale of R_u [N]
+    flux_scale: float = 0.0  # ||gravity Darcy flux||: a physical scale of R_p [m^3/s]
 
     @property
     def coupled(self) -> bool:
@@ -358,6 +362,13 @@ def setup(model: Model, options: Options) -> Setup:
     )
     g = np.asarray(model.params.gravity, float)
     s.force_scale = float(np.linalg.norm(mass @ np.tile(g, opu.n))) if np.any(g) else 0.0
+    if opp is not None and np.any(g):  # the Darcy flux gravity drives: int K^ rho_w g . grad q
+        prm = model.params
+        kr = np.broadcast_to(np.asarray(prm.mobility, float) * np.asarray(prm.rho_w, float),
+                             (nq,))
+        f1 = (kr[:, None] * g[None, :])[:, None, :]  # (nq, 1, d): the grad-q integrand
+        f = np.concatenate([np.zeros((nq, 1, 1)), f1], axis=2)
+        s.flux_scale = float(np.linalg.norm(assemble_vector(opp, f)))
     if options.backend == "dolfinx":
         from dolfinx_meshfree.solvers.dynamic_fem import DolfinxCells
 

@@ -1,0 +1,97 @@
+"""Time integrators: the SDOF table and the consolidation study of docs/time-integration.md.
+
+``python -m dolfinx_meshfree.bench time_integration sdof``: spectral radius at infinite
+frequency, period elongation and algorithmic damping ratio of Newmark (average acceleration),
+generalised-alpha and HHT-alpha against rho_inf (:func:`~dolfinx_meshfree.solvers.newmark.
+amplification_matrix`), at dt / T = 0.01, 0.05, 0.1.
+
+``python -m dolfinx_meshfree.bench time_integration consolidation [--mesh-size 1.0 0.5]
+[--json PATH]``: ``column-consolidation`` (fem-q1, small strain) with backward Euler, theta =
+2/3, Crank-Nicolson and generalised-alpha (rho_inf = 0, 0.5, 0.8), on the default step grid and
+with every step halved (``substeps=2``): ``terzaghi_error``, the oscillation indicator after the
+step load and the CPU time of each run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+SDOF = [("newmark", 1.0)] + [("generalized-alpha", r) for r in (1.0, 0.9, 0.8, 0.6, 0.5, 0.0)] + [
+    ("hht", r) for r in (0.9, 0.8, 0.5)
+]
+CONSOLIDATION = [
+    ("newmark", {"theta": 1.0}),
+    ("newmark", {"theta": 2.0 / 3.0}),
+    ("newmark", {"theta": 0.5}),
+    ("generalized-alpha", {"rho_inf": 0.0}),
+    ("generalized-alpha", {"rho_inf": 0.5}),
+    ("generalized-alpha", {"rho_inf": 0.8}),
+]
+
+
+def sdof_rows() -> list[dict]:
+    """One row per scheme: rho_inf measured, (period elongation, damping ratio) per dt / T."""
+    from dolfinx_meshfree.solvers.newmark import amplification_matrix, make_scheme
+
+    rows = []
+    for name, rho in SDOF:
+        s = make_scheme(name, rho)
+        row = {"integrator": name, "rho_inf": rho,
+               "rho_measured": float(np.abs(np.linalg.eigvals(amplification_matrix(1e9, s))).max())}
+        for ratio in (0.01, 0.05, 0.1):
+            lam = np.linalg.eigvals(amplification_matrix(2 * np.pi * ratio, s))
+            lam = lam[np.argmax(np.abs(np.imag(lam)))]
+            wh = abs(np.angle(lam))
+            row[f"period_elongation@{ratio:g}"] = float(2 * np.pi * ratio / wh - 1)
+            row[f"damping_ratio@{ratio:g}"] = float(-np.log(abs(lam)) / wh)
+        rows.append(row)
+    return rows
+
+
+def consolidation_rows(mesh_sizes, substeps=(1, 2)) -> list[dict]:
+    """terzaghi_error, oscillation, steps and CPU per scheme, mesh size and step refinement."""
+    from dolfinx_meshfree.scenes import run_scene
+
+    rows = []
+    for h in mesh_sizes:
+        for k in substeps:
+            for name, sets in CONSOLIDATION:
+                cpu = time.process_time()
+                args = {"mesh_size": str(h), "integrator": name, "substeps": str(k),
+                        **{key: str(v) for key, v in sets.items()}}
+                m = run_scene("column-consolidation", "fem-q1", args, None)["metrics"]
+                rows.append({"mesh_size": h, "substeps": k, "integrator": name, **sets,
+                             "terzaghi_error": m["terzaghi_error"],
+                             "oscillation": m["oscillation"], "steps": m["steps"],
+                             "newton_iterations": m["newton_iterations"],
+                             "cpu_s": time.process_time() - cpu})
+                print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the SDOF table or run the consolidation study."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("what", choices=["sdof", "consolidation"])
+    ap.add_argument("--mesh-size", type=float, nargs="+", default=[1.0, 0.5])
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    if a.what == "sdof":
+        rows = sdof_rows()
+        print("| integrator | rho_inf | measured | PE, DR @ dt/T = 0.01 | 0.05 | 0.1 |")
+        print("|---|---|---|---|---|---|")
+        for r in rows:
+            cells = [f"{100 * r[f'period_elongation@{x:g}']:.3f} %, "
+                     f"{100 * r[f'damping_ratio@{x:g}']:.3f} %" for x in (0.01, 0.05, 0.1)]
+            print(f"| {r['integrator']} | {r['rho_inf']:g} | {r['rho_measured']:.4f} | "
+                  + " | ".join(cells) + " |")
+    else:
+        rows = consolidation_rows(a.mesh_size)
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(rows, f, indent=1)
+    return 0
