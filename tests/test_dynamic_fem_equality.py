@@ -16,8 +16,8 @@ from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.meshing import build, builders
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.solvers import dynamic as dyn
-from dolfinx_meshfree.solvers.dynamic_fem import up_forms
-from dolfinx_meshfree.solvers.newmark import Newmark, tangent_coefficients
+from dolfinx_meshfree.solvers.dynamic_fem import DolfinxCells, up_forms
+from dolfinx_meshfree.solvers.newmark import Newmark, generalized_alpha, hht, tangent_coefficients
 from dolfinx_meshfree.spaces import make_space
 
 E, NU = 2.0e6, 0.3
@@ -40,7 +40,7 @@ def _motion(x, th, s):
     return np.stack([c * xs - n * ys - X, n * xs + c * ys - Y])
 
 
-def _state(cell, pair, mode, rate):
+def _state(cell, pair, mode, rate, scheme=None):
     tm = build(builders.column, height=2.0, width=1.0, mesh_size=0.5, cell=cell)
     x = tm.mesh.geometry.x
     x[:, 0] += 0.04 * np.sin(3.0 * x[:, 1]) * (1 + x[:, 0])  # distorted cells
@@ -48,7 +48,8 @@ def _state(cell, pair, mode, rate):
     su, spp = make_space(mu, tm.mesh), make_space(mp, tm.mesh)
     degree = 2 * su.degree
     model = dyn.Model(tm, su, Hooke(E, NU), PARAMS, p_space=spp)
-    opt = dyn.Options(mode=mode, rate=rate, scheme=Newmark(0.3, 0.6, 0.7), quad_degree=degree)
+    scheme = scheme or Newmark(0.3, 0.6, 0.7)
+    opt = dyn.Options(mode=mode, rate=rate, scheme=scheme, quad_degree=degree)
     s = dyn.setup(model, opt)
     dt = 0.01
     co = tangent_coefficients(dt, opt.scheme)
@@ -142,3 +143,68 @@ def test_tangent_matches_finite_differences(cell, pair, mode, rate):
         errs.append(np.linalg.norm(fd - lin) / np.linalg.norm(lin))
     assert errs[1] < 1e-6
     assert errs[1] < errs[0] / 50 or errs[1] < 1e-9  # central differences: O(h^2)
+
+
+ALPHA = [
+    ("quadrilateral", ("fem-q2", "fem-q1"), "dynamic", "jaumann", generalized_alpha(0.8)),
+    ("triangle", ("fem-p1", "fem-p1"), "quasi-static", "hughes-winget", generalized_alpha(0.0)),
+    ("quadrilateral", ("fem-q1", "fem-q1"), "dynamic", "small", hht(0.7)),
+]
+
+
+def _alpha_case(cell, pair, mode, rate, scheme):
+    s, state, predictor, _, U, P, _, dt = _state(cell, pair, mode, rate, scheme)
+    state.Pd = state.Pd + 0.5e3  # a pressure rate in both schemes' base values
+    state.V = state.V + 0.01
+    state.forces = dyn.committed_forces(s, state)
+    return s, state, predictor, U, P, dt
+
+
+@pytest.mark.parametrize("cell, pair, mode, rate, scheme", ALPHA)
+def test_alpha_point_residual_and_tangent_equal_dolfinx(cell, pair, mode, rate, scheme):
+    """The generalised-trapezoidal residual at the alpha points: our cells == UFL cells."""
+    s, state, predictor, U, P, dt = _alpha_case(cell, pair, mode, rate, scheme)
+    ev = dyn.evaluate(s, state, U, P, dt, dt, predictor)
+    s_ufl = dyn.setup(s.model, s.options)
+    s_ufl.cells = DolfinxCells(s_ufl)
+    forces = dyn.committed_forces(s_ufl, state)
+    assert _rel(forces, state.forces) <= 1e-12
+    ev_ufl = dyn.evaluate(s_ufl, state, U, P, dt, dt, predictor)
+    assert _rel(ev.R, ev_ufl.R) <= 1e-12
+    assert abs(ev.K - ev_ufl.K).max() <= 1e-12 * abs(ev_ufl.K).max()
+
+
+@pytest.mark.parametrize("cell, pair, mode, rate, scheme", ALPHA)
+def test_alpha_point_tangent_matches_finite_differences(cell, pair, mode, rate, scheme):
+    """K_eff is the exact derivative w.r.t. the end-of-step unknowns (chain rule included)."""
+    s, state, predictor, U, P, dt = _alpha_case(cell, pair, mode, rate, scheme)
+    ev = dyn.evaluate(s, state, U, P, dt, dt, predictor)
+    x = np.concatenate([U.ravel(), P])
+    rng = np.random.default_rng(4)
+    dx = rng.normal(size=x.size)
+    dx[: s.nu_dofs] *= 1e-3 / np.abs(dx[: s.nu_dofs]).max()
+    dx[s.nu_dofs :] *= 1e2 / np.abs(dx[s.nu_dofs :]).max()
+    h = 1e-3
+    Rs = [
+        dyn.evaluate(s, state, xx[: s.nu_dofs].reshape(-1, 2), xx[s.nu_dofs :], dt, dt,
+                     predictor, tangent=False).R
+        for xx in (x + h * dx, x - h * dx)
+    ]
+    fd = (Rs[0] - Rs[1]) / (2 * h)
+    lin = ev.K @ dx
+    assert np.linalg.norm(fd - lin) / np.linalg.norm(lin) < 1e-6
+
+
+def test_rho_inf_one_momentum_residual_is_the_mean_of_newmarks_at_n_and_n_plus_1():
+    """rho_inf = 1 (balance at n + 1/2): R = (R_{n+1} + R_n)/2, so R_n = 0 gives Newmark's."""
+    case = ("quadrilateral", ("fem-q1", "fem-q1"), "dynamic", "jaumann")
+    s, state, predictor, _, U, P, _, dt = _state(*case, Newmark(0.25, 0.5, 0.5))
+    ev_nm = dyn.evaluate(s, state, U, P, dt, dt, predictor)
+    s_ga, *_ = _state(*case, generalized_alpha(1.0))
+    state.forces = dyn.committed_forces(s_ga, state)
+    ev_ga = dyn.evaluate(s_ga, state, U, P, dt, dt, predictor)
+    half = 0.5 * state.forces
+    half[: s.nu_dofs] += 0.5 * (s.mass @ state.A.ravel())  # (G(x_n) + M a_n) / 2 = R_n / 2
+    nu = s.nu_dofs
+    assert _rel(ev_ga.R[:nu], 0.5 * ev_nm.R[:nu] + half[:nu]) <= 1e-12
+    assert abs(ev_ga.K - 0.5 * ev_nm.K).max() <= 1e-12 * abs(ev_nm.K).max()

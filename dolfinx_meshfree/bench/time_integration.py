@@ -7,8 +7,8 @@ amplification_matrix`), at dt / T = 0.01, 0.05, 0.1.
 
 ``python -m dolfinx_meshfree.bench time_integration consolidation [--mesh-size 1.0 0.5]
 [--json PATH]``: ``column-consolidation`` (fem-q1, small strain) with backward Euler, theta =
-2/3, Crank-Nicolson and generalised-alpha (rho_inf = 0, 0.5, 0.8), on the default step grid and
-with every step halved (``substeps=2``): ``terzaghi_error``, the oscillation indicator after the
+2/3, Crank-Nicolson, generalised-alpha (rho_inf = 0, 0.5, 0.8) and HHT (0.5), on three step
+grids (:func:`consolidation_rows`): ``terzaghi_error``, the oscillation indicator after the
 step load and the CPU time of each run.
 """
 
@@ -30,7 +30,9 @@ CONSOLIDATION = [
     ("generalized-alpha", {"rho_inf": 0.0}),
     ("generalized-alpha", {"rho_inf": 0.5}),
     ("generalized-alpha", {"rho_inf": 0.8}),
+    ("hht", {"rho_inf": 0.5}),
 ]
+GRIDS = {"default": {}, "halved": {"substeps": 2}, "uniform": {"dt_first": 0.1}}
 
 
 def sdof_rows() -> list[dict]:
@@ -52,19 +54,24 @@ def sdof_rows() -> list[dict]:
     return rows
 
 
-def consolidation_rows(mesh_sizes, substeps=(1, 2)) -> list[dict]:
-    """terzaghi_error, oscillation, steps and CPU per scheme, mesh size and step refinement."""
+def consolidation_rows(mesh_sizes, grids=tuple(GRIDS)) -> list[dict]:
+    """terzaghi_error, oscillation, steps and CPU per scheme, mesh size and step grid.
+
+    Grids: ``default`` (dt_first = 1e-3 growing by 1.1 to dt = 0.1), ``halved`` (every step of
+    it split in two), ``uniform`` (dt = 0.1 from the first step: the stiff modes of the step
+    load see dt at once, where Crank-Nicolson rings).
+    """
     from dolfinx_meshfree.scenes import run_scene
 
     rows = []
     for h in mesh_sizes:
-        for k in substeps:
+        for grid in grids:
             for name, sets in CONSOLIDATION:
                 cpu = time.process_time()
-                args = {"mesh_size": str(h), "integrator": name, "substeps": str(k),
-                        **{key: str(v) for key, v in sets.items()}}
+                args = {"mesh_size": str(h), "integrator": name,
+                        **{key: str(v) for key, v in {**GRIDS[grid], **sets}.items()}}
                 m = run_scene("column-consolidation", "fem-q1", args, None)["metrics"]
-                rows.append({"mesh_size": h, "substeps": k, "integrator": name, **sets,
+                rows.append({"mesh_size": h, "grid": grid, "integrator": name, **sets,
                              "terzaghi_error": m["terzaghi_error"],
                              "oscillation": m["oscillation"], "steps": m["steps"],
                              "newton_iterations": m["newton_iterations"],

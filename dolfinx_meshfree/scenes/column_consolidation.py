@@ -127,14 +127,17 @@ def time_grid(p: Parameters) -> np.ndarray:
     return t
 
 
-def oscillation_indicator(t: np.ndarray, p_h: np.ndarray, p0: float) -> float:
+def oscillation_indicator(p_h: np.ndarray, p0: float) -> float:
     """Temporal oscillation of the probe pressures after the step load, in units of p0.
 
     Terzaghi's p(z, t) falls monotonically at every depth, so the total variation of each
-    probe's history over t > 0 equals its net fall; the excess, summed over the probes,
-    measures the spurious (Crank-Nicolson-type) oscillation: sum_k (TV_k - (max_k - min_k))/p0.
+    probe's history equals its net fall; the excess, summed over the probes, measures the
+    spurious (Crank-Nicolson-type) oscillation: sum_k (TV_k - (max_k - min_k)) / p0.
+    ``p_h`` (nt, 3): the histories over the window of ``terzaghi_error`` (t >= error_from t_50:
+    earlier, the equal-order space's own overshoot next to the drained top, present with any
+    time scheme, would count).
     """
-    ph = p_h[t > 0]
+    ph = p_h
     tv = np.abs(np.diff(ph, axis=0)).sum(axis=0)
     return float((tv - (ph.max(axis=0) - ph.min(axis=0))).sum() / p0) if len(ph) > 1 else 0.0
 
@@ -210,7 +213,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         "errors": None,
         "metrics": {
             "terzaghi_error": err,
-            "oscillation": oscillation_indicator(t, p_h, p0),
+            "oscillation": oscillation_indicator(p_h[window], p0),
             "steps": len(res.iterations),
             **res.newton_metrics(),
         },

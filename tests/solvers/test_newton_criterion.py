@@ -1,0 +1,78 @@
+"""The driver's Newton: quadratic convergence, acceptance only below the physical tolerance."""
+
+import numpy as np
+import pytest
+
+from dolfinx_meshfree.errors import NewtonDivergence
+from dolfinx_meshfree.materials.hooke import Hooke
+from dolfinx_meshfree.meshing import build, builders
+from dolfinx_meshfree.physics.biot import BiotParameters
+from dolfinx_meshfree.scenes import _column
+from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
+from dolfinx_meshfree.solvers.newmark import generalized_alpha
+from dolfinx_meshfree.spaces import make_space
+
+H, E, NU, RHO = 4.0, 1e6, 0.3, 1800.0
+
+
+def _block(load, gravity=(0.0, 0.0)):
+    """A 1 x 4 m block, base fixed, sides on rollers, a surface load: finite-strain Jaumann."""
+    tm = build(builders.column, height=H, width=1.0, mesh_size=0.5, cell="quadrilateral")
+    space = make_space("fem-q1", tm.mesh)
+    return Model(
+        tm, space, Hooke(E, NU), BiotParameters(rho=RHO, gravity=gravity),
+        displacements=_column.oedometric_supports(), tractions=[_column.surface_load(load)],
+    )
+
+
+def _relative(history, ref):
+    return np.array([r for r, _ in history]) / ref
+
+
+@pytest.mark.parametrize("scheme", [None, generalized_alpha(0.8)])
+def test_full_newton_converges_quadratically_on_a_finite_strain_step(scheme):
+    """12 % strain in one step: e_{k+1} ~ e_k^2, i.e. log e_{k+1} / log e_k ~ 2."""
+    model = _block(3e5)
+    o = Options(mode="dynamic", rate="jaumann", tol_residual=1e-14, tol_increment=1e-14,
+                quiet=True, **({"scheme": scheme} if scheme else {}))
+    res = simulate(model, o, [0.05])
+    F = 3e5 * 1.0  # the load on the top (the physical scale of R_u)
+    e = _relative(res.residuals[0], F)
+    assert e[0] > 0.5  # the step load is the whole first residual
+    e = e[(e < 0.5) & (e > 1e-13)]  # the asymptotic range, above round-off
+    ratios = np.log(e[1:]) / np.log(e[:-1])
+    assert len(ratios) >= 2, e
+    assert np.all(ratios[1:] > 1.7), (e, ratios)
+    assert res.relative[0] <= 1e-12
+
+
+def test_steps_are_accepted_only_below_the_tolerance():
+    model = _block(1e5)
+    tol = 1e-6
+    o = Options(mode="dynamic", rate="jaumann", newton="modified", tol_residual=tol,
+                tol_increment=tol, quiet=True)
+    res = simulate(model, o, 0.02 * np.arange(1, 11))
+    m = res.newton_metrics()
+    assert 0 < m["worst_relative_residual"] <= tol
+    assert m["newton_iterations"] > 10 and m["halvings"] == 0
+    assert np.isclose(m["newton_iterations_mean"], m["newton_iterations"] / 10)
+    for hist, rel in zip(res.residuals, res.relative, strict=True):
+        assert hist[-1][0] / 1e5 <= tol and rel <= tol  # reference >= the load
+    # the same step with too few iterations for the tolerance is refused (halved), not accepted
+    with pytest.raises(NewtonDivergence, match="0 step halvings"):
+        simulate(model, Options(mode="dynamic", rate="jaumann", newton="modified",
+                                tol_residual=1e-12, tol_increment=1e-12, max_iterations=3,
+                                max_halvings=0, quiet=True), [0.02])
+
+
+def test_reference_is_the_step_not_the_run():
+    """A small step after a large one converges to its own scale, not the run's largest."""
+    model = _block(1e4, gravity=(0.0, -9.81))
+    o = Options(mode="dynamic", rate="jaumann", tol_residual=1e-6, tol_increment=1e-6,
+                quiet=True)
+    res = simulate(model, o, [0.05, 0.051])  # a 1 ms step after a 50 ms one
+    # both accepted against their own reference (the weight and the load): the tiny step's
+    # residual is not allowed to be 1e-6 of the first step's first residual
+    assert all(rel <= 1e-6 for rel in res.relative)
+    weight = RHO * 9.81 * H * 1.0
+    assert res.residuals[1][-1][0] <= 1e-6 * max(weight, 1e4)
