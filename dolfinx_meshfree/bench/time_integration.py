@@ -66,6 +66,8 @@ def consolidation_rows(mesh_sizes, grids=tuple(GRIDS)) -> list[dict]:
     rows = []
     for h in mesh_sizes:
         for grid in grids:
+            if grid == "uniform" and h != mesh_sizes[0]:
+                continue  # the ringing test: once, on the coarsest mesh
             for name, sets in CONSOLIDATION:
                 cpu = time.process_time()
                 args = {"mesh_size": str(h), "integrator": name,

@@ -128,18 +128,20 @@ def time_grid(p: Parameters) -> np.ndarray:
 
 
 def oscillation_indicator(p_h: np.ndarray, p0: float) -> float:
-    """Temporal oscillation of the probe pressures after the step load, in units of p0.
+    """Temporal oscillation of the pore pressure after the step load, in units of p0.
 
     Terzaghi's p(z, t) falls monotonically at every depth, so the total variation of each
-    probe's history equals its net fall; the excess, summed over the probes, measures the
-    spurious (Crank-Nicolson-type) oscillation: sum_k (TV_k - (max_k - min_k)) / p0.
-    ``p_h`` (nt, 3): the histories over the window of ``terzaghi_error`` (t >= error_from t_50:
-    earlier, the equal-order space's own overshoot next to the drained top, present with any
-    time scheme, would count).
+    node's history equals its net fall; the largest excess over the nodes of the centre line,
+    max_k (TV_k - (max_k - min_k)) / p0, measures the spurious (Crank-Nicolson-type) ringing
+    of the stiff modes next to the drained top. ``p_h`` (nt, n_nodes): the histories over the
+    window of ``terzaghi_error`` (t >= error_from t_50; earlier, the equal-order space's own
+    overshoot next to the drained top, present with any time scheme, would count).
     """
     ph = p_h
+    if len(ph) < 2:
+        return 0.0
     tv = np.abs(np.diff(ph, axis=0)).sum(axis=0)
-    return float((tv - (ph.max(axis=0) - ph.min(axis=0))).sum() / p0) if len(ph) > 1 else 0.0
+    return float((tv - (ph.max(axis=0) - ph.min(axis=0))).max() / p0)
 
 
 def run(p: Parameters, method: str, settings, out):
@@ -200,6 +202,10 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     window = (t > 0) & (t >= p.error_from * t50)  # t = 0: the state before the load
     exact = np.stack([cf.terzaghi_pressure(z, t[window], p.height, cv, p0) for z in z_nodes], 1)
     err = float(np.abs(p_h[window] - exact).max() / p0) if window.any() else None
+    X = spp.node_coordinates()
+    line = np.flatnonzero(np.isclose(X[:, 0], X[probe[0], 0]))
+    line = line[np.argsort(-X[line, 1])]  # centre line, from the top down
+    line_hist = np.array([r[2][line] for r in res.records])
     if out is not None:
         _charts(out, p, method, t, p_h, u_top, z_nodes, res, spp, cv, p0)
     timings = {
@@ -213,15 +219,12 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         "errors": None,
         "metrics": {
             "terzaghi_error": err,
-            "oscillation": oscillation_indicator(p_h[window], p0),
+            "oscillation": oscillation_indicator(line_hist[window], p0),
             "steps": len(res.iterations),
             **res.newton_metrics(),
         },
         "timings": timings,
     }
-    X = spp.node_coordinates()
-    line = np.flatnonzero(np.isclose(X[:, 0], X[probe[0], 0]))
-    line = line[np.argsort(-X[line, 1])]  # centre line, from the top down
     history = {"t": t, "p": p_h, "u_top": u_top, "depths": z_nodes, "p0": p0, "t50": t50,
                "residuals": res.residuals, "iterations": res.iterations,
                "line_depth": p.height - X[line, 1], "line_p": res.records[-1][2][line],

@@ -21,18 +21,39 @@ only). A problem without a pressure space is drained / single-phase.
 Newton (3.146)-(3.152): ``full`` re-assembles the tangent every iteration; ``modified`` (the
 thesis's choice, L10467) assembles and factorises it once per step. A step that raises the
 relative residual is halved up to ``line_search`` times (backtracking; :func:`_line_search`:
-it breaks the loading/unloading two-cycles of the Hujeux law). Convergence needs both
+it breaks the loading/unloading two-cycles of the Hujeux law). Convergence (:func:`_step`)
+needs, after at least one solve, both
 
-* increments (3.151): ||dU|| <= tol_increment ||U_{n+1} - U_n|| + atol * U_scale and the same
-  for P (the thesis's ||U|| is replaced by the step change, as the digest advises, because U is
-  total in TL), and
-* residuals (3.152): ||R_u|| <= tol_residual ||R_u^0|| + atol * R_scale, same for R_p,
+* residuals (3.152): ||R_f|| <= tol_residual F_f for f = u, p, the reference F_f being the
+  largest of the step's first residual, the change its first increment makes in the equation,
+  and the physical scale of the step (||M g||, the external load, the gravity Darcy flux), and
+* increments (3.151): ||dx_f|| <= tol_increment max(||x_{n+1} - x_n||_f, response to F) (the
+  thesis's ||U|| is replaced by the step change, as the digest advises, because U is total in
+  TL; a step that changes nothing is measured against the response the reference force
+  would produce),
 
-with Euclidean norms over the free DOFs; the scales are the largest step change / first
-residual met so far in the run (so a step that changes nothing converges at once). Defaults:
-tol_increment = tol_residual = 1e-8, atol = 1e-12. A step that does not converge in
-``max_iterations`` (or produces NaN) is halved and retried from the committed state, up to
-``max_halvings`` times; then :class:`~dolfinx_meshfree.errors.NewtonDivergence`.
+or a residual at round-off (atol F_f). Euclidean norms over the free DOFs; nothing is taken
+from earlier steps. Defaults: tol_increment = tol_residual = 1e-8, atol = 1e-12. A step that
+does not converge in ``max_iterations`` (or produces NaN) is halved and retried from the
+committed state, up to ``max_halvings`` times; then
+:class:`~dolfinx_meshfree.errors.NewtonDivergence`. :meth:`Result.newton_metrics` reports the
+iterations, halvings and the worst accepted ||R_f|| / F_f.
+
+Time schemes (``Options.scheme``, :mod:`dolfinx_meshfree.solvers.newmark`): the thesis's GN22 /
+GN11, or generalised-alpha / HHT. An alpha scheme evaluates the balance at the alpha points in
+the generalised trapezoidal form (Kuhl & Crisfield 1999; Erlicher et al. 2002): forces
+(1 - alpha_f) f(x_{n+1}) + alpha_f f(x_n), inertia and storage rates at their own alpha points
+(:class:`_Weights`). The stress is updated from sigma_n to sigma_{n+1} only, as with Newmark,
+and f_int(x_n) is the committed internal force (``State.forces``): for a path-dependent law
+(Hujeux) no stress is ever integrated to an intermediate configuration, the history variables
+committed at t_{n+1} are exactly those that enter the balance, and the consistent tangent is
+(1 - alpha_f) times the law's. (The alternative f_int(u_{n+1-alpha_f}) would need a second
+return mapping from sigma_n to the alpha point and one to t_{n+1} per step, whose mechanism
+activations can differ.) In quasi-static mode the momentum balance, which has no rate, is
+enforced at t_{n+1} (Arnold & Bruls 2007); the mass balance is averaged. Finite strain: the
+rate terms (storage (J - 1 + n0) beta_w pdot, and dJ/dt in quasi-static mode) use J of
+t_{n+1} with the rates of their alpha points, a first-order O(dt dJ/dt) consistency term that is
+zero in small strain.
 
 Cell integrals come from the one assembler (``backend="custom"``) or, for FE spaces, from the
 UFL forms of :mod:`dolfinx_meshfree.solvers.dynamic_fem` assembled by dolfinx
@@ -207,9 +228,10 @@ def _cells_custom(
 class _Weights:
     """How a step's residual is composed (the alpha points, :mod:`~.newmark`).
 
-    R_f = s_f [G_f(x_{n+1}, rates at the alpha points / s_f)] + (1 - s_f) G_f(x_n) + B_f(x_{n+1})
-    for each equation f (u, p): G the averaged group (cell terms, loads, damping, projection
-    stabilisation), B the boundary constraints (Nitsche / penalty: at t_{n+1}).
+    R_f = s_f [G_f + B_f](x_{n+1}, rates at the alpha points / s_f) + (1 - s_f) [G_f + B_f](x_n)
+    for each equation f (u, p): G the cell terms, loads, damping and projection stabilisation
+    (G(x_n) committed in ``State.forces``), B the Nitsche / penalty terms (linear: B(x_n) from
+    the state, with the step's penalty). rho_inf = 1 then reproduces Newmark exactly.
     """
 
     u: float  # s_u: weight of t_{n+1} in the momentum balance (1 in quasi-static mode)
@@ -288,32 +310,38 @@ def evaluate(
         Ru = w.u * Ru + (1.0 - w.u) * state.forces[:nu]
         if s.coupled:
             Rp = w.p * Rp + (1.0 - w.p) * state.forces[nu:]
+    # Nitsche / penalty terms (linear in U, P): averaged like the forces, B_n from the state
     for entry in s.nitsche_u:
-        Ru += entry[5] @ U.ravel()
+        Ru += entry[5] @ (w.u * U.ravel() + (1.0 - w.u) * state.U.ravel())
     if s.nitsche_u:
-        Ru -= _nitsche_rhs(s.nitsche_u, t, d)
+        Ru -= w.u * _nitsche_rhs(s.nitsche_u, t, d)
+        if w.u < 1.0:
+            Ru -= (1.0 - w.u) * _nitsche_rhs(s.nitsche_u, state.t, d)
     R = Ru
     rate_p = co.storage if o.mode != "static" else 0.0  # d pdot_{n+1} / d p_{n+1}
     if s.coupled:
         for e in s.nitsche_p:
             beta_p = e.beta(rate_p)
-            Rp += e.matrix(beta_p) @ P - e.rhs(t, beta_p)
+            Kb = e.matrix(beta_p)
+            Rp += w.p * (Kb @ P - e.rhs(t, beta_p))
+            if w.p < 1.0:
+                Rp += (1.0 - w.p) * (Kb @ state.P - e.rhs(state.t, beta_p))
         R = np.concatenate([Ru, Rp])
     K = None
     if tangent:
         Kuu = blocks["uu"]
         if s.damping is not None and o.mode != "static":
             Kuu = Kuu + (co.damping if o.mode == "dynamic" else co.storage) * s.damping
-        Kuu = w.u * Kuu
         for entry in s.nitsche_u:
             Kuu = Kuu + entry[5]
+        Kuu = w.u * Kuu
         if s.coupled:
             Kpp = blocks["pp"]
             if s.stab is not None:
                 Kpp = Kpp + c_store * s.stab
-            Kpp = w.p * Kpp
             for e in s.nitsche_p:
                 Kpp = Kpp + e.matrix(e.beta(rate_p))
+            Kpp = w.p * Kpp
             K = sp.csr_array(
                 sp.block_array(
                     [[Kuu, w.u * blocks["up"]], [w.p * blocks["pu"], Kpp]], format="csr"
