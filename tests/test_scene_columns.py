@@ -125,3 +125,47 @@ def test_dynamic_column_support_sweep(tmp_path):
     for key, m in rows.items():
         if key.endswith("@1.2"):
             assert m["period_error"] < 0.02 and m["arrival_error"] < 0.02, (key, m)
+
+
+@pytest.mark.parametrize("integrator, rho", [("generalized-alpha", 0.8), ("hht", 0.8)])
+def test_dynamic_column_alpha_schemes_keep_period_and_arrival(integrator, rho):
+    m = run_scene("column-dynamic", "fem-q1",
+                  {"integrator": integrator, "rho_inf": str(rho)}, None)["metrics"]
+    assert m["period_error"] < 0.02, m
+    assert m["arrival_error"] < 0.02, m
+    assert m["halvings"] == 0 and m["worst_relative_residual"] <= 1e-8
+
+
+def test_dynamic_column_rho_inf_one_is_newmark_average_acceleration():
+    """Balance at n + 1/2 from the equilibrium start: the thesis's trajectory, to round-off
+    (rkpm: the Nitsche terms are averaged too)."""
+    _, nm = _solve(dyn, "rkpm")
+    _, ga = _solve(dyn, "rkpm", integrator="generalized-alpha", rho_inf=1.0)
+    assert np.abs(ga["u_top"] - nm["u_top"]).max() <= 1e-10 * np.abs(nm["u_top"]).max()
+
+
+@pytest.mark.parametrize("scene", ["column-dynamic", "column-consolidation", "footing"])
+def test_rho_inf_is_validated(scene):
+    from dolfinx_meshfree.errors import InputError
+
+    with pytest.raises(InputError, match=r"0.5 <= rho_inf <= 1"):
+        run_scene(scene, "fem-q1", {"integrator": "hht", "rho_inf": "0.3"}, None)
+
+
+def test_consolidation_default_is_second_order_accurate_and_does_not_ring():
+    """Default generalised-alpha rho_inf = 0 vs the thesis's backward Euler and Crank-Nicolson.
+
+    Same mesh and steps (h = 1): more accurate than backward Euler and than the same-work
+    OpenSees Newmark (gamma 0.6, beta 0.3025: 0.00214); on a uniform grid (dt = 0.1 s from the
+    first step) Crank-Nicolson rings after the step load, the default does not.
+    """
+    m = run_scene("column-consolidation", "fem-q1", {"mesh_size": "1.0"}, None)["metrics"]
+    be = run_scene("column-consolidation", "fem-q1",
+                   {"mesh_size": "1.0", "integrator": "newmark", "theta": "1"}, None)["metrics"]
+    assert m["terzaghi_error"] < 0.00214 and m["terzaghi_error"] < 0.3 * be["terzaghi_error"]
+    assert m["steps"] == be["steps"]
+    uniform = {"mesh_size": "1.0", "dt_first": "0.1", "t_end": "4.0"}
+    ga = run_scene("column-consolidation", "fem-q1", uniform, None)["metrics"]
+    cn = run_scene("column-consolidation", "fem-q1",
+                   {**uniform, "integrator": "newmark", "theta": "0.5"}, None)["metrics"]
+    assert cn["oscillation"] > 0.05 and ga["oscillation"] < 1e-6, (cn, ga)

@@ -10,6 +10,9 @@ amplification_matrix`), at dt / T = 0.01, 0.05, 0.1.
 2/3, Crank-Nicolson, generalised-alpha (rho_inf = 0, 0.5, 0.8) and HHT (0.5), on three step
 grids (:func:`consolidation_rows`): ``terzaghi_error``, the oscillation indicator after the
 step load and the CPU time of each run.
+
+``python -m dolfinx_meshfree.bench time_integration order --mesh-size 1.0``: the observed
+time order of the same schemes (:func:`time_order_rows`).
 """
 
 from __future__ import annotations
@@ -82,10 +85,42 @@ def consolidation_rows(mesh_sizes, grids=tuple(GRIDS)) -> list[dict]:
     return rows
 
 
+def time_order_rows(mesh_size: float = 1.0, refinements=(1, 2, 4)) -> list[dict]:
+    """Observed time order of each consolidation scheme on one mesh (the space error cancels).
+
+    d_k = max over the coarse grid's times and the three probes of |p_k - p_2k| / p0, p_k the
+    run with every step split in k (``substeps``), from t >= error_from t_50; the order is
+    log2(d_k / d_2k).
+    """
+    from dataclasses import replace
+
+    from dolfinx_meshfree.scenes import column_consolidation as cons
+
+    rows = []
+    for name, sets in CONSOLIDATION:
+        hist = {}
+        for k in refinements:
+            p = replace(cons.Parameters(), mesh_size=mesh_size, integrator=name, substeps=k,
+                        **sets)
+            _, h = cons.solve(p, "fem-q1", None)
+            keep = (h["t"] >= p.error_from * h["t50"]) & (h["t"] > 0)
+            coarse = np.isin(np.round(h["t"], 12), np.round(hist.get("t", h["t"]), 12))
+            hist.setdefault("t", h["t"])
+            hist[k] = (h["t"][coarse & keep], h["p"][coarse & keep] / h["p0"])
+        d = [float(np.abs(hist[a][1] - hist[b][1]).max())
+             for a, b in zip(refinements[:-1], refinements[1:], strict=True)]
+        row = {"integrator": name, **sets, "mesh_size": mesh_size,
+               **{f"d_{a}": v for a, v in zip(refinements[:-1], d, strict=True)},
+               "order": float(np.log2(d[-2] / d[-1])) if len(d) > 1 else None}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the SDOF table or run the consolidation study."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("what", choices=["sdof", "consolidation"])
+    ap.add_argument("what", choices=["sdof", "consolidation", "order"])
     ap.add_argument("--mesh-size", type=float, nargs="+", default=[1.0, 0.5])
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
@@ -98,6 +133,8 @@ def main(argv: list[str] | None = None) -> int:
                      f"{100 * r[f'damping_ratio@{x:g}']:.3f} %" for x in (0.01, 0.05, 0.1)]
             print(f"| {r['integrator']} | {r['rho_inf']:g} | {r['rho_measured']:.4f} | "
                   + " | ".join(cells) + " |")
+    elif a.what == "order":
+        rows = time_order_rows(a.mesh_size[0])
     else:
         rows = consolidation_rows(a.mesh_size)
     if a.json:
