@@ -125,6 +125,7 @@ from dolfinx_meshfree.solvers.dynamic_model import (  # noqa: F401 (re-exported)
 )
 from dolfinx_meshfree.solvers.linear import to_petsc
 from dolfinx_meshfree.solvers.newmark import (
+    Newmark,
     gn11_correct,
     gn11_predict,
     gn22_correct,
@@ -598,6 +599,7 @@ def _step(s: Setup, state: State, dt: float, scales: _Scales) -> tuple[State, St
     nu = s.nu_dofs
     if not _weights(o).trivial and state.forces is None:
         state = dataclasses.replace(state, forces=committed_forces(s, state))
+    state = _shift_rates(s, state, dt)
     if o.mode == "dynamic":
         Ut, Vt = gn22_predict(state.U, state.V, state.A, dt)
     elif o.mode == "quasi-static":
@@ -676,10 +678,34 @@ def _step(s: Setup, state: State, dt: float, scales: _Scales) -> tuple[State, St
     else:
         V, A = state.V, state.A
     Pd = gn11_correct(P, Pt, state.Pd, dt, o.scheme) if s.coupled else state.Pd
-    new = State(t, U, V, A, P, Pd, ev.stress.sigma, ev.stress.state, ev.grad_u)
+    new = State(t, U, V, A, P, Pd, ev.stress.sigma, ev.stress.state, ev.grad_u, None, dt,
+                (state.V, state.Pd))
     if history and len(history) == 1:
         rel = float(np.max(np.asarray(history[0]) / np.where(ref > 0, ref, 1.0)))
     return new, StepReport(it, history, (float(ref[0]), float(ref[1])), rel)
+
+
+def _shift_rates(s: Setup, state: State, dt: float) -> State:
+    """Variable steps, quasi-static alpha schemes: the committed rates for the new step size.
+
+    The first-order generalised-alpha rate ydot_n approximates y'(t_n + delta h_n),
+    delta = alpha_p - alpha_f (from the scheme's consistency, gamma = 1/2 + a_m^J - a_f^J);
+    for a step h' != h_n the scheme assumes y'(t_n + delta h'), so the rates are moved by
+    delta (h' - h_n) y'', y'' ~ (ydot_n - ydot_{n-1}) / h_n. Without it a grid growing by a
+    fixed ratio makes the scheme first order (measured on column-consolidation). Dynamic mode
+    (constant steps but for halvings) is left as it is.
+    """
+    o = s.options
+    if o.mode != "quasi-static" or not o.scheme.is_alpha or state.rates_prev is None:
+        return state
+    if not state.dt > 0 or abs(dt - state.dt) <= 1e-12 * dt:
+        return state
+    delta = o.scheme.alpha_p - o.scheme.alpha_f
+    c = delta * (dt - state.dt) / state.dt
+    V_prev, Pd_prev = state.rates_prev
+    return dataclasses.replace(
+        state, V=state.V + c * (state.V - V_prev), Pd=state.Pd + c * (state.Pd - Pd_prev)
+    )
 
 
 class _NoConvergence(Exception):
@@ -739,6 +765,16 @@ def simulate(
     if times.size and (times[0] <= state.t or np.any(np.diff(times) <= 0)):
         raise InputError("simulate: times must increase and start after the initial time")
     records = [record(state, s)] if record else []
+    # quasi-static alpha schemes started from t = 0: the first steps are backward Euler (a
+    # Rannacher start: the step load's jump is damped, and the rates the scheme then uses are
+    # those of a smooth solution; Luskin & Rannacher, SIAM J. Numer. Anal. 19, 1982)
+    n_start = 0
+    s_start = s
+    if options.mode == "quasi-static" and options.scheme.is_alpha and state.t == 0.0:
+        n_start = options.start_steps
+        s_start = dataclasses.replace(
+            s, options=dataclasses.replace(options, scheme=Newmark(theta=1.0))
+        )
     out_times, iterations, residuals, relative = [state.t], [], [], []
     halvings = 0
     scales = _Scales()
@@ -752,8 +788,11 @@ def simulate(
                 dt = pending.pop(0)
                 lvl = depth.pop(0)
                 t0 = time.perf_counter()
+                starting = len(iterations) < n_start
                 try:
-                    new, report = _step(s, state, dt, scales)
+                    new, report = _step(s_start if starting else s, state, dt, scales)
+                    if starting:
+                        new.rates_prev = None  # the start's rates: not smooth (step load)
                 except _NoConvergence as err:
                     if lvl >= options.max_halvings:
                         raise NewtonDivergence(

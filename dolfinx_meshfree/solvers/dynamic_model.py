@@ -93,6 +93,7 @@ class Options:
     max_iterations: int = 25
     max_halvings: int = 6
     line_search: int = 3  # backtracking halvings of a Newton step that raises the residual
+    start_steps: int = 2  # quasi-static alpha schemes: backward-Euler steps at the start
     quad_degree: int = 2
     dirichlet: str = "auto"  # auto | strong | nitsche | penalty
     nitsche_alpha: float = 100.0
@@ -108,6 +109,8 @@ class Options:
             raise InputError(f"mode={self.mode!r}: choose one of {', '.join(MODES)}")
         if self.rate not in RATES:
             raise InputError(f"rate={self.rate!r}: choose one of {', '.join(RATES)}")
+        if self.start_steps < 0:
+            raise InputError(f"start_steps={self.start_steps}: give 0 (none) or a positive count")
         if self.line_search < 0:
             raise InputError(f"line_search={self.line_search}: give 0 (off) or a positive count")
         if self.newton not in ("full", "modified"):
@@ -141,6 +144,10 @@ class State:
     # alpha schemes: G(x_n), the averaged group of the residual at this state (None: not yet
     # computed; dynamic.committed_forces), (N_u d + N_p,)
     forces: Array | None = None
+    dt: float = 0.0  # size of the step that produced this state [s] (0: an initial state)
+    # (V, Pd) of the state before, for the variable-step shift of the alpha schemes' rates
+    # (None: unknown or not smooth, e.g. right after the step load)
+    rates_prev: tuple[Array, Array] | None = None
 
 
 @dataclass
