@@ -11,8 +11,8 @@
 #
 # This scene illustrates how to:
 # - run the quasi-static u-p model (3.115), (3.117) on any FE or meshfree space, equal order or
-#   mixed (``p_method``), with generalised-alpha (rho_inf = 0, second order, the default) or the
-#   thesis's GN11 (``--set integrator=newmark --set theta=1``, first order);
+#   mixed (``p_method``), with generalised-alpha (rho_inf = 0.5, second order, the default) or
+#   the thesis's GN11 (``--set integrator=newmark --set theta=1``, first order);
 # - compare the pore pressure at 0.1 H, 0.5 H and H with the Terzaghi series.
 #
 # Column H = 30 m (width 3 m), E = 30 MPa, nu = 0.2, rho_sat = 2190 kg/m^3, n0 = 0.3,
@@ -31,11 +31,13 @@
 #
 # **Time steps.** The scheme needs small steps while the drained boundary layer is thinner
 # than a cell; steps start at ``dt_first`` and grow by ``dt_growth`` up to ``dt`` (thesis
-# 0.1 s). Generalised-alpha rho_inf = 0 (a BDF2-like, L-stable second-order scheme for the
-# first-order rates; the momentum balance enforced at t_{n+1}) is 4.5x as accurate as the
-# thesis's backward Euler on this grid (h = 1: terzaghi_error 0.0015 against 0.0067) for the
-# same work; Crank-Nicolson (theta = 1/2) is as accurate on the graded grid but rings after the
-# step load when the first step is large (``oscillation``, docs/time-integration.md). ``terzaghi_error`` is max over t >= error_from * t_50 and the three depths of
+# 0.1 s). Generalised-alpha rho_inf = 0.5 (the momentum balance enforced at t_{n+1}, two
+# backward-Euler steps after the step load, rates shifted for the growing steps: see
+# :mod:`dolfinx_meshfree.solvers.dynamic`) is second order (observed 2.0) and 12x as accurate
+# as the thesis's backward Euler on this grid (h = 1: terzaghi_error 0.00056 against 0.0067)
+# for the same work; Crank-Nicolson (theta = 1/2) is first order here and rings after the step
+# load when the first step is large (``oscillation``, docs/time-integration.md).
+# ``terzaghi_error`` is max over t >= error_from * t_50 and the three depths of
 # |p - p_T| / p0 (p0 = B P, the undrained pressure).
 #
 # **Stability.** Equal-order u/p (the thesis's choice) is not inf-sup stable: in the first,
@@ -89,10 +91,10 @@ class Parameters:
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"  # stress rate when strain=finite
     newton: Literal["full", "modified"] = "full"
-    # time scheme (docs/time-integration.md): generalised-alpha with rho_inf = 0 (second order,
-    # L-stable: no ringing after the step load); thesis: integrator=newmark, theta=1 (first order)
+    # time scheme (docs/time-integration.md): generalised-alpha with rho_inf = 0.5 (second order,
+    # no ringing after the step load); thesis: integrator=newmark, theta=1 (first order)
     integrator: Literal["newmark", "generalized-alpha", "hht"] = "generalized-alpha"
-    rho_inf: float = 0.0  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
+    rho_inf: float = 0.5  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
     theta: float = 1.0  # GN11 theta (thesis: 1; integrator=newmark only)
     tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.dynamic._step)
     dt: float = 0.1  # largest step [s] (thesis: 0.1 s)

@@ -50,7 +50,10 @@ committed at t_{n+1} are exactly those that enter the balance, and the consisten
 (1 - alpha_f) times the law's. (The alternative f_int(u_{n+1-alpha_f}) would need a second
 return mapping from sigma_n to the alpha point and one to t_{n+1} per step, whose mechanism
 activations can differ.) In quasi-static mode the momentum balance, which has no rate, is
-enforced at t_{n+1} (Arnold & Bruls 2007); the mass balance is averaged. Finite strain: the
+enforced at t_{n+1} (Arnold & Bruls 2007); the mass balance is averaged; a run from t = 0
+starts with ``start_steps`` backward-Euler steps (a Rannacher start: the step load's jump
+and the zero initial rates would otherwise make every scheme first order), and the committed
+rates are shifted to each new step size (:func:`_shift_rates`). Finite strain: the
 rate terms (storage (J - 1 + n0) beta_w pdot, and dJ/dt in quasi-static mode) use J of
 t_{n+1} with the rates of their alpha points, a first-order O(dt dJ/dt) consistency term that is
 zero in small strain.
