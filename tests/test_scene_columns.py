@@ -169,3 +169,13 @@ def test_consolidation_default_is_second_order_accurate_and_does_not_ring():
     cn = run_scene("column-consolidation", "fem-q1",
                    {**uniform, "integrator": "newmark", "theta": "0.5"}, None)["metrics"]
     assert cn["oscillation"] > 0.05 and ga["oscillation"] < 1e-6, (cn, ga)
+
+
+@pytest.mark.validate
+def test_consolidation_default_is_second_order_in_time():
+    """Every step split in 1, 2, 4 (same mesh: the space error cancels): order ~2."""
+    from dolfinx_meshfree.bench.time_integration import time_order_rows
+
+    rows = {(r["integrator"], r.get("rho_inf", r.get("theta"))): r for r in time_order_rows()}
+    assert rows[("generalized-alpha", 0.5)]["order"] > 1.8
+    assert rows[("newmark", 1.0)]["order"] < 1.2  # the thesis's backward Euler
