@@ -12,7 +12,7 @@ from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.scenes import _column
 from dolfinx_meshfree.solvers.boundary import Absorbing, Displacement
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
-from dolfinx_meshfree.solvers.newmark import Newmark
+from dolfinx_meshfree.solvers.newmark import Newmark, generalized_alpha, hht
 from dolfinx_meshfree.spaces import make_space
 
 H, E, NU, RHO, P = 10.0, 1e6, 0.4, 1820.0, 200.0
@@ -157,8 +157,12 @@ def test_inflow_through_the_base_reaches_the_darcy_steady_state(method):
     assert np.abs(p_nodes - exact).max() < 0.01 * exact.max()
 
 
-def test_dynamic_up_undrained_column_rings_at_the_undrained_wave_speed():
-    """Dynamic u-p, K^ -> 0: the column is undrained, M_u = M + 1/(n0 beta_w), T = 4H/c_u."""
+@pytest.mark.parametrize("scheme", [Newmark(), generalized_alpha(0.9), hht(0.9)])
+def test_dynamic_up_undrained_column_rings_at_the_undrained_wave_speed(scheme):
+    """Dynamic u-p, K^ -> 0: the column is undrained, M_u = M + 1/(n0 beta_w), T = 4H/c_u.
+
+    Also with the coupled alpha schemes (Chung-Hulbert for u, Jansen-Whiting-Hulbert for p at
+    the same field point)."""
     from dolfinx_meshfree.solvers.boundary import Pressure
 
     Hc, Ec, nuc, rho, n0, bw = 30.0, 30e6, 0.2, 2190.0, 0.3, 4.5e-7
@@ -178,7 +182,7 @@ def test_dynamic_up_undrained_column_rings_at_the_undrained_wave_speed():
     dt = T / 100
     X = su.node_coordinates()
     top = np.flatnonzero(np.isclose(X[:, 1], Hc))
-    res = simulate(model, Options(mode="dynamic", quad_degree=4, quiet=True),
+    res = simulate(model, Options(mode="dynamic", quad_degree=4, scheme=scheme, quiet=True),
                    dt * np.arange(1, 151), record=lambda st, s: st.U[top, 1].mean())
     u = np.array(res.records)
     t = np.array(res.times)
