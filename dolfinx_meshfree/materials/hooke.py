@@ -14,10 +14,12 @@ keeps sigma_zz (d_eps_zz = 0 is passed in).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass
 
 import numpy as np
 import numpy.typing as npt
+
+from dolfinx_meshfree.params import check_values, collect_specs, spec
 
 __all__ = ["Hooke", "isotropic_tensor", "lame_parameters"]
 
@@ -29,9 +31,19 @@ def lame_parameters(E: float, nu: float) -> tuple[float, float]:
     return E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)), E / (2.0 * (1.0 + nu))
 
 
-def isotropic_tensor(lmbda: float, mu: float) -> Array:
-    """Fourth-order isotropic elasticity tensor C_ijkl = lambda d_ij d_kl + 2 mu I^sym_ijkl."""
+def isotropic_tensor(lmbda: float | Array, mu: float | Array) -> Array:
+    """Fourth-order isotropic elasticity tensor C_ijkl = lambda d_ij d_kl + 2 mu I^sym_ijkl.
+
+    Args:
+        lmbda: First Lamé constant [Pa]: a scalar, or per point (nq,).
+        mu: Shear modulus [Pa], shaped as ``lmbda``.
+
+    Returns:
+        C, shape (3, 3, 3, 3), or (nq, 3, 3, 3, 3) for per-point constants.
+    """
     d = np.eye(3)
+    lmbda = np.asarray(lmbda, dtype=np.float64)[..., None, None, None, None]
+    mu = np.asarray(mu, dtype=np.float64)[..., None, None, None, None]
     return lmbda * np.einsum("ij,kl->ijkl", d, d) + mu * (
         np.einsum("ik,jl->ijkl", d, d) + np.einsum("il,jk->ijkl", d, d)
     )
@@ -46,12 +58,12 @@ class Hooke:
         nu: Poisson's ratio [-].
     """
 
-    E: float
-    nu: float
+    E: float = spec(MISSING, "Pa", "(0, 1e13]", "Young's modulus")
+    nu: float = spec(MISSING, "-", "(-1, 0.5)", "Poisson's ratio")
 
     def __post_init__(self) -> None:
-        if not (self.E > 0 and -1.0 < self.nu < 0.5):
-            raise ValueError(f"Hooke: need E > 0 and -1 < nu < 0.5, got E={self.E}, nu={self.nu}")
+        # finite and in range (E = inf used to reach the solver as NaN: "use more steps")
+        check_values(self, collect_specs(Hooke), "Hooke")
 
     @property
     def C(self) -> Array:

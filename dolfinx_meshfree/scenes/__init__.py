@@ -18,7 +18,10 @@ from typing import Any
 
 from dolfinx_meshfree.errors import InputError
 
-__all__ = ["SCENES", "load_scene", "run_scene", "split_overrides"]
+__all__ = [
+    "SCENES", "Prepared", "check_plausible", "default_method", "load_scene", "meshfree_specs",
+    "prepare_run", "run_scene", "scene_specs", "split_overrides",
+]
 
 SCENES = {
     "footing": "dolfinx_meshfree.scenes.footing",
@@ -44,8 +47,38 @@ def load_scene(name: str) -> ModuleType:
     return importlib.import_module(SCENES[name])
 
 
+def scene_specs(scene: ModuleType) -> dict[str, Any]:
+    """Spec of every ``Parameters`` key of ``scene``.
+
+    Precedence: the scene's ``SPECS`` dict (by field name), then the field metadata, then
+    :data:`dolfinx_meshfree.params.COMMON`.
+    """
+    from dolfinx_meshfree.params import collect_specs
+
+    return collect_specs(scene.Parameters, dict(getattr(scene, "SPECS", {}) or {}))
+
+
+def meshfree_specs() -> dict[str, Any]:
+    """Spec of every meshfree ``--set`` key (:data:`meshfree.api.MESHFREE_SPECS`)."""
+    from dolfinx_meshfree.meshfree import MeshfreeSettings
+    from dolfinx_meshfree.meshfree.settings import MESHFREE_SPECS
+    from dolfinx_meshfree.params import collect_specs
+
+    return collect_specs(MeshfreeSettings, MESHFREE_SPECS)
+
+
+def _scene_check(scene: ModuleType, params: Any) -> None:
+    """The scene's cross-key checks kept outside the dataclass (``check_inputs``), if any."""
+    check = getattr(scene, "check_inputs", None)
+    if callable(check):
+        check(params)
+
+
 def split_overrides(scene: ModuleType, overrides: dict[str, str]) -> tuple[Any, Any]:
-    """Apply ``--set`` overrides to the scene Parameters and the meshfree settings."""
+    """Apply ``--set`` overrides to the scene Parameters and the meshfree settings.
+
+    Every value is checked against its spec (:func:`scene_specs`) before any computation.
+    """
     from dolfinx_meshfree.meshfree import MeshfreeSettings
     from dolfinx_meshfree.params import apply_overrides
 
@@ -58,21 +91,15 @@ def split_overrides(scene: ModuleType, overrides: dict[str, str]) -> tuple[Any, 
             f"{', '.join(sorted(scene_keys))}; meshfree keys: {', '.join(sorted(mf_keys))}"
         )
     params = apply_overrides(
-        scene.Parameters(), {k: v for k, v in overrides.items() if k in scene_keys}
+        scene.Parameters(), {k: v for k, v in overrides.items() if k in scene_keys},
+        scene_specs(scene),
     )
+    _scene_check(scene, params)
     base = dataclasses.replace(MeshfreeSettings(), **getattr(scene, "MESHFREE_DEFAULTS", {}))
-    settings = apply_overrides(base, {k: v for k, v in overrides.items() if k in mf_keys})
+    settings = apply_overrides(
+        base, {k: v for k, v in overrides.items() if k in mf_keys}, meshfree_specs()
+    )
     return params, settings
-
-
-def _quad_degree(params: Any, method: str, settings: Any) -> int:
-    from dolfinx_meshfree.spaces import FE_METHODS
-
-    if getattr(params, "quad_degree", 0) > 0:
-        return params.quad_degree
-    if method in FE_METHODS:
-        return 2 * FE_METHODS[method][1]
-    return 2 * settings.basis_order + 2
 
 
 def scene_mesh(scene: ModuleType, params: Any, mesh_file: str | None):
@@ -94,7 +121,7 @@ def run_elastostatic(
     from dolfinx_meshfree.metrics import elastic_error_indicators, scalar_error_indicators
     from dolfinx_meshfree.quadrature import cell_quadrature
     from dolfinx_meshfree.solvers.static import solve_elasticity, solve_poisson
-    from dolfinx_meshfree.spaces import make_space
+    from dolfinx_meshfree.spaces import make_space, quadrature_degree
 
     t_start = time.perf_counter()
     t0 = time.perf_counter()
@@ -104,7 +131,9 @@ def run_elastostatic(
     space = make_space(method, tm.mesh, settings)
     t_space = time.perf_counter() - t0
     dirichlet, tractions = scene.problem(params)
-    qdeg = _quad_degree(params, method, settings)
+    # meshfree: 2 x basis order + 2 (the linear patch tests pass to round-off with it)
+    meshfree = 2 * settings.basis_order + 2 if settings is not None else 0  # FE: no settings
+    qdeg = quadrature_degree(method, getattr(params, "quad_degree", 0), meshfree=meshfree)
     scalar = getattr(params, "field", "elasticity") == "poisson"
     options = {
         "quad_degree": qdeg, "technique": params.dirichlet, "nitsche_alpha": params.nitsche_alpha
@@ -115,6 +144,11 @@ def run_elastostatic(
         sol = solve_poisson(tm, space, dirichlet, tractions, **options)
     else:
         sol = solve_elasticity(tm, space, params.E, params.nu, dirichlet, tractions, **options)
+    if getattr(scene, "PLAUSIBILITY", None):  # a displacement beyond the body: a mechanism
+        import numpy as np
+
+        umax = float(np.max(np.abs(sol.coefficients))) if sol.coefficients.size else 0.0
+        check_plausible(scene, params, {"metrics": {"max_displacement": umax}})
     errors = None
     if hasattr(scene, "exact_displacement"):
         quad_err = cell_quadrature(tm.mesh, qdeg + 2)
@@ -148,30 +182,111 @@ def run_elastostatic(
     }
 
 
-def run_scene(name: str, method: str, overrides: dict[str, str], out: Path | None) -> dict:
-    """Run scene ``name`` with ``method`` and ``--set`` overrides; the DESIGN.md JSON object."""
-    from dolfinx_meshfree import __version__
-    from dolfinx_meshfree._host import dolfinx
-    from dolfinx_meshfree.params import to_jsonable
-    from dolfinx_meshfree.spaces import FE_METHODS, all_methods
+def default_method(name: str, overrides: dict[str, str] | None = None) -> str:
+    """The FE method matching the scene's cell type: fem-q1 on quadrilaterals, else fem-p1."""
+    scene = load_scene(name)
+    cell = (overrides or {}).get("cell") or getattr(scene.Parameters(), "cell", "triangle")
+    return "fem-q1" if cell == "quadrilateral" else "fem-p1"
+
+
+@dataclasses.dataclass(frozen=True)
+class Prepared:
+    """A validated run: the scene module, its parameters and meshfree settings."""
+
+    name: str
+    scene: ModuleType
+    method: str
+    params: Any
+    settings: Any
+    overrides: dict[str, str]
+    mesh_file: str | None
+
+
+def prepare_run(
+    name: str, method: str, overrides: dict[str, str], has_out: bool = True
+) -> Prepared:
+    """Check the scene, method and every ``--set`` value (ranges, files) before computing.
+
+    Raises:
+        InputError: unknown scene, method or key; a value outside its range; an unreadable
+            or unsuitable input file; a key that writes files (``needs_out``) without --out.
+    """
+    from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL, all_methods
 
     scene = load_scene(name)
     overrides = dict(overrides)
-    mesh_file = overrides.pop("mesh_file", None)  # any scene: run on a given .msh
+    mesh_file = overrides.pop("mesh_file", None) or None  # any scene: run on a given .msh
     if method not in all_methods():
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(all_methods())}")
+    if mesh_file and getattr(scene, "run", None) is not None:
+        raise InputError(f"scene {name} builds its own mesh; mesh_file is not supported")
     params, settings = split_overrides(scene, overrides)
-    from dolfinx_meshfree.spaces import RBF_DEFAULT_KERNEL
+    if mesh_file:
+        from dolfinx_meshfree.io.readers import check_msh
 
+        check_msh(mesh_file)
+    if not has_out:
+        for key, s in scene_specs(scene).items():
+            if s.needs_out and getattr(params, key):
+                raise InputError(
+                    f"{key}={getattr(params, key)}: {s.meaning}; it writes files, so give "
+                    "--out DIR (or drop the key)"
+                )
     if "kernel" not in overrides and method in RBF_DEFAULT_KERNEL:
         settings = dataclasses.replace(settings, kernel=RBF_DEFAULT_KERNEL[method])
+    return Prepared(name, scene, method, params, settings, overrides, mesh_file)
+
+
+def check_plausible(scene: ModuleType, params: Any, result: dict) -> None:
+    """Refuse results no soil can show: a displacement larger than the body (a mechanism).
+
+    A scene declares ``PLAUSIBILITY = {"size": KEY or metres, "load": KEY, "metrics":
+    (names of displacement metrics [m])}`` (or in ``<module>_specs``); elastostatic runs
+    report ``max_displacement`` themselves.
+
+    Raises:
+        InputError: the largest displacement exceeds the body size, naming the load to lower.
+    """
+    rule = getattr(scene, "PLAUSIBILITY", None)
+    if not rule:
+        return
+    metrics = result.get("metrics") or {}
+    values = [abs(float(metrics[k])) for k in rule["metrics"] if metrics.get(k) is not None]
+    if not values:
+        return
+    size = rule["size"]
+    size = float(getattr(params, size)) if isinstance(size, str) else float(size)
+    worst = max(values)
+    if not worst <= size:  # also NaN / inf
+        load = rule["load"]
+        unit = scene_specs(scene).get(load)
+        shown = f"{getattr(params, load):g}" + (f" {unit.unit}" if unit and unit.unit != "-"
+                                                else "")
+        raise InputError(
+            f"{scene.NAME}: computed displacement {worst:.4g} m exceeds the size of the body "
+            f"({size:g} m): a mechanism or a run-away solution, not a result; lower "
+            f"{load}={shown}{rule.get('hint', '')}"
+        )
+
+
+def run_scene(
+    name: str, method: str, overrides: dict[str, str], out: Path | None,
+    prepared: Prepared | None = None,
+) -> dict:
+    """Run scene ``name`` with ``method`` and ``--set`` overrides; the README.md ``--json`` dict."""
+    from dolfinx_meshfree import __version__
+    from dolfinx_meshfree._host import dolfinx
+    from dolfinx_meshfree.params import to_jsonable
+    from dolfinx_meshfree.spaces import FE_METHODS
+
+    pr = prepared or prepare_run(name, method, overrides, has_out=out is not None)
+    scene, params, settings, mesh_file = pr.scene, pr.params, pr.settings, pr.mesh_file
     runner = getattr(scene, "run", None)
     if runner is None:
         result = run_elastostatic(scene, params, method, settings, out, mesh_file)
-    elif mesh_file:
-        raise InputError(f"scene {name} builds its own mesh; mesh_file is not supported")
     else:
         result = runner(params, method, settings, out)
+    check_plausible(scene, params, result)
     parameters = to_jsonable(params)
     if mesh_file:
         parameters["mesh_file"] = mesh_file

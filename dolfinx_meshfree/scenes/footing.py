@@ -38,7 +38,9 @@ from typing import Literal
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.io.output import write_csv
 from dolfinx_meshfree.meshing import build, builders
+from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.solvers.boundary import Displacement, Traction
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
@@ -49,26 +51,34 @@ SUMMARY = (
     "strip footing on Drucker-Prager soil, dynamic load or Prandtl bearing (§4.3.2); load in kPa"
 )
 REQUIRED_GROUPS = ("domain", "bottom", "left", "right", "footing", "surface")
+#: A settlement deeper than the soil mass is a mechanism, not a result (scenes.check_plausible).
+PLAUSIBILITY = {
+    "size": "depth", "load": "load",
+    "metrics": ("uA_y_min", "uB_y_min", "uA_y_final", "uB_x_final"),
+    "hint": " or raise c, phi or E",
+}
 
 
 @dataclass(frozen=True)
 class Parameters:
     """Scene parameters (``--set`` keys), SI unless stated."""
 
-    analysis: Literal["dynamic", "bearing"] = "dynamic"
-    width: float = 24.0  # [m]
-    depth: float = 12.0  # [m]
-    footing_width: float = 3.0  # B [m]
-    mesh_size: float = 1.5  # [m] (thesis: 1.5 m quadrilaterals)
+    analysis: Literal["dynamic", "bearing"] = spec(
+        "dynamic", "-", "", "dynamic strip load, or imposed settlement against Prandtl")
+    width: float = spec(24.0, "m", "(0, 1e5]", "width of the soil mass")
+    depth: float = spec(12.0, "m", "(0, 1e5]", "depth of the soil mass")
+    footing_width: float = spec(3.0, "m", "(0, 1e5]", "footing width B (< width)")
+    mesh_size: float = spec(1.5, "m", "(0, inf)", "element size (thesis: 1.5 m)")
     cell: Literal["triangle", "quadrilateral"] = "quadrilateral"
     E: float = 1.17e6  # [Pa]
     nu: float = 0.3
     rho: float = 2000.0  # [kg/m^3]
-    phi: float = 33.0  # friction angle [deg]
-    c: float = 0.0  # cohesion [Pa]
-    psi: float = -1.0  # dilatancy [deg]; < 0: associated (psi = phi)
-    law: Literal["drucker-prager", "elastic"] = "drucker-prager"
-    load: float = 20.0  # footing pressure [kPa] (dynamic analysis)
+    phi: float = spec(33.0, "deg", "[0, 90)", "friction angle")
+    c: float = spec(0.0, "Pa", "[0, 1e12]", "cohesion")
+    psi: float = spec(-1.0, "deg", "-1 or [0, 90)", "dilatancy angle (-1: associated, psi = phi)")
+    law: Literal["drucker-prager", "elastic"] = spec(
+        "drucker-prager", "-", "", "constitutive law of the soil")
+    load: float = spec(20.0, "kPa", "[-1e7, 1e7]", "footing pressure (dynamic analysis)")
     t_end: float = 2.0  # [s]
     dt: float = 0.05  # [s]
     # time scheme (docs/time-integration.md); rho_inf: spectral radius at infinite frequency
@@ -77,12 +87,12 @@ class Parameters:
     beta: float = 0.25  # Newmark beta (integrator=newmark only)
     gamma: float = 0.5  # Newmark gamma (integrator=newmark only)
     tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.dynamic._step)
-    settlement: float = 0.05  # imposed footing settlement [m] (bearing analysis)
-    steps: int = 20  # load steps (bearing analysis)
+    settlement: float = spec(0.05, "m", "(0, 1e3]", "imposed footing settlement (bearing analysis)")
+    steps: int = spec(20, "-", "[1, 1e6]", "load steps (bearing analysis)")
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"
     newton: Literal["full", "modified"] = "full"
-    quad_degree: int = 0  # 0: 2 x FE degree, or 2 (thesis 2x2 Gauss) for meshfree
+    quad_degree: int = spec(0, "-", "0 or [1, 30]", "Gauss degree (0: 2 x FE degree; meshfree 2)")
     dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"
     nitsche_alpha: float = 100.0
 
@@ -121,18 +131,10 @@ def make_law(p: Parameters):
     return DruckerPrager(p.E, p.nu, p.phi, p.c, None if p.psi < 0 else p.psi)
 
 
-def _quad_degree(p: Parameters, method: str) -> int:
-    from dolfinx_meshfree.spaces import FE_METHODS
-
-    if p.quad_degree > 0:
-        return p.quad_degree
-    return 2 * FE_METHODS[method][1] if method in FE_METHODS else 2
-
-
 def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     """Run the scene; (JSON dict, history)."""
     from dolfinx_meshfree.integration import located_quadrature
-    from dolfinx_meshfree.spaces import make_space
+    from dolfinx_meshfree.spaces import make_space, quadrature_degree
 
     t_all = time.perf_counter()
     t0 = time.perf_counter()
@@ -168,7 +170,8 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     opt = Options(
         mode=mode, rate="small" if p.strain == "small" else p.rate,
         scheme=make_scheme(p.integrator, p.rho_inf, p.beta, p.gamma), newton=p.newton,
-        tol_residual=p.tol, tol_increment=p.tol, quad_degree=_quad_degree(p, method),
+        tol_residual=p.tol, tol_increment=p.tol,
+        quad_degree=quadrature_degree(method, p.quad_degree, meshfree=2),  # thesis: 2x2 Gauss
         dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha, max_halvings=8,
     )
     footing_force = None
@@ -226,8 +229,8 @@ def _footing_nodes(tm, space):
 
 
 def _write_csv(path, t, rec):
-    header = "t,uA_x,uA_y,uB_x,uB_y,footing_force"
-    np.savetxt(path, np.c_[t, rec], delimiter=",", header=header, comments="")
+    header = ("t", "uA_x", "uA_y", "uB_x", "uB_y", "footing_force")
+    write_csv(path, np.c_[t, rec], header=header, fmt="%.18e")
 
 
 def _plot(p, method, t, rec, out):

@@ -20,6 +20,7 @@ __all__ = [
     "from_csr",
     "make_space",
     "mesh_nodes",
+    "quadrature_degree",
 ]
 
 # radial-basis methods need an RBF, not an MLS window: the thesis's Wendland C2 by default
@@ -28,10 +29,30 @@ INTERPOLATING = {"rki", "cpum", "pim", "rpim", "csrbf"}  # Kronecker property wi
 
 
 def all_methods() -> tuple[str, ...]:
-    """FE and meshfree method names (DESIGN.md)."""
+    """FE and meshfree method names (README.md)."""
     from dolfinx_meshfree.meshfree import METHODS
 
     return tuple(FE_METHODS) + tuple(METHODS)
+
+
+def quadrature_degree(method: str, requested: int = 0, meshfree: int = 4) -> int:
+    """Degree of the cell quadrature of a run: the one policy every scene uses.
+
+    ``requested`` (a scene's ``quad_degree``) when > 0; else FE: twice the element degree
+    (exact for the stiffness and mass integrands on affine cells; Q1 -> 2x2 Gauss); meshfree:
+    ``meshfree``, the scene's documented default (rational shape functions have no exact
+    degree: the thesis's dam uses 3x3 Gauss per cell, its footing 2x2).
+
+    Args:
+        method: A method name (:func:`all_methods`).
+        requested: The degree asked for; 0 or less: the default.
+        meshfree: The degree of a meshfree method when none is asked for.
+    """
+    if requested > 0:
+        return requested
+    if method in FE_METHODS:
+        return 2 * FE_METHODS[method][1]
+    return meshfree
 
 
 def mesh_nodes(mesh: Any) -> np.ndarray:
@@ -43,7 +64,7 @@ def make_space(method: str, mesh: Any, settings: Any = None, nodes: np.ndarray |
     """The scalar space of ``method`` on ``mesh`` (FE) or on ``nodes`` (meshfree, default vertices).
 
     Args:
-        method: A DESIGN.md method name.
+        method: A method name (:func:`all_methods`).
         mesh: The integration mesh.
         settings: :class:`~dolfinx_meshfree.meshfree.MeshfreeSettings` (meshfree only); its
             ``method`` is replaced by ``method``.

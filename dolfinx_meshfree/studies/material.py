@@ -12,15 +12,14 @@ p-q) into ``--out DIR``. Parameter files are TOML: for ``hujeux`` the code_aster
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import logging
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.io.output import write_csv
 from dolfinx_meshfree.materials.driver import PATHS
 from dolfinx_meshfree.materials.drucker_prager import DruckerPrager
 from dolfinx_meshfree.materials.hooke import Hooke
@@ -46,12 +45,9 @@ def _load_law(name: str, path: Path | None):
         raise InputError(f"--law {name} needs --params FILE (TOML)")
     if name == "hujeux":
         return load_hujeux_params(path)
-    if not path.is_file():
-        raise InputError(f"--params {str(path)!r}: file not found")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from exc
+    from dolfinx_meshfree.io.readers import read_toml
+
+    data = read_toml(path, "--params")  # missing, binary or bad TOML: one message
     cls = DruckerPrager if name == "drucker-prager" else Hooke
     valid = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(data) - set(valid) - {"name", "source", "notes"})
@@ -156,14 +152,14 @@ def main(argv: list[str]) -> int:
     cls, run = PATHS[args.path]
     prm = apply_overrides(cls(), parse_set_items(args.set))
     law = _load_law(args.law, args.params)
+    out = args.out or Path(f"out_material_{args.path}")
+    from dolfinx_meshfree.io.targets import check_study_folder
+
+    check_study_folder(out)  # before any computation
     history = run(law, prm)
     table = history_table(history)
-    out = args.out or Path(f"out_material_{args.path}")
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "history.csv", "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(COLUMNS)
-        writer.writerows([[f"{v:.10g}" for v in row] for row in table])
+    write_csv(out / "history.csv", table, header=COLUMNS, fmt="%.10g")
     files = _charts(table, args.path, out)
     if not args.quiet:
         print(f"{args.path} ({args.law}): {len(table)} steps -> {out / 'history.csv'}, "
