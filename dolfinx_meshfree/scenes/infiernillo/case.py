@@ -123,6 +123,9 @@ class Parameters:
 
     def check(self) -> None:
         """Validate values (InputError names the key and the fix)."""
+        from dolfinx_meshfree.solvers.newmark import make_scheme
+
+        make_scheme(self.integrator, self.rho_inf)  # the integrator's own rho_inf range
         if self.mesh_size < 0 or self.level < 0:
             raise InputError("mesh_size >= 0 (0: from level) and level >= 0 required")
         if not (self.dt > 0 and self.duration >= self.dt):
