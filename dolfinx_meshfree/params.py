@@ -134,6 +134,12 @@ COMMON: dict[str, Spec] = {
                  choices=("small", "jaumann", "hughes-winget", "green-naghdi", "ul-plain",
                           "tl-incremental")),
     "newton": Spec("-", "", "full or modified Newton"),
+    "integrator": Spec("-", "", "time scheme: thesis Newmark/GN11, generalised-alpha or HHT "
+                       "(docs/time-integration.md)"),
+    "rho_inf": Spec("-", "[0, 1]", "spectral radius at infinite frequency (generalized-alpha "
+                    "0..1, hht 0.5..1; 1: no numerical dissipation)"),
+    "tol": Spec("-", "(0, 1)", "Newton tolerance, residual (against the step's physical force "
+                "scale) and increment"),
     "assembler": Spec("-", "", "cell integrals: our assembler or dolfinx UFL (FE only)"),
     "rayleigh_alpha": Spec("1/s", "[0, 1e6]", "Rayleigh damping C = alpha M + beta K0"),
     "rayleigh_beta": Spec("s", "[0, 1e3]", "Rayleigh damping C = alpha M + beta K0"),

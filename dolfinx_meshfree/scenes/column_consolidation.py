@@ -10,8 +10,9 @@
 # # Saturated column: Terzaghi consolidation (thesis §4.3.1.2)
 #
 # This scene illustrates how to:
-# - run the quasi-static u-p model (3.115), (3.117) with GN11 (theta = 1) on any FE or
-#   meshfree space, equal order or mixed (``p_method``);
+# - run the quasi-static u-p model (3.115), (3.117) on any FE or meshfree space, equal order or
+#   mixed (``p_method``), with generalised-alpha (rho_inf = 0.5, second order, the default) or
+#   the thesis's GN11 (``--set integrator=newmark --set theta=1``, first order);
 # - compare the pore pressure at 0.1 H, 0.5 H and H with the Terzaghi series.
 #
 # Column H = 30 m (width 3 m), E = 30 MPa, nu = 0.2, rho_sat = 2190 kg/m^3, n0 = 0.3,
@@ -28,9 +29,15 @@
 # 33.2 m^2/s, B = p0/P = 0.996 and t_50 = 5.3 s, consistent with dt = 0.1 s. Set
 # ``conductivity`` (m/s, converted once with rho_w g) for the physical reading.
 #
-# **Time steps.** Backward Euler needs small steps while the drained boundary layer is
-# thinner than a cell; steps start at ``dt_first`` and grow by ``dt_growth`` up to ``dt``
-# (thesis 0.1 s). ``terzaghi_error`` is max over t >= error_from * t_50 and the three depths of
+# **Time steps.** The scheme needs small steps while the drained boundary layer is thinner
+# than a cell; steps start at ``dt_first`` and grow by ``dt_growth`` up to ``dt`` (thesis
+# 0.1 s). Generalised-alpha rho_inf = 0.5 (the momentum balance enforced at t_{n+1}, two
+# backward-Euler steps after the step load, rates shifted for the growing steps: see
+# :mod:`dolfinx_meshfree.solvers.dynamic`) is second order (observed 2.0) and 12x as accurate
+# as the thesis's backward Euler on this grid (h = 1: terzaghi_error 0.00056 against 0.0067)
+# for the same work; Crank-Nicolson (theta = 1/2) is first order here and rings after the step
+# load when the first step is large (``oscillation``, docs/time-integration.md).
+# ``terzaghi_error`` is max over t >= error_from * t_50 and the three depths of
 # |p - p_T| / p0 (p0 = B P, the undrained pressure).
 #
 # **Stability.** Equal-order u/p (the thesis's choice) is not inf-sup stable: in the first,
@@ -56,7 +63,7 @@ from dolfinx_meshfree.scenes import _column
 from dolfinx_meshfree.scenes._column import REQUIRED_GROUPS, mesh  # noqa: F401
 from dolfinx_meshfree.solvers.boundary import Pressure
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
-from dolfinx_meshfree.solvers.newmark import Newmark
+from dolfinx_meshfree.solvers.newmark import make_scheme
 
 NAME = "column-consolidation"
 SUMMARY = (
@@ -88,10 +95,16 @@ class Parameters:
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"  # stress rate when strain=finite
     newton: Literal["full", "modified"] = "full"
-    theta: float = spec(1.0, "-", "[0.5, 1]", "GN11 theta (thesis: 1)")
+    # time scheme (docs/time-integration.md): generalised-alpha with rho_inf = 0.5 (second order,
+    # no ringing after the step load); thesis: integrator=newmark, theta=1 (first order)
+    integrator: Literal["newmark", "generalized-alpha", "hht"] = "generalized-alpha"
+    rho_inf: float = 0.5  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
+    theta: float = spec(1.0, "-", "[0.5, 1]", "GN11 theta (thesis: 1; integrator=newmark only)")
+    tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.dynamic._step)
     dt: float = spec(0.1, "s", "(0, 1e6]", "largest step (thesis: 0.1 s)")
     dt_first: float = spec(1.0e-3, "s", "(0, 1e6]", "first step (<= dt)")
     dt_growth: float = spec(1.1, "-", "[1, 10]", "step growth factor up to dt")
+    substeps: int = spec(1, "-", "[1, 1000]", "split every step of the grid in equal steps")
     t_end: float = spec(16.0, "s", "(0, 1e7]", "end time (~3 t_50)")
     error_from: float = spec(
         0.02, "-", "[0, 100]", "terzaghi_error over t >= error_from * t_50")
@@ -114,12 +127,38 @@ def time_grid(p: Parameters) -> np.ndarray:
     """Step end times: dt_first, growing by dt_growth up to dt, then dt, to t_end."""
     if not (p.dt > 0 and 0 < p.dt_first <= p.dt and p.dt_growth >= 1 and p.t_end > 0):
         raise InputError("need dt > 0, 0 < dt_first <= dt, dt_growth >= 1, t_end > 0")
+    if p.substeps < 1:
+        raise InputError(f"substeps={p.substeps}: give an integer >= 1")
     steps = [p.dt_first]
     while sum(steps) < p.t_end:
         steps.append(min(p.dt, steps[-1] * p.dt_growth))
     t = np.cumsum(steps)
     t[-1] = min(t[-1], p.t_end) if t[-1] - p.t_end < 0.5 * steps[-1] else t[-1]
-    return t[t <= p.t_end + 1e-12]
+    t = t[t <= p.t_end + 1e-12]
+    if p.substeps > 1:  # every step split in equal parts: the same grid, refined
+        t0 = np.concatenate([[0.0], t[:-1]])
+        frac = np.arange(1, p.substeps + 1) / p.substeps
+        fine = (t0[:, None] + (t - t0)[:, None] * frac[None, :]).ravel()
+        fine[p.substeps - 1 :: p.substeps] = t  # the coarse grid's points, exactly
+        t = fine
+    return t
+
+
+def oscillation_indicator(p_h: np.ndarray, p0: float) -> float:
+    """Temporal oscillation of the pore pressure after the step load, in units of p0.
+
+    Terzaghi's p(z, t) falls monotonically at every depth, so the total variation of each
+    node's history equals its net fall; the largest excess over the nodes of the centre line,
+    max_k (TV_k - (max_k - min_k)) / p0, measures the spurious (Crank-Nicolson-type) ringing
+    of the stiff modes next to the drained top. ``p_h`` (nt, n_nodes): the histories over the
+    window of ``terzaghi_error`` (t >= error_from t_50; earlier, the equal-order space's own
+    overshoot next to the drained top, present with any time scheme, would count).
+    """
+    ph = p_h
+    if len(ph) < 2:
+        return 0.0
+    tv = np.abs(np.diff(ph, axis=0)).sum(axis=0)
+    return float((tv - (ph.max(axis=0) - ph.min(axis=0))).max() / p0)
 
 
 def run(p: Parameters, method: str, settings, out):
@@ -155,7 +194,8 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         stab = "projection" if equal else "none"
     opt = Options(
         mode="quasi-static", rate="small" if p.strain == "small" else p.rate,
-        scheme=Newmark(theta=p.theta), newton=p.newton,
+        scheme=make_scheme(p.integrator, p.rho_inf, theta=p.theta), newton=p.newton,
+        tol_residual=p.tol, tol_increment=p.tol,
         quad_degree=_column.quad_degree(p, method, settings), stabilization=stab,
         dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha, backend=p.assembler,
     )
@@ -179,6 +219,10 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     window = (t > 0) & (t >= p.error_from * t50)  # t = 0: the state before the load
     exact = np.stack([cf.terzaghi_pressure(z, t[window], p.height, cv, p0) for z in z_nodes], 1)
     err = float(np.abs(p_h[window] - exact).max() / p0) if window.any() else None
+    X = spp.node_coordinates()
+    line = np.flatnonzero(np.isclose(X[:, 0], X[probe[0], 0]))
+    line = line[np.argsort(-X[line, 1])]  # centre line, from the top down
+    line_hist = np.array([r[2][line] for r in res.records])
     if out is not None:
         _charts(out, p, method, t, p_h, u_top, z_nodes, res, spp, cv, p0)
     timings = {
@@ -192,14 +236,12 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         "errors": None,
         "metrics": {
             "terzaghi_error": err,
-            "newton_iterations": res.newton_iterations,
+            "oscillation": oscillation_indicator(line_hist[window], p0),
             "steps": len(res.iterations),
+            **res.newton_metrics(),
         },
         "timings": timings,
     }
-    X = spp.node_coordinates()
-    line = np.flatnonzero(np.isclose(X[:, 0], X[probe[0], 0]))
-    line = line[np.argsort(-X[line, 1])]  # centre line, from the top down
     history = {"t": t, "p": p_h, "u_top": u_top, "depths": z_nodes, "p0": p0, "t50": t50,
                "residuals": res.residuals, "iterations": res.iterations,
                "line_depth": p.height - X[line, 1], "line_p": res.records[-1][2][line],

@@ -44,7 +44,7 @@ from dolfinx_meshfree.params import spec
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.solvers.boundary import Displacement, Traction
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
-from dolfinx_meshfree.solvers.newmark import Newmark
+from dolfinx_meshfree.solvers.newmark import make_scheme
 
 NAME = "footing"
 SUMMARY = (
@@ -81,8 +81,12 @@ class Parameters:
     load: float = spec(20.0, "kPa", "[-1e7, 1e7]", "footing pressure (dynamic analysis)")
     t_end: float = 2.0  # [s]
     dt: float = 0.05  # [s]
-    beta: float = 0.25
-    gamma: float = 0.5
+    # time scheme (docs/time-integration.md); rho_inf: spectral radius at infinite frequency
+    integrator: Literal["newmark", "generalized-alpha", "hht"] = "newmark"
+    rho_inf: float = 1.0  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
+    beta: float = 0.25  # Newmark beta (integrator=newmark only)
+    gamma: float = 0.5  # Newmark gamma (integrator=newmark only)
+    tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.dynamic._step)
     settlement: float = spec(0.05, "m", "(0, 1e3]", "imposed footing settlement (bearing analysis)")
     steps: int = spec(20, "-", "[1, 1e6]", "load steps (bearing analysis)")
     strain: Literal["small", "finite"] = "small"
@@ -165,7 +169,8 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
                   displacements=bcs, tractions=loads)
     opt = Options(
         mode=mode, rate="small" if p.strain == "small" else p.rate,
-        scheme=Newmark(p.beta, p.gamma), newton=p.newton,
+        scheme=make_scheme(p.integrator, p.rho_inf, p.beta, p.gamma), newton=p.newton,
+        tol_residual=p.tol, tol_increment=p.tol,
         quad_degree=quadrature_degree(method, p.quad_degree, meshfree=2),  # thesis: 2x2 Gauss
         dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha, max_halvings=8,
     )
@@ -192,7 +197,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     metrics = {
         "uA_y_min": float(rec[:, 1].min()), "uB_y_min": float(rec[:, 3].min()),
         "uA_y_final": float(rec[-1, 1]), "uB_x_final": float(rec[-1, 2]),
-        "newton_iterations": res.newton_iterations, "steps": len(res.iterations),
+        "steps": len(res.iterations), **res.newton_metrics(),
     }
     if p.analysis == "bearing":
         q_peak = float(np.nanmax(rec[:, 4])) / p.footing_width

@@ -93,6 +93,7 @@ class Options:
     max_iterations: int = 25
     max_halvings: int = 6
     line_search: int = 3  # backtracking halvings of a Newton step that raises the residual
+    start_steps: int = 2  # quasi-static alpha schemes: backward-Euler steps at the start
     quad_degree: int = 2
     dirichlet: str = "auto"  # auto | strong | nitsche | penalty
     nitsche_alpha: float = 100.0
@@ -108,6 +109,8 @@ class Options:
             raise InputError(f"mode={self.mode!r}: choose one of {', '.join(MODES)}")
         if self.rate not in RATES:
             raise InputError(f"rate={self.rate!r}: choose one of {', '.join(RATES)}")
+        if self.start_steps < 0:
+            raise InputError(f"start_steps={self.start_steps}: give 0 (none) or a positive count")
         if self.line_search < 0:
             raise InputError(f"line_search={self.line_search}: give 0 (off) or a positive count")
         if self.newton not in ("full", "modified"):
@@ -138,6 +141,13 @@ class State:
     sigma: Array  # (nq, 3, 3) effective Cauchy stress
     law_state: dict[str, Array]
     grad_u: Array  # (nq, d, d)
+    # alpha schemes: G(x_n), the averaged group of the residual at this state (None: not yet
+    # computed; dynamic.committed_forces), (N_u d + N_p,)
+    forces: Array | None = None
+    dt: float = 0.0  # size of the step that produced this state [s] (0: an initial state)
+    # (V, Pd) of the state before, for the variable-step shift of the alpha schemes' rates
+    # (None: unknown or not smooth, e.g. right after the step load)
+    rates_prev: tuple[Array, Array] | None = None
 
 
 @dataclass
@@ -163,7 +173,8 @@ class Setup:
     np_dofs: int
     timings: dict[str, float] = field(default_factory=dict)
     cells: Any = None  # cell-integral backend; None: the one assembler (see Options.backend)
-    force_scale: float = 0.0  # ||M g||: the body load, the round-off scale of R_u [N]
+    force_scale: float = 0.0  # ||M g||: the body load, a physical scale of R_u [N]
+    flux_scale: float = 0.0  # ||gravity Darcy flux||: a physical scale of R_p [m^3/s]
 
     @property
     def coupled(self) -> bool:
@@ -358,6 +369,13 @@ def setup(model: Model, options: Options) -> Setup:
     )
     g = np.asarray(model.params.gravity, float)
     s.force_scale = float(np.linalg.norm(mass @ np.tile(g, opu.n))) if np.any(g) else 0.0
+    if opp is not None and np.any(g):  # the Darcy flux gravity drives: int K^ rho_w g . grad q
+        prm = model.params
+        kr = np.broadcast_to(np.asarray(prm.mobility, float) * np.asarray(prm.rho_w, float),
+                             (nq,))
+        f1 = (kr[:, None] * g[None, :])[:, None, :]  # (nq, 1, d): the grad-q integrand
+        f = np.concatenate([np.zeros((nq, 1, 1)), f1], axis=2)
+        s.flux_scale = float(np.linalg.norm(assemble_vector(opp, f)))
     if options.backend == "dolfinx":
         from dolfinx_meshfree.solvers.dynamic_fem import DolfinxCells
 

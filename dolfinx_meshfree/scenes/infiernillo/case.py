@@ -105,9 +105,13 @@ class Parameters:
     # if the undamped run is noisy: it is, the crest node rattles to 6 g in 2 s; thesis: none)
     rayleigh: tuple[float, ...] = (0.377, 7.96e-4)
     newton: Literal["full", "modified"] = "full"  # thesis: modified (L10467); it diverges here
-    tol: float = 1.0e-2  # relative Newton tolerance (increments, residuals): above the floor
-    # the explicitly sub-stepped Hujeux update leaves (its result jumps with the increment at
-    # mechanism reversals: 1e-3 stalls in the strong motion; 1e-2 vs 3e-3: settlement +3 %)
+    integrator: Literal["newmark", "generalized-alpha", "hht"] = "newmark"  # see docs/ (time)
+    rho_inf: float = 1.0  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
+    tol: float = 1.0e-2  # relative Newton tolerance (increments; residuals against ||M g||, the
+    # loads and the step's own first residual: solvers.dynamic._step), loose until the implicit
+    # Hujeux law lands: it is above the floor the explicitly sub-stepped Hujeux update leaves (its
+    # result jumps with the increment at mechanism reversals: 1e-3 stalls in the strong motion;
+    # 1e-2 vs 3e-3: settlement +3 %)
     max_iterations: int = 12  # Newton iterations before a step is halved
     line_search: int = 3  # backtracking halvings of a Newton step that raises the residual
     quad_degree: int = 0  # 0: 2 for fem-q1 (2x2), 4 otherwise (3x3 Gauss, as the thesis)
@@ -120,6 +124,9 @@ class Parameters:
 
     def check(self) -> None:
         """Validate values (InputError names the key and the fix)."""
+        from dolfinx_meshfree.solvers.newmark import make_scheme
+
+        make_scheme(self.integrator, self.rho_inf)  # the integrator's own rho_inf range
         if self.mesh_size < 0 or self.level < 0:
             raise InputError("mesh_size >= 0 (0: from level) and level >= 0 required")
         if not (self.dt > 0 and self.duration >= self.dt):

@@ -51,6 +51,7 @@ from dolfinx_meshfree.scenes.infiernillo.outputs import (
     save_final_state,
     write_outputs,
 )
+from dolfinx_meshfree.solvers.newmark import make_scheme
 
 __all__ = [
     "Discretisation",
@@ -196,7 +197,7 @@ def seismic_problem(p: Parameters, d: Discretisation, sigma0: Array, law: Any,
     )
     options = dyn.Options(
         mode="dynamic", rate=p.rate, newton=p.newton, tol_increment=p.tol, tol_residual=p.tol,
-        atol=p.tol,  # floor relative to the run-wide residual scale (Hujeux sub-step noise)
+        scheme=make_scheme(p.integrator, p.rho_inf),
         max_iterations=p.max_iterations, line_search=p.line_search,
         quad_degree=d.qdeg, dirichlet="strong", rayleigh=tuple(p.rayleigh),
         base_acceleration=None if compliant else ab, stabilization=d.stabilization,
@@ -281,12 +282,14 @@ def shake(p: Parameters, method: str, problem: Problem, record: Any, state0: Any
     else:
         segments = [t_end]
     state = state0
-    iterations = 0
+    iterations, relative, halvings = 0, [0.0], 0
     for seg_end in segments:
         ts = t_all[(t_all > state.t + 1e-9 * p.dt) & (t_all <= seg_end + 1e-9 * p.dt)]
         res = dyn.simulate(problem.model, problem.options, ts, record=record, state=state,
                            prepared=problem.prepared)
         iterations += res.newton_iterations
+        relative += res.relative
+        halvings += res.halvings
         first = 0 if not times else 1  # drop the repeated start record of a segment
         times += res.times[first:]
         records += res.records[first:]
@@ -295,6 +298,9 @@ def shake(p: Parameters, method: str, problem: Problem, record: Any, state0: Any
             out.mkdir(parents=True, exist_ok=True)
             save_checkpoint(out / f"checkpoint_{method}.npz", state, sigma0, p, method,
                             times, records, info)
+    # Newton metrics of this run (solvers.dynamic.Result.newton_metrics), into the JSON metrics
+    info.update(newton_iterations_mean=iterations / max(len(relative) - 1, 1),
+                halvings=halvings, worst_relative_residual=float(max(relative)))
     return state, times, records, iterations
 
 
