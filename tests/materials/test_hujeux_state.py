@@ -54,3 +54,22 @@ def test_tension_keeps_planes_compressive():
         i, j = (k + 1) % 3, (k + 2) % 3
         assert 0.5 * (sig[0, i, i] + sig[0, j, j]) < 0.0
     assert st["hujeux"][0, 51] > 0  # the cap (or the cut-off) acted
+
+
+def test_elastic_tangent_is_hooke_at_the_end_pressure():
+    """tangent='elastic' gives C(K(p), G(p)) at the end state; 'continuum' is softer there."""
+    law = load_hujeux_params(hujeux_data_path("hostun"))
+    sig0 = np.diag([-50e3, -50e3, -80e3])[None]
+    d_eps = np.zeros((1, 3, 3))
+    d_eps[0, 2, 2] = -2e-4  # plastic: mechanisms 1, 2 load
+    s_el, D_el, _ = replace(law, tangent="elastic").update(sig0, law.initial_state(sig0), d_eps)
+    s_co, D_co, st = law.update(sig0, law.initial_state(sig0), d_eps)
+    assert np.array_equal(s_el, s_co) and st["hujeux"][0, 27] == 1.0
+    c = (np.trace(s_el[0]) / 3.0 / law.pref) ** law.n
+    K, G = law.k * c, law.g * c
+    I = np.eye(3)
+    C = (K - 2 * G / 3) * np.einsum("ij,kl->ijkl", I, I) + G * (
+        np.einsum("ik,jl->ijkl", I, I) + np.einsum("il,jk->ijkl", I, I)
+    )
+    assert np.allclose(D_el[0], C, rtol=1e-12, atol=1e-9 * K)
+    assert D_co[0, 2, 2, 2, 2] < 0.9 * C[2, 2, 2, 2]
