@@ -67,9 +67,9 @@ def test_elastic_tangent_is_hooke_at_the_end_pressure():
     assert np.array_equal(s_el, s_co) and st["hujeux"][0, 27] == 1.0
     c = (np.trace(s_el[0]) / 3.0 / law.pref) ** law.n
     K, G = law.k * c, law.g * c
-    I = np.eye(3)
-    C = (K - 2 * G / 3) * np.einsum("ij,kl->ijkl", I, I) + G * (
-        np.einsum("ik,jl->ijkl", I, I) + np.einsum("il,jk->ijkl", I, I)
+    eye = np.eye(3)
+    C = (K - 2 * G / 3) * np.einsum("ij,kl->ijkl", eye, eye) + G * (
+        np.einsum("ik,jl->ijkl", eye, eye) + np.einsum("il,jk->ijkl", eye, eye)
     )
     assert np.allclose(D_el[0], C, rtol=1e-12, atol=1e-9 * K)
     assert D_co[0, 2, 2, 2, 2] < 0.9 * C[2, 2, 2, 2]
