@@ -87,6 +87,22 @@ def test_short_meshfree_elastic_run_is_finite(tm, method):
     assert np.all(np.isfinite(r["state"].U)) and np.abs(r["state"].U).max() > 0
 
 
+def test_short_meshfree_hujeux_run_agrees_with_fem(tm):
+    """1 s of record with Hujeux: RPIM against FEM Q1 on the same mesh (level 0).
+
+    Measured (defaults): DM horizontal -1.612 cm (FEM) / -1.607 cm (RPIM), crest settlement
+    2.67 / 1.99 cm (level-0 meshfree settlements are smaller, docs/infiernillo.md: a
+    discretisation error that shrinks with the level); bands: measured difference + margin.
+    """
+    p = S.Parameters(duration=1.0)
+    fem = S.run_method(p, "fem-q1", _settings("fem-q1"), None, tm)["metrics"]
+    mf = S.run_method(p, "rpim", _settings("rpim"), None, tm)["metrics"]
+    assert fem["finite"] and mf["finite"] and mf["steps"] == fem["steps"] == 50
+    assert mf["dm_horizontal"] == pytest.approx(fem["dm_horizontal"], rel=0.03)
+    assert 0.6 < mf["crest_settlement"] / fem["crest_settlement"] < 0.9
+    assert mf["crest_pga"] == pytest.approx(fem["crest_pga"], rel=0.4)
+
+
 def test_restart_gives_the_same_final_state(tmp_path, tm):
     """Stopped at the checkpoint and restarted = the run that wrote the checkpoint (1e-10)."""
     p = S.Parameters(duration=0.2, checkpoint=0.1, law="hujeux")
