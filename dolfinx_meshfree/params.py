@@ -148,6 +148,9 @@ COMMON: dict[str, Spec] = {
     "width": Spec("m", "(0, 1e5]", "width"),
     "length": Spec("m", "(0, 1e5]", "length"),
     "nodes_file": Spec("-", "", "CSV x,y node layout (empty: the shipped layout)", file="nodes"),
+    "output_interval": Spec("s", "[0, 1e7]", "ParaView time series (XDMF) of u, v, p, effective "
+                            "stress and plastic state every this many seconds (0: final state "
+                            "only)", needs_out=True),
 }
 
 

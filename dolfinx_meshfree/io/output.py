@@ -1,8 +1,9 @@
 """Result files: CSV, XDMF (ParaView), PNG charts, JSON; written atomically (no half files).
 
 One writer per format for the whole package: :func:`write_csv` (tables and histories),
-:func:`write_xdmf` (mesh and fields), :func:`write_json_atomic`; :func:`write_rows` is a
-study table as CSV and JSON with the same keys.
+:func:`write_xdmf` (mesh and fields), :class:`TimeSeries` (fields at output times, one
+XDMF/HDF5 pair for ParaView), :func:`write_json_atomic`; :func:`write_rows` is a study table
+as CSV and JSON with the same keys.
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ import numpy as np
 from dolfinx_meshfree._host import dolfinx
 
 __all__ = [
-    "nodal_displacement_function", "write_csv", "write_elastic_results", "write_json_atomic",
-    "write_json_to", "write_rows", "write_text_atomic", "write_xdmf",
+    "TimeSeries", "cell_means", "nodal_displacement_function", "nodal_evaluator", "write_csv",
+    "write_elastic_results", "write_json_atomic", "write_json_to", "write_rows",
+    "write_text_atomic", "write_xdmf",
 ]
 
 
@@ -200,3 +202,127 @@ def write_elastic_results(
     return [stem.with_suffix(".xdmf"), stem.with_suffix(".png")]
 
 
+
+
+# ## Time series for ParaView
+
+
+def nodal_evaluator(space: Any, V1: Any) -> Any:
+    """The evaluator ``f(C) -> values`` of ``space``'s fields at the dofs of the P1 space ``V1``.
+
+    C: coefficients (N,) or (N, c); values (n1,) or (n1, c). FE: dolfinx interpolation;
+    meshfree: u(x_I) = sum_J phi_J(x_I) d_J, as :func:`nodal_displacement_function`.
+    """
+    from dolfinx_meshfree.spaces import FESpace
+
+    mesh = V1.mesh
+    d = mesh.geometry.dim
+    S1 = dolfinx.fem.functionspace(mesh, ("Lagrange", 1))  # scalar twin of V1 (same dofs)
+    if isinstance(space, FESpace):
+        src, dst = dolfinx.fem.Function(space.V), dolfinx.fem.Function(S1)
+
+        def fe(C: np.ndarray) -> np.ndarray:
+            C2 = np.asarray(C, dtype=float).reshape(len(C), -1)
+            out = np.empty((dst.x.array.size, C2.shape[1]))
+            for k in range(C2.shape[1]):  # components: a small fixed axis
+                src.x.array[:] = C2[:, k]
+                dst.interpolate(src)
+                out[:, k] = dst.x.array
+            return out.reshape((-1,) + np.shape(C)[1:])
+
+        return fe
+    from dolfinx_meshfree.meshfree import shape_functions
+
+    xs = S1.tabulate_dof_coordinates()[:, :d]
+    phi = shape_functions(space.nodes, xs, space.settings, gradient=False).phi
+    return lambda C: np.asarray(phi @ np.asarray(C, dtype=float))
+
+
+def cell_means(values: np.ndarray, cell: np.ndarray, w: np.ndarray, n_cells: int) -> np.ndarray:
+    """Per-cell weighted mean sum_q w_q f_q / sum_q w_q of point values (nq, ...) -> (n_cells, ...).
+
+    Cells without points get 0 (none in a cell quadrature).
+    """
+    flat = np.asarray(values, dtype=float).reshape(len(w), -1)
+    W = np.bincount(cell, weights=w, minlength=n_cells)
+    out = np.stack([np.bincount(cell, weights=w * flat[:, k], minlength=n_cells)
+                    for k in range(flat.shape[1])], axis=1)  # components: a small axis
+    out /= np.where(W > 0, W, 1.0)[:, None]
+    return out.reshape((n_cells,) + np.shape(values)[1:])
+
+
+class TimeSeries:
+    """Fields at output times in one XDMF/HDF5 pair (ParaView reads it as a time series).
+
+    Point fields (values at the P1 dofs, (n1,) scalar or (n1, c) vector) become P1 Lagrange
+    functions, cell fields ((n_cells,), (n_cells, c) or (n_cells, 3, 3)) DG0 functions, each
+    written with ``XDMFFile.write_function(f, t)``. A state is written when its time reaches
+    the next multiple of ``interval`` (the start t_0 included): with steps dt dividing
+    ``interval``, t = t_0, t_0 + interval, ... Use as a context manager (the file is closed on
+    failure too; the staged output folder of :mod:`io.targets` then drops it).
+
+    Args:
+        path: The .xdmf file (the .h5 beside it).
+        mesh: The dolfinx mesh.
+        interval: Output interval [s] (> 0).
+    """
+
+    def __init__(self, path: str | Path, mesh: Any, interval: float) -> None:
+        if not interval > 0:
+            raise ValueError("TimeSeries: interval must be > 0")
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.mesh = mesh
+        self.interval = float(interval)
+        self.V1 = dolfinx.fem.functionspace(mesh, ("Lagrange", 1, (mesh.geometry.dim,)))
+        self.n_cells = mesh.topology.index_map(mesh.topology.dim).size_local
+        self._file = dolfinx.io.XDMFFile(mesh.comm, str(self.path), "w")
+        self._file.write_mesh(mesh)
+        self._functions: dict[str, Any] = {}
+        self._last: int | None = None  # index of the last interval written
+        self.times: list[float] = []
+
+    def due(self, t: float) -> bool:
+        """True if the state at ``t`` is the first one at or past the next output time."""
+        k = int(np.floor(t / self.interval + 1e-6))  # round-off of t = n dt
+        return self._last is None or k > self._last
+
+    def write(self, t: float, point: dict[str, np.ndarray], cell: dict[str, np.ndarray]) -> None:
+        """Write the point and cell fields at time ``t`` (see the class docstring)."""
+        for name, v in point.items():
+            self._put(name, v, "Lagrange", 1)
+        for name, v in cell.items():
+            self._put(name, v, "DG", 0)
+        for name in [*point, *cell]:
+            self._file.write_function(self._functions[name], t)
+        self._last = int(np.floor(t / self.interval + 1e-6))
+        self.times.append(float(t))
+
+    def _put(self, name: str, values: np.ndarray, family: str, degree: int) -> None:
+        values = np.asarray(values, dtype=float)
+        f = self._functions.get(name)
+        if f is None:
+            shape = values.shape[1:]
+            V = dolfinx.fem.functionspace(self.mesh, (family, degree, shape) if shape else
+                                          (family, degree))
+            f = self._functions[name] = dolfinx.fem.Function(V, name=name)
+        bs = f.function_space.dofmap.index_map_bs
+        dofs = f.function_space.dofmap.list  # DG0: one dof per cell; P1: values in dof order
+        flat = values.reshape(len(values), -1)
+        if family == "DG":
+            f.x.array.reshape(-1, bs)[dofs[: self.n_cells, 0]] = flat
+        else:
+            f.x.array[: flat.size] = flat.ravel()
+        f.x.scatter_forward()
+
+    def close(self) -> None:
+        """Close the XDMF file."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+    def __enter__(self) -> TimeSeries:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

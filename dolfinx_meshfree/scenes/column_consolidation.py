@@ -61,6 +61,7 @@ from dolfinx_meshfree.physics import closed_forms as cf
 from dolfinx_meshfree.physics.biot import BiotParameters, darcy_mobility
 from dolfinx_meshfree.scenes import _column
 from dolfinx_meshfree.scenes._column import REQUIRED_GROUPS, mesh  # noqa: F401
+from dolfinx_meshfree.scenes._series import state_series
 from dolfinx_meshfree.solvers.boundary import Pressure
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
 from dolfinx_meshfree.solvers.newmark import make_scheme
@@ -118,6 +119,7 @@ class Parameters:
     assembler: Literal["custom", "dolfinx"] = "custom"  # cell integrals: ours | UFL (FE only)
     nitsche_alpha: float = spec(
         1000.0, "-", "(0, 1e12]", "Nitsche factor: alpha E / h (u), alpha K^ / h (p)")
+    output_interval: float = 0.0  # [s] ParaView time series (0: none; scenes/_series.py)
 
 
 MESHFREE_DEFAULTS = {"support": 2.0}
@@ -207,7 +209,9 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     def record(state, s):
         return (Np @ state.P)[probe], (Nu @ state.U)[top, 1], Np @ state.P
 
-    res = simulate(model, opt, time_grid(p), record=record)
+    with state_series(out, f"column_consolidation_{method}_series.xdmf", tm, su, model.law,
+                      spp, p.output_interval, record) as rec:
+        res = simulate(model, opt, time_grid(p), record=rec, desc="consolidation")
     t = np.array(res.times)
     p_h = np.array([r[0] for r in res.records])
     u_top = np.array([r[1] for r in res.records])

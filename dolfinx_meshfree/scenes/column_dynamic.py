@@ -38,6 +38,7 @@ from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.scenes import _column
 from dolfinx_meshfree.scenes._column import REQUIRED_GROUPS, mesh  # noqa: F401
+from dolfinx_meshfree.scenes._series import state_series
 from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
 from dolfinx_meshfree.solvers.newmark import make_scheme
 
@@ -76,6 +77,7 @@ class Parameters:
     dirichlet: Literal["auto", "strong", "nitsche", "penalty"] = "auto"
     assembler: Literal["custom", "dolfinx"] = "custom"  # cell integrals: ours | UFL (FE only)
     nitsche_alpha: float = 100.0
+    output_interval: float = 0.0  # [s] ParaView time series (0: none; scenes/_series.py)
 
 
 def wave_speed(p: Parameters) -> float:
@@ -131,7 +133,9 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         return (Nu @ state.U)[top, 1].mean(), state.sigma[mid, 1, 1].mean()
 
     n = int(round(p.t_end / p.dt))
-    res = simulate(model, opt, p.dt * np.arange(1, n + 1), record=record)
+    with state_series(out, f"column_dynamic_{method}_series.xdmf", tm, su, model.law,
+                      interval=p.output_interval, record=record) as rec:
+        res = simulate(model, opt, p.dt * np.arange(1, n + 1), record=rec, desc="P wave")
     t = np.array(res.times)
     u_top = np.array([r[0] for r in res.records])
     s_mid = np.array([r[1] for r in res.records])

@@ -743,6 +743,7 @@ def simulate(
     record: Callable[[State, Setup], Any] | None = None,
     state: State | None = None,
     prepared: Setup | None = None,
+    desc: str = "",
 ) -> Result:
     """Run the steps t_0 = 0 -> times[0] -> times[1] ... (variable steps allowed).
 
@@ -754,6 +755,7 @@ def simulate(
             (also called once at t = 0).
         state: Start state (default :func:`initial_state`, with a_0 from equilibrium).
         prepared: A :func:`setup` of the same model and options to reuse.
+        desc: The phase the progress bar names ("shaking", "consolidation", ...).
 
     Raises:
         NewtonDivergence: a step failed even after ``max_halvings`` halvings.
@@ -781,7 +783,7 @@ def simulate(
     out_times, iterations, residuals, relative = [state.t], [], [], []
     halvings = 0
     scales = _Scales()
-    bar = _progress(len(times), options.quiet)
+    bar = _progress(len(times), options.quiet, desc)
     t_solve = 0.0
     try:
         for t_target in times:
@@ -818,7 +820,8 @@ def simulate(
             out_times.append(state.t)
             if record:
                 records.append(record(state, s))
-            if bar is not None:
+            if bar is not None:  # the last step's size and Newton iterations
+                bar.set_postfix(dt=f"{state.dt:.3g}", newton=iterations[-1], refresh=False)
                 bar.update(1)
     finally:
         scales.destroy()
@@ -832,10 +835,10 @@ def simulate(
     )
 
 
-def _progress(n: int, quiet: bool):
+def _progress(n: int, quiet: bool, desc: str = ""):
     # `dolfinx-meshfree run --quiet` sets TQDM_DISABLE for the whole run (scenes build Options)
     if quiet or not sys.stderr.isatty() or os.environ.get("TQDM_DISABLE"):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=n, unit="step", leave=False)
+    return tqdm(total=n, unit="step", leave=False, desc=desc or None)

@@ -120,6 +120,7 @@ class Parameters:
     stop: float = 0.0  # stop at this time [s] (0: duration); with checkpoint: a stopped run
     restart: str = ""  # continue from this checkpoint .npz (written by checkpoint=...)
     output_every: int = 1  # record histories every n steps
+    output_interval: float = 0.0  # ParaView time series every this many s (0: none)
     ocr: float = 1.0  # Hujeux start: over-consolidation ratio on p_c (1: on the surfaces)
 
     def check(self) -> None:

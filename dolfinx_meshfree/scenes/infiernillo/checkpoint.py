@@ -3,7 +3,7 @@
 A checkpoint holds the driver's state (U, V, A, P, Pd, sigma, grad u, the law's named state),
 the construction stress sigma0, the histories so far and the construction diagnostics; a
 restart must share every parameter but the run control (``checkpoint``, ``stop``,
-``restart``, ``methods``, ``output_every``) and the method.
+``restart``, ``methods``, ``output_every``, ``output_interval``) and the method.
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ Array = npt.NDArray[np.float64]
 def _checkpoint_signature(p: Parameters, method: str) -> str:
     """The parameters a restart must share with its checkpoint (all but the run control)."""
     keep = {k: v for k, v in dataclasses.asdict(p).items()
-            if k not in ("checkpoint", "stop", "restart", "methods", "output_every")}
+            if k not in ("checkpoint", "stop", "restart", "methods", "output_every",
+                         "output_interval")}
     return json.dumps({"method": method, **keep}, sort_keys=True, default=str)
 
 

@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.scenes._series import state_series
 from dolfinx_meshfree.scenes.infiernillo.case import (
     G_STD,
     MESHFREE_DEFAULTS,
@@ -286,7 +287,7 @@ def shake(p: Parameters, method: str, problem: Problem, record: Any, state0: Any
     for seg_end in segments:
         ts = t_all[(t_all > state.t + 1e-9 * p.dt) & (t_all <= seg_end + 1e-9 * p.dt)]
         res = dyn.simulate(problem.model, problem.options, ts, record=record, state=state,
-                           prepared=problem.prepared)
+                           prepared=problem.prepared, desc=f"shaking {method}")
         iterations += res.newton_iterations
         relative += res.relative
         halvings += res.halvings
@@ -368,8 +369,10 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
     timings["setup"] = time.perf_counter() - t0
     record, nodes = monitors(p, d, problem, info)
     t0 = time.perf_counter()
-    state, times, records, iterations = shake(p, method, problem, record, state0, times,
-                                              records, out, sigma0, info)
+    with state_series(out, f"series_{method}.xdmf", tm, d.space, law, d.p_space,
+                      p.output_interval, record) as rec:  # ParaView time series (or record)
+        state, times, records, iterations = shake(p, method, problem, rec, state0, times,
+                                                  records, out, sigma0, info)
     timings["steps"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - wall0
     cpu = time.process_time() - cpu0
