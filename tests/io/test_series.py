@@ -155,3 +155,54 @@ def test_output_interval_needs_out_and_a_range():
         prepare_run("column-dynamic", "fem-q1", {"output_interval": "0.1"}, has_out=False)
     with pytest.raises(InputError, match="output_interval"):
         prepare_run("column-dynamic", "fem-q1", {"output_interval": "-1"}, has_out=True)
+
+
+def test_consolidation_series_has_the_pore_pressure(tmp_path):
+    from dolfinx_meshfree.scenes import column_consolidation, split_overrides
+
+    params, settings = split_overrides(column_consolidation, {
+        "t_end": "0.2", "dt_first": "0.05", "dt": "0.05", "output_interval": "0.1"})
+    column_consolidation.solve(params, "fem-q1", settings, tmp_path)
+    s = read_series(tmp_path / "column_consolidation_fem-q1_series.xdmf")
+    assert s["p"]["times"] == pytest.approx([0.0, 0.1, 0.2])
+    assert (s["p"]["type"], s["p"]["dims"]) == ("Scalar", (s["_mesh"]["nodes"], 1))
+
+
+def test_dam_series_has_stress_and_hujeux_state(tmp_path):
+    """``--set duration=0.2 --set output_interval=0.1`` (Hujeux, FEM Q1): 3 states."""
+    from dolfinx_meshfree.scenes import run_scene
+
+    run_scene("infiernillo", "fem-q1", {"duration": "0.2", "output_interval": "0.1"}, tmp_path)
+    s = read_series(tmp_path / "series_fem-q1.xdmf")
+    assert s["_mesh"] == {"cells": 331, "nodes": 379}
+    for name in ("u", "v", "sigma_eff", "p_eff", "q", "r_dev_max", "r_iso", "eps_v_p"):
+        assert s[name]["times"] == pytest.approx([0.0, 0.1, 0.2]), name
+    assert s["u"]["dims"] == (379, 3) and s["sigma_eff"]["dims"] == (331, 9)
+    assert s["r_dev_max"]["dims"] == s["eps_v_p"]["dims"] == (331, 1)
+    assert "p" not in s  # drained
+
+
+def test_dam_output_interval_zero_writes_mains_files(tmp_path):
+    from dolfinx_meshfree.scenes import run_scene
+
+    run_scene("infiernillo", "fem-q1", {"duration": "0.06", "law": "elastic"}, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [  # main's file list
+        "cpu_times.csv", "cpu_times.md", "displacement_fem-q1.h5", "displacement_fem-q1.png",
+        "displacement_fem-q1.xdmf", "final_state_fem-q1.npz", "histories_fem-q1.csv",
+        "histories_fem-q1.png", "spectra.png", "spectra_fem-q1.csv", "table43.csv",
+        "table43.md"]
+
+
+def test_progress_bar_names_the_phase(monkeypatch):
+    import sys
+
+    from dolfinx_meshfree.solvers import dynamic
+
+    monkeypatch.delenv("TQDM_DISABLE", raising=False)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    bar = dynamic._progress(3, False, "shaking")
+    try:
+        assert bar is not None and bar.desc.startswith("shaking")
+    finally:
+        bar.close()
+    assert dynamic._progress(3, True, "shaking") is None  # --quiet

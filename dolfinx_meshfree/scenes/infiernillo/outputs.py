@@ -3,7 +3,9 @@
 Every file goes through :mod:`dolfinx_meshfree.io.output` (one CSV writer, one XDMF writer):
 ``histories_<method>.csv`` / ``.png``, ``spectra_<method>.csv``, ``spectra.png``,
 ``displacement_<method>.png`` / ``.xdmf``, ``cpu_times.md`` / ``.csv`` (Table 4.2 form),
-``table43.md`` / ``.csv`` (Table 4.3 form) and ``final_state_<method>.npz``.
+``table43.md`` / ``.csv`` (Table 4.3 form) and ``final_state_<method>.npz``; with
+``output_interval`` > 0 the run (:func:`.run.run_method`) also writes the ParaView time
+series ``series_<method>.xdmf`` / ``.h5`` (``scenes/_series.py``).
 """
 
 from __future__ import annotations
