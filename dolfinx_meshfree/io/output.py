@@ -231,10 +231,19 @@ def nodal_evaluator(space: Any, V1: Any) -> Any:
             return out.reshape((-1,) + np.shape(C)[1:])
 
         return fe
+    from scipy.spatial import cKDTree
+
     from dolfinx_meshfree.meshfree import shape_functions
 
     xs = S1.tabulate_dof_coordinates()[:, :d]
-    phi = shape_functions(space.nodes, xs, space.settings, gradient=False).phi
+    X = space.node_coordinates()
+    dist, node = cKDTree(X).query(xs)
+    if np.all(dist <= 1e-10 * max(float(np.ptp(X, axis=0).max()), 1.0)):
+        # the vertices are nodes: the space's own phi_J(x_I) (interpolating spaces with
+        # singular weights cannot be evaluated at a node by the generic shape functions)
+        phi = space.nodal_matrix().tocsr()[node]
+    else:
+        phi = shape_functions(space.nodes, xs, space.settings, gradient=False).phi
     return lambda C: np.asarray(phi @ np.asarray(C, dtype=float))
 
 

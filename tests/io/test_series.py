@@ -206,3 +206,20 @@ def test_progress_bar_names_the_phase(monkeypatch):
     finally:
         bar.close()
     assert dynamic._progress(3, True, "shaking") is None  # --quiet
+
+
+@pytest.mark.parametrize("method, sets", [
+    ("rkpm", {"law": "elastic"}),  # interpolating meshfree: phi_J(x_I) from the space
+    ("fem-q1", {"law": "elastic", "drainage": "coupled"}),  # + pore pressure
+])
+def test_dam_series_meshfree_and_coupled(tmp_path, method, sets):
+    from dolfinx_meshfree.scenes import run_scene
+
+    run_scene("infiernillo", method, {"duration": "0.04", "output_interval": "0.02", **sets},
+              tmp_path)
+    s = read_series(tmp_path / f"series_{method}.xdmf")
+    assert s["u"]["times"] == pytest.approx([0.0, 0.02, 0.04])
+    assert s["u"]["dims"] == (379, 3) and "r_dev_max" not in s  # elastic: no plastic state
+    assert ("p" in s) == ("drainage" in sets)
+    if "p" in s:
+        assert s["p"]["dims"] == (379, 1) and s["p"]["times"] == s["u"]["times"]
