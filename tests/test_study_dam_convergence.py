@@ -57,3 +57,23 @@ def test_short_real_run(tmp_path):
     assert "| repeat identical | 0 | 0 | PASS |" in text
     assert (tmp_path / "dam_convergence.csv").exists()
     assert (tmp_path / "base" / "histories_fem-q1.csv").exists()
+
+
+def test_a_diverging_variant_is_a_failed_check(tmp_path, monkeypatch):
+    """tight-tol diverges: the study reports it and goes on with the other runs."""
+    from dolfinx_meshfree import scenes
+    from dolfinx_meshfree.errors import NewtonDivergence
+
+    real = scenes.run_scene
+
+    def fake(name, method, overrides, out):
+        if float(overrides.get("tol", 1.0)) < 1e-3:
+            raise NewtonDivergence("Newton did not converge at t = 0.04 s (details)")
+        return real(name, method, overrides, out)
+
+    monkeypatch.setattr(scenes, "run_scene", fake)
+    assert dc.main(["--duration", "0.06", "--runs", "base,tight-tol", "--out",
+                    str(tmp_path)]) == 0
+    text = (tmp_path / "dam_convergence.md").read_text()
+    assert "| tight-tol run completes | 1 | 0 | FAIL |" in text
+    assert "* tight-tol: Newton did not converge at t = 0.04 s" in text

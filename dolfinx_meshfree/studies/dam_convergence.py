@@ -14,8 +14,9 @@ method and mesh level at the given settings (``base``) and again with
 and checks them against the acceptance of the converged-dynamics issue: settlement within
 3 % and crest PGA within 10 % when dt halves, both within 0.5 % at tol/100, identical
 repeats, a weak-record settlement below 1 mm, Newton at most 3 iterations per step on
-average, and no numerical chatter. Chatter is measured as the fraction of the power of the
-crest acceleration above 10 Hz over the last 6 s of shaking
+average, and no numerical chatter. A variant whose Newton diverges is reported as a failed
+check (the study goes on); a diverging base run ends the study. Chatter is measured as the
+fraction of the power of the crest acceleration above 10 Hz over the last 6 s of shaking
 (:func:`dolfinx_meshfree.seismic.high_frequency_fraction`), allowed up to 5 % or the record's
 own fraction over the same window, whichever is larger (input above 10 Hz may pass
 through). Writes ``dam_convergence.csv/.json`` (one row per run) and ``dam_convergence.md``
@@ -32,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.errors import InputError, NewtonDivergence
 from dolfinx_meshfree.io.output import write_rows
 
 __all__ = ["CHECKS", "chatter", "compare", "main"]
@@ -141,9 +142,17 @@ def main(argv: list[str]) -> int:
     extra = {"level": a.level, "duration": a.duration, **parse_set_items(a.set)}
     rows: dict[str, dict] = {}
     base_params: dict = {}
+    failed: dict[str, str] = {}
     for run in runs:
-        res = run_scene("infiernillo", a.method, _overrides(run, base_params, extra),
-                        a.out / run)
+        try:
+            res = run_scene("infiernillo", a.method, _overrides(run, base_params, extra),
+                            a.out / run)
+        except NewtonDivergence as exc:
+            if run == "base":
+                raise
+            failed[run] = str(exc).split(" (")[0]  # "Newton did not converge at t = ... s"
+            print(f"{run:9s} FAILED: {failed[run]}")
+            continue
         if run == "base":
             base_params = res["parameters"]
         mt = res["metrics"]
@@ -163,11 +172,12 @@ def main(argv: list[str]) -> int:
               f"crest power > 10 Hz {max(r['cc_hf_x'], r['cc_hf_y']):.3f} (record "
               f"{max(r['base_hf_x'], r['base_hf_y']):.3f}), CPU {r['cpu_time']:.1f} s")
     write_rows(a.out / "dam_convergence", list(rows.values()))
-    checks = compare(rows)
+    checks = compare(rows) + [(f"{run} run completes", 1.0, 0.0, False) for run in failed]
     lines = [f"Dam convergence: method {a.method}, level {a.level}, duration {a.duration} s, "
              f"settings {extra}", "", "| check | measured | limit | |", "|---|---|---|---|"]
     lines += [f"| {n} | {v:.4g} | {lim:.4g} | {'PASS' if ok else 'FAIL'} |"
               for n, v, lim, ok in checks]
+    lines += ["", *(f"* {run}: {msg}" for run, msg in failed.items())]
     text = "\n".join(lines) + "\n"
     (a.out / "dam_convergence.md").write_text(text)
     print(text + f"wrote {a.out}/dam_convergence.csv, .json, .md")
