@@ -70,7 +70,7 @@ step converges. The initial acceleration comes from equilibrium at t = 0, a_0 = 
 
 Boundary terms (:mod:`dolfinx_meshfree.solvers.boundary`): displacement and pressure (strong
 for interpolating spaces, Nitsche/penalty otherwise with the terms of
-:mod:`dolfinx_meshfree.solvers.static`, linearised about the reference state), total traction
+:mod:`dolfinx_meshfree.solvers.nitsche`, linearised about the reference state), total traction
 and inflow on facet quadratures, Lysmer-Kuhlemeyer dashpots, Rayleigh damping
 C = alpha M + beta K_0 (K_0: tangent at the initial state), and an imposed base acceleration
 a_b(t) entering the momentum balance as the body force -rho a_b of the relative motion (rigid
@@ -121,7 +121,6 @@ from dolfinx_meshfree.solvers.dynamic_model import (  # noqa: F401 (re-exported)
     State,
     _boundary_nodes,
     _elastic_tensor,
-    _nitsche_rhs,
     _strong_values,
     initial_state,
     setup,
@@ -135,6 +134,7 @@ from dolfinx_meshfree.solvers.newmark import (
     gn22_predict,
     tangent_coefficients,
 )
+from dolfinx_meshfree.solvers.nitsche import nitsche_rhs
 
 __all__ = [
     "Model", "Options", "Result", "Setup", "State", "StepReport", "committed_forces",
@@ -316,11 +316,11 @@ def evaluate(
             Rp = w.p * Rp + (1.0 - w.p) * state.forces[nu:]
     # Nitsche / penalty terms (linear in U, P): averaged like the forces, B_n from the state
     for entry in s.nitsche_u:
-        Ru += entry[5] @ (w.u * U.ravel() + (1.0 - w.u) * state.U.ravel())
+        Ru += entry.matrix @ (w.u * U.ravel() + (1.0 - w.u) * state.U.ravel())
     if s.nitsche_u:
-        Ru -= w.u * _nitsche_rhs(s.nitsche_u, t, d)
+        Ru -= w.u * nitsche_rhs(s.nitsche_u, t, d)
         if w.u < 1.0:
-            Ru -= (1.0 - w.u) * _nitsche_rhs(s.nitsche_u, state.t, d)
+            Ru -= (1.0 - w.u) * nitsche_rhs(s.nitsche_u, state.t, d)
     R = Ru
     rate_p = co.storage if o.mode != "static" else 0.0  # d pdot_{n+1} / d p_{n+1}
     if s.coupled:
@@ -337,7 +337,7 @@ def evaluate(
         if s.damping is not None and o.mode != "static":
             Kuu = Kuu + (co.damping if o.mode == "dynamic" else co.storage) * s.damping
         for entry in s.nitsche_u:
-            Kuu = Kuu + entry[5]
+            Kuu = Kuu + entry.matrix
         Kuu = w.u * Kuu
         if s.coupled:
             Kpp = blocks["pp"]

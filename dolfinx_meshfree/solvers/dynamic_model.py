@@ -39,6 +39,7 @@ from dolfinx_meshfree.solvers.boundary import (
     absorbing_matrix,
 )
 from dolfinx_meshfree.solvers.newmark import Newmark
+from dolfinx_meshfree.solvers.nitsche import NitscheEntry, PressureNitsche, nitsche_terms
 from dolfinx_meshfree.spaces import is_interpolating
 
 __all__ = ["MODES", "Model", "Options", "Setup", "State", "initial_state", "setup"]
@@ -162,8 +163,8 @@ class Setup:
     patterns: dict[str, sp.csr_array]
     mass: sp.csr_array  # (N_u d)^2 consistent mass
     damping: sp.csr_array | None  # Rayleigh + dashpots
-    nitsche_u: list  # [(fop, a, bc, fq)]
-    nitsche_p: list
+    nitsche_u: list  # [NitscheEntry]
+    nitsche_p: list  # [PressureNitsche]
     strong_u: list  # [(dofs, node coords, comps, bc)]
     strong_p: list
     facet_tr: list  # [(fop, fq, bc)]
@@ -306,8 +307,6 @@ def setup(model: Model, options: Options) -> Setup:
     ncells = mesh.topology.index_map(mesh.topology.dim).size_local
     h = (quad.w.sum() / ncells) ** (1.0 / d)
     strong_u, strong_p, nitsche_u, nitsche_p = [], [], [], []
-    from dolfinx_meshfree.solvers.static import _nitsche_terms
-
     for bc in model.displacements:
         if technique_u == "strong":
             nodes = _boundary_nodes(model.tm, model.u_space, bc.group)
@@ -319,13 +318,13 @@ def setup(model: Model, options: Options) -> Setup:
             D = _elastic_tensor(model, quad.size)[:d, :d, :d, :d]
             E_scale = float(np.max(np.abs(D)))
             beta_n = options.nitsche_alpha * E_scale / h
-            a, _ = _nitsche_terms(
+            a, _ = nitsche_terms(
                 fop, fq.normal, D, bc.components, np.zeros((fq.size, d)), beta_n,
                 technique_u == "penalty",
             )
-            nitsche_u.append(
-                (fop, fq, bc, D, beta_n, assemble_matrix(fop, fop, a), technique_u == "penalty")
-            )
+            nitsche_u.append(NitscheEntry(
+                fop, fq, bc, D, beta_n, assemble_matrix(fop, fop, a), technique_u == "penalty"
+            ))
     for bc in model.pressures:
         if technique_p == "strong":
             nodes = _boundary_nodes(model.tm, model.p_space, bc.group)
@@ -344,7 +343,7 @@ def setup(model: Model, options: Options) -> Setup:
                 )
             storage = n0 * beta_w + 1.0 / float(C[0, 0, 0, 0])
             nitsche_p.append(
-                _PressureNitsche.build(
+                PressureNitsche.build(
                     fop, fq, bc, mobility, technique_p == "penalty",
                     options.nitsche_alpha, h, storage,
                 )
@@ -438,117 +437,3 @@ def _strong_values(s: Setup, t: float) -> tuple[npt.NDArray[np.int64], Array]:
         return np.zeros(0, dtype=np.int64), np.zeros(0)
     dofs_a, idx = np.unique(np.concatenate(dofs), return_index=True)
     return dofs_a, np.concatenate(vals)[idx]
-
-
-@dataclass(frozen=True)
-class _PointPenalty:
-    """Per-point pressure penalty of a step: beta_q = darcy_q + storage_q * rate."""
-
-    rate: float
-    values: Array  # (nf,)
-
-
-@dataclass(frozen=True)
-class _PressureNitsche:
-    """Nitsche / penalty terms of a prescribed pressure on a facet group (non-interpolating p).
-
-    The mass equation's pressure scale is K^/h (Darcy) in the drained limit but h S / (theta dt)
-    (storage S = n0 beta_w + 1/M, the drained skeleton counting as storage through the
-    coupling) in the undrained limit, so the penalty is beta = alpha (K^/h + h S/(theta dt)),
-    re-evaluated per step; with beta = alpha K^/h alone the drained boundary would fade as
-    K^ dt -> 0. The consistency terms are those of :mod:`dolfinx_meshfree.solvers.static`.
-
-    Per-point fields (``mobility`` and ``storage`` arrays at the facet points): the consistency
-    terms use K^ point by point and the penalty is per point, beta_q = alpha (K^_q/h +
-    h S_q/(theta dt)) (:class:`_PointPenalty`); scalars keep one beta for the group.
-    """
-
-    fop: Any
-    fq: Any
-    bc: Any
-    D: Array
-    consistency: sp.csr_array  # -<K grad p . n, q> - <K grad q . n, p>
-    boundary_mass: sp.csr_array  # <p, q> on the group (per point: <alpha K^/h p, q>)
-    penalty_only: bool
-    darcy: float | Array  # alpha K^ / h (per facet point when the fields are)
-    storage: float | Array  # alpha h S
-    storage_mass: sp.csr_array | None = None  # per point: <alpha h S p, q>
-    kq: Array | None = None  # per point: K^ at the facet points (consistency scale)
-
-    @staticmethod
-    def build(fop, fq, bc, mobility, penalty_only, alpha, h, storage) -> _PressureNitsche:
-        """Assemble the constant parts (``mobility``, ``storage``: scalars or per point)."""
-        from dolfinx_meshfree.solvers.static import _nitsche_terms
-
-        d = fq.normal.shape[1]
-        zero = np.zeros((fq.size, 1))
-        if np.ndim(mobility) == 0 and np.ndim(storage) == 0:
-            D = mobility * np.eye(d)[None, :, None, :]
-            a_cons, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 0.0, False)
-            a_pen, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 1.0, True)
-            cons = assemble_matrix(fop, fop, a_cons)
-            if penalty_only:
-                cons = sp.csr_array(cons.shape)
-            return _PressureNitsche(fop, fq, bc, D, cons, assemble_matrix(fop, fop, a_pen),
-                                    penalty_only, alpha * mobility / h, alpha * h * storage)
-        kq = np.broadcast_to(np.asarray(mobility, float), (fq.size,)).copy()
-        sq = np.broadcast_to(np.asarray(storage, float), (fq.size,)).copy()
-        D = np.eye(d)[None, :, None, :]  # unit mobility: the terms are linear in K^
-        a_cons, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 0.0, False)
-        a_pen, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 1.0, True)
-        cons = assemble_matrix(fop, fop, kq[:, None, None, None, None] * a_cons)
-        if penalty_only:
-            cons = sp.csr_array(cons.shape)
-        darcy, stor = alpha * kq / h, alpha * h * sq
-        return _PressureNitsche(
-            fop, fq, bc, D, cons,
-            assemble_matrix(fop, fop, darcy[:, None, None, None, None] * a_pen), penalty_only,
-            darcy, stor, assemble_matrix(fop, fop, stor[:, None, None, None, None] * a_pen), kq,
-        )
-
-    def beta(self, rate: float) -> float | _PointPenalty:
-        """Penalty for a step whose d pdot / d p is ``rate`` = 1/(theta dt) (0: static)."""
-        if self.kq is None:
-            return self.darcy + self.storage * rate
-        return _PointPenalty(rate, self.darcy + self.storage * rate)
-
-    def matrix(self, beta: float | _PointPenalty) -> sp.csr_array:
-        """Tangent (and residual operator) of the terms."""
-        if isinstance(beta, _PointPenalty):
-            return sp.csr_array(self.consistency + self.boundary_mass
-                                + beta.rate * self.storage_mass)
-        return sp.csr_array(self.consistency + beta * self.boundary_mass)
-
-    def rhs(self, t: float, beta: float | _PointPenalty) -> Array:
-        """Right-hand side for the prescribed p(X, t)."""
-        from dolfinx_meshfree.solvers.static import _nitsche_terms
-
-        g = np.asarray(self.bc.value(self.fq.x, t), float).reshape(self.fq.size, 1)
-        _, f_pen = _nitsche_terms(self.fop, self.fq.normal, self.D, (0,), g, 1.0, True)
-        if isinstance(beta, _PointPenalty):
-            b = assemble_vector(self.fop, beta.values[:, None, None] * f_pen)
-        else:
-            b = beta * assemble_vector(self.fop, f_pen)
-        if not self.penalty_only:
-            _, f_cons = _nitsche_terms(self.fop, self.fq.normal, self.D, (0,), g, 0.0, False)
-            if self.kq is not None:
-                f_cons = self.kq[:, None, None] * f_cons
-            b += assemble_vector(self.fop, f_cons)
-        return b
-
-
-def _nitsche_rhs(entries: list, t: float, c: int) -> Array | None:
-    from dolfinx_meshfree.solvers.static import _nitsche_terms
-
-    out = None
-    for fop, fq, bc, D, beta_n, _, penalty in entries:
-        if c == 1:
-            g = np.asarray(bc.value(fq.x, t), float).reshape(fq.size, 1)
-            comps = (0,)
-        else:
-            g = np.asarray(bc.value(fq.x, t), float).reshape(fq.size, c)
-            comps = bc.components
-        _, f = _nitsche_terms(fop, fq.normal, D, comps, g, beta_n, penalty)
-        b = assemble_vector(fop, f)
-        out = b if out is None else out + b
-    return out

@@ -10,7 +10,8 @@ Essential data are imposed
   is the thesis's inexact nodal imposition, available on request to measure its error;
 * ``nitsche``: symmetric Nitsche terms on the facet quadrature, for every space:
   ``-<Pr sigma(u) n, v> - <Pr sigma(v) n, u - g> + beta <Pr (u - g), v>``,
-  beta = ``nitsche_alpha * E / h`` (Pr projects onto the constrained components);
+  beta = ``nitsche_alpha * E / h`` (Pr projects onto the constrained components;
+  :mod:`dolfinx_meshfree.solvers.nitsche`);
 * ``penalty``: the last term alone;
 * ``lagrange``: multipliers on the Dirichlet facets (P1 / Q1 line elements), saddle-point
   system (:func:`dolfinx_meshfree.boundary.lagrange_system`);
@@ -39,7 +40,7 @@ from dolfinx_meshfree.assembly import (
     assemble_vector,
     sparsity,
 )
-from dolfinx_meshfree.boundary import coupled_space, lagrange_system
+from dolfinx_meshfree.boundary import COUPLINGS, coupled_space, lagrange_system
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.integration import (
     integration_operators,
@@ -50,6 +51,7 @@ from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
 from dolfinx_meshfree.meshing import TaggedMesh
 from dolfinx_meshfree.quadrature import facet_quadrature
 from dolfinx_meshfree.solvers.linear import solve
+from dolfinx_meshfree.solvers.nitsche import nitsche_terms
 from dolfinx_meshfree.spaces import FESpace, is_interpolating
 from dolfinx_meshfree.spaces.base import PointOperators
 
@@ -65,7 +67,6 @@ __all__ = [
 
 Array = npt.NDArray[np.float64]
 TECHNIQUES = ("auto", "strong", "nitsche", "penalty", "lagrange", "fe-line", "fe-row")
-COUPLINGS = ("fe-line", "fe-row")
 
 
 @dataclass(frozen=True)
@@ -104,33 +105,6 @@ def boundary_nodes(tm: TaggedMesh, space: Any, group: str) -> npt.NDArray[np.int
         return dolfinx.fem.locate_dofs_topological(space.V, fdim, facets).astype(np.int64)
     # meshfree nodes are the geometry nodes: those on the group's facets
     return np.unique(dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)).astype(np.int64)
-
-
-def _nitsche_terms(
-    op: PointOperators,
-    normal: Array,
-    D: Array,
-    comps: Sequence[int],
-    g: Array,
-    beta: float,
-    penalty_only: bool,
-) -> tuple[Array, Array]:
-    """Pointwise tangent (nq, c, 1+d, c, 1+d) and right-hand side (nq, c, 1+d) of Nitsche."""
-    nq, d = normal.shape
-    c = D.shape[0]
-    Pr = np.zeros(c)
-    Pr[list(comps)] = 1.0
-    Cn = np.einsum("ikjl,qk->qijl", D, normal)  # (flux(u) n)_i per u_j,l
-    a = np.zeros((nq, c, 1 + d, c, 1 + d))
-    f = np.zeros((nq, c, 1 + d))
-    a[:, :, 0, :, 0] = beta * np.diag(Pr)
-    f[:, :, 0] = beta * Pr * g
-    if not penalty_only:
-        a[:, :, 0, :, 1:] -= Pr[None, :, None, None] * Cn  # -v . Pr sigma(u) n
-        # -(sigma(v) n) . Pr u: test component i, slot 1+l; trial component j, value slot
-        a[:, :, 1:, :, 0] -= np.einsum("qjil,j->qilj", Cn, Pr)
-        f[:, :, 1:] -= np.einsum("qjil,j,qj->qil", Cn, Pr, g)
-    return a, f
 
 
 def _solve_saddle(A: Any, b: Array) -> Array:
@@ -300,7 +274,7 @@ def solve_linear(
         for bc in dirichlet:
             fq = boundary_rule(tm.facets(bc.group))
             fop = space.operators(fq)
-            a, f = _nitsche_terms(
+            a, f = nitsche_terms(
                 fop, fq.normal, D, bc.components, bc.value(fq.x), beta, technique == "penalty"
             )
             K = K + assemble_matrix(fop, fop, a, sparsity(fop, fop))
