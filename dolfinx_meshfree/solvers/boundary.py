@@ -6,7 +6,7 @@ time t [s]; multiply by a :mod:`~dolfinx_meshfree.solvers.time_curves` curve ins
 for a load history.
 
 * :class:`Displacement` u_i = g_i(X, t) on a group (strong for interpolating spaces, Nitsche or
-  penalty otherwise, see :mod:`dolfinx_meshfree.solvers.static` whose terms are reused).
+  penalty otherwise, :mod:`dolfinx_meshfree.solvers.nitsche`).
 * :class:`Traction` total nominal traction T(X, N, t) per unit reference area (3.26) [Pa].
 * :class:`Pressure` p = p^(X, t) (drained boundary) [Pa].
 * :class:`Flux` inflow Phi = -Q.N per unit reference area (3.27) [m/s]; impermeable = omit it.
@@ -17,17 +17,22 @@ for a load history.
   v_inc(t) (Joyner-Chen / Lysmer): with the dashpot, the boundary traction is
   rho c (2 v_inc - v), exact for a plane wave at normal incidence. For an outcrop record
   a_out(t) (free-surface motion = twice the incident one) v_inc = (1/2) int a_out dt.
+
+:func:`boundary_nodes` is the one finder of the nodes (FE: DOFs) of a space on a facet group,
+for strong imposition by the static solver, the dynamic driver and the scenes.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
 
+from dolfinx_meshfree._host import dolfinx
 from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
 from dolfinx_meshfree.spaces.base import PointOperators
 
@@ -38,6 +43,7 @@ __all__ = [
     "Pressure",
     "Traction",
     "absorbing_matrix",
+    "boundary_nodes",
     "incident_wave",
 ]
 
@@ -118,3 +124,50 @@ def facet_load(op: PointOperators, values: Array) -> Array:
     f = np.zeros((nq, c, op.values.shape[2]))
     f[:, :, 0] = values
     return assemble_vector(op, f)
+
+
+def boundary_nodes(tm: Any, space: Any, group: str) -> npt.NDArray[np.int64]:
+    """Sorted nodes of ``space`` (FE: DOFs) on the facets of the physical group ``group``.
+
+    FE spaces: the DOFs located topologically on the facets. Meshfree spaces whose nodes are
+    the mesh geometry nodes (the clouds of every scene): the geometry nodes of the facets.
+    Other clouds (nodes not numbered like the mesh): the nodes within 1e-9 of the mesh size of
+    a facet segment, found geometrically (2D meshes with straight facets). For a cloud of the
+    mesh vertices both rules give the same set (tests/solvers/test_boundary_nodes.py).
+    """
+    from dolfinx_meshfree.spaces import FESpace
+
+    mesh = tm.mesh
+    fdim = mesh.topology.dim - 1
+    facets = tm.facets(group)
+    if isinstance(space, FESpace):
+        return dolfinx.fem.locate_dofs_topological(space.V, fdim, facets).astype(np.int64)
+    X = space.node_coordinates()
+    if _is_geometry_cloud(mesh, X):
+        return np.unique(dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)).astype(np.int64)
+    return nodes_on_facets(mesh, facets, X)
+
+
+def _is_geometry_cloud(mesh: Any, X: Array) -> bool:
+    """True if the cloud X (N, d) is the mesh geometry nodes, in the same order."""
+    G = mesh.geometry.x[:, : X.shape[1]]
+    return X.shape[0] == G.shape[0] and np.array_equal(X, G)
+
+
+def nodes_on_facets(mesh: Any, facets: npt.NDArray[np.int32], X: Array) -> npt.NDArray[np.int64]:
+    """Indices of the nodes X (N, 2) within 1e-9 of the mesh size of a (straight) facet."""
+    d = mesh.geometry.dim
+    if d != 2:
+        raise NotImplementedError(
+            "meshfree strong boundary nodes of a cloud that is not the mesh: 2D meshes only"
+        )
+    fdim = mesh.topology.dim - 1
+    ends = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)][:, :, :d]
+    a, b = ends[:, 0], ends[:, -1]  # (nf, 2): straight facets
+    ab = b - a
+    s = np.einsum("nfk,fk->nf", X[:, None, :] - a[None], ab) / np.einsum("fk,fk->f", ab, ab)
+    s = np.clip(s, 0.0, 1.0)
+    closest = a[None] + s[..., None] * ab[None]
+    dist = np.linalg.norm(X[:, None, :] - closest, axis=2).min(axis=1)
+    scale = np.ptp(mesh.geometry.x[:, :d], axis=0).max()
+    return np.flatnonzero(dist <= 1e-9 * scale).astype(np.int64)

@@ -119,7 +119,6 @@ from dolfinx_meshfree.solvers.dynamic_model import (  # noqa: F401 (re-exported)
     Options,
     Setup,
     State,
-    _boundary_nodes,
     _elastic_tensor,
     _strong_values,
     initial_state,

@@ -37,6 +37,7 @@ from dolfinx_meshfree.solvers.boundary import (
     Pressure,
     Traction,
     absorbing_matrix,
+    boundary_nodes,
 )
 from dolfinx_meshfree.solvers.newmark import Newmark
 from dolfinx_meshfree.solvers.nitsche import NitscheEntry, PressureNitsche, nitsche_terms
@@ -183,35 +184,6 @@ class Setup:
         return self.opp is not None
 
 
-def _boundary_nodes(tm: Any, space: Any, group: str) -> npt.NDArray[np.int64]:
-    """Nodes of ``space`` on the facets of ``group`` (FE: DOFs; meshfree: nodes on the facets).
-
-    Meshfree clouds need not be the mesh vertices, so nodes are found geometrically (distance
-    to the facet segments below 1e-9 of the mesh size; 2D meshes), not by vertex numbers.
-    """
-    from dolfinx_meshfree._host import dolfinx
-    from dolfinx_meshfree.spaces import FESpace
-
-    mesh = tm.mesh
-    fdim = mesh.topology.dim - 1
-    facets = tm.facets(group)
-    if isinstance(space, FESpace):
-        return dolfinx.fem.locate_dofs_topological(space.V, fdim, facets).astype(np.int64)
-    d = mesh.geometry.dim
-    if d != 2:
-        raise NotImplementedError("meshfree strong boundary nodes: 2D meshes only")
-    ends = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)][:, :, :d]
-    a, b = ends[:, 0], ends[:, -1]  # (nf, 2): straight facets
-    X = space.node_coordinates()
-    ab = b - a
-    s = np.einsum("nfk,fk->nf", X[:, None, :] - a[None], ab) / np.einsum("fk,fk->f", ab, ab)
-    s = np.clip(s, 0.0, 1.0)
-    closest = a[None] + s[..., None] * ab[None]
-    dist = np.linalg.norm(X[:, None, :] - closest, axis=2).min(axis=1)
-    scale = np.ptp(mesh.geometry.x[:, :d], axis=0).max()
-    return np.flatnonzero(dist <= 1e-9 * scale).astype(np.int64)
-
-
 def _cell_projection(op: Any, quad: Any, tau: Array | None = None) -> sp.csr_array:
     """Projection-stabilisation matrix Phi^T W Phi - B^T |c|^-1 B (constants per cell).
 
@@ -309,7 +281,7 @@ def setup(model: Model, options: Options) -> Setup:
     strong_u, strong_p, nitsche_u, nitsche_p = [], [], [], []
     for bc in model.displacements:
         if technique_u == "strong":
-            nodes = _boundary_nodes(model.tm, model.u_space, bc.group)
+            nodes = boundary_nodes(model.tm, model.u_space, bc.group)
             coords = model.u_space.node_coordinates()[nodes]
             strong_u.append((nodes, coords, bc))
         else:
@@ -327,7 +299,7 @@ def setup(model: Model, options: Options) -> Setup:
             ))
     for bc in model.pressures:
         if technique_p == "strong":
-            nodes = _boundary_nodes(model.tm, model.p_space, bc.group)
+            nodes = boundary_nodes(model.tm, model.p_space, bc.group)
             coords = model.p_space.node_coordinates()[nodes]
             strong_p.append((nodes, coords, bc))
         else:

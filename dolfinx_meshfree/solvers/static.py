@@ -33,7 +33,6 @@ import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
 
-from dolfinx_meshfree._host import dolfinx
 from dolfinx_meshfree.assembly import (
     apply_dirichlet,
     assemble_matrix,
@@ -50,16 +49,16 @@ from dolfinx_meshfree.integration import (
 from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
 from dolfinx_meshfree.meshing import TaggedMesh
 from dolfinx_meshfree.quadrature import facet_quadrature
+from dolfinx_meshfree.solvers.boundary import boundary_nodes
 from dolfinx_meshfree.solvers.linear import solve
 from dolfinx_meshfree.solvers.nitsche import nitsche_terms
-from dolfinx_meshfree.spaces import FESpace, is_interpolating
+from dolfinx_meshfree.spaces import is_interpolating
 from dolfinx_meshfree.spaces.base import PointOperators
 
 __all__ = [
     "Dirichlet",
     "ElasticSolution",
     "Traction",
-    "boundary_nodes",
     "solve_elasticity",
     "solve_linear",
     "solve_poisson",
@@ -94,17 +93,6 @@ class ElasticSolution:
     space: Any
     operators: PointOperators
     timings: dict[str, float] = field(default_factory=dict)
-
-
-def boundary_nodes(tm: TaggedMesh, space: Any, group: str) -> npt.NDArray[np.int64]:
-    """Nodes (FE: DOFs) of ``space`` on the facets of the physical group ``group``."""
-    mesh = tm.mesh
-    fdim = mesh.topology.dim - 1
-    facets = tm.facets(group)
-    if isinstance(space, FESpace):
-        return dolfinx.fem.locate_dofs_topological(space.V, fdim, facets).astype(np.int64)
-    # meshfree nodes are the geometry nodes: those on the group's facets
-    return np.unique(dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)).astype(np.int64)
 
 
 def _solve_saddle(A: Any, b: Array) -> Array:

@@ -70,8 +70,7 @@ def construct(
     """
     from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector, sparsity
     from dolfinx_meshfree.quadrature import facet_quadrature
-    from dolfinx_meshfree.solvers.boundary import facet_load
-    from dolfinx_meshfree.solvers.static import boundary_nodes
+    from dolfinx_meshfree.solvers.boundary import boundary_nodes, facet_load
 
     nq, d = quad.size, 2
     Kref, Gref, n, pref = _elastic_parameters(laws, zq)

@@ -165,8 +165,13 @@ def seismic_problem(p: Parameters, d: Discretisation, sigma0: Array, law: Any,
     """
     from dolfinx_meshfree.physics.biot import BiotParameters
     from dolfinx_meshfree.solvers import dynamic as dyn
-    from dolfinx_meshfree.solvers.boundary import Displacement, Pressure, Traction, incident_wave
-    from dolfinx_meshfree.solvers.static import boundary_nodes
+    from dolfinx_meshfree.solvers.boundary import (
+        Displacement,
+        Pressure,
+        Traction,
+        boundary_nodes,
+        incident_wave,
+    )
 
     coupled, compliant = p.drainage == "coupled", p.base == "compliant"
     tm, space, P0, hydro = d.tm, d.space, d.P0, d.hydro
