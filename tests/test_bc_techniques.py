@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from dolfinx_meshfree.boundary import coupled_space
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.quadrature import cell_quadrature
 from dolfinx_meshfree.scenes import load_scene, run_scene, split_overrides
 from dolfinx_meshfree.spaces import make_space
+from dolfinx_meshfree.spaces.coupled import coupled_space
 
 
 def errors(scene, method, **over):

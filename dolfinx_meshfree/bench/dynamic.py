@@ -76,7 +76,7 @@ def _model(p, method, settings):
 def _step_system(s, state, dt):
     U = state.U.copy()
     pred = {"Ut": U, "Vt": None, "Pt": state.P.copy()}
-    fixed, vals = dyn._strong_values(s, dt)
+    fixed, vals = dyn.strong_values(s, dt)
     x = np.concatenate([U.ravel(), state.P])
     x[fixed] = vals
     free = np.setdiff1d(np.arange(x.size), fixed)
@@ -85,7 +85,7 @@ def _step_system(s, state, dt):
 
 def _solve_time(K, R, free, repeat):
     def go():
-        f = dyn._Factor(dyn._restrict(K, free))
+        f = dyn.Factor(dyn.restrict(K, free))
         try:
             return f.solve(-R[free])
         finally:

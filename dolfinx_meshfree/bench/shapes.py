@@ -31,7 +31,7 @@ import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from dolfinx_meshfree.meshfree import MeshfreeSettings, settings_radii, shape_functions
-from dolfinx_meshfree.meshfree.api import _REGISTRY
+from dolfinx_meshfree.meshfree.api import REGISTRY
 from dolfinx_meshfree.meshfree.kernels import get_kernel
 
 Array = npt.NDArray[np.float64]
@@ -155,7 +155,7 @@ def run(n_points: int, loop_points: int = 2000, seed: int = 0, repeat: int = 2) 
     sub = points[:loop_points]
     out: dict = {"points": n_points, "nodes": len(nodes), "dim": 2, "methods": {}}
     for method, kernel in CASES.items():
-        if method not in _REGISTRY:
+        if method not in REGISTRY:
             continue
         s = MeshfreeSettings(
             method=method, kernel=kernel, basis_order=1, support=2.0, derivatives="fast"

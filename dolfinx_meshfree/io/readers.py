@@ -135,9 +135,9 @@ def check_msh(path: str | Path, gdim: int = 2) -> None:
             f"mesh file {path}: not a gmsh .msh file (no $MeshFormat header); write it with "
             "`dolfinx-meshfree mesh <scene> -o FILE.msh` or gmsh"
         )
-    from dolfinx_meshfree.meshing import _gmsh_session
+    from dolfinx_meshfree.meshing import gmsh_session
 
-    gmsh = _gmsh_session()
+    gmsh = gmsh_session()
     try:
         try:
             gmsh.merge(str(path))

@@ -460,7 +460,7 @@ def iso_reversed(P, st, sig0, pc0, sig1, pc1):
 
 
 @jit
-def _reverse(P, st, k, sig0, pc0):
+def reverse(P, st, k, sig0, pc0):
     """Load reversal of mechanism k at the stress sig0: start a cyclic surface (§5)."""
     if k == 3:
         p = _trace(sig0) / 3.0 - P[PTRAC]
@@ -512,7 +512,7 @@ def _reverse(P, st, k, sig0, pc0):
 
 
 @jit_inline
-def _tension(P, sig, st):
+def tension(P, sig, st):
     """Tension cut-off: reset to a tiny isotropic compression (code_aster hujela)."""
     p = _trace(sig) / 3.0 - P[PTRAC]
     if p < -1e-7 * abs(P[PREF]):
@@ -704,7 +704,7 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A, WC):
             if k == 3 and not iso_reversed(P, st, sig0, pc0, sig, pc1):
                 st[ACT + 3] = NEUTRAL
                 continue
-            _reverse(P, st, k, sig0, pc0)
+            reverse(P, st, k, sig0, pc0)
         st[ACT + k] = 1.0 if now else 0.0
     # cyclic deviatoric surfaces: double memory and return to the monotonic surface
     for k in range(3):
@@ -736,7 +736,7 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A, WC):
     if traction_cap(P, sig, K, G, WT[10:16], A, WV[9], WV[10], WB[1], idx, piv):
         st[TENS] = max(st[TENS], 0.5)
     for _it in range(4):
-        if _tension(P, sig, st):
+        if tension(P, sig, st):
             invalidate(WC)
             return
         if nact == 0:

@@ -13,7 +13,7 @@ raises :class:`SingularMomentError` where it exceeds ``settings.max_condition`` 
 not raise inside the batch.  A method with extra nodal DOFs (h-p clouds) returns
 phi (nb, m, p) and dphi (nb, m, p, d); DOF k of node I is then I * p + k.
 
-Each method module exposes ``METHODS: dict[str, Callable]``; :data:`_REGISTRY` merges them.
+Each method module exposes ``METHODS: dict[str, Callable]``; :data:`REGISTRY` merges them.
 The settings and the name tables live in the leaf ``settings.py``.
 """
 
@@ -39,14 +39,14 @@ from dolfinx_meshfree.meshfree.neighbors import (
 )
 from dolfinx_meshfree.meshfree.settings import METHODS, MeshfreeSettings
 
-__all__ = ["METHODS", "MeshfreeSettings", "ShapeFunctions", "shape_functions"]
+__all__ = ["METHODS", "REGISTRY", "MeshfreeSettings", "ShapeFunctions", "shape_functions"]
 
 log = logging.getLogger(__name__)
 
 Array = npt.NDArray[np.float64]
 Method = Callable[..., tuple]
 
-_REGISTRY: dict[str, Method] = {
+REGISTRY: dict[str, Method] = {
     **mls.METHODS,
     **rk.METHODS,
     **hpclouds.METHODS,
@@ -78,8 +78,8 @@ class ShapeFunctions:
 
 def method_function(name: str) -> Method:
     """The registered function of method ``name``; InputError if unknown."""
-    if name in _REGISTRY:
-        return _REGISTRY[name]
+    if name in REGISTRY:
+        return REGISTRY[name]
     raise InputError(f"unknown meshfree method {name!r}; choose one of {', '.join(METHODS)}")
 
 

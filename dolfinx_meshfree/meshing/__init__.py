@@ -21,7 +21,7 @@ from dolfinx_meshfree._host import MPI, dolfinx
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.meshing import builders
 
-__all__ = ["TaggedMesh", "build", "builders", "read_msh", "write_msh"]
+__all__ = ["TaggedMesh", "build", "builders", "gmsh_session", "read_msh", "write_msh"]
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,8 @@ def _from_model(model: Any, comm: MPI.Comm, gdim: int) -> TaggedMesh:
     return TaggedMesh(data.mesh, data.cell_tags, data.facet_tags, groups)
 
 
-def _gmsh_session():
+def gmsh_session():
+    """A fresh gmsh session (finalises a running one), quiet and single-threaded."""
     import gmsh
 
     if gmsh.isInitialized():
@@ -107,7 +108,7 @@ def build(
         msh_path: Also write the gmsh model to this ``.msh`` file.
         kwargs: Builder arguments (``mesh_size``, ``cell``, geometry).
     """
-    gmsh = _gmsh_session() if comm.rank == 0 else None
+    gmsh = gmsh_session() if comm.rank == 0 else None
     try:
         error = None
         if comm.rank == 0:
@@ -130,7 +131,7 @@ def build(
 
 def write_msh(builder: Callable[..., None], path: str | Path, **kwargs: Any) -> dict[str, int]:
     """Build a scene's gmsh model and write it to ``path`` (serial). Returns summary counts."""
-    gmsh = _gmsh_session()
+    gmsh = gmsh_session()
     try:
         gmsh.model.add("scene")
         builder(gmsh, **kwargs)
@@ -157,7 +158,7 @@ def read_msh(
         )
     if comm.rank == 0:
         check_msh(path, gdim)  # parse and content errors -> one message naming the file
-    gmsh = _gmsh_session() if comm.rank == 0 else None
+    gmsh = gmsh_session() if comm.rank == 0 else None
     try:
         if gmsh is not None:
             gmsh.model.add("file")

@@ -100,7 +100,7 @@ class Parameters:
     integrator: Literal["newmark", "generalized-alpha", "hht"] = "generalized-alpha"
     rho_inf: float = 0.5  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
     theta: float = spec(1.0, "-", "[0.5, 1]", "GN11 theta (thesis: 1; integrator=newmark only)")
-    tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.dynamic._step)
+    tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.newton.newton_step)
     dt: float = spec(0.1, "s", "(0, 1e6]", "largest step (thesis: 0.1 s)")
     dt_first: float = spec(1.0e-3, "s", "(0, 1e6]", "first step (<= dt)")
     dt_growth: float = spec(1.1, "-", "[1, 10]", "step growth factor up to dt")

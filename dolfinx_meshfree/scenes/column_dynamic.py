@@ -66,7 +66,7 @@ class Parameters:
     rho_inf: float = 1.0  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
     beta: float = 0.25  # Newmark beta (integrator=newmark only)
     gamma: float = 0.5  # Newmark gamma (integrator=newmark only)
-    tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.dynamic._step)
+    tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.newton.newton_step)
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"  # stress rate when strain=finite
     newton: Literal["full", "modified"] = "full"

@@ -86,7 +86,7 @@ class Parameters:
     rho_inf: float = 1.0  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
     beta: float = 0.25  # Newmark beta (integrator=newmark only)
     gamma: float = 0.5  # Newmark gamma (integrator=newmark only)
-    tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.dynamic._step)
+    tol: float = 1.0e-8  # Newton tolerance, residual and increment (solvers.newton.newton_step)
     settlement: float = spec(0.05, "m", "(0, 1e3]", "imposed footing settlement (bearing analysis)")
     steps: int = spec(20, "-", "[1, 1e6]", "load steps (bearing analysis)")
     strain: Literal["small", "finite"] = "small"

@@ -43,7 +43,9 @@ from dolfinx_meshfree.solvers.newmark import Newmark
 from dolfinx_meshfree.solvers.nitsche import NitscheEntry, PressureNitsche, nitsche_terms
 from dolfinx_meshfree.spaces import is_interpolating
 
-__all__ = ["MODES", "Model", "Options", "Setup", "State", "initial_state", "setup"]
+__all__ = [
+    "MODES", "Model", "Options", "Setup", "State", "initial_state", "setup", "strong_values",
+]
 
 Array = npt.NDArray[np.float64]
 MODES = ("dynamic", "quasi-static", "static")
@@ -152,9 +154,9 @@ class State:
     rates_prev: tuple[Array, Array] | None = None
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Setup:
-    """Operators and constant matrices of a run (built once: total Lagrangian)."""
+    """Operators and constant matrices of a run (built once: total Lagrangian; keywords only)."""
 
     model: Model
     options: Options
@@ -166,7 +168,7 @@ class Setup:
     damping: sp.csr_array | None  # Rayleigh + dashpots
     nitsche_u: list  # [NitscheEntry]
     nitsche_p: list  # [PressureNitsche]
-    strong_u: list  # [(dofs, node coords, comps, bc)]
+    strong_u: list  # [(nodes, node coords, bc)]
     strong_p: list
     facet_tr: list  # [(fop, fq, bc)]
     facet_fx: list
@@ -334,9 +336,10 @@ def setup(model: Model, options: Options) -> Setup:
                 )
             stab = _cell_projection(opp, quad, options.stab_factor / (2.0 * mu_q))
     s = Setup(
-        model, options, quad, opu, opp, patterns, mass, damping, nitsche_u, nitsche_p,
-        strong_u, strong_p, facet_tr, facet_fx, stab, opu.n * d,
-        0 if opp is None else opp.n, timings,
+        model=model, options=options, quad=quad, opu=opu, opp=opp, patterns=patterns,
+        mass=mass, damping=damping, nitsche_u=nitsche_u, nitsche_p=nitsche_p,
+        strong_u=strong_u, strong_p=strong_p, facet_tr=facet_tr, facet_fx=facet_fx, stab=stab,
+        nu_dofs=opu.n * d, np_dofs=0 if opp is None else opp.n, timings=timings,
     )
     g = np.asarray(model.params.gravity, float)
     s.force_scale = float(np.linalg.norm(mass @ np.tile(g, opu.n))) if np.any(g) else 0.0
@@ -393,7 +396,7 @@ def initial_state(s: Setup) -> State:
     )
 
 
-def _strong_values(s: Setup, t: float) -> tuple[npt.NDArray[np.int64], Array]:
+def strong_values(s: Setup, t: float) -> tuple[npt.NDArray[np.int64], Array]:
     """Prescribed global DOFs (u blocked, then p offset by N_u d) and their values at t."""
     d = s.opu.gdim
     dofs, vals = [], []

@@ -14,9 +14,9 @@ Essential data are imposed
   :mod:`dolfinx_meshfree.solvers.nitsche`);
 * ``penalty``: the last term alone;
 * ``lagrange``: multipliers on the Dirichlet facets (P1 / Q1 line elements), saddle-point
-  system (:func:`dolfinx_meshfree.boundary.lagrange_system`);
+  system (:func:`dolfinx_meshfree.solvers.lagrange.lagrange_system`);
 * ``fe-line`` / ``fe-row``: coupling with finite elements at the Dirichlet boundary, thesis
-  (1.46)-(1.53) (:mod:`dolfinx_meshfree.boundary`), then strong imposition at the FE nodes.
+  (1.46)-(1.53) (:mod:`dolfinx_meshfree.spaces.coupled`), then strong imposition at the FE nodes.
 
 ``auto`` picks strong for interpolating spaces and Nitsche otherwise. The integration
 technique (``integration=``) is any of :mod:`dolfinx_meshfree.integration`.
@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
 from dolfinx_meshfree.assembly import (
     apply_dirichlet,
@@ -39,7 +38,6 @@ from dolfinx_meshfree.assembly import (
     assemble_vector,
     sparsity,
 )
-from dolfinx_meshfree.boundary import COUPLINGS, coupled_space, lagrange_system
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.integration import (
     integration_operators,
@@ -50,10 +48,12 @@ from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
 from dolfinx_meshfree.meshing import TaggedMesh
 from dolfinx_meshfree.quadrature import facet_quadrature
 from dolfinx_meshfree.solvers.boundary import boundary_nodes
+from dolfinx_meshfree.solvers.lagrange import lagrange_system, solve_saddle
 from dolfinx_meshfree.solvers.linear import solve
 from dolfinx_meshfree.solvers.nitsche import nitsche_terms
 from dolfinx_meshfree.spaces import is_interpolating
 from dolfinx_meshfree.spaces.base import PointOperators
+from dolfinx_meshfree.spaces.coupled import COUPLINGS, coupled_space
 
 __all__ = [
     "Dirichlet",
@@ -93,25 +93,6 @@ class ElasticSolution:
     space: Any
     operators: PointOperators
     timings: dict[str, float] = field(default_factory=dict)
-
-
-def _solve_saddle(A: Any, b: Array) -> Array:
-    """Sparse LU with partial pivoting (SuperLU via scipy) of a saddle-point system.
-
-    PETSc/MUMPS as configured in linear.solve (null-pivot detection) flags false null pivots in
-    the zero block on some layouts (regular patch36 with meshfree spaces), MUMPS without it
-    stops as singular, and SuperLU_dist's static pivoting is inaccurate; scipy's SuperLU with
-    partial pivoting solves them to round-off. Serial only (like the rest of this module).
-    """
-    import scipy.sparse.linalg as sla
-
-    x = sla.spsolve(sp.csc_array(A), b)
-    if not np.all(np.isfinite(x)):
-        raise RuntimeError(
-            "Lagrange-multiplier system is singular: too many multipliers for "
-            "the boundary trace of the space (inf-sup); use dirichlet=nitsche"
-        )
-    return x
 
 
 def solve_elasticity(
@@ -272,7 +253,7 @@ def solve_linear(
         K, b = apply_dirichlet(K, b, dofs, np.concatenate(strong_vals)[idx])
     timings["assembly"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    x = _solve_saddle(K, b) if technique == "lagrange" else solve(K, b)
+    x = solve_saddle(K, b) if technique == "lagrange" else solve(K, b)
     timings["solve"] = time.perf_counter() - t0
     x = x[: space.n * c]
     return ElasticSolution(x.reshape(-1, c), space, op, timings)

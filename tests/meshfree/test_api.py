@@ -10,7 +10,7 @@ from meshfree_clouds import cloud, interior_points
 from meshfree_clouds import settings as mf
 
 from dolfinx_meshfree.meshfree import METHODS, MeshfreeSettings, ShapeFunctions, shape_functions
-from dolfinx_meshfree.meshfree.api import _REGISTRY
+from dolfinx_meshfree.meshfree.api import REGISTRY
 from dolfinx_meshfree.params import apply_overrides, parse_value
 
 
@@ -30,7 +30,7 @@ def test_method_names_contract():
         "mlsrbf",
         "csrbf",
     )
-    assert {"shepard", "dem", "efgm", "hpclouds", "sph", "rkpm", "mlsrk", "rki"} <= set(_REGISTRY)
+    assert {"shepard", "dem", "efgm", "hpclouds", "sph", "rkpm", "mlsrk", "rki"} <= set(REGISTRY)
 
 
 @pytest.mark.parametrize("method", ["efgm", "rkpm", "sph", "rki", "hpclouds", "shepard"])

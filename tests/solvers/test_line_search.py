@@ -12,6 +12,7 @@ import pytest
 
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.solvers import dynamic as dyn
+from dolfinx_meshfree.solvers import newton
 
 
 def _fake_setup(line_search: int):
@@ -25,7 +26,7 @@ def arctan_residual(monkeypatch):
         x = U.reshape(-1)
         return dyn.Evaluation(np.arctan(x), None, None, None)
 
-    monkeypatch.setattr(dyn, "evaluate", evaluate)
+    monkeypatch.setattr(newton, "evaluate", evaluate)
 
 
 def _newton(line_search: int, iterations: int = 12) -> list[float]:
@@ -37,7 +38,7 @@ def _newton(line_search: int, iterations: int = 12) -> list[float]:
     for _ in range(iterations):
         r = np.array([abs(np.arctan(x[0])), 0.0])
         dx = -np.arctan(x) * (1.0 + x**2)  # -R / R'
-        x, _ = dyn._line_search(s, None, x, dx, free, is_u, r, r0, 1.0, 0.0, {})
+        x, _ = newton.line_search(s, None, x, dx, free, is_u, r, r0, 1.0, 0.0, {})
         path.append(float(x[0]))
     return path
 
@@ -58,7 +59,7 @@ def test_descent_step_is_kept_whole(arctan_residual):
     x = np.array([0.5])  # Newton from 0.5 converges: the full step lowers |R|
     dx = -np.arctan(x) * (1.0 + x**2)
     r = np.array([abs(np.arctan(0.5)), 0.0])
-    xn, _ = dyn._line_search(s, None, x, dx, np.array([0]), np.array([True]), r, r, 1.0, 0.0, {})
+    xn, _ = newton.line_search(s, None, x, dx, np.array([0]), np.array([True]), r, r, 1.0, 0.0, {})
     assert xn[0] == pytest.approx(0.5 + dx[0], rel=1e-15)
 
 

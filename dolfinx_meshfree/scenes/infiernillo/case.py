@@ -108,7 +108,7 @@ class Parameters:
     integrator: Literal["newmark", "generalized-alpha", "hht"] = "newmark"  # see docs/ (time)
     rho_inf: float = 1.0  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
     tol: float = 1.0e-2  # relative Newton tolerance (increments; residuals against ||M g||, the
-    # loads and the step's own first residual: solvers.dynamic._step), loose until the implicit
+    # loads and the step's own first residual: solvers.newton.newton_step), loose until the implicit
     # Hujeux law lands: it is above the floor the explicitly sub-stepped Hujeux update leaves (its
     # result jumps with the increment at mechanism reversals: 1e-3 stalls in the strong motion;
     # 1e-2 vs 3e-3: settlement +3 %)

@@ -1,4 +1,4 @@
-"""Essential-boundary techniques that change the space or the system: FE coupling, Lagrange.
+"""Meshfree spaces coupled with finite elements at the Dirichlet boundary (an essential-BC space).
 
 **Coupling with finite elements at the boundary**, thesis (1.46)-(1.53) [BEL 95]. With the P1
 (or Q1) hats N_I of the integration mesh and a set F of "FE nodes", the ramp is
@@ -24,13 +24,6 @@ region Ntilde_I = N_I, so essential data are imposed strongly at the FE nodes.
 ``exclude=True`` removes the FE nodes from the meshfree neighbourhoods (supports truncated at
 Gamma_F, thesis remark L2092-2114); meshfree functions are then evaluated only where R > 0,
 with ``auto_enlarge`` on (points near Gamma_F may otherwise see too few meshfree nodes).
-
-**Lagrange multipliers** [BEL 95]: for meshfree spaces lambda is piecewise constant on the
-Dirichlet facets (one value per facet and constrained component), so lambda = -sigma n may
-jump at corners (a continuous P1 lambda fails the patch test there); for P1 / Q1 spaces
-lambda is continuous on the boundary vertices (P0 would be unstable: the trace of P1 on an
-even boundary loop has an alternating mode that no facet mean sees); the saddle-point system is
-[[K, G^T], [G, 0]] [d; lambda] = [f; q], G = int_Gamma_u N_K phi_I, q = int_Gamma_u N_K g.
 """
 
 from __future__ import annotations
@@ -45,13 +38,12 @@ import numpy.typing as npt
 import scipy.sparse as sp
 
 from dolfinx_meshfree._host import dolfinx
-from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.integration import point_quadrature
 from dolfinx_meshfree.quadrature import Quadrature
 from dolfinx_meshfree.spaces.base import PointOperators, from_csr
 
-__all__ = ["CoupledSpace", "coupled_space", "lagrange_system", "vertex_space"]
+__all__ = ["COUPLINGS", "CoupledSpace", "coupled_space", "vertex_space"]
 
 Array = npt.NDArray[np.float64]
 COUPLINGS = ("fe-line", "fe-row")
@@ -218,66 +210,3 @@ def coupled_space(
         nodes=nodes,
         smooth=smooth,
     )
-
-
-def lagrange_system(
-    K: sp.csr_array,
-    b: Array,
-    tm: Any,
-    space: Any,
-    dirichlet: Sequence[Any],
-    c: int,
-    boundary_rule: Any,
-) -> tuple[sp.csr_array, Array, int]:
-    """Saddle-point system of the Lagrange-multiplier technique (module docstring).
-
-    ``boundary_rule(facets)`` gives the facet quadrature (facet-major point order).
-
-    Returns:
-        (A, rhs, n_multipliers); the unknowns are [coefficients (N c); multipliers].
-    """
-    from dolfinx_meshfree.spaces import FESpace
-
-    blocks, rhs = [], []
-    if isinstance(space, FESpace) and space.degree == 1:
-        # P1 / Q1: continuous multipliers on the boundary vertices (P0 per facet would leave the
-        # alternating mode of an even boundary loop in the null space of G; the trace is fully
-        # constrained, so lambda's corner jump does not matter)
-        lam, _ = vertex_space(tm.mesh)
-        G = sp.csr_array((lam.n * c, space.n * c))
-        q = np.zeros(lam.n * c)
-        for bc in dirichlet:
-            fq = boundary_rule(tm.facets(bc.group))
-            fop, lop = space.operators(fq), lam.operators(fq)
-            a = np.zeros((fq.size, c, 1 + fop.gdim, c, 1 + fop.gdim))
-            f = np.zeros((fq.size, c, 1 + fop.gdim))
-            g = bc.value(fq.x)
-            for i in bc.components:
-                a[:, i, 0, i, 0] = 1.0
-                f[:, i, 0] = g[:, i]
-            G = G + assemble_matrix(lop, fop, a)
-            q += assemble_vector(lop, f)
-        G = sp.csr_array(G)
-        rowsum = np.abs(G).sum(axis=1)  # hats of off-facet vertices are ~1e-17 on the facet
-        keep = np.flatnonzero(rowsum > 1e-10 * rowsum.max())
-        blocks, rhs = [sp.csr_array(G[keep])], [q[keep]]
-    for bc in dirichlet if not blocks else ():
-        fq = boundary_rule(tm.facets(bc.group))
-        nf = len(tm.facets(bc.group))
-        nr = fq.size // max(nf, 1)
-        facet = np.repeat(np.arange(nf), nr)  # facet_quadrature is facet-major
-        Pf = sp.csr_array((fq.w, (facet, np.arange(fq.size))), shape=(nf, fq.size))
-        Gs = sp.csr_array(Pf @ space.operators(fq).phi)  # int_f phi_I (nf, N)
-        g = Pf @ bc.value(fq.x)  # int_f g (nf, c)
-        for i in bc.components:
-            E = sp.csr_array(
-                (np.ones(space.n), (np.arange(space.n), np.arange(space.n) * c + i)),
-                shape=(space.n, space.n * c),
-            )
-            blocks.append(sp.csr_array(Gs @ E))
-            rhs.append(g[:, i])
-    G = sp.csr_array(sp.vstack(blocks, format="csr"))
-    q = np.concatenate(rhs)
-    rows = np.arange(G.shape[0])
-    A = sp.block_array([[K, G.T], [G, None]], format="csr")
-    return sp.csr_array(A), np.concatenate([b, q]), len(rows)

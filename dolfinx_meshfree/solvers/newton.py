@@ -1,0 +1,345 @@
+"""Newton machinery of the u-p driver: the step, its convergence test, line search, LU.
+
+Split from :mod:`dolfinx_meshfree.solvers.dynamic` (which re-exports the public names and
+documents the convergence test (3.151)-(3.152) and the step halving of :func:`simulate
+<dolfinx_meshfree.solvers.dynamic.simulate>`): :func:`newton_step` is one step of the time
+scheme from a committed state (predictor, strong data, Newton iterations with the residual of
+:mod:`dolfinx_meshfree.solvers.residual`, :func:`line_search`), :class:`Factor` the reusable
+PETSc/MUMPS factorisation of the free-free tangent, :class:`Scales` the run-wide solver state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+
+from dolfinx_meshfree._host import MPI, PETSc
+from dolfinx_meshfree.errors import NewtonDivergence
+from dolfinx_meshfree.solvers.boundary import facet_load
+from dolfinx_meshfree.solvers.dynamic_model import Setup, State, strong_values
+from dolfinx_meshfree.solvers.linear import to_petsc
+from dolfinx_meshfree.solvers.newmark import (
+    gn11_correct,
+    gn11_predict,
+    gn22_correct,
+    gn22_predict,
+)
+from dolfinx_meshfree.solvers.residual import Evaluation, committed_forces, evaluate, step_weights
+
+__all__ = [
+    "Factor", "NoConvergence", "Scales", "StepReport", "line_search", "newton_step", "restrict",
+]
+
+Array = npt.NDArray[np.float64]
+
+
+class Factor:
+    """LU factorisation (PETSc MUMPS) of the free-free tangent, reusable across iterations."""
+
+    def __init__(self, K: sp.csr_array) -> None:
+        K = sp.csr_array(K)
+        K.sort_indices()
+        self.pattern = (K.shape, K.indptr.copy(), K.indices.copy())
+        self.M = to_petsc(K)
+        self.ksp = PETSc.KSP().create(MPI.COMM_SELF)
+        self.ksp.setOperators(self.M)
+        self.ksp.setType("preonly")
+        pc = self.ksp.getPC()
+        pc.setType("lu")
+        pc.setFactorSolverType("mumps")
+        self.x, self.b = self.M.createVecs()
+
+    def solve(self, rhs: Array) -> Array:
+        """K^-1 rhs; NewtonDivergence if MUMPS reports a singular tangent."""
+        self.b.array[:] = rhs
+        self.ksp.solve(self.b, self.x)
+        if self.ksp.getConvergedReason() < 0:
+            raise NewtonDivergence(
+                "the tangent is singular (check boundary conditions, supports, or dt)"
+            )
+        return self.x.array.copy()
+
+    def destroy(self) -> None:
+        """Free the PETSc objects."""
+        self.ksp.destroy()
+        self.M.destroy()
+
+    def refactor(self, K: sp.csr_array) -> bool:
+        """Numeric refactorisation with K's values if K has the stored sparsity pattern.
+
+        MUMPS keeps its analysis (measured 5.6 -> 3.2 ms per iteration at 800 DOFs). Returns
+        False if the pattern differs (the caller builds a new factorisation).
+        """
+        K = sp.csr_array(K)
+        K.sort_indices()
+        shape, indptr, indices = self.pattern
+        if K.shape != shape or not (
+            np.array_equal(K.indptr, indptr) and np.array_equal(K.indices, indices)
+        ):
+            return False
+        self.M.setValuesCSR(indptr.astype(PETSc.IntType), indices.astype(PETSc.IntType), K.data)
+        self.M.assemble()
+        self.ksp.setOperators(self.M)
+        return True
+
+
+def _factorise(factor: Factor | None, K: sp.csr_array) -> Factor:
+    """Refactorise ``factor`` with K's values if the pattern is the same, else a new one."""
+    if factor is not None:
+        if factor.refactor(K):
+            return factor
+        factor.destroy()
+    return Factor(K)
+
+
+def restrict(K: sp.csr_array, free: npt.NDArray[np.int64]) -> sp.csr_array:
+    """The free-free block K[free, free] (prescribed DOFs eliminated)."""
+    return sp.csr_array(K[free][:, free])
+
+
+class Scales:
+    """Run-wide solver state: the reusable factorisation of the tangent.
+
+    (The convergence scales are per step and physical, see :func:`newton_step`; nothing is taken
+    from earlier steps.)
+    """
+
+    def __init__(self) -> None:
+        self.factor: Factor | None = None
+
+    def destroy(self) -> None:
+        """Free the factorisation (a new one is built on the next need)."""
+        if self.factor is not None:
+            self.factor.destroy()
+            self.factor = None
+
+
+def _norms(v_free: Array, is_u: npt.NDArray[np.bool_]) -> Array:
+    """Euclidean norms of the u and p parts of a free-DOF vector."""
+    return np.array([np.linalg.norm(v_free[is_u]), np.linalg.norm(v_free[~is_u])])
+
+
+def _merit(r: Array, r0: Array) -> float:
+    """Residual size relative to each field's reference: sqrt(sum (||R_f|| / ||R_f^0||)^2)."""
+    return float(np.sqrt(np.sum((r / np.where(r0 > 0, r0, 1.0)) ** 2)))
+
+
+def line_search(
+    s: Setup, state: State, x: Array, dx: Array, free: npt.NDArray[np.int64],
+    is_u: npt.NDArray[np.bool_], r: Array, r0: Array, dt: float, t: float, predictor: dict,
+) -> tuple[Array, Evaluation]:
+    """Backtracking on the Newton direction: x + s dx, s = 1, 1/2, ... (``Options.line_search``).
+
+    The full step is kept whenever it lowers the relative residual (:func:`_merit`); otherwise
+    the step is halved up to ``line_search`` times and the trial with the smallest residual is
+    taken. This breaks the two-cycles of piecewise-smooth laws (a point switching between
+    loading and unloading from one iterate to the next, e.g. the Hujeux mechanisms under
+    cyclic load: measured on the El Infiernillo run, docs/infiernillo.md), which a plain
+    Newton iteration repeats until max_iterations. Every trial is a full evaluation (with the
+    tangent when ``newton=full``): it is the next iterate if accepted.
+    """
+    o = s.options
+    nu, d = s.nu_dofs, s.opu.gdim
+    need_K = o.newton == "full"
+    m0 = _merit(r, r0)
+    best = None
+    step = 1.0
+    for _ in range(o.line_search + 1):
+        xt = x.copy()
+        xt[free] += step * dx
+        ev = evaluate(s, state, xt[:nu].reshape(-1, d), xt[nu:], dt, t, predictor, need_K)
+        rt = _norms(ev.R[free], is_u)
+        m = _merit(rt, r0) if np.all(np.isfinite(rt)) else np.inf
+        if best is None or m < best[0]:
+            best = (m, xt, ev)
+        if m < m0 or o.line_search == 0:
+            break
+        step *= 0.5
+    if not np.isfinite(best[0]):
+        raise NoConvergence("non-finite residual in the line search")
+    return best[1], best[2]
+
+
+@dataclass
+class StepReport:
+    """Newton record of an accepted step.
+
+    Attributes:
+        iterations: Newton solves.
+        residuals: (||R_u||, ||R_p||) per evaluation, the first one is the predictor's.
+        reference: (R_u, R_p) reference forces of the test (:func:`newton_step`).
+        relative: max over the fields of ||R_f|| / reference_f at acceptance.
+    """
+
+    iterations: int
+    residuals: list[tuple[float, float]]
+    reference: tuple[float, float]
+    relative: float
+
+
+def _physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.NDArray[np.bool_]
+                    ) -> Array:
+    """(F_u, F_p): the step's external load on the free DOFs and the body-load scales.
+
+    F_u = max(||M g||, ||f_ext(t)||) [N], f_ext the tractions and nodal loads; F_p =
+    max(||gravity Darcy flux||, ||inflow(t)||) [m^3/s]. Both are 0 for a problem driven only by
+    its initial state or prescribed motion (then the step's own residuals set the scale).
+    """
+    d = s.opu.gdim
+    m = s.model
+    fu = np.zeros(s.nu_dofs)
+    if m.nodal_loads is not None:
+        fu += np.asarray(m.nodal_loads, float)
+    for fop, fq, bc in s.facet_tr:
+        fu += facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d))
+    f = np.zeros(s.nu_dofs + s.np_dofs)
+    f[: s.nu_dofs] = fu
+    for fop, fq, bc in s.facet_fx:
+        f[s.nu_dofs :] += facet_load(
+            fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1)
+        )
+    ext = _norms(f[free], is_u)
+    return np.maximum(ext, [s.force_scale, s.flux_scale])
+
+
+def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[State, StepReport]:
+    """One Newton step of the time scheme from ``state``; raises NoConvergence on failure.
+
+    Convergence (every field f = u, p, Euclidean norms over the free DOFs), after at least one
+    Newton solve:
+
+    * residual (3.152): ||R_f|| <= tol_residual * F_f with the reference
+      F_f = max(||R_f^0||, ||(K dx^0)_f||, physical scale) -- the step's first residual, the
+      size of the change its first increment makes in the equation, and the load / body-force
+      scale of :func:`_physical_scale`: the internal forces of the step balance these, so
+      the test measures the out-of-balance against the forces in play, never against an
+      earlier step;
+    * increment (3.151): ||dx_f|| <= tol_increment * max(||x_{n+1} - x_n||_f,
+      ||dx^0_f|| ||F|| / ||R^0||): against the step's change, or, in a step that changes
+      (almost) nothing, against the response the reference force would produce (the first
+      increment scaled from R^0 to F);
+
+    or the residual is at round-off, ||R_f|| <= atol * F_f (the predictor is accepted without
+    a solve only then).
+    """
+    o = s.options
+    t = state.t + dt
+    d = s.opu.gdim
+    nu = s.nu_dofs
+    if not step_weights(o).trivial and state.forces is None:
+        state = dataclasses.replace(state, forces=committed_forces(s, state))
+    state = _shift_rates(s, state, dt)
+    if o.mode == "dynamic":
+        Ut, Vt = gn22_predict(state.U, state.V, state.A, dt)
+    elif o.mode == "quasi-static":
+        Ut, Vt = gn11_predict(state.U, state.V, dt), None
+    else:
+        Ut, Vt = state.U.copy(), None
+    Pt = gn11_predict(state.P, state.Pd, dt)
+    predictor = {"Ut": Ut, "Vt": Vt, "Pt": Pt}
+    x = np.concatenate([Ut.ravel(), Pt])
+    fixed, vals = strong_values(s, t)
+    x[fixed] = vals
+    free = np.setdiff1d(np.arange(x.size), fixed)
+    is_u = free < nu
+    x_n = np.concatenate([state.U.ravel(), state.P])
+    phys = _physical_scale(s, t, free, is_u)
+    factor = None  # this step's factorisation (scales.factor, refactorised in place)
+    history: list[tuple[float, float]] = []
+    r0 = ref = dx0 = dx_norm = None
+    rel = 0.0
+    try:
+        ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor)
+        for it in range(o.max_iterations + 1):
+            need_K = o.newton == "full" or factor is None
+            r = _norms(ev.R[free], is_u)
+            if not np.all(np.isfinite(r)):
+                raise NoConvergence(f"non-finite residual at iteration {it}")
+            history.append((float(r[0]), float(r[1])))
+            if r0 is None:
+                r0 = r
+                ref = np.maximum(r0, phys)
+                if np.all(r <= o.atol * phys):
+                    break  # the predictor balances the loads to round-off (e.g. at rest)
+            else:
+                rel = float(np.max(r / np.where(ref > 0, ref, 1.0)))
+                if np.all(r <= o.atol * ref):
+                    break  # residual at round-off: the increments carry no information
+                step_change = _norms((x - x_n)[free], is_u)
+                kappa = min(np.linalg.norm(ref) / max(np.linalg.norm(r0), 1e-300), 1.0 / o.atol)
+                inc_ref = np.maximum(step_change, dx0 * kappa)
+                res_ok = np.all(r <= o.tol_residual * ref)
+                inc_ok = np.all(dx_norm <= o.tol_increment * inc_ref)
+                if res_ok and inc_ok:
+                    break
+            if it == o.max_iterations:
+                tail = ", ".join(f"{a / max(ref[0], 1e-300):.2e}" for a, _ in history[-4:])
+                raise NoConvergence(
+                    f"no convergence in {o.max_iterations} iterations (last ||R_u|| / F_u: "
+                    f"{tail}; tol_residual = {o.tol_residual:g})"
+                )
+            if need_K:
+                Kf = restrict(ev.K, free)
+                factor = scales.factor = _factorise(scales.factor, Kf)
+            try:
+                dx = factor.solve(-ev.R[free])
+            except NewtonDivergence as err:  # singular at this iterate: halve the step
+                scales.destroy()
+                raise NoConvergence(str(err)) from None
+            if not np.all(np.isfinite(dx)):
+                raise NoConvergence("non-finite Newton increment")
+            if it == 0:
+                # residual references (3.152): the first residual, or the size of the linear
+                # change the first increment makes in each equation (a field whose own residual
+                # starts at zero, e.g. the mass equation under a mechanical load)
+                for part in (is_u, ~is_u):
+                    ref = np.maximum(ref, _norms(Kf[:, part] @ dx[part], is_u))
+                dx0 = _norms(dx, is_u)
+            x, ev = line_search(s, state, x, dx, free, is_u, r, ref, dt, t, predictor)
+            dx_norm = _norms(dx, is_u)  # the full Newton correction, also after backtracking
+    except (np.linalg.LinAlgError, FloatingPointError) as err:
+        raise NoConvergence(str(err)) from err
+    U, P = x[:nu].reshape(-1, d), x[nu:]
+    if o.mode == "dynamic":
+        V, A = gn22_correct(U, Ut, Vt, state.A, dt, o.scheme)
+    elif o.mode == "quasi-static":
+        V, A = gn11_correct(U, Ut, state.V, dt, o.scheme), state.A
+    else:
+        V, A = state.V, state.A
+    Pd = gn11_correct(P, Pt, state.Pd, dt, o.scheme) if s.coupled else state.Pd
+    new = State(t, U, V, A, P, Pd, ev.stress.sigma, ev.stress.state, ev.grad_u, None, dt,
+                (state.V, state.Pd))
+    if history and len(history) == 1:
+        rel = float(np.max(np.asarray(history[0]) / np.where(ref > 0, ref, 1.0)))
+    return new, StepReport(it, history, (float(ref[0]), float(ref[1])), rel)
+
+
+def _shift_rates(s: Setup, state: State, dt: float) -> State:
+    """Variable steps, quasi-static alpha schemes: the committed rates for the new step size.
+
+    The first-order generalised-alpha rate ydot_n approximates y'(t_n + delta h_n),
+    delta = alpha_p - alpha_f (from the scheme's consistency, gamma = 1/2 + a_m^J - a_f^J);
+    for a step h' != h_n the scheme assumes y'(t_n + delta h'), so the rates are moved by
+    delta (h' - h_n) y'', y'' ~ (ydot_n - ydot_{n-1}) / h_n. Without it a grid growing by a
+    fixed ratio makes the scheme first order (measured on column-consolidation). Dynamic mode
+    (constant steps but for halvings) is left as it is.
+    """
+    o = s.options
+    if o.mode != "quasi-static" or not o.scheme.is_alpha or state.rates_prev is None:
+        return state
+    if not state.dt > 0 or abs(dt - state.dt) <= 1e-12 * dt:
+        return state
+    delta = o.scheme.alpha_p - o.scheme.alpha_f
+    c = delta * (dt - state.dt) / state.dt
+    V_prev, Pd_prev = state.rates_prev
+    return dataclasses.replace(
+        state, V=state.V + c * (state.V - V_prev), Pd=state.Pd + c * (state.Pd - Pd_prev)
+    )
+
+
+class NoConvergence(Exception):
+    """A Newton step failed (no convergence, NaN, singular tangent): the caller halves dt."""

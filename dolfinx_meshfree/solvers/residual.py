@@ -1,0 +1,270 @@
+"""The residual and consistent tangent of a step of the u-p driver at one iterate.
+
+Split from :mod:`dolfinx_meshfree.solvers.dynamic` (which re-exports the public names): the
+cell integrals (:mod:`dolfinx_meshfree.physics.biot` forms after the stress update, through
+the one assembler or a backend of :mod:`dolfinx_meshfree.solvers.dynamic_fem`), the loads,
+damping and projection stabilisation, and the Nitsche / penalty terms of
+:mod:`dolfinx_meshfree.solvers.nitsche`, composed at the alpha points of the time scheme
+(:class:`Weights`; the scheme's paragraph in :mod:`dolfinx_meshfree.solvers.dynamic`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+
+from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
+from dolfinx_meshfree.physics.biot import BiotParameters, mass_forms, momentum_forms
+from dolfinx_meshfree.physics.stress_update import update_stress
+from dolfinx_meshfree.solvers.boundary import facet_load
+from dolfinx_meshfree.solvers.dynamic_model import Options, Setup, State
+from dolfinx_meshfree.solvers.newmark import (
+    gn11_correct,
+    gn22_correct,
+    tangent_coefficients,
+)
+from dolfinx_meshfree.solvers.nitsche import nitsche_rhs
+
+__all__ = ["Evaluation", "Weights", "committed_forces", "evaluate", "step_weights"]
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass
+class Evaluation:
+    """Residual, tangent and the pointwise stress update at one iterate."""
+
+    R: Array
+    K: sp.csr_array | None
+    stress: Any
+    grad_u: Array  # (nq, d, d) at the iterate
+
+
+def _cells_custom(
+    s: Setup, state: State, fields: tuple, predictor: dict, coefficients: tuple,
+    params_m: BiotParameters, tangent: bool,
+) -> tuple[Array, Array | None, dict | None, Any, Array]:
+    """Cell integrals through the one assembler: (R_u, R_p, tangent blocks, stress, Grad u).
+
+    ``fields`` = (U, V, A, P, Pdot) coefficients; ``coefficients`` = (c_mass, c_damping,
+    c_storage) of the time scheme.
+    """
+    m, o = s.model, s.options
+    d = s.opu.gdim
+    U, V, A, P, Pd = fields
+    c_mass, c_damp, c_store = coefficients
+    # one interpolation for u, v and a: values (nq, 3d), gradients (nq, 3d, d)
+    vals_u, grads_u = s.opu.interpolate(np.concatenate([U, V, A], axis=1))
+    gu, gv = grads_u[:, :d], grads_u[:, d : 2 * d]
+    st = update_stress(state.grad_u, gu, state.sigma, state.law_state, m.law, o.rate)
+    p_q = gp_q = pd_q = None
+    if s.coupled:
+        vals_p, grads_p = s.opp.interpolate(np.stack([P, Pd], axis=1))
+        p_q, gp_q, pd_q = vals_p[:, 0], grads_p[:, 0], vals_p[:, 1]
+    accel = vals_u[:, 2 * d :] if o.mode == "dynamic" else None
+    mom = momentum_forms(st, params_m, p=p_q, accel=accel, c_mass=c_mass, finite=o.finite)
+    Ru = assemble_vector(s.opu, mom.packed())
+    Rp = None
+    if s.coupled:
+        mass = mass_forms(
+            gu, gv, p_q, pd_q, gp_q, m.params, c_damping=c_damp, c_storage=c_store,
+            finite=o.finite,
+        )
+        Rp = assemble_vector(s.opp, mass.packed())
+    blocks = None
+    if tangent:
+        blocks = {"uu": assemble_matrix(s.opu, s.opu, mom.packed_tangent("u"), s.patterns["uu"])}
+        if s.coupled:
+            blocks["up"] = assemble_matrix(s.opu, s.opp, mom.packed_tangent("p"), s.patterns["up"])
+            blocks["pu"] = assemble_matrix(s.opp, s.opu, mass.packed_tangent("u"), s.patterns["pu"])
+            blocks["pp"] = assemble_matrix(s.opp, s.opp, mass.packed_tangent("p"), s.patterns["pp"])
+    return Ru, Rp, blocks, st, gu
+
+
+@dataclass(frozen=True)
+class Weights:
+    """How a step's residual is composed (the alpha points, :mod:`~.newmark`).
+
+    R_f = s_f [G_f + B_f](x_{n+1}, rates at the alpha points / s_f) + (1 - s_f) [G_f + B_f](x_n)
+    for each equation f (u, p): G the cell terms, loads, damping and projection stabilisation
+    (G(x_n) committed in ``State.forces``), B the Nitsche / penalty terms (linear: B(x_n) from
+    the state, with the step's penalty). rho_inf = 1 then reproduces Newmark exactly.
+    """
+
+    u: float  # s_u: weight of t_{n+1} in the momentum balance (1 in quasi-static mode)
+    p: float  # s_p: weight of t_{n+1} in the mass balance
+    m: float  # weight of a_{n+1} in the acceleration
+    r: float  # weight of the end-of-step first-order rates (pdot; v in quasi-static)
+
+    @property
+    def trivial(self) -> bool:
+        """True for the thesis's GN22/GN11: everything at t_{n+1}."""
+        return self.u == self.p == self.m == self.r == 1.0
+
+
+def step_weights(o: Options) -> Weights:
+    """The alpha-point weights of a step for the scheme and mode of ``o``."""
+    wf, wm, wr = o.scheme.weights
+    if o.mode == "static":
+        return Weights(1.0, 1.0, 1.0, 1.0)
+    # quasi-static: the momentum balance has no rate, it is a constraint enforced at t_{n+1}
+    # (Arnold & Bruls, Multibody Syst. Dyn. 18, 2007); the mass balance is averaged
+    return Weights(wf if o.mode == "dynamic" else 1.0, wf, wm, wr)
+
+
+def evaluate(
+    s: Setup, state: State, U: Array, P: Array, dt: float, t: float, predictor: dict,
+    tangent: bool = True,
+) -> Evaluation:
+    """Residual (N_u d + N_p,) and block tangent at the iterate (U, P) of the step to t.
+
+    ``predictor`` holds the GN22/GN11 predictors of the step (``Ut``, ``Vt``, ``Pt``). With an
+    alpha scheme the residual is the balance at the alpha points in the generalised
+    trapezoidal form (:class:`Weights`; ``state.forces`` holds G(x_n), see
+    :func:`committed_forces`), and the tangent is its exact derivative with respect to the
+    end-of-step unknowns, e.g. K_eff = (1 - alpha_m)/(beta dt^2) M + (1 - alpha_f) gamma/(beta dt)
+    C + (1 - alpha_f) K_t for the momentum balance.
+    """
+    o = s.options
+    d = s.opu.gdim
+    co = tangent_coefficients(dt, o.scheme)
+    w = step_weights(o)
+    base = {"Ut": predictor.get("Ut", U), "Pt": predictor.get("Pt", P)}
+    if o.mode == "dynamic":
+        V, A = gn22_correct(U, predictor["Ut"], predictor["Vt"], state.A, dt, o.scheme)
+        # acceleration at the alpha point, over s_u: A_n / s_u + w_m c_mass / s_u (U - U~)
+        A_c = (w.m * A + (1.0 - w.m) * state.A) / w.u
+        c_mass, c_damp = w.m * co.mass / w.u, co.damping
+        V_c = V
+        base.update(An=state.A / w.u, Vt=predictor["Vt"])
+    elif o.mode == "quasi-static":
+        V = gn11_correct(U, predictor["Ut"], state.V, dt, o.scheme)
+        A = A_c = np.zeros_like(U)
+        # dJ/dt: a first-order rate of the mass balance, at its alpha point over s_p
+        V_c = (w.r * V + (1.0 - w.r) * state.V) / w.p
+        c_mass, c_damp = co.mass, w.r * co.storage / w.p
+        base.update(An=np.zeros_like(U), Vt=state.V / w.p)
+    else:
+        V, A, c_damp, c_mass = np.zeros_like(U), np.zeros_like(U), 0.0, co.mass
+        V_c, A_c = V, A
+        base.update(An=A, Vt=V)
+    params_m = _momentum_params(s, t)
+    Pd = Pd_c = None
+    c_store = 0.0
+    if s.coupled:
+        Pd = gn11_correct(P, predictor["Pt"], state.Pd, dt, o.scheme) if predictor else state.Pd
+        Pd_c = (w.r * Pd + (1.0 - w.r) * state.Pd) / w.p
+        c_store = w.r * co.storage / w.p if o.mode != "static" else 0.0
+        base.update(Pdn=state.Pd / w.p)
+    cells = _cells_custom if s.cells is None else s.cells
+    Ru, Rp, blocks, st, gu = cells(
+        s, state, (U, V_c, A_c, P, Pd_c), base, (c_mass, c_damp, c_store), params_m, tangent
+    )
+    Ru, Rp = _averaged_terms(s, Ru, Rp, V, Pd_c, t)
+    if not w.trivial:
+        if state.forces is None:
+            raise ValueError("evaluate: an alpha scheme needs state.forces (committed_forces)")
+        nu = s.nu_dofs
+        Ru = w.u * Ru + (1.0 - w.u) * state.forces[:nu]
+        if s.coupled:
+            Rp = w.p * Rp + (1.0 - w.p) * state.forces[nu:]
+    # Nitsche / penalty terms (linear in U, P): averaged like the forces, B_n from the state
+    for entry in s.nitsche_u:
+        Ru += entry.matrix @ (w.u * U.ravel() + (1.0 - w.u) * state.U.ravel())
+    if s.nitsche_u:
+        Ru -= w.u * nitsche_rhs(s.nitsche_u, t, d)
+        if w.u < 1.0:
+            Ru -= (1.0 - w.u) * nitsche_rhs(s.nitsche_u, state.t, d)
+    R = Ru
+    rate_p = co.storage if o.mode != "static" else 0.0  # d pdot_{n+1} / d p_{n+1}
+    if s.coupled:
+        for e in s.nitsche_p:
+            beta_p = e.beta(rate_p)
+            Kb = e.matrix(beta_p)
+            Rp += w.p * (Kb @ P - e.rhs(t, beta_p))
+            if w.p < 1.0:
+                Rp += (1.0 - w.p) * (Kb @ state.P - e.rhs(state.t, beta_p))
+        R = np.concatenate([Ru, Rp])
+    K = None
+    if tangent:
+        Kuu = blocks["uu"]
+        if s.damping is not None and o.mode != "static":
+            Kuu = Kuu + (co.damping if o.mode == "dynamic" else co.storage) * s.damping
+        for entry in s.nitsche_u:
+            Kuu = Kuu + entry.matrix
+        Kuu = w.u * Kuu
+        if s.coupled:
+            Kpp = blocks["pp"]
+            if s.stab is not None:
+                Kpp = Kpp + c_store * s.stab
+            for e in s.nitsche_p:
+                Kpp = Kpp + e.matrix(e.beta(rate_p))
+            Kpp = w.p * Kpp
+            K = sp.csr_array(
+                sp.block_array(
+                    [[Kuu, w.u * blocks["up"]], [w.p * blocks["pu"], Kpp]], format="csr"
+                )
+            )
+        else:
+            K = sp.csr_array(Kuu)
+    return Evaluation(R, K, st, gu)
+
+
+def _momentum_params(s: Setup, t: float) -> BiotParameters:
+    """Material data of the momentum balance at t (gravity minus the base acceleration)."""
+    o, m = s.options, s.model
+    if o.base_acceleration is None:
+        return m.params
+    ab = np.asarray(o.base_acceleration(t), float)
+    return dataclasses.replace(m.params, gravity=tuple(np.asarray(m.params.gravity) - ab))
+
+
+def _averaged_terms(
+    s: Setup, Ru: Array, Rp: Array | None, V: Array, Pd_c: Array | None, t: float
+) -> tuple[Array, Array | None]:
+    """Add the loads at t, the damping C v and the projection stabilisation to the cell terms."""
+    m, o = s.model, s.options
+    d = s.opu.gdim
+    if m.nodal_loads is not None:
+        Ru = Ru - np.asarray(m.nodal_loads, float)
+    for fop, fq, bc in s.facet_tr:
+        Ru = Ru - facet_load(
+            fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d)
+        )
+    if s.damping is not None and o.mode != "static":
+        Ru = Ru + s.damping @ V.ravel()
+    if Rp is not None:
+        for fop, fq, bc in s.facet_fx:
+            Rp = Rp - facet_load(
+                fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1)
+            )
+        if s.stab is not None:
+            Rp = Rp + s.stab @ Pd_c
+    return Ru, Rp
+
+
+def committed_forces(s: Setup, state: State) -> Array:
+    """G(x_n): the averaged group of the residual at a committed state, rates set to zero.
+
+    The cell terms without inertia, storage and (quasi-static) dJ/dt, with the loads at
+    ``state.t``, the damping force C v_n (dynamic) and the internal force of the committed
+    stress (the update from sigma_n with a zero increment): the (1 - s) part of the
+    generalised trapezoidal residual (:class:`Weights`). (N_u d + N_p,).
+    """
+    o = s.options
+    U, P = state.U, state.P
+    z = np.zeros_like(U)
+    V = state.V if o.mode == "dynamic" else z
+    Pd = np.zeros_like(P) if s.coupled else None
+    base = {"Ut": U, "Pt": P, "An": z, "Vt": V, "Pdn": Pd}
+    cells = _cells_custom if s.cells is None else s.cells
+    Ru, Rp, _, _, _ = cells(
+        s, state, (U, V, z, P, Pd), base, (0.0, 0.0, 0.0), _momentum_params(s, state.t), False
+    )
+    Ru, Rp = _averaged_terms(s, Ru, Rp, state.V, Pd, state.t)
+    return Ru if Rp is None else np.concatenate([Ru, Rp])
