@@ -138,8 +138,8 @@ def solve_duplicated(
         settings: Meshfree settings of ``method``.
         zones: Two cell-group names.
         materials: The (E, nu) of each of the ``zones``.
-        dirichlet: :class:`~dolfinx_meshfree.solvers.static.Dirichlet` data on facet groups.
-        tractions: ``Traction`` data (:mod:`dolfinx_meshfree.solvers.static`) on facet groups.
+        dirichlet: :class:`~dolfinx_meshfree.solvers.boundary.Displacement` data on facet groups.
+        tractions: :class:`~dolfinx_meshfree.solvers.boundary.Traction` data on facet groups.
         interface: Facet group between the zones.
         quad_degree: Cell quadrature degree (facets: + 1).
         tie: ``lagrange`` or ``nodes``.
@@ -186,7 +186,7 @@ def solve_duplicated(
             if keep.any():
                 fop = space.operators(point_quadrature(fq.x[keep], fq.w[keep]))
                 f = np.zeros((keep.sum(), 2, 3))
-                f[:, :, 0] = tr.value(fq.x[keep], fq.normal[keep])
+                f[:, :, 0] = tr.value(fq.x[keep], fq.normal[keep], 0.0)
                 b += assemble_vector(fop, f)
         spaces.append(space)
         ops.append(op)
@@ -202,7 +202,7 @@ def solve_duplicated(
         gnodes = np.unique(dolfinx.mesh.entities_to_geometry(mesh, 1, tm.facets(bc.group)))
         for z, nodes in enumerate(nodes_z):
             loc = np.flatnonzero(np.isin(nodes, gnodes))
-            v = bc.value(xg[nodes[loc]])
+            v = bc.value(xg[nodes[loc]], 0.0)
             for i in bc.components:
                 dofs.append(off[z] + 2 * loc + i)
                 vals.append(v[:, i])

@@ -8,7 +8,8 @@ from dolfinx_meshfree.meshing import build, builders
 from dolfinx_meshfree.metrics import elastic_error_indicators
 from dolfinx_meshfree.quadrature import cell_quadrature
 from dolfinx_meshfree.scenes import run_scene
-from dolfinx_meshfree.solvers.static import Dirichlet, solve_elasticity
+from dolfinx_meshfree.solvers.boundary import Displacement
+from dolfinx_meshfree.solvers.static import solve_elasticity
 from dolfinx_meshfree.spaces import make_space
 
 E, NU = 1000.0, 0.3
@@ -39,8 +40,8 @@ def body(x):
 def l2_error(method, cell, n):
     tm = build(builders.rectangle, lx=1.0, ly=1.0, nx=n, ny=n, cell=cell)
     space = make_space(method, tm.mesh)
-    zero = lambda x: np.zeros((len(x), 2))  # noqa: E731
-    bcs = [Dirichlet(g, (0, 1), zero) for g in ("bottom", "right", "top", "left")]
+    zero = lambda x, t: np.zeros((len(x), 2))  # noqa: E731
+    bcs = [Displacement(g, (0, 1), zero) for g in ("bottom", "right", "top", "left")]
     degree = 2 if method.endswith("2") else 1
     sol = solve_elasticity(tm, space, E, NU, bcs, quad_degree=2 * degree + 1, body=body)
     q = cell_quadrature(tm.mesh, 2 * degree + 3)
@@ -82,8 +83,8 @@ def l2_error_meshfree(method, n):
     """
     tm = build(builders.rectangle, lx=1.0, ly=1.0, nx=n, ny=n, cell="quadrilateral")
     space = make_space(method, tm.mesh)
-    zero = lambda x: np.zeros((len(x), 2))  # noqa: E731
-    bcs = [Dirichlet(g, (0, 1), zero) for g in ("bottom", "right", "top", "left")]
+    zero = lambda x, t: np.zeros((len(x), 2))  # noqa: E731
+    bcs = [Displacement(g, (0, 1), zero) for g in ("bottom", "right", "top", "left")]
     sol = solve_elasticity(tm, space, E, NU, bcs, quad_degree=4, body=body)
     q = cell_quadrature(tm.mesh, 6)
     err = elastic_error_indicators(

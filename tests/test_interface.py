@@ -12,7 +12,7 @@ from dolfinx_meshfree.interface import bimaterial_bar_builder, solve_duplicated
 from dolfinx_meshfree.meshfree import MeshfreeSettings
 from dolfinx_meshfree.meshing import build
 from dolfinx_meshfree.quadrature import cell_quadrature
-from dolfinx_meshfree.solvers.static import Dirichlet, Traction
+from dolfinx_meshfree.solvers.boundary import Displacement, Traction
 from dolfinx_meshfree.spaces import make_space
 
 E1, E2, T = 1.0, 4.0, 1.0
@@ -28,8 +28,8 @@ def bar():
     return build(bimaterial_bar_builder, length=2.0, height=0.5, split=1.0, nx=16, ny=4)
 
 
-BCS = [Dirichlet("left", (0, 1), lambda x: np.zeros((len(x), 2)))]
-LOAD = [Traction("right", lambda x, n: np.c_[np.full(len(x), T), np.zeros(len(x))])]
+BCS = [Displacement("left", (0, 1), lambda x, t: np.zeros((len(x), 2)))]
+LOAD = [Traction("right", lambda x, n, t: np.c_[np.full(len(x), T), np.zeros(len(x))])]
 
 
 def l2_error(sol, mesh):

@@ -79,12 +79,12 @@ def solver_options(p, method: str, auto_integration: str = "gauss") -> dict:
 
 def problem(p):
     """Elasticity: u = (x, y) on the whole boundary; Poisson: u = 1 + x + 2 y."""
-    from dolfinx_meshfree.solvers.static import Dirichlet
+    from dolfinx_meshfree.solvers.boundary import Displacement
 
     if p.field == "poisson":
-        return [Dirichlet(g, (0,), lambda x: exact_scalar(x)[:, None]) for g in SIDES], []
-    lin = lambda x: np.array(x[:, :2], dtype=float)  # noqa: E731
-    return [Dirichlet(g, (0, 1), lin) for g in SIDES], []
+        return [Displacement(g, (0,), lambda x, t: exact_scalar(x)[:, None]) for g in SIDES], []
+    lin = lambda x, t: np.array(x[:, :2], dtype=float)  # noqa: E731
+    return [Displacement(g, (0, 1), lin) for g in SIDES], []
 
 
 def exact_scalar(x):

@@ -144,12 +144,11 @@ def mesh(p: Parameters, msh_path=None):
 
 def problem(p: Parameters):
     """Exact displacements on x = 0, exact traction on x = L; top and bottom traction-free."""
-    from dolfinx_meshfree.solvers.static import Dirichlet as Bc
-    from dolfinx_meshfree.solvers.static import Traction
+    from dolfinx_meshfree.solvers.boundary import Displacement, Traction
 
-    clamp = lambda x: exact_displacement(x, p)  # noqa: E731
-    shear = lambda x, n: np.einsum("qij,qj->qi", exact_stress(x, p), n)  # noqa: E731
-    return [Bc("left", (0, 1), clamp)], [Traction("right", shear)]
+    clamp = lambda x, t: exact_displacement(x, p)  # noqa: E731
+    shear = lambda x, n, t: np.einsum("qij,qj->qi", exact_stress(x, p), n)  # noqa: E731
+    return [Displacement("left", (0, 1), clamp)], [Traction("right", shear)]
 
 
 def solver_options(p: Parameters, method: str) -> dict:

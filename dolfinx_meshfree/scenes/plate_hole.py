@@ -127,11 +127,11 @@ def mesh(p: Parameters, msh_path=None):
 
 def problem(p: Parameters):
     """Boundary data: symmetry on the axes, exact tractions on x = L and y = L."""
-    from dolfinx_meshfree.solvers.static import Dirichlet, Traction
+    from dolfinx_meshfree.solvers.boundary import Displacement, Traction
 
-    zero = lambda x: np.zeros((len(x), 2))  # noqa: E731
-    traction = lambda x, n: np.einsum("qij,qj->qi", kirsch_stress(x, p), n)  # noqa: E731
-    dirichlet = [Dirichlet("left", (0,), zero), Dirichlet("bottom", (1,), zero)]
+    zero = lambda x, t: np.zeros((len(x), 2))  # noqa: E731
+    traction = lambda x, n, t: np.einsum("qij,qj->qi", kirsch_stress(x, p), n)  # noqa: E731
+    dirichlet = [Displacement("left", (0,), zero), Displacement("bottom", (1,), zero)]
     tractions = [Traction("right", traction), Traction("top", traction)]
     return dirichlet, tractions
 

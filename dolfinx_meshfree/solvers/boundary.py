@@ -1,9 +1,10 @@
-"""Boundary data of the dynamic u-p driver: what is prescribed where, and its constant operators.
+"""Boundary data of the static solves and the dynamic u-p driver: what is prescribed where.
 
 Mechanical (Gamma_u | Gamma_sigma) and hydraulic (Gamma_p | Gamma_phi) partitions are
 independent, thesis (3.24)-(3.28). Values are functions of the reference point X (n, d) and the
 time t [s]; multiply by a :mod:`~dolfinx_meshfree.solvers.time_curves` curve inside ``value``
-for a load history.
+for a load history. The static solves (:mod:`dolfinx_meshfree.solvers.static`, also Poisson:
+the field and its flux) take the same classes and evaluate them at t = 0.
 
 * :class:`Displacement` u_i = g_i(X, t) on a group (strong for interpolating spaces, Nitsche or
   penalty otherwise, :mod:`dolfinx_meshfree.solvers.nitsche`).

@@ -56,7 +56,7 @@ def lagrange_system(
             fop, lop = space.operators(fq), lam.operators(fq)
             a = np.zeros((fq.size, c, 1 + fop.gdim, c, 1 + fop.gdim))
             f = np.zeros((fq.size, c, 1 + fop.gdim))
-            g = bc.value(fq.x)
+            g = bc.value(fq.x, 0.0)
             for i in bc.components:
                 a[:, i, 0, i, 0] = 1.0
                 f[:, i, 0] = g[:, i]
@@ -73,7 +73,7 @@ def lagrange_system(
         facet = np.repeat(np.arange(nf), nr)  # facet_quadrature is facet-major
         Pf = sp.csr_array((fq.w, (facet, np.arange(fq.size))), shape=(nf, fq.size))
         Gs = sp.csr_array(Pf @ space.operators(fq).phi)  # int_f phi_I (nf, N)
-        g = Pf @ bc.value(fq.x)  # int_f g (nf, c)
+        g = Pf @ bc.value(fq.x, 0.0)  # int_f g (nf, c)
         for i in bc.components:
             E = sp.csr_array(
                 (np.ones(space.n), (np.arange(space.n), np.arange(space.n) * c + i)),

@@ -47,7 +47,7 @@ from dolfinx_meshfree.integration import (
 from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
 from dolfinx_meshfree.meshing import TaggedMesh
 from dolfinx_meshfree.quadrature import facet_quadrature
-from dolfinx_meshfree.solvers.boundary import boundary_nodes
+from dolfinx_meshfree.solvers.boundary import Displacement, Traction, boundary_nodes
 from dolfinx_meshfree.solvers.lagrange import lagrange_system, solve_saddle
 from dolfinx_meshfree.solvers.linear import solve
 from dolfinx_meshfree.solvers.nitsche import nitsche_terms
@@ -56,9 +56,7 @@ from dolfinx_meshfree.spaces.base import PointOperators
 from dolfinx_meshfree.spaces.coupled import COUPLINGS, coupled_space
 
 __all__ = [
-    "Dirichlet",
     "ElasticSolution",
-    "Traction",
     "solve_elasticity",
     "solve_linear",
     "solve_poisson",
@@ -66,23 +64,6 @@ __all__ = [
 
 Array = npt.NDArray[np.float64]
 TECHNIQUES = ("auto", "strong", "nitsche", "penalty", "lagrange", "fe-line", "fe-row")
-
-
-@dataclass(frozen=True)
-class Dirichlet:
-    """Prescribed displacement components on a boundary group: u_i = value(x)_i for i in comps."""
-
-    group: str
-    components: tuple[int, ...]
-    value: Callable[[Array], Array]  # x (n, d) -> (n, d)
-
-
-@dataclass(frozen=True)
-class Traction:
-    """Prescribed traction t(x, n) (n, d) [Pa] on a boundary group."""
-
-    group: str
-    value: Callable[[Array, Array], Array]
 
 
 @dataclass(frozen=True)
@@ -100,7 +81,7 @@ def solve_elasticity(
     space: Any,
     E: float,
     nu: float,
-    dirichlet: Sequence[Dirichlet],
+    dirichlet: Sequence[Displacement],
     tractions: Sequence[Traction] = (),
     **kwargs: Any,
 ) -> ElasticSolution:
@@ -113,7 +94,7 @@ def solve_elasticity(
 def solve_poisson(
     tm: TaggedMesh,
     space: Any,
-    dirichlet: Sequence[Dirichlet],
+    dirichlet: Sequence[Displacement],
     fluxes: Sequence[Traction] = (),
     **kwargs: Any,
 ) -> ElasticSolution:
@@ -128,7 +109,7 @@ def solve_linear(
     space: Any,
     D: Array,
     stiffness: float,
-    dirichlet: Sequence[Dirichlet],
+    dirichlet: Sequence[Displacement],
     tractions: Sequence[Traction] = (),
     quad_degree: int = 2,
     technique: str = "auto",
@@ -146,8 +127,10 @@ def solve_linear(
         space: Scalar space (FE or meshfree); the field has c = D.shape[0] components.
         D: Flux tensor (c, d, c, d): flux_ik = D_ikjl du_j/dx_l.
         stiffness: Scale of D for the Nitsche parameter beta = alpha * stiffness / h.
-        dirichlet: Essential data; ``value(x)`` returns (n, c).
-        tractions: Natural data (flux . n = value(x, n), (n, c)), by facet quadrature.
+        dirichlet: Essential data (:class:`~dolfinx_meshfree.solvers.boundary.Displacement`);
+            ``value(x, t)`` returns (n, c), evaluated at t = 0.
+        tractions: Natural data (:class:`~dolfinx_meshfree.solvers.boundary.Traction`: flux . n =
+            value(x, n, t) at t = 0, (n, c)), by facet quadrature.
         quad_degree: Cell quadrature degree (facets: + 1); per grid cell for ``grid``.
         technique: ``auto``, ``strong``, ``nitsche``, ``penalty``, ``lagrange``, ``fe-line``
             or ``fe-row`` (module docstring).
@@ -219,7 +202,7 @@ def solve_linear(
             fq = boundary_rule(tm.facets(tr.group))
         fop = space.operators(fq)
         f = np.zeros((fq.size, c, 1 + d))
-        f[:, :, 0] = tr.value(fq.x, fq.normal)
+        f[:, :, 0] = tr.value(fq.x, fq.normal, 0.0)
         b += assemble_vector(fop, f)
     if technique == "auto":
         technique = "strong" if is_interpolating(space) else "nitsche"
@@ -230,7 +213,7 @@ def solve_linear(
         coords = space.node_coordinates()
         for bc in dirichlet:
             nodes = boundary_nodes(tm, space, bc.group)
-            vals = bc.value(coords[nodes])
+            vals = bc.value(coords[nodes], 0.0)
             for i in bc.components:
                 strong_dofs.append(nodes * c + i)
                 strong_vals.append(vals[:, i])
@@ -244,7 +227,7 @@ def solve_linear(
             fq = boundary_rule(tm.facets(bc.group))
             fop = space.operators(fq)
             a, f = nitsche_terms(
-                fop, fq.normal, D, bc.components, bc.value(fq.x), beta, technique == "penalty"
+                fop, fq.normal, D, bc.components, bc.value(fq.x, 0.0), beta, technique == "penalty"
             )
             K = K + assemble_matrix(fop, fop, a, sparsity(fop, fop))
             b += assemble_vector(fop, f)
