@@ -224,8 +224,19 @@ def _facet_values(values: Array, quad: Any, fq: Any) -> Array:
     return (num / den)[fq.cell]
 
 
-def setup(model: Model, options: Options) -> Setup:
-    """Build the operators, patterns and constant matrices of a run."""
+def setup(
+    model: Model, options: Options, quad: Any = None, operators: tuple[Any, Any] | None = None
+) -> Setup:
+    """Build the operators, patterns and constant matrices of a run.
+
+    Args:
+        model: What is solved.
+        options: How it is solved.
+        quad: The cell quadrature of ``options.quad_degree`` if the caller has built it
+            (default: built here); a scene that also needs it builds it once.
+        operators: (u, p) PointOperators of ``model.u_space`` / ``model.p_space`` at ``quad``
+            (p: None when drained), if the caller has built them; only with ``quad``.
+    """
     t0 = time.perf_counter()
     mesh = model.tm.mesh
     d = mesh.geometry.dim
@@ -233,12 +244,20 @@ def setup(model: Model, options: Options) -> Setup:
         raise InputError(f"gravity has {len(model.params.gravity)} components; the mesh is {d}D")
     if options.mode == "static" and model.p_space is not None:
         raise InputError("mode=static is drained only; use mode=quasi-static for u-p")
-    quad = cell_quadrature(mesh, options.quad_degree)
+    if operators is not None and quad is None:
+        raise InputError("setup: operators are given without their quadrature (pass quad)")
+    if quad is None:
+        quad = cell_quadrature(mesh, options.quad_degree)
     model.params.check_points(
         quad.size, f"cell_quadrature(mesh, quad_degree={options.quad_degree}) has"
     )
-    opu = model.u_space.operators(quad)
-    opp = model.p_space.operators(quad) if model.p_space is not None else None
+    if operators is None:
+        opu = model.u_space.operators(quad)
+        opp = model.p_space.operators(quad) if model.p_space is not None else None
+    else:
+        opu, opp = operators
+        if (opp is None) != (model.p_space is None) or opu.n != model.u_space.n:
+            raise InputError("setup: the operators do not belong to the model's spaces")
     timings = {"shape_functions": time.perf_counter() - t0}
     t0 = time.perf_counter()
     patterns = {"uu": sparsity(opu, opu)}

@@ -104,6 +104,7 @@ class Discretisation:
     P0: Array  # initial pore pressure at the pressure nodes [Pa] (drained: empty)
     p0_q: Array | None  # the same at the points (None: drained)
     hydro: dict[str, Array]  # n0, mobility, rho_w per point (coupled)
+    opp: Any = None  # PointOperators of ``p_space`` at ``quad`` (coupled) or None
 
 
 def discretise(p: Parameters, method: str, settings: Any, tm: Any) -> Discretisation:
@@ -139,7 +140,7 @@ def discretise(p: Parameters, method: str, settings: Any, tm: Any) -> Discretisa
         p0_q = opp.interpolate(P0[:, None])[0][:, 0]  # the driver's p at the points
         hydro = hydraulic_fields(p, zq, quad.x)
     return Discretisation(tm, space, quad, op, qdeg, p_space, stabilization, zq, rho, P0, p0_q,
-                          hydro)
+                          hydro, opp)
 
 
 @dataclass(frozen=True)
@@ -211,7 +212,7 @@ def seismic_problem(p: Parameters, d: Discretisation, sigma0: Array, law: Any,
     # U = 0 on the built dam, construction stress, consistent radii, p0
     start = dyn.State(0.0, z.copy(), z.copy(), z.copy(), P0.copy(), np.zeros(P0.size), sigma0,
                       law_state0, np.zeros((nq, 2, 2)))
-    s = dyn.setup(model, options)
+    s = dyn.setup(model, options, quad=d.quad, operators=(d.op, d.opp))
     base_nodes = boundary_nodes(tm, space, "base")
     if compliant:  # the construction's base reaction, kept as a constant load
         loads = static_base_reaction(s, start)
