@@ -37,11 +37,15 @@ from dolfinx_meshfree.solvers.boundary import (
     Pressure,
     Traction,
     absorbing_matrix,
+    boundary_nodes,
 )
 from dolfinx_meshfree.solvers.newmark import Newmark
+from dolfinx_meshfree.solvers.nitsche import NitscheEntry, PressureNitsche, nitsche_terms
 from dolfinx_meshfree.spaces import is_interpolating
 
-__all__ = ["MODES", "Model", "Options", "Setup", "State", "initial_state", "setup"]
+__all__ = [
+    "MODES", "Model", "Options", "Setup", "State", "initial_state", "setup", "strong_values",
+]
 
 Array = npt.NDArray[np.float64]
 MODES = ("dynamic", "quasi-static", "static")
@@ -150,9 +154,9 @@ class State:
     rates_prev: tuple[Array, Array] | None = None
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Setup:
-    """Operators and constant matrices of a run (built once: total Lagrangian)."""
+    """Operators and constant matrices of a run (built once: total Lagrangian; keywords only)."""
 
     model: Model
     options: Options
@@ -162,9 +166,9 @@ class Setup:
     patterns: dict[str, sp.csr_array]
     mass: sp.csr_array  # (N_u d)^2 consistent mass
     damping: sp.csr_array | None  # Rayleigh + dashpots
-    nitsche_u: list  # [(fop, a, bc, fq)]
-    nitsche_p: list
-    strong_u: list  # [(dofs, node coords, comps, bc)]
+    nitsche_u: list  # [NitscheEntry]
+    nitsche_p: list  # [PressureNitsche]
+    strong_u: list  # [(nodes, node coords, bc)]
     strong_p: list
     facet_tr: list  # [(fop, fq, bc)]
     facet_fx: list
@@ -180,35 +184,6 @@ class Setup:
     def coupled(self) -> bool:
         """True when a pressure field is solved for."""
         return self.opp is not None
-
-
-def _boundary_nodes(tm: Any, space: Any, group: str) -> npt.NDArray[np.int64]:
-    """Nodes of ``space`` on the facets of ``group`` (FE: DOFs; meshfree: nodes on the facets).
-
-    Meshfree clouds need not be the mesh vertices, so nodes are found geometrically (distance
-    to the facet segments below 1e-9 of the mesh size; 2D meshes), not by vertex numbers.
-    """
-    from dolfinx_meshfree._host import dolfinx
-    from dolfinx_meshfree.spaces import FESpace
-
-    mesh = tm.mesh
-    fdim = mesh.topology.dim - 1
-    facets = tm.facets(group)
-    if isinstance(space, FESpace):
-        return dolfinx.fem.locate_dofs_topological(space.V, fdim, facets).astype(np.int64)
-    d = mesh.geometry.dim
-    if d != 2:
-        raise NotImplementedError("meshfree strong boundary nodes: 2D meshes only")
-    ends = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)][:, :, :d]
-    a, b = ends[:, 0], ends[:, -1]  # (nf, 2): straight facets
-    X = space.node_coordinates()
-    ab = b - a
-    s = np.einsum("nfk,fk->nf", X[:, None, :] - a[None], ab) / np.einsum("fk,fk->f", ab, ab)
-    s = np.clip(s, 0.0, 1.0)
-    closest = a[None] + s[..., None] * ab[None]
-    dist = np.linalg.norm(X[:, None, :] - closest, axis=2).min(axis=1)
-    scale = np.ptp(mesh.geometry.x[:, :d], axis=0).max()
-    return np.flatnonzero(dist <= 1e-9 * scale).astype(np.int64)
 
 
 def _cell_projection(op: Any, quad: Any, tau: Array | None = None) -> sp.csr_array:
@@ -249,8 +224,19 @@ def _facet_values(values: Array, quad: Any, fq: Any) -> Array:
     return (num / den)[fq.cell]
 
 
-def setup(model: Model, options: Options) -> Setup:
-    """Build the operators, patterns and constant matrices of a run."""
+def setup(
+    model: Model, options: Options, quad: Any = None, operators: tuple[Any, Any] | None = None
+) -> Setup:
+    """Build the operators, patterns and constant matrices of a run.
+
+    Args:
+        model: What is solved.
+        options: How it is solved.
+        quad: The cell quadrature of ``options.quad_degree`` if the caller has built it
+            (default: built here); a scene that also needs it builds it once.
+        operators: (u, p) PointOperators of ``model.u_space`` / ``model.p_space`` at ``quad``
+            (p: None when drained), if the caller has built them; only with ``quad``.
+    """
     t0 = time.perf_counter()
     mesh = model.tm.mesh
     d = mesh.geometry.dim
@@ -258,12 +244,20 @@ def setup(model: Model, options: Options) -> Setup:
         raise InputError(f"gravity has {len(model.params.gravity)} components; the mesh is {d}D")
     if options.mode == "static" and model.p_space is not None:
         raise InputError("mode=static is drained only; use mode=quasi-static for u-p")
-    quad = cell_quadrature(mesh, options.quad_degree)
+    if operators is not None and quad is None:
+        raise InputError("setup: operators are given without their quadrature (pass quad)")
+    if quad is None:
+        quad = cell_quadrature(mesh, options.quad_degree)
     model.params.check_points(
         quad.size, f"cell_quadrature(mesh, quad_degree={options.quad_degree}) has"
     )
-    opu = model.u_space.operators(quad)
-    opp = model.p_space.operators(quad) if model.p_space is not None else None
+    if operators is None:
+        opu = model.u_space.operators(quad)
+        opp = model.p_space.operators(quad) if model.p_space is not None else None
+    else:
+        opu, opp = operators
+        if (opp is None) != (model.p_space is None) or opu.n != model.u_space.n:
+            raise InputError("setup: the operators do not belong to the model's spaces")
     timings = {"shape_functions": time.perf_counter() - t0}
     t0 = time.perf_counter()
     patterns = {"uu": sparsity(opu, opu)}
@@ -306,11 +300,9 @@ def setup(model: Model, options: Options) -> Setup:
     ncells = mesh.topology.index_map(mesh.topology.dim).size_local
     h = (quad.w.sum() / ncells) ** (1.0 / d)
     strong_u, strong_p, nitsche_u, nitsche_p = [], [], [], []
-    from dolfinx_meshfree.solvers.static import _nitsche_terms
-
     for bc in model.displacements:
         if technique_u == "strong":
-            nodes = _boundary_nodes(model.tm, model.u_space, bc.group)
+            nodes = boundary_nodes(model.tm, model.u_space, bc.group)
             coords = model.u_space.node_coordinates()[nodes]
             strong_u.append((nodes, coords, bc))
         else:
@@ -319,16 +311,16 @@ def setup(model: Model, options: Options) -> Setup:
             D = _elastic_tensor(model, quad.size)[:d, :d, :d, :d]
             E_scale = float(np.max(np.abs(D)))
             beta_n = options.nitsche_alpha * E_scale / h
-            a, _ = _nitsche_terms(
+            a, _ = nitsche_terms(
                 fop, fq.normal, D, bc.components, np.zeros((fq.size, d)), beta_n,
                 technique_u == "penalty",
             )
-            nitsche_u.append(
-                (fop, fq, bc, D, beta_n, assemble_matrix(fop, fop, a), technique_u == "penalty")
-            )
+            nitsche_u.append(NitscheEntry(
+                fop, fq, bc, D, beta_n, assemble_matrix(fop, fop, a), technique_u == "penalty"
+            ))
     for bc in model.pressures:
         if technique_p == "strong":
-            nodes = _boundary_nodes(model.tm, model.p_space, bc.group)
+            nodes = boundary_nodes(model.tm, model.p_space, bc.group)
             coords = model.p_space.node_coordinates()[nodes]
             strong_p.append((nodes, coords, bc))
         else:
@@ -344,7 +336,7 @@ def setup(model: Model, options: Options) -> Setup:
                 )
             storage = n0 * beta_w + 1.0 / float(C[0, 0, 0, 0])
             nitsche_p.append(
-                _PressureNitsche.build(
+                PressureNitsche.build(
                     fop, fq, bc, mobility, technique_p == "penalty",
                     options.nitsche_alpha, h, storage,
                 )
@@ -363,9 +355,10 @@ def setup(model: Model, options: Options) -> Setup:
                 )
             stab = _cell_projection(opp, quad, options.stab_factor / (2.0 * mu_q))
     s = Setup(
-        model, options, quad, opu, opp, patterns, mass, damping, nitsche_u, nitsche_p,
-        strong_u, strong_p, facet_tr, facet_fx, stab, opu.n * d,
-        0 if opp is None else opp.n, timings,
+        model=model, options=options, quad=quad, opu=opu, opp=opp, patterns=patterns,
+        mass=mass, damping=damping, nitsche_u=nitsche_u, nitsche_p=nitsche_p,
+        strong_u=strong_u, strong_p=strong_p, facet_tr=facet_tr, facet_fx=facet_fx, stab=stab,
+        nu_dofs=opu.n * d, np_dofs=0 if opp is None else opp.n, timings=timings,
     )
     g = np.asarray(model.params.gravity, float)
     s.force_scale = float(np.linalg.norm(mass @ np.tile(g, opu.n))) if np.any(g) else 0.0
@@ -422,7 +415,7 @@ def initial_state(s: Setup) -> State:
     )
 
 
-def _strong_values(s: Setup, t: float) -> tuple[npt.NDArray[np.int64], Array]:
+def strong_values(s: Setup, t: float) -> tuple[npt.NDArray[np.int64], Array]:
     """Prescribed global DOFs (u blocked, then p offset by N_u d) and their values at t."""
     d = s.opu.gdim
     dofs, vals = [], []
@@ -438,117 +431,3 @@ def _strong_values(s: Setup, t: float) -> tuple[npt.NDArray[np.int64], Array]:
         return np.zeros(0, dtype=np.int64), np.zeros(0)
     dofs_a, idx = np.unique(np.concatenate(dofs), return_index=True)
     return dofs_a, np.concatenate(vals)[idx]
-
-
-@dataclass(frozen=True)
-class _PointPenalty:
-    """Per-point pressure penalty of a step: beta_q = darcy_q + storage_q * rate."""
-
-    rate: float
-    values: Array  # (nf,)
-
-
-@dataclass(frozen=True)
-class _PressureNitsche:
-    """Nitsche / penalty terms of a prescribed pressure on a facet group (non-interpolating p).
-
-    The mass equation's pressure scale is K^/h (Darcy) in the drained limit but h S / (theta dt)
-    (storage S = n0 beta_w + 1/M, the drained skeleton counting as storage through the
-    coupling) in the undrained limit, so the penalty is beta = alpha (K^/h + h S/(theta dt)),
-    re-evaluated per step; with beta = alpha K^/h alone the drained boundary would fade as
-    K^ dt -> 0. The consistency terms are those of :mod:`dolfinx_meshfree.solvers.static`.
-
-    Per-point fields (``mobility`` and ``storage`` arrays at the facet points): the consistency
-    terms use K^ point by point and the penalty is per point, beta_q = alpha (K^_q/h +
-    h S_q/(theta dt)) (:class:`_PointPenalty`); scalars keep one beta for the group.
-    """
-
-    fop: Any
-    fq: Any
-    bc: Any
-    D: Array
-    consistency: sp.csr_array  # -<K grad p . n, q> - <K grad q . n, p>
-    boundary_mass: sp.csr_array  # <p, q> on the group (per point: <alpha K^/h p, q>)
-    penalty_only: bool
-    darcy: float | Array  # alpha K^ / h (per facet point when the fields are)
-    storage: float | Array  # alpha h S
-    storage_mass: sp.csr_array | None = None  # per point: <alpha h S p, q>
-    kq: Array | None = None  # per point: K^ at the facet points (consistency scale)
-
-    @staticmethod
-    def build(fop, fq, bc, mobility, penalty_only, alpha, h, storage) -> _PressureNitsche:
-        """Assemble the constant parts (``mobility``, ``storage``: scalars or per point)."""
-        from dolfinx_meshfree.solvers.static import _nitsche_terms
-
-        d = fq.normal.shape[1]
-        zero = np.zeros((fq.size, 1))
-        if np.ndim(mobility) == 0 and np.ndim(storage) == 0:
-            D = mobility * np.eye(d)[None, :, None, :]
-            a_cons, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 0.0, False)
-            a_pen, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 1.0, True)
-            cons = assemble_matrix(fop, fop, a_cons)
-            if penalty_only:
-                cons = sp.csr_array(cons.shape)
-            return _PressureNitsche(fop, fq, bc, D, cons, assemble_matrix(fop, fop, a_pen),
-                                    penalty_only, alpha * mobility / h, alpha * h * storage)
-        kq = np.broadcast_to(np.asarray(mobility, float), (fq.size,)).copy()
-        sq = np.broadcast_to(np.asarray(storage, float), (fq.size,)).copy()
-        D = np.eye(d)[None, :, None, :]  # unit mobility: the terms are linear in K^
-        a_cons, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 0.0, False)
-        a_pen, _ = _nitsche_terms(fop, fq.normal, D, (0,), zero, 1.0, True)
-        cons = assemble_matrix(fop, fop, kq[:, None, None, None, None] * a_cons)
-        if penalty_only:
-            cons = sp.csr_array(cons.shape)
-        darcy, stor = alpha * kq / h, alpha * h * sq
-        return _PressureNitsche(
-            fop, fq, bc, D, cons,
-            assemble_matrix(fop, fop, darcy[:, None, None, None, None] * a_pen), penalty_only,
-            darcy, stor, assemble_matrix(fop, fop, stor[:, None, None, None, None] * a_pen), kq,
-        )
-
-    def beta(self, rate: float) -> float | _PointPenalty:
-        """Penalty for a step whose d pdot / d p is ``rate`` = 1/(theta dt) (0: static)."""
-        if self.kq is None:
-            return self.darcy + self.storage * rate
-        return _PointPenalty(rate, self.darcy + self.storage * rate)
-
-    def matrix(self, beta: float | _PointPenalty) -> sp.csr_array:
-        """Tangent (and residual operator) of the terms."""
-        if isinstance(beta, _PointPenalty):
-            return sp.csr_array(self.consistency + self.boundary_mass
-                                + beta.rate * self.storage_mass)
-        return sp.csr_array(self.consistency + beta * self.boundary_mass)
-
-    def rhs(self, t: float, beta: float | _PointPenalty) -> Array:
-        """Right-hand side for the prescribed p(X, t)."""
-        from dolfinx_meshfree.solvers.static import _nitsche_terms
-
-        g = np.asarray(self.bc.value(self.fq.x, t), float).reshape(self.fq.size, 1)
-        _, f_pen = _nitsche_terms(self.fop, self.fq.normal, self.D, (0,), g, 1.0, True)
-        if isinstance(beta, _PointPenalty):
-            b = assemble_vector(self.fop, beta.values[:, None, None] * f_pen)
-        else:
-            b = beta * assemble_vector(self.fop, f_pen)
-        if not self.penalty_only:
-            _, f_cons = _nitsche_terms(self.fop, self.fq.normal, self.D, (0,), g, 0.0, False)
-            if self.kq is not None:
-                f_cons = self.kq[:, None, None] * f_cons
-            b += assemble_vector(self.fop, f_cons)
-        return b
-
-
-def _nitsche_rhs(entries: list, t: float, c: int) -> Array | None:
-    from dolfinx_meshfree.solvers.static import _nitsche_terms
-
-    out = None
-    for fop, fq, bc, D, beta_n, _, penalty in entries:
-        if c == 1:
-            g = np.asarray(bc.value(fq.x, t), float).reshape(fq.size, 1)
-            comps = (0,)
-        else:
-            g = np.asarray(bc.value(fq.x, t), float).reshape(fq.size, c)
-            comps = bc.components
-        _, f = _nitsche_terms(fop, fq.normal, D, comps, g, beta_n, penalty)
-        b = assemble_vector(fop, f)
-        out = b if out is None else out + b
-    return out

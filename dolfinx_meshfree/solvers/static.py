@@ -10,12 +10,13 @@ Essential data are imposed
   is the thesis's inexact nodal imposition, available on request to measure its error;
 * ``nitsche``: symmetric Nitsche terms on the facet quadrature, for every space:
   ``-<Pr sigma(u) n, v> - <Pr sigma(v) n, u - g> + beta <Pr (u - g), v>``,
-  beta = ``nitsche_alpha * E / h`` (Pr projects onto the constrained components);
+  beta = ``nitsche_alpha * E / h`` (Pr projects onto the constrained components;
+  :mod:`dolfinx_meshfree.solvers.nitsche`);
 * ``penalty``: the last term alone;
 * ``lagrange``: multipliers on the Dirichlet facets (P1 / Q1 line elements), saddle-point
-  system (:func:`dolfinx_meshfree.boundary.lagrange_system`);
+  system (:func:`dolfinx_meshfree.solvers.lagrange.lagrange_system`);
 * ``fe-line`` / ``fe-row``: coupling with finite elements at the Dirichlet boundary, thesis
-  (1.46)-(1.53) (:mod:`dolfinx_meshfree.boundary`), then strong imposition at the FE nodes.
+  (1.46)-(1.53) (:mod:`dolfinx_meshfree.spaces.coupled`), then strong imposition at the FE nodes.
 
 ``auto`` picks strong for interpolating spaces and Nitsche otherwise. The integration
 technique (``integration=``) is any of :mod:`dolfinx_meshfree.integration`.
@@ -30,16 +31,13 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 
-from dolfinx_meshfree._host import dolfinx
 from dolfinx_meshfree.assembly import (
     apply_dirichlet,
     assemble_matrix,
     assemble_vector,
     sparsity,
 )
-from dolfinx_meshfree.boundary import coupled_space, lagrange_system
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.integration import (
     integration_operators,
@@ -49,15 +47,16 @@ from dolfinx_meshfree.integration import (
 from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
 from dolfinx_meshfree.meshing import TaggedMesh
 from dolfinx_meshfree.quadrature import facet_quadrature
+from dolfinx_meshfree.solvers.boundary import Displacement, Traction, boundary_nodes
+from dolfinx_meshfree.solvers.lagrange import lagrange_system, solve_saddle
 from dolfinx_meshfree.solvers.linear import solve
-from dolfinx_meshfree.spaces import FESpace, is_interpolating
+from dolfinx_meshfree.solvers.nitsche import nitsche_terms
+from dolfinx_meshfree.spaces import is_interpolating
 from dolfinx_meshfree.spaces.base import PointOperators
+from dolfinx_meshfree.spaces.coupled import COUPLINGS, coupled_space
 
 __all__ = [
-    "Dirichlet",
     "ElasticSolution",
-    "Traction",
-    "boundary_nodes",
     "solve_elasticity",
     "solve_linear",
     "solve_poisson",
@@ -65,24 +64,6 @@ __all__ = [
 
 Array = npt.NDArray[np.float64]
 TECHNIQUES = ("auto", "strong", "nitsche", "penalty", "lagrange", "fe-line", "fe-row")
-COUPLINGS = ("fe-line", "fe-row")
-
-
-@dataclass(frozen=True)
-class Dirichlet:
-    """Prescribed displacement components on a boundary group: u_i = value(x)_i for i in comps."""
-
-    group: str
-    components: tuple[int, ...]
-    value: Callable[[Array], Array]  # x (n, d) -> (n, d)
-
-
-@dataclass(frozen=True)
-class Traction:
-    """Prescribed traction t(x, n) (n, d) [Pa] on a boundary group."""
-
-    group: str
-    value: Callable[[Array, Array], Array]
 
 
 @dataclass(frozen=True)
@@ -95,69 +76,12 @@ class ElasticSolution:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-def boundary_nodes(tm: TaggedMesh, space: Any, group: str) -> npt.NDArray[np.int64]:
-    """Nodes (FE: DOFs) of ``space`` on the facets of the physical group ``group``."""
-    mesh = tm.mesh
-    fdim = mesh.topology.dim - 1
-    facets = tm.facets(group)
-    if isinstance(space, FESpace):
-        return dolfinx.fem.locate_dofs_topological(space.V, fdim, facets).astype(np.int64)
-    # meshfree nodes are the geometry nodes: those on the group's facets
-    return np.unique(dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)).astype(np.int64)
-
-
-def _nitsche_terms(
-    op: PointOperators,
-    normal: Array,
-    D: Array,
-    comps: Sequence[int],
-    g: Array,
-    beta: float,
-    penalty_only: bool,
-) -> tuple[Array, Array]:
-    """Pointwise tangent (nq, c, 1+d, c, 1+d) and right-hand side (nq, c, 1+d) of Nitsche."""
-    nq, d = normal.shape
-    c = D.shape[0]
-    Pr = np.zeros(c)
-    Pr[list(comps)] = 1.0
-    Cn = np.einsum("ikjl,qk->qijl", D, normal)  # (flux(u) n)_i per u_j,l
-    a = np.zeros((nq, c, 1 + d, c, 1 + d))
-    f = np.zeros((nq, c, 1 + d))
-    a[:, :, 0, :, 0] = beta * np.diag(Pr)
-    f[:, :, 0] = beta * Pr * g
-    if not penalty_only:
-        a[:, :, 0, :, 1:] -= Pr[None, :, None, None] * Cn  # -v . Pr sigma(u) n
-        # -(sigma(v) n) . Pr u: test component i, slot 1+l; trial component j, value slot
-        a[:, :, 1:, :, 0] -= np.einsum("qjil,j->qilj", Cn, Pr)
-        f[:, :, 1:] -= np.einsum("qjil,j,qj->qil", Cn, Pr, g)
-    return a, f
-
-
-def _solve_saddle(A: Any, b: Array) -> Array:
-    """Sparse LU with partial pivoting (SuperLU via scipy) of a saddle-point system.
-
-    PETSc/MUMPS as configured in linear.solve (null-pivot detection) flags false null pivots in
-    the zero block on some layouts (regular patch36 with meshfree spaces), MUMPS without it
-    stops as singular, and SuperLU_dist's static pivoting is inaccurate; scipy's SuperLU with
-    partial pivoting solves them to round-off. Serial only (like the rest of this module).
-    """
-    import scipy.sparse.linalg as sla
-
-    x = sla.spsolve(sp.csc_array(A), b)
-    if not np.all(np.isfinite(x)):
-        raise RuntimeError(
-            "Lagrange-multiplier system is singular: too many multipliers for "
-            "the boundary trace of the space (inf-sup); use dirichlet=nitsche"
-        )
-    return x
-
-
 def solve_elasticity(
     tm: TaggedMesh,
     space: Any,
     E: float,
     nu: float,
-    dirichlet: Sequence[Dirichlet],
+    dirichlet: Sequence[Displacement],
     tractions: Sequence[Traction] = (),
     **kwargs: Any,
 ) -> ElasticSolution:
@@ -170,7 +94,7 @@ def solve_elasticity(
 def solve_poisson(
     tm: TaggedMesh,
     space: Any,
-    dirichlet: Sequence[Dirichlet],
+    dirichlet: Sequence[Displacement],
     fluxes: Sequence[Traction] = (),
     **kwargs: Any,
 ) -> ElasticSolution:
@@ -185,7 +109,7 @@ def solve_linear(
     space: Any,
     D: Array,
     stiffness: float,
-    dirichlet: Sequence[Dirichlet],
+    dirichlet: Sequence[Displacement],
     tractions: Sequence[Traction] = (),
     quad_degree: int = 2,
     technique: str = "auto",
@@ -203,8 +127,10 @@ def solve_linear(
         space: Scalar space (FE or meshfree); the field has c = D.shape[0] components.
         D: Flux tensor (c, d, c, d): flux_ik = D_ikjl du_j/dx_l.
         stiffness: Scale of D for the Nitsche parameter beta = alpha * stiffness / h.
-        dirichlet: Essential data; ``value(x)`` returns (n, c).
-        tractions: Natural data (flux . n = value(x, n), (n, c)), by facet quadrature.
+        dirichlet: Essential data (:class:`~dolfinx_meshfree.solvers.boundary.Displacement`);
+            ``value(x, t)`` returns (n, c), evaluated at t = 0.
+        tractions: Natural data (:class:`~dolfinx_meshfree.solvers.boundary.Traction`: flux . n =
+            value(x, n, t) at t = 0, (n, c)), by facet quadrature.
         quad_degree: Cell quadrature degree (facets: + 1); per grid cell for ``grid``.
         technique: ``auto``, ``strong``, ``nitsche``, ``penalty``, ``lagrange``, ``fe-line``
             or ``fe-row`` (module docstring).
@@ -276,7 +202,7 @@ def solve_linear(
             fq = boundary_rule(tm.facets(tr.group))
         fop = space.operators(fq)
         f = np.zeros((fq.size, c, 1 + d))
-        f[:, :, 0] = tr.value(fq.x, fq.normal)
+        f[:, :, 0] = tr.value(fq.x, fq.normal, 0.0)
         b += assemble_vector(fop, f)
     if technique == "auto":
         technique = "strong" if is_interpolating(space) else "nitsche"
@@ -287,7 +213,7 @@ def solve_linear(
         coords = space.node_coordinates()
         for bc in dirichlet:
             nodes = boundary_nodes(tm, space, bc.group)
-            vals = bc.value(coords[nodes])
+            vals = bc.value(coords[nodes], 0.0)
             for i in bc.components:
                 strong_dofs.append(nodes * c + i)
                 strong_vals.append(vals[:, i])
@@ -300,8 +226,8 @@ def solve_linear(
         for bc in dirichlet:
             fq = boundary_rule(tm.facets(bc.group))
             fop = space.operators(fq)
-            a, f = _nitsche_terms(
-                fop, fq.normal, D, bc.components, bc.value(fq.x), beta, technique == "penalty"
+            a, f = nitsche_terms(
+                fop, fq.normal, D, bc.components, bc.value(fq.x, 0.0), beta, technique == "penalty"
             )
             K = K + assemble_matrix(fop, fop, a, sparsity(fop, fop))
             b += assemble_vector(fop, f)
@@ -310,7 +236,7 @@ def solve_linear(
         K, b = apply_dirichlet(K, b, dofs, np.concatenate(strong_vals)[idx])
     timings["assembly"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    x = _solve_saddle(K, b) if technique == "lagrange" else solve(K, b)
+    x = solve_saddle(K, b) if technique == "lagrange" else solve(K, b)
     timings["solve"] = time.perf_counter() - t0
     x = x[: space.n * c]
     return ElasticSolution(x.reshape(-1, c), space, op, timings)
