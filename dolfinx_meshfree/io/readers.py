@@ -19,7 +19,7 @@ import numpy.typing as npt
 from dolfinx_meshfree.errors import InputError
 
 __all__ = [
-    "CHECKPOINT_ARRAYS", "check_checkpoint", "check_file", "check_msh", "read_nodes",
+    "CHECKPOINT_ARRAYS", "check_checkpoint", "check_file", "read_nodes",
     "read_text", "read_toml",
 ]
 
@@ -118,46 +118,6 @@ def read_nodes(path: str | Path, min_nodes: int = 4) -> npt.NDArray[np.float64]:
     return nodes
 
 
-def check_msh(path: str | Path, gdim: int = 2) -> None:
-    """Check that ``path`` is a gmsh mesh of topological dimension ``gdim`` in the z = 0 plane.
-
-    Raises:
-        InputError: missing, empty or unreadable file, no elements, a 3-D mesh, or nodes off
-            the plane.
-    """
-    path = _existing(path, "mesh file")
-    if path.stat().st_size == 0:
-        raise InputError(f"mesh file {path}: the file is empty")
-    with path.open("rb") as f:
-        head = f.read(64)
-    if not head.lstrip().startswith(b"$MeshFormat"):
-        raise InputError(
-            f"mesh file {path}: not a gmsh .msh file (no $MeshFormat header); write it with "
-            "`dolfinx-meshfree mesh <scene> -o FILE.msh` or gmsh"
-        )
-    from dolfinx_meshfree.meshing import gmsh_session
-
-    gmsh = gmsh_session()
-    try:
-        try:
-            gmsh.merge(str(path))
-        except Exception as exc:  # gmsh raises bare Exception
-            raise InputError(f"mesh file {path}: gmsh cannot read it ({exc})") from None
-        dim = gmsh.model.getDimension()
-        tags, x, _ = gmsh.model.mesh.getNodes()
-        if dim < 0 or len(tags) == 0:
-            raise InputError(f"mesh file {path}: no mesh in it (no nodes or elements)")
-        if dim != gdim:
-            raise InputError(
-                f"mesh file {path}: a {dim}-D mesh; the scenes are plane ({gdim}-D) problems"
-            )
-        z = np.asarray(x).reshape(-1, 3)[:, 2]
-        if np.any(np.abs(z) > 1e-12 * max(1.0, float(np.abs(x).max()))):
-            raise InputError(f"mesh file {path}: nodes off the z = 0 plane; give a plane mesh")
-    finally:
-        gmsh.finalize()
-
-
 def check_checkpoint(path: str | Path) -> dict[str, Any]:
     """Open a checkpoint ``.npz`` and check it is complete; returns its ``info`` dict.
 
@@ -203,6 +163,8 @@ def check_file(kind: str, path: str | Path) -> None:
 
     Kinds: ``msh``, ``nodes``, ``record``, ``checkpoint``, ``toml``.
     """
+    from dolfinx_meshfree.meshing import check_msh  # the .msh reading stage owns its checks
+
     checks = {
         "msh": check_msh, "nodes": read_nodes, "record": check_record,
         "checkpoint": check_checkpoint, "toml": read_toml,

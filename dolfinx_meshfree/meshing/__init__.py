@@ -21,7 +21,9 @@ from dolfinx_meshfree._host import MPI, dolfinx
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.meshing import builders
 
-__all__ = ["TaggedMesh", "build", "builders", "gmsh_session", "read_msh", "write_msh"]
+__all__ = [
+    "TaggedMesh", "build", "builders", "check_msh", "gmsh_session", "read_msh", "write_msh",
+]
 
 
 @dataclass(frozen=True)
@@ -144,12 +146,51 @@ def write_msh(builder: Callable[..., None], path: str | Path, **kwargs: Any) -> 
         gmsh.finalize()
 
 
+def check_msh(path: str | Path, gdim: int = 2) -> None:
+    """Check that ``path`` is a gmsh mesh of topological dimension ``gdim`` in the z = 0 plane.
+
+    Raises:
+        InputError: missing, empty or unreadable file, no elements, a 3-D mesh, or nodes off
+            the plane.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"mesh file {str(path)!r} not found or not a regular file; check the "
+                         "path or write it with `dolfinx-meshfree mesh <scene> -o FILE.msh`")
+    if path.stat().st_size == 0:
+        raise InputError(f"mesh file {path}: the file is empty")
+    with path.open("rb") as f:
+        head = f.read(64)
+    if not head.lstrip().startswith(b"$MeshFormat"):
+        raise InputError(
+            f"mesh file {path}: not a gmsh .msh file (no $MeshFormat header); write it with "
+            "`dolfinx-meshfree mesh <scene> -o FILE.msh` or gmsh"
+        )
+    gmsh = gmsh_session()
+    try:
+        try:
+            gmsh.merge(str(path))
+        except Exception as exc:  # gmsh raises bare Exception
+            raise InputError(f"mesh file {path}: gmsh cannot read it ({exc})") from None
+        dim = gmsh.model.getDimension()
+        tags, x, _ = gmsh.model.mesh.getNodes()
+        if dim < 0 or len(tags) == 0:
+            raise InputError(f"mesh file {path}: no mesh in it (no nodes or elements)")
+        if dim != gdim:
+            raise InputError(
+                f"mesh file {path}: a {dim}-D mesh; the scenes are plane ({gdim}-D) problems"
+            )
+        z = np.asarray(x).reshape(-1, 3)[:, 2]
+        if np.any(np.abs(z) > 1e-12 * max(1.0, float(np.abs(x).max()))):
+            raise InputError(f"mesh file {path}: nodes off the z = 0 plane; give a plane mesh")
+    finally:
+        gmsh.finalize()
+
+
 def read_msh(
     path: str | Path, comm: MPI.Comm = MPI.COMM_WORLD, gdim: int = 2, required: Iterable[str] = ()
 ) -> TaggedMesh:
     """Load a ``.msh`` file into a tagged dolfinx mesh; check the required groups exist."""
-    from dolfinx_meshfree.io.readers import check_msh
-
     path = Path(path)
     if not path.is_file():
         raise InputError(

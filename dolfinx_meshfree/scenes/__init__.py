@@ -222,7 +222,7 @@ def prepare_run(
         raise InputError(f"scene {name} builds its own mesh; mesh_file is not supported")
     params, settings = split_overrides(scene, overrides)
     if mesh_file:
-        from dolfinx_meshfree.io.readers import check_msh
+        from dolfinx_meshfree.meshing import check_msh
 
         check_msh(mesh_file)
     if not has_out:
