@@ -133,6 +133,11 @@ RTOL = 1e-11  # local Newton tolerance (scaled residuals)
 FTOL = 1e-9  # relative yield value that activates a mechanism
 MAXSPLIT = 64  # sub-steps of the fallback before the explicit kernel takes over
 SUBTOL_IMPLICIT = 0.25  # accuracy sub-steps: mobilisation change per backward-Euler step
+# per-point decision record of one global step (:func:`update_points_dec`): valid flag, the
+# sub-step count (-1: explicit fallback), per mechanism the sub-step (1-based, 0: none) that
+# reversed it and that returned it to monotonic
+D_OK, D_NS, D_REV, D_MONO = 0, 1, 2, 6
+ND = 10
 NZ = 15  # chained tangent rows: sigma (6), eps_v^p, 8 radius slots (RM..R4C)
 # chained tangent columns: 0-5 d / d d_eps (total), 6-11 d / d sigma_start (6-vectors)
 
@@ -687,7 +692,7 @@ def predict_multipliers(P, st, sn6, de6, Y, m, idx, MV, DPS, SC, Q, V, A, piv):
 
 @jit
 def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT, pred,
-                  ste):  # fmt: skip
+                  ste, dec, use, s1):  # fmt: skip
     """One backward-Euler step from (sig6, st) with the increment de6 (in place).
 
     Start-of-step decisions (return to the monotonic surface, reversals) use the elastic
@@ -702,6 +707,12 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
     backward-Euler solution and its checks (dlambda >= 0, f <= 0 of the inactive mechanisms,
     reversal of an unloaded one) stay the decision, as without a predictor.
     WS (11, NY) float scratch, WI (4, NY) int scratch, WT explicit-kernel (16, 3, 3) scratch.
+    dec (ND,): the point's decision record, s1 this sub-step's 1-based index. Without ``use``
+    the discrete decisions of this sub-step (reversals, returns to monotonic) are taken as
+    above and recorded in dec; with ``use`` they are replayed from dec instead (applied at the
+    start, none taken), so the update is a smooth function of d_eps for fixed decisions; a
+    mechanism that would reverse then stays marked plastic (ACT = 1), so the next step, from
+    its own start state, reverses it.
     Returns (total Newton iterations, ok).
     """
     Y, R, dY, sn6, Ytr, dse6 = WS[0], WS[1], WS[2], WS[3], WS[4], WS[5]
@@ -728,6 +739,14 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
     # 1. a cyclic mechanism on its monotonic surface that loads it returns to monotonic
     for k in range(4):
         cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
+        if use:  # replayed (those taken after a solve, step 4, after the reversals)
+            if cyc and dec[D_MONO + k] == s1:
+                if k == 3:
+                    st[MODE4] = 0.0
+                else:
+                    st[MODE + k] = 0.0
+                    st[HASP + k] = 0.0
+            continue
         if cyc:
             fm, sm, okm = mono_value(P, sig_t, st, k, pcn)
             if okm and fm > -1e-6 * sm:
@@ -738,6 +757,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                     else:
                         st[MODE + k] = 0.0
                         st[HASP + k] = 0.0
+                    dec[D_MONO + k] = s1
     # 2. reversals are decided in the active-set loop below: a mechanism plastic in the last
     # step that ends this step elastic on its current surface unloaded; its cyclic surface,
     # pinned at sigma_n (the start of the step), joins the candidates of the same step
@@ -749,16 +769,28 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
         WI[3, NM + k] = 0  # reversed in this step
     for k in range(NM):
         Wf[k] = 0
+    # the explicit predictor's reversals (pinned at sigma_n), or the recorded ones
+    for k in range(4):
+        if use:
+            revk = dec[D_REV + k] == s1
+        else:
+            revk = pred and st[ACT + k] > 0.25 and _reversed_by(st, ste, k)
+        if revk:
+            reverse(P, st, k, sn_t, pcn)
+            WI[3, NM + k] = 1
+            dec[D_REV + k] = s1
+            if chain:  # the new cyclic radius is a constant
+                slot = R4C if k == 3 else RC + k
+                for c in range(12):
+                    T[7 + slot, c] = 0.0
+        if use and dec[D_MONO + k] == -s1:
+            if k == 3:
+                st[MODE4] = 0.0
+            else:
+                st[MODE + k] = 0.0
+                st[HASP + k] = 0.0
     if pred:
-        # the explicit predictor's reversals (pinned at sigma_n) and active set
-        for k in range(4):
-            if st[ACT + k] > 0.25 and _reversed_by(st, ste, k):
-                reverse(P, st, k, sn_t, pcn)
-                WI[3, NM + k] = 1
-                if chain:  # the new cyclic radius is a constant
-                    slot = R4C if k == 3 else RC + k
-                    for c in range(12):
-                        T[7 + slot, c] = 0.0
+        # the explicit predictor's active set and end state: the Newton start
         Yp = WS[10]
         m = 0
         for k in range(4):
@@ -904,8 +936,12 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                         # neutral (e.g. undrained and elastic): neither plastic nor reversed
                         WI[3, NM + 3] = 2
                         continue
+                    if use:  # decisions replayed: the reversal is left to the next step
+                        WI[3, NM + k] = 3
+                        continue
                     reverse(P, st, k, sn_t, pcn)
                     WI[3, NM + k] = 1
+                    dec[D_REV + k] = s1
                     Wf[k] = 0
                     cand[k] = 0
                     rev = True
@@ -936,7 +972,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             sig_t[V_J[a], V_I[a]] = Y[a]
         for k in range(4):
             cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
-            if cyc:
+            if cyc and not use:
                 fm, sm, okm = mono_value(P, sig_t, st, k, pce)
                 # isotropic: 1e-7 on |p|/(d|p_c|) - r_4 (code_aster tole1, as the explicit kernel)
                 if okm and fm > (1e-7 if k == 3 else FTOL) * sm:
@@ -945,6 +981,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                     else:
                         st[MODE + k] = 0.0
                         st[HASP + k] = 0.0
+                    dec[D_MONO + k] = -s1  # after the solve: replayed after the reversals
                     Wr[k] = st[current_radius_slot(st, k)]  # same multiplier, monotonic radius
                     switched = True
         if not switched:
@@ -985,7 +1022,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
     st[EVP] = Y[6]
     drift = 0.0
     for k in range(4):
-        st[ACT + k] = NEUTRAL if WI[3, NM + k] == 2 else 0.0
+        st[ACT + k] = NEUTRAL if WI[3, NM + k] == 2 else (1.0 if WI[3, NM + k] == 3 else 0.0)
     for a in range(m):
         k = idx[a]
         st[current_radius_slot(st, k)] = Y[7 + a]
@@ -1079,7 +1116,7 @@ def tangent_out(T, D):
 @jit
 def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv, MV, DPS, SC,
                  Q, V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-                 DE, DS):  # fmt: skip
+                 DE, DS, dec, frz):  # fmt: skip
     """Implicit Hujeux update at one point (outputs in place); returns Newton iterations.
 
     :func:`accuracy_substeps` equal backward-Euler sub-steps, each started from the explicit
@@ -1089,15 +1126,24 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
     (NS,), DE (3, 3, 3, 3): the predictor's input and output scratch. DS (3, 3, 3, 3) output:
     d sigma / d sigma_start at fixed d_eps (the identity for the explicit fallback and for
     ``tangent_mode`` 0, zero after the tension reset).
+    dec (ND,): the point's decision record (sub-step count, explicit fallback, reversals,
+    returns to monotonic). With ``frz`` and a valid record the decisions are replayed (the
+    sub-step count too); if the replayed update fails they are taken anew; the record then
+    holds the decisions taken.
     """
     for a in range(6):
         de6[a] = 0.5 * (deps[V_I[a], V_J[a]] + deps[V_J[a], V_I[a]])
     for a in range(6):
         s6[a] = sig_n[V_I[a], V_J[a]]
-    ns = accuracy_substeps(P, s6, st_n, de6, ds6)
+    ns0 = accuracy_substeps(P, s6, st_n, de6, ds6)
+    use = frz and dec[D_OK] == 1
+    ns = dec[D_NS] if use else ns0
     total = 0
     ok = False
-    while ns <= 2 * MAXSPLIT:
+    while 0 < ns <= 2 * MAXSPLIT:
+        if not use:
+            for a in range(ND):
+                dec[a] = 0
         for a in range(NS):
             st[a] = st_n[a]
         st[TENS] = 0.0
@@ -1125,13 +1171,20 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
             for a in range(6):
                 WS[10, a] = SE[V_I[a], V_J[a]]
             its, ok = implicit_step(P, s6, st, ds6, T, True, 1.0 / ns, WS, WI, J, piv, MV, DPS,
-                                    SC, Q, V, WT, pred, STE)  # fmt: skip
+                                    SC, Q, V, WT, pred, STE, dec, use, _s + 1)  # fmt: skip
             total += its
             if not ok:
                 break
         if ok:
             break
+        if use:  # the replayed decisions do not fit this increment: take them anew
+            use = False
+            ns = ns0
+            continue
         ns *= 2
+    if not use:
+        dec[D_OK] = 1
+        dec[D_NS] = ns if ok else -1
     if not ok:
         # the implicit fallback failed too: the explicit sub-stepped update for this point
         explicit_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, EWI, A, de,
@@ -1180,6 +1233,18 @@ def update_points_start(P, sig_n, st_n, deps, tangent_mode):
     through the sub-steps as D; the finite-strain stress update needs it for its rotated start
     stress (:mod:`dolfinx_meshfree.physics.stress_update`).
     """
+    dec = np.zeros((sig_n.shape[0], ND), dtype=np.int64)
+    return update_points_dec(P, sig_n, st_n, deps, tangent_mode, dec, False)
+
+
+@jit_alloc
+def update_points_dec(P, sig_n, st_n, deps, tangent_mode, dec, frz):
+    """As :func:`update_points_start`, with the decision record dec (nq, ND) (in place).
+
+    ``frz``: replay the valid records' decisions (:func:`update_point`); the global Newton of a
+    step passes the same record to every iterate, so within a step the update of a point is a
+    smooth function of its strain increment and the residual has no jumps.
+    """
     nq = sig_n.shape[0]
     DS = np.empty((nq, 3, 3, 3, 3))
     sig = np.empty_like(sig_n)
@@ -1216,17 +1281,17 @@ def update_points_start(P, sig_n, st_n, deps, tangent_mode):
     DE = np.zeros((3, 3, 3, 3))
     _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
             V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-            DE, DS)  # fmt: skip
+            DE, DS, dec, frz)  # fmt: skip
     return sig, st, D, DS, its
 
 
 @jit
 def _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
             V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-            DE, DS):  # fmt: skip
+            DE, DS, dec, frz):  # fmt: skip
     """The point loop of :func:`update_points` (compiled without reference counting)."""
     for q in range(sig_n.shape[0]):
         its[q] = update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode,
                               WS, WI, J, piv, MV, DPS, SC, Q, V, WT, T, s6, de6, ds6, WV, WB,
                               EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE,
-                              DS[q])  # fmt: skip
+                              DS[q], dec[q], frz)  # fmt: skip

@@ -211,6 +211,21 @@ class Hujeux:
         _validate(self)
         # packed once: Hujeux.update runs thousands of times per run on small batches
         object.__setattr__(self, "_packed", self._pack())
+        # implicit: per-step decision records, keyed by the start state array (begin_step)
+        object.__setattr__(self, "_records", None)
+
+    def begin_step(self) -> None:
+        """Open a global step: later updates from one start state replay its decisions.
+
+        Implicit integration only. The first update of each start state (``state_n`` array,
+        the same object for every iterate of a step) takes the discrete decisions of its points
+        (sub-step count, reversals, returns to monotonic, explicit fallback) and records them;
+        the following updates from that start state replay them (``_hujeux_implicit.py``,
+        :func:`update_points_dec`), so the global Newton sees a smooth residual. A driver calls
+        this at the start of every step attempt (also after a step halving); without it
+        every update decides anew.
+        """
+        object.__setattr__(self, "_records", {})
 
     @property
     def packed(self) -> Array:
@@ -349,11 +364,45 @@ class Hujeux:
         S = None
         if self.integration == "implicit":
             kernel = _I if self.backend == "numba" else reference_implicit_kernel()
-            sigma, st_new, D, S, _its = kernel.update_points_start(self._packed, sig, st, de, mode)
+            dec, frz = self._record(state_n["hujeux"], len(sig))
+            import os  # DIAG-TEMP
+            diag = os.environ.get("DMF_DIAG")
+            if diag and frz:  # DIAG-TEMP
+                old = dec.copy()
+                if diag == "2":
+                    sigma, st_new, D, S, _its = kernel.update_points_dec(self._packed, sig, st, de, mode, dec, True)
+                    st_new2 = st_new
+                else:
+                    dec[:] = 0
+                    sigma, st_new, D, S, _its = kernel.update_points_dec(self._packed, sig, st, de, mode, dec, False)
+                diff = np.flatnonzero(np.any(old != dec, axis=1))
+                nsub = st_new[:, _K.NSUB]
+                with open("/tmp/diag.log", "a") as f:
+                    f.write(f"call nq={len(sig)} flips={len(diff)} fallback={int(np.sum(nsub >= 1000))} ns>1={int(np.sum((nsub>1)&(nsub<1000)))} plastic={int(np.sum(st_new[:, _K.ACT:_K.ACT+4] > 0.75))}\n")
+                    for q in diff[:8]:
+                        f.write(f"  q={q} old={old[q].tolist()} new={dec[q].tolist()} act_n={st[q, _K.ACT:_K.ACT+4].tolist()} mode_n={st[q, _K.MODE:_K.MODE+3].tolist()}+{st[q,_K.MODE4]}\n")
+            else:
+                sigma, st_new, D, S, _its = kernel.update_points_dec(
+                    self._packed, sig, st, de, mode, dec, frz
+                )
         else:
             kernel = _K if self.backend == "numba" else reference_kernel()
             sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
         return sigma, D, {"hujeux": st_new}, S
+
+    def _record(self, key: Array, nq: int) -> tuple[Array, bool]:
+        """The decision record of the start state ``key`` in the open step, and whether to replay."""
+        records = self._records
+        if records is None:  # no step open: decide anew
+            return np.zeros((nq, _I.ND), dtype=np.int64), False
+        entry = records.get(id(key))
+        if entry is None or entry[0] is not key or len(entry[1]) != nq:
+            if len(records) > 64:  # a driver that never reopens: bounded
+                records.clear()
+            # the key array is held, so its id is not reused while the record lives
+            entry = records[id(key)] = (key, np.zeros((nq, _I.ND), dtype=np.int64))
+            return entry[1], False
+        return entry[1], True
 
     def consolidated_pc(self, sigma: Array, target: float = 0.98) -> Array:
         """Per point the smallest |p_c| >= |p_c0| that keeps every mechanism inside at ``sigma``.

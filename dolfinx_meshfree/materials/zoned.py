@@ -66,6 +66,13 @@ class Zoned:
         """Quadrature points of zone ``z``."""
         return np.flatnonzero(self.zone_of_point == z)
 
+    def begin_step(self) -> None:
+        """Forward the driver's start of a global step to the zones' laws that have it."""
+        for law in self.laws.values():
+            method = getattr(law, "begin_step", None)
+            if method is not None:
+                method()
+
     def initial_state(self, sigma0: Array) -> dict[str, Array]:
         """Each zone's ``initial_state`` on its points, keys prefixed by the zone name."""
         sigma0 = np.asarray(sigma0, dtype=np.float64)

@@ -622,6 +622,9 @@ def _step(s: Setup, state: State, dt: float, scales: _Scales) -> tuple[State, St
     history: list[tuple[float, float]] = []
     r0 = ref = dx0 = dx_norm = None
     rel = 0.0
+    begin = getattr(s.model.law, "begin_step", None)
+    if begin is not None:  # the law's discrete decisions are taken once per step attempt
+        begin()
     try:
         ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor)
         for it in range(o.max_iterations + 1):
