@@ -192,3 +192,58 @@ def test_start_sensitivity_matches_finite_differences():
         assert np.abs(S[0] - Sfd).max() < 1e-5 * np.abs(Sfd).max(), np.abs(S[0] - Sfd).max()
         checked += int(st1[0, KI.ACT : KI.ACT + 4].sum() > 0)
     assert checked >= 5
+
+
+def test_decisions_replayed_within_a_global_step():
+    """begin_step: the first update from a start state decides, the next ones replay.
+
+    A plane plastic in the last step: loaded on at the first iterate (no reversal), unloaded at
+    the next one. Deciding anew reverses it (a jump of the memory between iterates, the stall
+    of the global Newton on the dam); the replay keeps the first decision, leaves the
+    reversal to the next step (ACT stays 1) and stays a smooth function of d_eps (D == FD of
+    the replayed map), the same in the pure-Python twin. A new step decides anew.
+    """
+    law = _law()
+    sig = np.diag([-60e3, -60e3, -100e3])[None].astype(float)
+    st = law.initial_state(sig)["hujeux"]
+    shear = np.zeros((1, 3, 3))
+    shear[0, 0, 1] = shear[0, 1, 0] = 1e-5  # plane xy, mechanism 2
+    for _ in range(6):
+        sig, _, new = law.update(sig, {"hujeux": st}, shear)
+        st = new["hujeux"]
+    assert st[0, KI.ACT + 2] == 1.0 and st[0, KI.MODE + 2] == 0.0
+    free = _law().update(sig, {"hujeux": st}, -shear)[2]["hujeux"]
+    assert free[0, KI.MODE + 2] == 1.0  # deciding anew: unloading reverses (cyclic surface)
+    state = {"hujeux": st}
+    law.begin_step()
+    first = law.update(sig, state, shear)
+    ref = _law().update(sig, state, shear)
+    assert np.array_equal(first[0], ref[0]) and np.array_equal(first[1], ref[1])
+    s, D, rep = law.update(sig, state, -shear)
+    rep = rep["hujeux"]
+    assert rep[0, KI.MODE + 2] == 0.0 and rep[0, KI.ACT + 2] == 1.0  # reversal left to next step
+    assert np.array_equal(rep[0, KI.XIR : KI.S4 + 1], st[0, KI.XIR : KI.S4 + 1])
+    dec = law._records[id(st)][1]
+    assert dec[0, KI.D_OK] == 1 and np.all(dec[0, KI.D_REV : KI.D_REV + 4] == 0)
+    # unloading every plane (xy by the shear, yz and zx by the z extension) keeps the FD off
+    # the kinks of the planes a pure xy shear leaves on their surfaces
+    back = -shear + np.diag([0.0, 0.0, 5e-6])[None]
+    s, D, _ = law.update(sig, state, back)
+    h = 1e-10
+    Dfd = np.zeros((3, 3, 3, 3))
+    for k in range(3):
+        for m in range(3):
+            dp, dm = back.copy(), back.copy()
+            dp[0, k, m] += h
+            dm[0, k, m] -= h
+            sp = KI.update_points_dec(law.packed, sig, st, dp, 1, dec.copy(), True)[0][0]
+            sm = KI.update_points_dec(law.packed, sig, st, dm, 1, dec.copy(), True)[0][0]
+            Dfd[..., k, m] = (sp - sm) / (2 * h)
+    assert np.abs(D[0] - Dfd).max() < FD_TOL * np.abs(Dfd).max()
+    fast = KI.update_points_dec(law.packed, sig, st, -shear, 1, dec.copy(), True)
+    slow = reference_implicit_kernel().update_points_dec(law.packed, sig, st, -shear, 1,
+                                                         dec.copy(), True)  # fmt: skip
+    assert np.abs(slow[0] - fast[0]).max() <= 1e-9 * np.abs(fast[0]).max()
+    assert np.allclose(slow[1], rep, rtol=1e-9, atol=1e-12) and np.allclose(fast[1], rep)
+    law.begin_step()
+    assert law.update(sig, state, -shear)[2]["hujeux"][0, KI.MODE + 2] == 1.0
