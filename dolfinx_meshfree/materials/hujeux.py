@@ -365,26 +365,9 @@ class Hujeux:
         if self.integration == "implicit":
             kernel = _I if self.backend == "numba" else reference_implicit_kernel()
             dec, frz = self._record(state_n["hujeux"], len(sig))
-            import os  # DIAG-TEMP
-            diag = os.environ.get("DMF_DIAG")
-            if diag and frz:  # DIAG-TEMP
-                old = dec.copy()
-                if diag == "2":
-                    sigma, st_new, D, S, _its = kernel.update_points_dec(self._packed, sig, st, de, mode, dec, True)
-                    st_new2 = st_new
-                else:
-                    dec[:] = 0
-                    sigma, st_new, D, S, _its = kernel.update_points_dec(self._packed, sig, st, de, mode, dec, False)
-                diff = np.flatnonzero(np.any(old != dec, axis=1))
-                nsub = st_new[:, _K.NSUB]
-                with open("/tmp/diag.log", "a") as f:
-                    f.write(f"call nq={len(sig)} flips={len(diff)} fallback={int(np.sum(nsub >= 1000))} ns>1={int(np.sum((nsub>1)&(nsub<1000)))} plastic={int(np.sum(st_new[:, _K.ACT:_K.ACT+4] > 0.75))}\n")
-                    for q in diff[:8]:
-                        f.write(f"  q={q} old={old[q].tolist()} new={dec[q].tolist()} act_n={st[q, _K.ACT:_K.ACT+4].tolist()} mode_n={st[q, _K.MODE:_K.MODE+3].tolist()}+{st[q,_K.MODE4]}\n")
-            else:
-                sigma, st_new, D, S, _its = kernel.update_points_dec(
-                    self._packed, sig, st, de, mode, dec, frz
-                )
+            sigma, st_new, D, S, _its = kernel.update_points_dec(
+                self._packed, sig, st, de, mode, dec, frz
+            )
         else:
             kernel = _K if self.backend == "numba" else reference_kernel()
             sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
