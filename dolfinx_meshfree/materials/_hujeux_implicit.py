@@ -34,9 +34,20 @@ ones, reversal of an unloaded mechanism) stay the decision: the predictor only c
 start. The isotropic mechanism reverses only if |p| / (d |p_c|) moved against its branch
 (else it is neutral, ACT = NEUTRAL), as in the explicit kernel (code_aster ``hujpot``).
 
-Loading/unloading, reversal (cyclic memory, §5) and the cyclic -> monotonic return are
-decided from the state at the start of the step, with the elastic trial direction
-C(p_n) : d_eps, so within a step the update is a smooth function of d_eps (one active set).
+Returns to monotonic are decided at the start of the step (elastic trial direction
+C(p_n) : d_eps) or after a solve (end stress outside the monotonic surface); reversals
+(cyclic memory, §5) by the predictor or in the active-set loop (a mechanism plastic in the
+last step that ends this step elastic reverses at sigma_n). These decisions depend on d_eps,
+so a global Newton whose iterates straddle them sees jumps of the residual (measured on the
+El Infiernillo dam: from 1.0 s on, 10-40 % of the repeated updates of a step changed the
+decision of up to 665 points, reversals first, then sub-step counts and returns to
+monotonic; the Newton stalled at a residual floor ~1e-5 at t = 1.189 s). Decision records
+(:func:`update_points_dec`): the first update of a global step records each point's
+decisions (sub-step count, explicit fallback, the sub-step of each reversal and return to
+monotonic); the next updates of that step replay them (a reversal the replay does not make
+is left to the next step: the mechanism stays marked plastic, ACT = 1), so within a step
+the update is a smooth function of d_eps up to the active set; a replay that fails decides
+anew. ``Hujeux.begin_step`` opens a step (the dynamic driver calls it).
 
 Accuracy sub-steps (code_aster ``hujdp``): the increment is split into n equal backward-Euler
 sub-steps, n = ceil(ratio / SUBTOL_IMPLICIT), ratio the largest trial change of |p| / |p|,
