@@ -374,7 +374,7 @@ class Hujeux:
         return sigma, D, {"hujeux": st_new}, S
 
     def _record(self, key: Array, nq: int) -> tuple[Array, bool]:
-        """The decision record of the start state ``key`` in the open step, and whether to replay."""
+        """The decision record of the start state ``key`` in the open step; whether to replay."""
         records = self._records
         if records is None:  # no step open: decide anew
             return np.zeros((nq, _I.ND), dtype=np.int64), False
