@@ -42,8 +42,9 @@ so a global Newton whose iterates straddle them sees jumps of the residual (meas
 El Infiernillo dam: from 1.0 s on, 10-40 % of the repeated updates of a step changed the
 decision of up to 665 points, reversals first, then sub-step counts and returns to
 monotonic; the Newton stalled at a residual floor ~1e-5 at t = 1.189 s). Decision records
-(:func:`update_points_dec`): the first update of a global step records each point's
-decisions (sub-step count, explicit fallback, the sub-step of each reversal and return to
+(:func:`update_points_dec`): the first updates of a global step (``DECIDING_UPDATES`` in
+``hujeux.py``: the predictor and the first Newton iterate) record each point's decisions
+(sub-step count, explicit fallback, the sub-step of each reversal and return to
 monotonic); the next updates of that step replay them (a reversal the replay does not make
 is left to the next step: the mechanism stays marked plastic, ACT = 1), so within a step
 the update is a smooth function of d_eps up to the active set; a replay that fails decides

@@ -134,6 +134,14 @@ def reference_implicit_kernel():
     return sys.modules[name]
 
 
+# implicit integration: updates per start state in a global step that take the discrete
+# decisions (the last one's are replayed by the next updates; Hujeux.begin_step). 2: the
+# driver's predictor and its first Newton iterate. Measured on the dam (1.18 s, tol 1e-6):
+# 1 -> 46 step halvings, crest settlement 9.8 % off the deciding-anew run; 2 -> 29 halvings,
+# 0.8 % off (deciding anew: 191 halvings)
+DECIDING_UPDATES = 2
+
+
 @dataclass(frozen=True)
 class Hujeux:
     """Hujeux law parameters (code_aster keywords, lower case; Pa, degrees) and options.
@@ -217,10 +225,11 @@ class Hujeux:
     def begin_step(self) -> None:
         """Open a global step: later updates from one start state replay its decisions.
 
-        Implicit integration only. The first update of each start state (``state_n`` array,
-        the same object for every iterate of a step) takes the discrete decisions of its points
-        (sub-step count, reversals, returns to monotonic, explicit fallback) and records them;
-        the following updates from that start state replay them (``_hujeux_implicit.py``,
+        Implicit integration only. The first ``DECIDING_UPDATES`` updates of each start state
+        (``state_n`` array, the same object for every iterate of a step) take the discrete
+        decisions of its points (sub-step count, reversals, returns to monotonic, explicit
+        fallback) and record them; the following updates from that start state replay the
+        last record (``_hujeux_implicit.py``,
         :func:`update_points_dec`), so the global Newton sees a smooth residual. A driver calls
         this at the start of every step attempt (also after a step halving); without it
         every update decides anew.
@@ -383,9 +392,9 @@ class Hujeux:
             if len(records) > 64:  # a driver that never reopens: bounded
                 records.clear()
             # the key array is held, so its id is not reused while the record lives
-            entry = records[id(key)] = (key, np.zeros((nq, _I.ND), dtype=np.int64))
-            return entry[1], False
-        return entry[1], True
+            entry = records[id(key)] = [key, np.zeros((nq, _I.ND), dtype=np.int64), 0]
+        entry[2] += 1
+        return entry[1], entry[2] > DECIDING_UPDATES
 
     def consolidated_pc(self, sigma: Array, target: float = 0.98) -> Array:
         """Per point the smallest |p_c| >= |p_c0| that keeps every mechanism inside at ``sigma``.

@@ -10,6 +10,7 @@ from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.materials import _hujeux_implicit as KI
 from dolfinx_meshfree.materials.driver import IsotropicCycle, isotropic_cycle
 from dolfinx_meshfree.materials.hujeux import (
+    DECIDING_UPDATES,
     Hujeux,
     hujeux_data_path,
     load_hujeux_params,
@@ -195,7 +196,7 @@ def test_start_sensitivity_matches_finite_differences():
 
 
 def test_decisions_replayed_within_a_global_step():
-    """begin_step: the first update from a start state decides, the next ones replay.
+    """begin_step: the first updates from a start state decide, the next ones replay.
 
     A plane plastic in the last step: loaded on at the first iterate (no reversal), unloaded at
     the next one. Deciding anew reverses it (a jump of the memory between iterates, the stall
@@ -216,7 +217,8 @@ def test_decisions_replayed_within_a_global_step():
     assert free[0, KI.MODE + 2] == 1.0  # deciding anew: unloading reverses (cyclic surface)
     state = {"hujeux": st}
     law.begin_step()
-    first = law.update(sig, state, shear)
+    for _ in range(DECIDING_UPDATES):  # the deciding updates (here: loading on)
+        first = law.update(sig, state, shear)
     ref = _law().update(sig, state, shear)
     assert np.array_equal(first[0], ref[0]) and np.array_equal(first[1], ref[1])
     s, D, rep = law.update(sig, state, -shear)
