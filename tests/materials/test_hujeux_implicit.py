@@ -249,3 +249,15 @@ def test_decisions_replayed_within_a_global_step():
     assert np.allclose(slow[1], rep, rtol=1e-9, atol=1e-12) and np.allclose(fast[1], rep)
     law.begin_step()
     assert law.update(sig, state, -shear)[2]["hujeux"][0, KI.MODE + 2] == 1.0
+
+
+def test_zoned_forwards_begin_step():
+    """The dynamic driver opens a step on the model's law; Zoned opens it on every zone's."""
+    from dolfinx_meshfree.materials.hooke import Hooke
+    from dolfinx_meshfree.materials.zoned import Zoned
+
+    a, b = _law(), _law()
+    zoned = Zoned({"a": a, "b": b, "c": Hooke(1e8, 0.3)}, np.array([0, 1, 2]))
+    assert a._records is None and b._records is None
+    zoned.begin_step()
+    assert a._records == {} and b._records == {}
