@@ -134,6 +134,14 @@ def reference_implicit_kernel():
     return sys.modules[name]
 
 
+# implicit integration: updates per start state in a global step that take the discrete
+# decisions (the last one's are replayed by the next updates; Hujeux.begin_step). 2: the
+# driver's predictor and its first Newton iterate. Measured on the dam (1.18 s, tol 1e-6):
+# 1 -> 46 step halvings, crest settlement 9.8 % off the deciding-anew run; 2 -> 29 halvings,
+# 0.8 % off (deciding anew: 191 halvings)
+DECIDING_UPDATES = 2
+
+
 @dataclass(frozen=True)
 class Hujeux:
     """Hujeux law parameters (code_aster keywords, lower case; Pa, degrees) and options.
@@ -211,6 +219,22 @@ class Hujeux:
         _validate(self)
         # packed once: Hujeux.update runs thousands of times per run on small batches
         object.__setattr__(self, "_packed", self._pack())
+        # implicit: per-step decision records, keyed by the start state array (begin_step)
+        object.__setattr__(self, "_records", None)
+
+    def begin_step(self) -> None:
+        """Open a global step: later updates from one start state replay its decisions.
+
+        Implicit integration only. The first ``DECIDING_UPDATES`` updates of each start state
+        (``state_n`` array, the same object for every iterate of a step) take the discrete
+        decisions of its points (sub-step count, reversals, returns to monotonic, explicit
+        fallback) and record them; the following updates from that start state replay the
+        last record (``_hujeux_implicit.py``,
+        :func:`update_points_dec`), so the global Newton sees a smooth residual. A driver calls
+        this at the start of every step attempt (also after a step halving); without it
+        every update decides anew.
+        """
+        object.__setattr__(self, "_records", {})
 
     @property
     def packed(self) -> Array:
@@ -349,11 +373,28 @@ class Hujeux:
         S = None
         if self.integration == "implicit":
             kernel = _I if self.backend == "numba" else reference_implicit_kernel()
-            sigma, st_new, D, S, _its = kernel.update_points_start(self._packed, sig, st, de, mode)
+            dec, frz = self._record(state_n["hujeux"], len(sig))
+            sigma, st_new, D, S, _its = kernel.update_points_dec(
+                self._packed, sig, st, de, mode, dec, frz
+            )
         else:
             kernel = _K if self.backend == "numba" else reference_kernel()
             sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
         return sigma, D, {"hujeux": st_new}, S
+
+    def _record(self, key: Array, nq: int) -> tuple[Array, bool]:
+        """The decision record of the start state ``key`` in the open step; whether to replay."""
+        records = self._records
+        if records is None:  # no step open: decide anew
+            return np.zeros((nq, _I.ND), dtype=np.int64), False
+        entry = records.get(id(key))
+        if entry is None or entry[0] is not key or len(entry[1]) != nq:
+            if len(records) > 64:  # a driver that never reopens: bounded
+                records.clear()
+            # the key array is held, so its id is not reused while the record lives
+            entry = records[id(key)] = [key, np.zeros((nq, _I.ND), dtype=np.int64), 0]
+        entry[2] += 1
+        return entry[1], entry[2] > DECIDING_UPDATES
 
     def consolidated_pc(self, sigma: Array, target: float = 0.98) -> Array:
         """Per point the smallest |p_c| >= |p_c0| that keeps every mechanism inside at ``sigma``.
