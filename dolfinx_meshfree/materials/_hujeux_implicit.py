@@ -84,32 +84,12 @@ import sys
 import numpy as np
 
 if __name__.endswith("_py"):
-
-    def jit(f):
-        """Identity decorator: pure-Python reference copy."""
-        return f
-
-    jit_alloc = jit_inline = jit
     _E = sys.modules["dolfinx_meshfree.materials._hujeux_kernel_py"]
 else:
-    import numba
-    from numba.core.options import DefaultOptions as _Options
-
     from dolfinx_meshfree.materials import _hujeux_kernel as _E
 
-    _NO_NRT = {"_nrt": False} if hasattr(_Options, "_nrt") else {}
-
-    def jit(f):
-        """Compile with numba, cached on disk, no reference counting (allocates nothing)."""
-        return numba.njit(cache=True, error_model="numpy", **_NO_NRT)(f)
-
-    def jit_inline(f):
-        """As :func:`jit`, inlined into its callers."""
-        return numba.njit(cache=True, error_model="numpy", inline="always", **_NO_NRT)(f)
-
-    def jit_alloc(f):
-        """Compile with numba, cached on disk (may allocate arrays)."""
-        return numba.njit(cache=True, error_model="numpy")(f)
+# the explicit kernel's decorators: numba-compiled there, the identity in its twin
+jit, jit_inline, jit_alloc = _E.jit, _E.jit_inline, _E.jit_alloc
 
 
 # parameter and state indices: those of the explicit kernel (one packed layout for both)
