@@ -109,6 +109,7 @@ mono_value = _E.mono_value
 iso_reversed = _E.iso_reversed
 NEUTRAL = _E.NEUTRAL
 reverse = _E.reverse
+restore_memory = _E.restore_memory
 tension = _E.tension
 lu_factor = _E.lu_factor
 lu_solve = _E.lu_solve
@@ -1024,16 +1025,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
         st[TENS] = max(st[TENS], 0.5)
     st[DRIFT] = max(st[DRIFT], drift)
     # double memory and return to the monotonic mechanism (as the explicit kernel)
-    for k in range(3):
-        if st[MODE + k] > 0.5:
-            if st[HASP + k] > 0.5 and st[RC + k] >= st[RCP + k]:
-                st[XIR + 2 * k] = st[XIP + 2 * k]
-                st[XIR + 2 * k + 1] = st[XIP + 2 * k + 1]
-                st[NR + 2 * k] = st[NPV + 2 * k]
-                st[NR + 2 * k + 1] = st[NPV + 2 * k + 1]
-                st[HASP + k] = 0.0
-            if st[RC + k] >= st[RM + k]:
-                st[MODE + k] = 0.0
+    restore_memory(st)
     return its, True
 
 

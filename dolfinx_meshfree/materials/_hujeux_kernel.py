@@ -459,6 +459,26 @@ def iso_reversed(P, st, sig0, pc0, sig1, pc1):
     return branch * (rho1 - rho0) < -1e-12 * rho0
 
 
+@jit_inline
+def restore_memory(st):
+    """Double memory of the cyclic deviatoric surfaces (docs/hujeux.md §5.1, item 6).
+
+    A cyclic surface that has grown back to the previous one (r^c >= the stored radius)
+    restores the previous reversal point and normal; a cyclic mechanism whose radius reaches
+    its monotonic radius returns to the monotonic surface. Shared by both integrations.
+    """
+    for k in range(3):
+        if st[MODE + k] > 0.5:
+            if st[HASP + k] > 0.5 and st[RC + k] >= st[RCP + k]:
+                st[XIR + 2 * k] = st[XIP + 2 * k]
+                st[XIR + 2 * k + 1] = st[XIP + 2 * k + 1]
+                st[NR + 2 * k] = st[NPV + 2 * k]
+                st[NR + 2 * k + 1] = st[NPV + 2 * k + 1]
+                st[HASP + k] = 0.0
+            if st[RC + k] >= st[RM + k]:
+                st[MODE + k] = 0.0
+
+
 @jit
 def reverse(P, st, k, sig0, pc0):
     """Load reversal of mechanism k at the stress sig0: start a cyclic surface (§5)."""
@@ -707,16 +727,7 @@ def substep(P, sig, st, de, WT, WV, WB, WI, A, WC):
             reverse(P, st, k, sig0, pc0)
         st[ACT + k] = 1.0 if now else 0.0
     # cyclic deviatoric surfaces: double memory and return to the monotonic surface
-    for k in range(3):
-        if st[MODE + k] > 0.5:
-            if st[HASP + k] > 0.5 and st[RC + k] >= st[RCP + k]:
-                st[XIR + 2 * k] = st[XIP + 2 * k]
-                st[XIR + 2 * k + 1] = st[XIP + 2 * k + 1]
-                st[NR + 2 * k] = st[NPV + 2 * k]
-                st[NR + 2 * k + 1] = st[NPV + 2 * k + 1]
-                st[HASP + k] = 0.0
-            if st[RC + k] >= st[RM + k]:
-                st[MODE + k] = 0.0
+    restore_memory(st)
     # cyclic isotropic segment: back to the monotonic mechanism once the stress has crossed
     # the monotonic surface (code_aster hujact: the monotonic criterion is checked at the end
     # stress). The start-of-sub-step test above needs an elastic trial that loads it, which
