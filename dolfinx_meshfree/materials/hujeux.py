@@ -111,27 +111,25 @@ def hujeux_data_path(name: str) -> Path:
     return path
 
 
-def reference_kernel():
-    """The pure-Python copy of the point kernel (same source, no numba)."""
-    name = "dolfinx_meshfree.materials._hujeux_kernel_py"
+def _twin(name: str, path: str):
+    """Load the kernel source ``path`` a second time as module ``name`` (no numba)."""
     if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, _K.__file__)
+        spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
         spec.loader.exec_module(module)
     return sys.modules[name]
+
+
+def reference_kernel():
+    """The pure-Python copy of the point kernel (same source, no numba)."""
+    return _twin("dolfinx_meshfree.materials._hujeux_kernel_py", _K.__file__)
 
 
 def reference_implicit_kernel():
     """The pure-Python copy of the implicit point kernel (same source, no numba)."""
     reference_kernel()  # the implicit twin reuses the explicit twin's helpers
-    name = "dolfinx_meshfree.materials._hujeux_implicit_py"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, _I.__file__)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    return _twin("dolfinx_meshfree.materials._hujeux_implicit_py", _I.__file__)
 
 
 # implicit integration: updates per start state in a global step that take the discrete
