@@ -100,6 +100,21 @@ def _assert_same(jit, ref, tol, state=True):
         assert np.array_equal(jit.state[key], ref.state[key])
 
 
+def _fd_tangent(P_of, grad_u, eps):
+    """Central differences of the first Piola stress P_of(grad_u) w.r.t. grad_u (nq,3,3,3,3)."""
+    cols = {}
+    for k in range(3):
+        for m in range(3):
+            hp, hm = grad_u.copy(), grad_u.copy()
+            hp[:, k, m] += eps
+            hm[:, k, m] -= eps
+            cols[k, m] = (P_of(hp) - P_of(hm)) / (2 * eps)
+    A = np.zeros(cols[0, 0].shape + (3, 3))
+    for (k, m), c in cols.items():
+        A[..., k, m] = c
+    return A
+
+
 @pytest.mark.parametrize("case", ["moderate", "rotation"])
 @pytest.mark.parametrize("d", [2, 3])
 @pytest.mark.parametrize("law_name", ["hooke", "hujeux"])
@@ -138,16 +153,9 @@ def test_compiled_tangent_matches_finite_differences(rate):
     grad_u_n, grad_u = _gradients("rotation", 3, 0.02, 3)
     up = update_stress(grad_u_n, grad_u, s, {}, law, rate, backend="numba")
     eps = 1e-6
-    A_fd = np.zeros_like(up.A)
-    for k in range(3):
-        for m in range(3):
-            hp, hm = grad_u.copy(), grad_u.copy()
-            hp[:, k, m] += eps
-            hm[:, k, m] -= eps
-            A_fd[..., k, m] = (
-                update_stress(grad_u_n, hp, s, {}, law, rate, backend="numba").P
-                - update_stress(grad_u_n, hm, s, {}, law, rate, backend="numba").P
-            ) / (2 * eps)
+    A_fd = _fd_tangent(
+        lambda g: update_stress(grad_u_n, g, s, {}, law, rate, backend="numba").P, grad_u, eps
+    )
     assert _rel(up.A, A_fd) < 1e-6
 
 
@@ -200,16 +208,9 @@ def test_implicit_hujeux_tangent_matches_finite_differences(rate, backend):
     plastic = keep & (st1[:, KI.ACT : KI.ACT + 4].max(axis=1) > 0.75)
     assert plastic.sum() >= 5
     eps = 1e-7
-    A_fd = np.zeros_like(up.A)
-    for k in range(3):
-        for m in range(3):
-            hp, hm = grad_u.copy(), grad_u.copy()
-            hp[:, k, m] += eps
-            hm[:, k, m] -= eps
-            A_fd[..., k, m] = (
-                update_stress(grad_u_n, hp, s, state, law, rate, backend=backend).P
-                - update_stress(grad_u_n, hm, s, state, law, rate, backend=backend).P
-            ) / (2 * eps)
+    A_fd = _fd_tangent(
+        lambda g: update_stress(grad_u_n, g, s, state, law, rate, backend=backend).P, grad_u, eps
+    )
     err = np.abs(up.A - A_fd)[keep].max() / np.abs(A_fd[keep]).max()
     assert err < 1e-6, err
 
@@ -233,15 +234,8 @@ def test_zoned_law_forwards_the_start_sensitivity():
     mem = slice(KI.XIR, KI.S4 + 1)
     keep[zone == 0] = np.all(st1[:, mem] == st0[:, mem], axis=1) & (st1[:, KI.NSUB] < 1000)
     eps = 1e-7
-    A_fd = np.zeros_like(up.A)
-    for k in range(3):
-        for m in range(3):
-            hp, hm = grad_u.copy(), grad_u.copy()
-            hp[:, k, m] += eps
-            hm[:, k, m] -= eps
-            A_fd[..., k, m] = (
-                update_stress(grad_u_n, hp, s, state, law, "jaumann").P
-                - update_stress(grad_u_n, hm, s, state, law, "jaumann").P
-            ) / (2 * eps)
+    A_fd = _fd_tangent(
+        lambda g: update_stress(grad_u_n, g, s, state, law, "jaumann").P, grad_u, eps
+    )
     assert keep[zone == 1].all() and keep.sum() >= 15
     assert np.abs(up.A - A_fd)[keep].max() / np.abs(A_fd[keep]).max() < 1e-6
