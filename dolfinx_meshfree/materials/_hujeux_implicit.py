@@ -128,9 +128,18 @@ MAXSPLIT = 64  # sub-steps of the fallback before the explicit kernel takes over
 SUBTOL_IMPLICIT = 0.25  # accuracy sub-steps: mobilisation change per backward-Euler step
 # per-point decision record of one global step (:func:`update_points_dec`): valid flag, the
 # sub-step count (-1: explicit fallback), per mechanism the sub-step (1-based, 0: none) that
-# reversed it and that returned it to monotonic
-D_OK, D_NS, D_REV, D_MONO = 0, 1, 2, 6
-ND = 10
+# reversed it and that returned it to monotonic, the consistency flags of the last update
+# (B_* bits, 0: the replayed decisions hold at its end state) and the active set of each of
+# the first NACT sub-steps (bit k: mechanism slot k plastic)
+D_OK, D_NS, D_REV, D_MONO, D_BAD, D_ACT = 0, 1, 2, 6, 10, 11
+NACT = 4
+ND = D_ACT + NACT
+# consistency flags of a replayed update (its decisions would differ at its end state):
+# an active multiplier < 0, an inactive mechanism violated, an unloaded mechanism that would
+# reverse, a cyclic mechanism outside its monotonic surface, a return to monotonic at the
+# start that the increment's direction would (not) make, more accuracy sub-steps needed,
+# the replay failed (the update was decided anew, not recorded)
+B_DLAM, B_VIOL, B_REV, B_CYC, B_MONO, B_NS, B_FAIL = 1, 2, 4, 8, 16, 32, 64
 NZ = 15  # chained tangent rows: sigma (6), eps_v^p, 8 radius slots (RM..R4C)
 # chained tangent columns: 0-5 d / d d_eps (total), 6-11 d / d sigma_start (6-vectors)
 
@@ -684,6 +693,70 @@ def predict_multipliers(P, st, sn6, de6, Y, m, idx, MV, DPS, SC, Q, V, A, piv):
 
 
 @jit
+def active_mask(idx, m, tidx, mt):
+    """Bit k set for every mechanism slot k of the active set (the decision record's form)."""
+    mask = 0
+    for a in range(m):
+        mask |= 1 << idx[a]
+    for t in range(mt):
+        mask |= 1 << tidx[t]
+    return mask
+
+
+@jit
+def _finish(P, sig6, st, Y, m, idx, mt, tidx, R, J, dY, piv, SC, WI, dse6, T, chain, frac):
+    """Tangent chain and write-back of a converged backward-Euler step (J factorised at Y).
+
+    WI[3, NM + k]: 2 marks a neutral isotropic mechanism (ACT = NEUTRAL), 3 a reversal left to
+    the next step (ACT = 1); the active mechanisms get ACT = 1, the others 0.
+    """
+    # the tangent from the converged, factorised J (rows scaled 1/|p_ref|, sigma columns
+    # per |p_ref|): J dY = -dR/d d_eps d(d_eps) - dR/dZ_n dZ_n, with dR_sigma/d d_eps =
+    # -C(p_{n+1}) and dR/dZ_n = -1 on the rows of sigma, eps_v^p and the active radii
+    n = 7 + 2 * m + mt
+    sc = 1.0 / abs(P[PREF])
+    if chain:
+        K1, G1, _d1 = moduli6(P, Y)
+        for c in range(12):
+            for a in range(n):
+                R[a] = 0.0
+            for a in range(6):
+                dse6[a] = 0.0
+                dY[a] = 0.0
+            if c < 6:  # d R_sigma / d d_eps = -C(p_{n+1}); columns 6-11: sigma_start only
+                dse6[c] = frac
+                c6(K1, G1, dse6, dY, 0)
+            for a in range(6):
+                R[a] = (dY[a] + T[a, c]) * sc
+            R[6] = T[6, c]
+            for a in range(m):
+                R[7 + a] = T[7 + current_radius_slot(st, idx[a]), c] * SC[idx[a], S_W]
+            lu_solve(J, piv, n, R, dY)
+            for a in range(6):
+                T[a, c] = dY[a] * abs(P[PREF])
+            T[6, c] = dY[6]
+            for a in range(m):
+                T[7 + current_radius_slot(st, idx[a]), c] = dY[7 + a]
+    # write back
+    for a in range(6):
+        sig6[a] = Y[a]
+    st[EVP] = Y[6]
+    drift = 0.0
+    for k in range(4):
+        st[ACT + k] = NEUTRAL if WI[3, NM + k] == 2 else (1.0 if WI[3, NM + k] == 3 else 0.0)
+    for a in range(m):
+        k = idx[a]
+        st[current_radius_slot(st, k)] = Y[7 + a]
+        st[ACT + k] = 1.0
+        drift = max(drift, abs(SC[k, S_F]) / max(SC[k, S_SC], 1e-300))
+    if mt > 0:
+        st[TENS] = max(st[TENS], 0.5)
+    st[DRIFT] = max(st[DRIFT], drift)
+    # double memory and return to the monotonic mechanism (as the explicit kernel)
+    restore_memory(st)
+
+
+@jit
 def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT, pred,
                   ste, dec, use, s1):  # fmt: skip
     """One backward-Euler step from (sig6, st) with the increment de6 (in place).
@@ -931,6 +1004,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                         continue
                     if use:  # decisions replayed: the reversal is left to the next step
                         WI[3, NM + k] = 3
+                        dec[D_BAD] |= B_REV
                         continue
                     reverse(P, st, k, sn_t, pcn)
                     WI[3, NM + k] = 1
@@ -982,51 +1056,165 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             break
     if not settled:
         return its, False
-    # the tangent from the converged, factorised J (rows scaled 1/|p_ref|, sigma columns
-    # per |p_ref|): J dY = -dR/d d_eps d(d_eps) - dR/dZ_n dZ_n, with dR_sigma/d d_eps =
-    # -C(p_{n+1}) and dR/dZ_n = -1 on the rows of sigma, eps_v^p and the active radii
-    n = 7 + 2 * m + mt
-    sc = 1.0 / abs(P[PREF])
-    if chain:
-        K1, G1, _d1 = moduli6(P, Y)
-        for c in range(12):
-            for a in range(n):
-                R[a] = 0.0
-            for a in range(6):
-                dse6[a] = 0.0
-                dY[a] = 0.0
-            if c < 6:  # d R_sigma / d d_eps = -C(p_{n+1}); columns 6-11: sigma_start only
-                dse6[c] = frac
-                c6(K1, G1, dse6, dY, 0)
-            for a in range(6):
-                R[a] = (dY[a] + T[a, c]) * sc
-            R[6] = T[6, c]
-            for a in range(m):
-                R[7 + a] = T[7 + current_radius_slot(st, idx[a]), c] * SC[idx[a], S_W]
-            lu_solve(J, piv, n, R, dY)
-            for a in range(6):
-                T[a, c] = dY[a] * abs(P[PREF])
-            T[6, c] = dY[6]
-            for a in range(m):
-                T[7 + current_radius_slot(st, idx[a]), c] = dY[7 + a]
-    # write back
-    for a in range(6):
-        sig6[a] = Y[a]
-    st[EVP] = Y[6]
-    drift = 0.0
-    for k in range(4):
-        st[ACT + k] = NEUTRAL if WI[3, NM + k] == 2 else (1.0 if WI[3, NM + k] == 3 else 0.0)
-    for a in range(m):
-        k = idx[a]
-        st[current_radius_slot(st, k)] = Y[7 + a]
-        st[ACT + k] = 1.0
-        drift = max(drift, abs(SC[k, S_F]) / max(SC[k, S_SC], 1e-300))
-    if mt > 0:
-        st[TENS] = max(st[TENS], 0.5)
-    st[DRIFT] = max(st[DRIFT], drift)
-    # double memory and return to the monotonic mechanism (as the explicit kernel)
-    restore_memory(st)
+    if not use and s1 <= NACT:  # the active set of this sub-step, replayed by later iterates
+        dec[D_ACT + s1 - 1] = active_mask(idx, m, tidx, mt)
+    _finish(P, sig6, st, Y, m, idx, mt, tidx, R, J, dY, piv, SC, WI, dse6, T, chain, frac)
     return its, True
+
+
+@jit
+def _to_mono(st, k):
+    """Switch mechanism k from its cyclic surface back to the monotonic one (§5)."""
+    if k == 3:
+        st[MODE4] = 0.0
+    else:
+        st[MODE + k] = 0.0
+        st[HASP + k] = 0.0
+
+
+@jit
+def replay_step(P, sig6, st, de6, T, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT, pred, ste,
+                dec, s_rec, first):  # fmt: skip
+    """One backward-Euler step with every discrete decision frozen at the record (in place).
+
+    The decisions of the recorded sub-step ``s_rec`` (1-based) of ``dec``: at its ``first``
+    step the returns to monotonic at the start and after the solve and the reversals (pinned
+    at this step's start stress), then one local Newton on the recorded active set (no
+    active-set loop): for fixed decisions the update is a smooth function of d_eps, and its
+    tangent (:func:`_finish`) is the derivative of that map. Newton start: the elastic trial
+    (sigma_n + C(p_n) : d_eps, radii r_n, dlambda = 0) or, with ``pred``, the explicit
+    kernel's update of the step (``WS[10]``, ``ste``) as in :func:`implicit_step`.
+    Then the checks the deciding integration would make at the end state (B_* flags):
+    dlambda >= 0 of the active mechanisms, f <= FTOL of the inactive ones, an unloaded
+    mechanism plastic before is reversed (isotropic: or neutral), a cyclic mechanism inside
+    its monotonic surface, the return to monotonic at the start as the increment's direction
+    says. A reversal the record lacks is left to the next step (ACT = 1), as in
+    :func:`implicit_step`. Returns (Newton iterations, ok, flags).
+    """
+    Y, R, dY, sn6, Ytr, dse6 = WS[0], WS[1], WS[2], WS[3], WS[4], WS[5]
+    idx, tidx = WI[0], WI[1]
+    for a in range(6):
+        sn6[a] = sig6[a]
+    evpn = st[EVP]
+    pcn = P[PCO] * math.exp(-P[BETA] * evpn)
+    Kn, Gn, _d = moduli6(P, sn6)
+    sig_t = WT[14]
+    dse_t = WT[15]
+    sn_t = WT[13]
+    for a in range(6):
+        sig_t[V_I[a], V_J[a]] = sn6[a]
+        sig_t[V_J[a], V_I[a]] = sn6[a]
+        sn_t[V_I[a], V_J[a]] = sn6[a]
+        sn_t[V_J[a], V_I[a]] = sn6[a]
+    c6(Kn, Gn, de6, dse6, 0)
+    for a in range(6):
+        dse_t[V_I[a], V_J[a]] = dse6[a]
+        dse_t[V_J[a], V_I[a]] = dse6[a]
+    bad = 0
+    for k in range(4):
+        WI[3, NM + k] = 0
+    if first:
+        Nm = WT[0:1]
+        PSI = WT[1:2]
+        for k in range(4):
+            cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
+            want = False
+            if cyc:  # the start-of-step test of implicit_step (step 1)
+                fm, sm, okm = mono_value(P, sig_t, st, k, pcn)
+                if okm and fm > -1e-6 * sm:
+                    mechanism(P, sig_t, st, k, pcn, True, Nm, PSI, 0)
+                    want = _E.ddot32(Nm, 0, dse_t) > 0.0
+            rec = cyc and dec[D_MONO + k] == s_rec
+            if want != rec:
+                bad |= B_MONO
+            if rec:
+                _to_mono(st, k)
+        for k in range(4):
+            if dec[D_REV + k] == s_rec:
+                reverse(P, st, k, sn_t, pcn)
+                WI[3, NM + k] = 1
+                slot = R4C if k == 3 else RC + k
+                for c in range(12):  # the new cyclic radius is a constant
+                    T[7 + slot, c] = 0.0
+            if dec[D_MONO + k] == -s_rec:
+                _to_mono(st, k)
+    mask = dec[D_ACT + s_rec - 1]
+    m = 0
+    mt = 0
+    for k in range(4):
+        if (mask >> k) & 1:
+            idx[m] = k
+            m += 1
+    for k in range(4, NM):
+        if (mask >> k) & 1:
+            tidx[mt] = k
+            mt += 1
+    if pred:
+        Yp = WS[10]
+        for a in range(6):
+            Y[a] = Yp[a]
+        Y[6] = ste[EVP]
+        for a in range(m):
+            slot = current_radius_slot(st, idx[a])
+            Y[7 + a] = max(ste[slot], st[slot])
+        predict_multipliers(P, st, sn6, de6, Y, m, idx, MV, DPS, SC, Q, V, J, piv)
+    else:
+        # the trial with p+ at the start modulus; a trial in tension starts on the segment
+        # sigma_n -> trial where every plane keeps a tenth of its start compression
+        tt = 1.0
+        if mt > 0:
+            for kk in range(3):
+                i = (kk + 1) % 3
+                j = (kk + 2) % 3
+                p0 = 0.5 * (sn6[i] + sn6[j]) - P[PTRAC]
+                p1 = p0 + 0.5 * (dse6[i] + dse6[j])
+                if p1 > 0.1 * p0 and p0 < 0.0:
+                    tt = min(tt, 0.9 * p0 / (p0 - p1))
+        for a in range(6):
+            Y[a] = sn6[a] + tt * dse6[a]
+        Y[6] = evpn
+        for a in range(m):
+            Y[7 + a] = st[current_radius_slot(st, idx[a])]
+            Y[7 + m + a] = 0.0
+    for t in range(mt):
+        Y[7 + 2 * m + t] = 0.0
+    nit = newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, SC, Q, V,
+                 WS[6])  # fmt: skip
+    if nit < 0:
+        return 0, False, bad
+    # the deciding integration's checks at the end state
+    dtol = 0.0
+    for a in range(6):
+        dtol = max(dtol, abs(de6[a]))
+    dtol *= 1e-8
+    for a in range(m + mt):
+        if Y[7 + m + a] < -dtol:
+            bad |= B_DLAM
+    for k in range(NM):
+        if not (mask >> k) & 1:
+            r = 0.0 if k >= 4 else st[current_radius_slot(st, k)]
+            if eval_mech(P, st, k, Y, Y[6], r, MV, DPS, SC, Q):
+                if SC[k, S_F] > FTOL * SC[k, S_SC]:
+                    bad |= B_VIOL
+    for k in range(4):
+        if st[ACT + k] > 0.25 and not (mask >> k) & 1 and WI[3, NM + k] == 0:
+            if k == 3 and not _iso_reversed_at(P, st, sn_t, pcn, Y, WT[12]):
+                WI[3, NM + 3] = 2  # neutral
+            else:
+                WI[3, NM + k] = 3  # left to the next step
+                bad |= B_REV
+    pce = P[PCO] * math.exp(-P[BETA] * Y[6])
+    for a in range(6):
+        sig_t[V_I[a], V_J[a]] = Y[a]
+        sig_t[V_J[a], V_I[a]] = Y[a]
+    for k in range(4):
+        cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
+        if cyc:
+            fm, sm, okm = mono_value(P, sig_t, st, k, pce)
+            if okm and fm > (1e-7 if k == 3 else FTOL) * sm:
+                bad |= B_CYC
+    _finish(P, sig6, st, Y, m, idx, mt, tidx, R, J, dY, piv, SC, WI, dse6, T, True, frac)
+    return nit, True, bad
 
 
 @jit
@@ -1098,29 +1286,98 @@ def tangent_out(T, D):
 
 
 @jit
-def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv, MV, DPS, SC,
-                 Q, V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-                 DE, DS, dec, frz):  # fmt: skip
-    """Implicit Hujeux update at one point (outputs in place); returns Newton iterations.
-
-    :func:`accuracy_substeps` equal backward-Euler sub-steps, each started from the explicit
-    kernel's update of that sub-step (:func:`implicit_step`), with the chained tangent; on
-    failure the count doubles, up to 2 MAXSPLIT; beyond, the explicit kernel. deps is
-    symmetrised here. XS, XD, SE (3, 3), STE
-    (NS,), DE (3, 3, 3, 3): the predictor's input and output scratch. DS (3, 3, 3, 3) output:
-    d sigma / d sigma_start at fixed d_eps (the identity for the explicit fallback and for
-    ``tangent_mode`` 0, zero after the tension reset).
-    dec (ND,): the point's decision record (sub-step count, explicit fallback, reversals,
-    returns to monotonic). With ``frz`` and a valid record the decisions are replayed (the
-    sub-step count too); if the replayed update fails they are taken anew; the record then
-    holds the decisions taken.
-    """
-    for a in range(6):
-        de6[a] = 0.5 * (deps[V_I[a], V_J[a]] + deps[V_J[a], V_I[a]])
+def _start_substeps(sig_n, st_n, de6, ns, st, s6, ds6, T):
+    """Reset a point's sub-stepping: state and stress at the start, d_eps / ns, T = [0 | I]."""
+    for a in range(NS):
+        st[a] = st_n[a]
+    st[TENS] = 0.0
+    st[DRIFT] = 0.0
     for a in range(6):
         s6[a] = sig_n[V_I[a], V_J[a]]
-    ns0 = accuracy_substeps(P, s6, st_n, de6, ds6)
-    use = frz and dec[D_OK] == 1
+        ds6[a] = de6[a] / ns
+    for a in range(NZ):
+        for c in range(12):
+            T[a, c] = 0.0
+    for a in range(6):
+        T[a, 6 + a] = 1.0  # d sigma_0 / d sigma_start
+
+
+@jit
+def _predict(P, s6, st, ds6, WS, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE):
+    """The explicit kernel's sub-stepped update of one step (stress -> WS[10], state -> STE).
+
+    Returns whether it is a usable predictor: it covered the step and the tension cut-off
+    did not reset it.
+    """
+    for a in range(6):
+        XS[V_I[a], V_J[a]] = s6[a]
+        XS[V_J[a], V_I[a]] = s6[a]
+        XD[V_I[a], V_J[a]] = ds6[a]
+        XD[V_J[a], V_I[a]] = ds6[a]
+    explicit_point(P, XS, st, XD, SE, STE, DE, 0, WT, WV, WB, EWI, A, de, sb, stb, WC, ds)
+    for a in range(6):
+        WS[10, a] = SE[V_I[a], V_J[a]]
+    return STE[NSUB] > 0 and STE[TENS] < 0.75
+
+
+@jit
+def _replay(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q, V, WT, WV, WB,
+            EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE, dec, mult, usep):  # fmt: skip
+    """The recorded decisions of ``dec`` replayed over ``mult`` x the recorded sub-steps.
+
+    Each recorded sub-step is split into ``mult`` equal ones with its decisions (applied at
+    the first) and its active set (:func:`replay_step`); ``usep``: started from the explicit
+    predictor. Returns (Newton iterations, ok, consistency flags).
+    """
+    ns = dec[D_NS] * mult
+    _start_substeps(sig_n, st_n, de6, ns, st, s6, ds6, T)
+    total = 0
+    bad = 0
+    for s in range(ns):
+        pred = False
+        if usep:
+            pred = _predict(P, s6, st, ds6, WS, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD,
+                            SE, STE, DE)  # fmt: skip
+        its, ok, b = replay_step(P, s6, st, ds6, T, 1.0 / ns, WS, WI, J, piv, MV, DPS, SC, Q, V,
+                                 WT, pred, STE, dec, s // mult + 1, s % mult == 0)  # fmt: skip
+        total += its
+        bad |= b
+        if not ok:
+            return total, False, bad
+    return total, True, bad
+
+
+@jit
+def trial_elastic(P, s6, st, de6, Ytr, dse6, MV, DPS, SC, Q):
+    """Whether the explicit trial sigma_n + C(p_n) : d_eps violates no mechanism (f <= FTOL).
+
+    Then the step needs no explicit predictor (:func:`_decide`): :func:`implicit_step` starts
+    from its own (implicit) elastic trial and takes the same decisions (a violated criterion
+    there still runs the active-set loop). Ytr, dse6 (NY,) scratch.
+    """
+    K, G, _d = moduli6(P, s6)
+    c6(K, G, de6, dse6, 0)
+    for a in range(6):
+        Ytr[a] = s6[a] + dse6[a]
+    for k in range(NM):
+        r = 0.0 if k >= 4 else st[current_radius_slot(st, k)]
+        if eval_mech(P, st, k, Ytr, st[EVP], r, MV, DPS, SC, Q):
+            if SC[k, S_F] > FTOL * SC[k, S_SC]:
+                return False
+        elif k < 4:  # a plane in tension: the predictor's cut-off handles it
+            return False
+    return True
+
+
+@jit
+def _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q, V, WT, WV, WB,
+            EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE, dec, use, ns0):  # fmt: skip
+    """Sub-stepped backward Euler that takes (or, with ``use``, replays) the decisions.
+
+    :func:`implicit_step` per sub-step, each started from the explicit predictor; on failure
+    the sub-step count doubles, up to 2 MAXSPLIT (a failed replay decides anew first).
+    Returns (Newton iterations, ok, sub-steps, whether the replay held).
+    """
     ns = dec[D_NS] if use else ns0
     total = 0
     ok = False
@@ -1128,32 +1385,13 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
         if not use:
             for a in range(ND):
                 dec[a] = 0
-        for a in range(NS):
-            st[a] = st_n[a]
-        st[TENS] = 0.0
-        st[DRIFT] = 0.0
-        for a in range(6):
-            s6[a] = sig_n[V_I[a], V_J[a]]
-            ds6[a] = de6[a] / ns
-        for a in range(NZ):
-            for c in range(12):
-                T[a, c] = 0.0
-        for a in range(6):
-            T[a, 6 + a] = 1.0  # d sigma_0 / d sigma_start
+        _start_substeps(sig_n, st_n, de6, ns, st, s6, ds6, T)
         ok = True
         for _s in range(ns):
-            # the explicit kernel's sub-stepped update of this step is the predictor
-            for a in range(6):
-                XS[V_I[a], V_J[a]] = s6[a]
-                XS[V_J[a], V_I[a]] = s6[a]
-                XD[V_I[a], V_J[a]] = ds6[a]
-                XD[V_J[a], V_I[a]] = ds6[a]
-            explicit_point(P, XS, st, XD, SE, STE, DE, 0, WT, WV, WB, EWI, A, de, sb, stb, WC,
-                           ds)  # fmt: skip
-            # a predictor that covered the step and was not reset by the tension cut-off
-            pred = STE[NSUB] > 0 and STE[TENS] < 0.75
-            for a in range(6):
-                WS[10, a] = SE[V_I[a], V_J[a]]
+            pred = False
+            if not trial_elastic(P, s6, st, ds6, WS[4], WS[5], MV, DPS, SC, Q):
+                pred = _predict(P, s6, st, ds6, WS, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS,
+                                XD, SE, STE, DE)  # fmt: skip
             its, ok = implicit_step(P, s6, st, ds6, T, True, 1.0 / ns, WS, WI, J, piv, MV, DPS,
                                     SC, Q, V, WT, pred, STE, dec, use, _s + 1)  # fmt: skip
             total += its
@@ -1166,9 +1404,76 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
             ns = ns0
             continue
         ns *= 2
-    if not use:
-        dec[D_OK] = 1
-        dec[D_NS] = ns if ok else -1
+    return total, ok, ns, use
+
+
+@jit
+def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv, MV, DPS, SC,
+                 Q, V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
+                 DE, DS, dec, frz, decw):  # fmt: skip
+    """Implicit Hujeux update at one point (outputs in place); returns Newton iterations.
+
+    Deciding (no valid record, or ``frz`` off): :func:`accuracy_substeps` equal
+    backward-Euler sub-steps, each started from the explicit kernel's update of that sub-step
+    (:func:`implicit_step`), with the chained tangent; on failure the count doubles, up to
+    2 MAXSPLIT; beyond, the explicit kernel. The decisions taken are recorded in dec (ND,):
+    sub-step count, explicit fallback, reversals, returns to monotonic, the active set of
+    each sub-step.
+
+    Replaying (``frz`` and a valid record of <= NACT sub-steps): every decision frozen
+    (:func:`replay_step`), so the update is a smooth function of d_eps and D its exact
+    derivative; dec[D_BAD] gets the consistency flags (B_*) of the end state. If the replay's
+    local Newton fails it is retried from the explicit predictor, then with 2, 4, 8 sub-steps
+    per recorded one (same decisions); only then is the update decided anew for this call
+    (into the scratch record decw; dec is kept, flagged B_FAIL). A record of more sub-steps
+    replays its sub-step count, reversals and returns to monotonic only (the active set is
+    found again; :func:`implicit_step` with ``use``).
+
+    deps is symmetrised here. XS, XD, SE (3, 3), STE (NS,), DE (3, 3, 3, 3): the predictor's
+    input and output scratch. DS (3, 3, 3, 3) output: d sigma / d sigma_start at fixed d_eps
+    (the identity for the explicit fallback and for ``tangent_mode`` 0, zero after the
+    tension reset).
+    """
+    for a in range(6):
+        de6[a] = 0.5 * (deps[V_I[a], V_J[a]] + deps[V_J[a], V_I[a]])
+    for a in range(6):
+        s6[a] = sig_n[V_I[a], V_J[a]]
+    ns0 = accuracy_substeps(P, s6, st_n, de6, ds6)
+    total = 0
+    ok = False
+    ns = 0
+    replay = frz and dec[D_OK] == 1 and 0 < dec[D_NS] <= NACT
+    if replay:
+        for attempt in range(5):
+            mult = 1 if attempt < 2 else 1 << (attempt - 1)
+            its, ok, bad = _replay(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS,
+                                   SC, Q, V, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE,
+                                   STE, DE, dec, mult, attempt > 0)  # fmt: skip
+            total += its
+            if ok:
+                ns = dec[D_NS] * mult
+                dec[D_BAD] = bad | (B_NS if ns0 > dec[D_NS] else 0)
+                break
+    if not ok:
+        if replay:  # decided anew for this update only: the record stays, flagged
+            for a in range(ND):
+                decw[a] = dec[a]
+            its, ok, ns, _u = _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV,
+                                      DPS, SC, Q, V, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS,
+                                      XD, SE, STE, DE, decw, False, ns0)  # fmt: skip
+            dec[D_BAD] = B_FAIL
+        else:
+            use0 = frz and dec[D_OK] == 1
+            dec[D_BAD] = 0
+            its, ok, ns, use = _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV,
+                                       DPS, SC, Q, V, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS,
+                                       XD, SE, STE, DE, dec, use0, ns0)  # fmt: skip
+            if not use:
+                dec[D_OK] = 1
+                dec[D_NS] = ns if ok else -1
+            if use0 and not use:
+                dec[D_BAD] |= B_FAIL
+        total += its
     if not ok:
         # the implicit fallback failed too: the explicit sub-stepped update for this point
         explicit_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WT, WV, WB, EWI, A, de,
@@ -1263,19 +1568,20 @@ def update_points_dec(P, sig_n, st_n, deps, tangent_mode, dec, frz):
     SE = np.zeros((3, 3))
     STE = np.zeros(NS)
     DE = np.zeros((3, 3, 3, 3))
+    decw = np.zeros(ND, dtype=np.int64)
     _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
             V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-            DE, DS, dec, frz)  # fmt: skip
+            DE, DS, dec, frz, decw)  # fmt: skip
     return sig, st, D, DS, its
 
 
 @jit
 def _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
             V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-            DE, DS, dec, frz):  # fmt: skip
+            DE, DS, dec, frz, decw):  # fmt: skip
     """The point loop of :func:`update_points` (compiled without reference counting)."""
     for q in range(sig_n.shape[0]):
         its[q] = update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode,
                               WS, WI, J, piv, MV, DPS, SC, Q, V, WT, T, s6, de6, ds6, WV, WB,
                               EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE,
-                              DS[q], dec[q], frz)  # fmt: skip
+                              DS[q], dec[q], frz, decw)  # fmt: skip

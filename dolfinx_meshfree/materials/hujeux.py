@@ -69,6 +69,7 @@ bench's 1e-5 increments (1.5 sub-steps per update), ~7e4/s at 1e-4 (12.5 sub-ste
 from __future__ import annotations
 
 import importlib.util
+import logging
 import math
 import sys
 from dataclasses import dataclass, fields, replace
@@ -92,6 +93,7 @@ __all__ = [
 ]
 
 Array = npt.NDArray[np.float64]
+log = logging.getLogger(__name__)
 
 #: TOML keys: lower-cased code_aster keywords (Pa, degrees, code_aster signs).
 HUJEUX_KEYS = (
@@ -138,6 +140,12 @@ def reference_implicit_kernel():
 # 1 -> 46 step halvings, crest settlement 9.8 % off the deciding-anew run; 2 -> 29 halvings,
 # 0.8 % off (deciding anew: 191 halvings)
 DECIDING_UPDATES = 2
+# consistency flags of a replayed update (Hujeux.check_step counts)
+_FLAGS = {
+    "negative_multiplier": _I.B_DLAM, "violated": _I.B_VIOL, "reversal": _I.B_REV,
+    "cyclic_outside": _I.B_CYC, "return_to_monotonic": _I.B_MONO, "substeps": _I.B_NS,
+    "replay_failed": _I.B_FAIL,
+}
 
 
 @dataclass(frozen=True)
@@ -219,6 +227,8 @@ class Hujeux:
         object.__setattr__(self, "_packed", self._pack())
         # implicit: per-step decision records, keyed by the start state array (begin_step)
         object.__setattr__(self, "_records", None)
+        # implicit: consistency flags of each update's output state (check_step)
+        object.__setattr__(self, "_outputs", {})
 
     def begin_step(self) -> None:
         """Open a global step: later updates from one start state replay its decisions.
@@ -233,6 +243,31 @@ class Hujeux:
         every update decides anew.
         """
         object.__setattr__(self, "_records", {})
+        object.__setattr__(self, "_outputs", {})
+
+    def check_step(self, state: dict[str, Array]) -> dict[str, int]:
+        """Re-decide the points whose replayed decisions do not hold at ``state``.
+
+        ``state`` is an output of :meth:`update` in the open step (the driver's converged
+        iterate). Its points with consistency flags (``_hujeux_implicit.py``, B_*: a negative
+        multiplier, a violated inactive mechanism, a missing reversal, a cyclic mechanism
+        outside its monotonic surface, a return to monotonic the direction contradicts, too
+        few sub-steps, a failed replay) get their record cleared: the next update from the
+        same start state decides them anew (at the driver's current iterate) and records that.
+
+        Returns:
+            Counts: ``points`` re-decided and, per flag, the points that raised it.
+        """
+        entry = self._outputs.get(id(state.get("hujeux")))
+        if entry is None or entry[0] is not state["hujeux"]:
+            return {}
+        bad = entry[2]
+        hit = bad != 0
+        entry[1][hit, _I.D_OK] = 0
+        counts = {"points": int(hit.sum())}
+        for name, bit in _FLAGS.items():
+            counts[name] = int(np.count_nonzero(bad & bit))
+        return counts
 
     @property
     def packed(self) -> Array:
@@ -375,6 +410,20 @@ class Hujeux:
             sigma, st_new, D, S, _its = kernel.update_points_dec(
                 self._packed, sig, st, de, mode, dec, frz
             )
+            if self._records is not None:  # the flags of this output, for check_step
+                outputs = self._outputs
+                if len(outputs) > 256:  # a driver that never reopens: bounded
+                    outputs.clear()
+                outputs[id(st_new)] = (st_new, dec, dec[:, _I.D_BAD].copy())
+                if log.isEnabledFor(logging.DEBUG):  # per-update counts: where Newton stalls
+                    bad = dec[:, _I.D_BAD]
+                    log.debug(
+                        "update %s (%d points, replay %s): explicit fallback %d, tension %d, %s",
+                        hex(id(state_n["hujeux"]))[-6:], len(sig), frz,
+                        int(np.count_nonzero(st_new[:, _K.NSUB] >= 1000)),
+                        int(np.count_nonzero(st_new[:, _K.TENS] > 0.75)),
+                        {n: int(np.count_nonzero(bad & b)) for n, b in _FLAGS.items()
+                         if np.any(bad & b)})
         else:
             kernel = _K if self.backend == "numba" else reference_kernel()
             sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)

@@ -73,6 +73,19 @@ class Zoned:
             if method is not None:
                 method()
 
+    def check_step(self, state: dict[str, Array]) -> dict[str, int]:
+        """The zones' ``check_step`` on their parts of ``state``; counts summed over zones."""
+        total: dict[str, int] = {}
+        for name, law in self.laws.items():
+            method = getattr(law, "check_step", None)
+            if method is None:
+                continue
+            prefix = f"{name}/"
+            part = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+            for key, n in method(part).items():
+                total[key] = total.get(key, 0) + n
+        return total
+
     def initial_state(self, sigma0: Array) -> dict[str, Array]:
         """Each zone's ``initial_state`` on its points, keys prefixed by the zone name."""
         sigma0 = np.asarray(sigma0, dtype=np.float64)

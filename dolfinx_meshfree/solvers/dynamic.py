@@ -161,6 +161,7 @@ class Result:
     timings: dict[str, float]
     relative: list[float] = dataclasses.field(default_factory=list)  # ||R|| / F at acceptance
     halvings: int = 0  # step halvings after a failed Newton step
+    redecided: int = 0  # law points re-decided after convergence (StepReport.redecided)
 
     @property
     def newton_iterations(self) -> int:
@@ -179,6 +180,7 @@ class Result:
             "newton_iterations_mean": self.newton_iterations / n if n else 0.0,
             "halvings": int(self.halvings),
             "worst_relative_residual": float(max(self.relative)) if self.relative else 0.0,
+            "redecided_points": int(self.redecided),
         }
 
 
@@ -248,7 +250,7 @@ def simulate(
             s, options=dataclasses.replace(options, scheme=Newmark(theta=1.0))
         )
     out_times, iterations, residuals, relative = [state.t], [], [], []
-    halvings = 0
+    halvings = redecided = 0
     scales = Scales()
     bar = _progress(len(times), options.quiet, desc)
     t_solve = 0.0
@@ -283,6 +285,7 @@ def simulate(
                 iterations.append(report.iterations)
                 residuals.append(report.residuals)
                 relative.append(report.relative)
+                redecided += report.redecided
             state.t = float(t_target)
             out_times.append(state.t)
             if record:
@@ -298,7 +301,8 @@ def simulate(
     timings["steps"] = t_solve
     timings["total"] = time.perf_counter() - t_start
     return Result(
-        out_times, records, iterations, residuals, state, s, timings, relative, halvings
+        out_times, records, iterations, residuals, state, s, timings, relative, halvings,
+        redecided,
     )
 
 

@@ -11,6 +11,7 @@ PETSc/MUMPS factorisation of the free-free tangent, :class:`Scales` the run-wide
 from __future__ import annotations
 
 import dataclasses
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,12 @@ __all__ = [
 ]
 
 Array = npt.NDArray[np.float64]
+log = logging.getLogger(__name__)
+
+#: passes of re-decision per step for a law with ``check_step`` (frozen decisions that do not
+#: hold at a converged state are re-taken there and Newton continues; after the last pass the
+#: state is accepted as it is)
+DECISION_PASSES = 3
 
 
 class Factor:
@@ -173,12 +180,15 @@ class StepReport:
         residuals: (||R_u||, ||R_p||) per evaluation, the first one is the predictor's.
         reference: (R_u, R_p) reference forces of the test (:func:`newton_step`).
         relative: max over the fields of ||R_f|| / reference_f at acceptance.
+        redecided: points whose frozen law decisions were re-taken after convergence
+            (``law.check_step``; each pass re-evaluates and continues Newton).
     """
 
     iterations: int
     residuals: list[tuple[float, float]]
     reference: tuple[float, float]
     relative: float
+    redecided: int = 0
 
 
 def _physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.NDArray[np.bool_]
@@ -255,9 +265,13 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
     begin = getattr(s.model.law, "begin_step", None)
     if begin is not None:  # the law's discrete decisions are taken once per step attempt
         begin()
+    check = getattr(s.model.law, "check_step", None)
+    passes = redecided = 0
     try:
         ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor)
-        for it in range(o.max_iterations + 1):
+        it = 0
+        limit = o.max_iterations  # Newton solves allowed (each decision pass gets a budget)
+        while True:
             need_K = o.newton == "full" or factor is None
             r = _norms(ev.R[free], is_u)
             if not np.all(np.isfinite(r)):
@@ -270,16 +284,32 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                     break  # the predictor balances the loads to round-off (e.g. at rest)
             else:
                 rel = float(np.max(r / np.where(ref > 0, ref, 1.0)))
-                if np.all(r <= o.atol * ref):
-                    break  # residual at round-off: the increments carry no information
-                step_change = _norms((x - x_n)[free], is_u)
-                kappa = min(np.linalg.norm(ref) / max(np.linalg.norm(r0), 1e-300), 1.0 / o.atol)
-                inc_ref = np.maximum(step_change, dx0 * kappa)
-                res_ok = np.all(r <= o.tol_residual * ref)
-                inc_ok = np.all(dx_norm <= o.tol_increment * inc_ref)
-                if res_ok and inc_ok:
+                # residual at round-off (the increments carry no information), or both tests
+                converged = np.all(r <= o.atol * ref)
+                if not converged:
+                    step_change = _norms((x - x_n)[free], is_u)
+                    kappa = min(np.linalg.norm(ref) / max(np.linalg.norm(r0), 1e-300),
+                                1.0 / o.atol)
+                    inc_ref = np.maximum(step_change, dx0 * kappa)
+                    res_ok = np.all(r <= o.tol_residual * ref)
+                    inc_ok = np.all(dx_norm <= o.tol_increment * inc_ref)
+                    converged = res_ok and inc_ok
+                if converged and check is not None and passes < DECISION_PASSES:
+                    # the law's decisions were frozen during the step: points whose decisions
+                    # do not hold at the converged state decide anew here, Newton goes on
+                    counts = check(ev.stress.state)
+                    n_bad = counts.get("points", 0)
+                    if n_bad:
+                        log.info("t = %.6g s, pass %d: re-deciding %s", t, passes + 1,
+                                 {k: v for k, v in counts.items() if v})
+                        passes += 1
+                        redecided += n_bad
+                        limit = it + o.max_iterations
+                        ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor)
+                        continue
+                if converged:
                     break
-            if it == o.max_iterations:
+            if it == limit:
                 tail = ", ".join(f"{a / max(ref[0], 1e-300):.2e}" for a, _ in history[-4:])
                 raise NoConvergence(
                     f"no convergence in {o.max_iterations} iterations (last ||R_u|| / F_u: "
@@ -304,6 +334,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                 dx0 = _norms(dx, is_u)
             x, ev = line_search(s, state, x, dx, free, is_u, r, ref, dt, t, predictor)
             dx_norm = _norms(dx, is_u)  # the full Newton correction, also after backtracking
+            it += 1
     except (np.linalg.LinAlgError, FloatingPointError) as err:
         raise NoConvergence(str(err)) from err
     U, P = x[:nu].reshape(-1, d), x[nu:]
@@ -318,7 +349,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                 (state.V, state.Pd))
     if history and len(history) == 1:
         rel = float(np.max(np.asarray(history[0]) / np.where(ref > 0, ref, 1.0)))
-    return new, StepReport(it, history, (float(ref[0]), float(ref[1])), rel)
+    return new, StepReport(it, history, (float(ref[0]), float(ref[1])), rel, redecided)
 
 
 def _shift_rates(s: Setup, state: State, dt: float) -> State:

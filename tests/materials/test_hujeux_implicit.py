@@ -261,3 +261,75 @@ def test_zoned_forwards_begin_step():
     assert a._records is None and b._records is None
     zoned.begin_step()
     assert a._records == {} and b._records == {}
+
+
+def test_frozen_replay_tangent_matches_finite_differences():
+    """Replayed decisions (active set, reversals, sub-steps): D == central FD of the replay map.
+
+    Each step of a cyclic history is decided (and recorded) at its increment, then replayed
+    with the record frozen: at the recorded increment the replay gives the deciding update's
+    stress with no consistency flag, and its tangent is the exact derivative of the frozen
+    map (also in steps whose decisions are reversals and with several sub-steps; a reversal
+    after the first sub-step pins its memory at a stress that depends on d_eps, held fixed:
+    skipped).
+    """
+    law = _law()
+    P = law.packed
+    seen = set()
+    hist = _history(law, 40, 1e-5, 5, unload_every=3) + _history(law, 10, 2e-4, 6, unload_every=2)
+    for sig, st, de in hist:
+        dec = np.zeros((1, KI.ND), dtype=np.int64)
+        s0 = KI.update_points_dec(P, sig, st, de, 1, dec, False)[0]
+        if not 0 < dec[0, KI.D_NS] <= KI.NACT or np.any(dec[0, KI.D_REV : KI.D_REV + 4] > 1):
+            continue
+        rec = dec.copy()
+        s, st1, D, _S, its = KI.update_points_dec(P, sig, st, de, 1, rec, True)
+        assert rec[0, KI.D_BAD] == 0 and np.abs(s - s0).max() <= 1e-9 * np.abs(s0).max()
+        h = 1e-10
+        Dfd = np.zeros((3, 3, 3, 3))
+        for k in range(3):
+            for m in range(3):
+                dp, dm = de.copy(), de.copy()
+                dp[0, k, m] += h
+                dm[0, k, m] -= h
+                sp = KI.update_points_dec(P, sig, st, dp, 1, dec.copy(), True)[0][0]
+                sm = KI.update_points_dec(P, sig, st, dm, 1, dec.copy(), True)[0][0]
+                Dfd[..., k, m] = (sp - sm) / (2 * h)
+        err = np.abs(D[0] - Dfd).max() / np.abs(Dfd).max()
+        assert err < FD_TOL, (dec[0], err)
+        seen.add((int(dec[0, KI.D_NS]) > 1, bool(np.any(dec[0, KI.D_REV : KI.D_REV + 4])),
+                  bin(int(dec[0, KI.D_ACT])).count("1")))
+    assert any(sub for sub, _, _ in seen), seen  # several sub-steps
+    assert any(rev for _, rev, _ in seen), seen  # a reversal replayed
+    assert {n for _, _, n in seen} >= {1, 2, 3, 4}, seen  # active mechanisms (incl. tension)
+
+
+def test_check_step_redecides_inconsistent_points():
+    """A replay whose frozen decisions fail at its end state is flagged; check_step re-decides.
+
+    Loading on is recorded; the unloading iterate replays it (the plane stays plastic with a
+    negative multiplier: flagged), check_step clears that record, and the next update decides
+    anew at the unloading increment (the reversal, as deciding without a record), which later
+    updates replay without a flag.
+    """
+    law = _law()
+    sig = np.diag([-60e3, -60e3, -100e3])[None].astype(float)
+    st = law.initial_state(sig)["hujeux"]
+    shear = np.zeros((1, 3, 3))
+    shear[0, 0, 1] = shear[0, 1, 0] = 1e-5
+    for _ in range(6):
+        sig, _, new = law.update(sig, {"hujeux": st}, shear)
+        st = new["hujeux"]
+    state = {"hujeux": st}
+    law.begin_step()
+    for _ in range(DECIDING_UPDATES):
+        law.update(sig, state, shear)
+    out = law.update(sig, state, -shear)[2]
+    counts = law.check_step(out)
+    assert counts["points"] == 1 and counts["negative_multiplier"] == 1, counts
+    again = law.update(sig, state, -shear)
+    free = _law().update(sig, state, -shear)
+    assert again[2]["hujeux"][0, KI.MODE + 2] == 1.0
+    assert np.abs(again[0] - free[0]).max() <= 1e-9 * np.abs(free[0]).max()
+    final = law.update(sig, state, -shear)[2]
+    assert law.check_step(final)["points"] == 0

@@ -289,7 +289,7 @@ def shake(p: Parameters, method: str, problem: Problem, record: Any, state0: Any
     else:
         segments = [t_end]
     state = state0
-    iterations, relative, halvings = 0, [0.0], 0
+    iterations, relative, halvings, redecided = 0, [0.0], 0, 0
     for seg_end in segments:
         ts = t_all[(t_all > state.t + 1e-9 * p.dt) & (t_all <= seg_end + 1e-9 * p.dt)]
         res = dyn.simulate(problem.model, problem.options, ts, record=record, state=state,
@@ -297,6 +297,7 @@ def shake(p: Parameters, method: str, problem: Problem, record: Any, state0: Any
         iterations += res.newton_iterations
         relative += res.relative
         halvings += res.halvings
+        redecided += res.redecided
         first = 0 if not times else 1  # drop the repeated start record of a segment
         times += res.times[first:]
         records += res.records[first:]
@@ -307,7 +308,8 @@ def shake(p: Parameters, method: str, problem: Problem, record: Any, state0: Any
                             times, records, info)
     # Newton metrics of this run (solvers.dynamic.Result.newton_metrics), into the JSON metrics
     info.update(newton_iterations_mean=iterations / max(len(relative) - 1, 1),
-                halvings=halvings, worst_relative_residual=float(max(relative)))
+                halvings=halvings, worst_relative_residual=float(max(relative)),
+                redecided_points=redecided)
     return state, times, records, iterations
 
 
