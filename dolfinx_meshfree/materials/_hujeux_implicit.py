@@ -134,6 +134,11 @@ SUBTOL_IMPLICIT = 0.25  # accuracy sub-steps: mobilisation change per backward-E
 D_OK, D_NS, D_REV, D_MONO, D_BAD, D_ACT = 0, 1, 2, 6, 10, 11
 NACT = 4
 ND = D_ACT + NACT
+# the reversal memory pinned at the start stress of the first sub-step (a record's float
+# part, ``mem``): per plane k the monotonic radius and (xi_R, n_R) at MEM_K * k, the
+# isotropic |p_R| / (d |p_c|) at MEM_ISO; replayed as recorded, so the memory does not follow
+# the iterate's rotated start stress (its derivative is not in S)
+MEM_K, MEM_ISO, NMEM = 5, 15, 16
 # consistency flags of a replayed update (its decisions would differ at its end state):
 # an active multiplier < 0, an inactive mechanism violated, an unloaded mechanism that would
 # reverse, a cyclic mechanism outside its monotonic surface, a return to monotonic at the
@@ -758,7 +763,7 @@ def _finish(P, sig6, st, Y, m, idx, mt, tidx, R, J, dY, piv, SC, WI, dse6, T, ch
 
 @jit
 def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT, pred,
-                  ste, dec, use, s1):  # fmt: skip
+                  ste, dec, use, s1, mem):  # fmt: skip
     """One backward-Euler step from (sig6, st) with the increment de6 (in place).
 
     Start-of-step decisions (return to the monotonic surface, reversals) use the elastic
@@ -843,6 +848,11 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             revk = pred and st[ACT + k] > 0.25 and _reversed_by(st, ste, k)
         if revk:
             reverse(P, st, k, sn_t, pcn)
+            if s1 == 1:  # the memory pinned at sigma_n: recorded, or replayed as recorded
+                if use:
+                    memory_in(st, k, mem)
+                else:
+                    memory_out(st, k, mem)
             WI[3, NM + k] = 1
             dec[D_REV + k] = s1
             if chain:  # the new cyclic radius is a constant
@@ -1007,6 +1017,8 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                         dec[D_BAD] |= B_REV
                         continue
                     reverse(P, st, k, sn_t, pcn)
+                    if s1 == 1:
+                        memory_out(st, k, mem)
                     WI[3, NM + k] = 1
                     dec[D_REV + k] = s1
                     Wf[k] = 0
@@ -1063,6 +1075,30 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
 
 
 @jit
+def memory_out(st, k, mem):
+    """mem <- the start-stress-dependent slots :func:`reverse` wrote for mechanism k."""
+    if k == 3:
+        mem[MEM_ISO] = st[X4R]
+        return
+    mem[MEM_K * k] = st[RM + k]
+    for a in range(2):
+        mem[MEM_K * k + 1 + a] = st[XIR + 2 * k + a]
+        mem[MEM_K * k + 3 + a] = st[NR + 2 * k + a]
+
+
+@jit
+def memory_in(st, k, mem):
+    """The recorded reversal memory of mechanism k back into st (:func:`memory_out`)."""
+    if k == 3:
+        st[X4R] = mem[MEM_ISO]
+        return
+    st[RM + k] = mem[MEM_K * k]
+    for a in range(2):
+        st[XIR + 2 * k + a] = mem[MEM_K * k + 1 + a]
+        st[NR + 2 * k + a] = mem[MEM_K * k + 3 + a]
+
+
+@jit
 def _to_mono(st, k):
     """Switch mechanism k from its cyclic surface back to the monotonic one (§5)."""
     if k == 3:
@@ -1074,7 +1110,7 @@ def _to_mono(st, k):
 
 @jit
 def replay_step(P, sig6, st, de6, T, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT, pred, ste,
-                dec, s_rec, first):  # fmt: skip
+                dec, s_rec, first, mem):  # fmt: skip
     """One backward-Euler step with every discrete decision frozen at the record (in place).
 
     The decisions of the recorded sub-step ``s_rec`` (1-based) of ``dec``: at its ``first``
@@ -1132,6 +1168,8 @@ def replay_step(P, sig6, st, de6, T, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT
         for k in range(4):
             if dec[D_REV + k] == s_rec:
                 reverse(P, st, k, sn_t, pcn)
+                if s_rec == 1:  # the memory as recorded: it does not follow the start stress
+                    memory_in(st, k, mem)
                 WI[3, NM + k] = 1
                 slot = R4C if k == 3 else RC + k
                 for c in range(12):  # the new cyclic radius is a constant
@@ -1322,7 +1360,7 @@ def _predict(P, s6, st, ds6, WS, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD
 
 @jit
 def _replay(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q, V, WT, WV, WB,
-            EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE, dec, mult, usep):  # fmt: skip
+            EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE, dec, mult, usep, mem):  # fmt: skip
     """The recorded decisions of ``dec`` replayed over ``mult`` x the recorded sub-steps.
 
     Each recorded sub-step is split into ``mult`` equal ones with its decisions (applied at
@@ -1339,7 +1377,8 @@ def _replay(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q,
             pred = _predict(P, s6, st, ds6, WS, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD,
                             SE, STE, DE)  # fmt: skip
         its, ok, b = replay_step(P, s6, st, ds6, T, 1.0 / ns, WS, WI, J, piv, MV, DPS, SC, Q, V,
-                                 WT, pred, STE, dec, s // mult + 1, s % mult == 0)  # fmt: skip
+                                 WT, pred, STE, dec, s // mult + 1, s % mult == 0,
+                                 mem)  # fmt: skip
         total += its
         bad |= b
         if not ok:
@@ -1371,7 +1410,7 @@ def trial_elastic(P, s6, st, de6, Ytr, dse6, MV, DPS, SC, Q):
 
 @jit
 def _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q, V, WT, WV, WB,
-            EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE, dec, use, ns0):  # fmt: skip
+            EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE, dec, use, ns0, mem):  # fmt: skip
     """Sub-stepped backward Euler that takes (or, with ``use``, replays) the decisions.
 
     :func:`implicit_step` per sub-step, each started from the explicit predictor; on failure
@@ -1393,7 +1432,7 @@ def _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q,
                 pred = _predict(P, s6, st, ds6, WS, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS,
                                 XD, SE, STE, DE)  # fmt: skip
             its, ok = implicit_step(P, s6, st, ds6, T, True, 1.0 / ns, WS, WI, J, piv, MV, DPS,
-                                    SC, Q, V, WT, pred, STE, dec, use, _s + 1)  # fmt: skip
+                                    SC, Q, V, WT, pred, STE, dec, use, _s + 1, mem)  # fmt: skip
             total += its
             if not ok:
                 break
@@ -1410,7 +1449,7 @@ def _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q,
 @jit
 def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv, MV, DPS, SC,
                  Q, V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-                 DE, DS, dec, frz, decw):  # fmt: skip
+                 DE, DS, dec, frz, decw, mem, memw):  # fmt: skip
     """Implicit Hujeux update at one point (outputs in place); returns Newton iterations.
 
     Deciding (no valid record, or ``frz`` off): :func:`accuracy_substeps` equal
@@ -1448,7 +1487,7 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
             mult = 1 if attempt < 2 else 1 << (attempt - 1)
             its, ok, bad = _replay(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS,
                                    SC, Q, V, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE,
-                                   STE, DE, dec, mult, attempt > 0)  # fmt: skip
+                                   STE, DE, dec, mult, attempt > 0, mem)  # fmt: skip
             total += its
             if ok:
                 ns = dec[D_NS] * mult
@@ -1458,16 +1497,18 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
         if replay:  # decided anew for this update only: the record stays, flagged
             for a in range(ND):
                 decw[a] = dec[a]
+            for a in range(NMEM):
+                memw[a] = mem[a]
             its, ok, ns, _u = _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV,
                                       DPS, SC, Q, V, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS,
-                                      XD, SE, STE, DE, decw, False, ns0)  # fmt: skip
+                                      XD, SE, STE, DE, decw, False, ns0, memw)  # fmt: skip
             dec[D_BAD] = B_FAIL
         else:
             use0 = frz and dec[D_OK] == 1
             dec[D_BAD] = 0
             its, ok, ns, use = _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV,
                                        DPS, SC, Q, V, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS,
-                                       XD, SE, STE, DE, dec, use0, ns0)  # fmt: skip
+                                       XD, SE, STE, DE, dec, use0, ns0, mem)  # fmt: skip
             if not use:
                 dec[D_OK] = 1
                 dec[D_NS] = ns if ok else -1
@@ -1523,12 +1564,15 @@ def update_points_start(P, sig_n, st_n, deps, tangent_mode):
     stress (:mod:`dolfinx_meshfree.physics.stress_update`).
     """
     dec = np.zeros((sig_n.shape[0], ND), dtype=np.int64)
-    return update_points_dec(P, sig_n, st_n, deps, tangent_mode, dec, False)
+    mem = np.zeros((sig_n.shape[0], NMEM))
+    return update_points_dec(P, sig_n, st_n, deps, tangent_mode, dec, False, mem)
 
 
 @jit_alloc
-def update_points_dec(P, sig_n, st_n, deps, tangent_mode, dec, frz):
+def update_points_dec(P, sig_n, st_n, deps, tangent_mode, dec, frz, mem):
     """As :func:`update_points_start`, with the decision record dec (nq, ND) (in place).
+
+    mem (nq, NMEM): the record's reversal memory (recorded by a deciding update, replayed).
 
     ``frz``: replay the valid records' decisions (:func:`update_point`); the global Newton of a
     step passes the same record to every iterate, so within a step the update of a point is a
@@ -1569,19 +1613,20 @@ def update_points_dec(P, sig_n, st_n, deps, tangent_mode, dec, frz):
     STE = np.zeros(NS)
     DE = np.zeros((3, 3, 3, 3))
     decw = np.zeros(ND, dtype=np.int64)
+    memw = np.zeros(NMEM)
     _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
             V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-            DE, DS, dec, frz, decw)  # fmt: skip
+            DE, DS, dec, frz, decw, mem, memw)  # fmt: skip
     return sig, st, D, DS, its
 
 
 @jit
 def _points(P, sig_n, st_n, deps, tangent_mode, sig, st, D, its, WS, WI, J, piv, MV, DPS, SC, Q,
             V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
-            DE, DS, dec, frz, decw):  # fmt: skip
+            DE, DS, dec, frz, decw, mem, memw):  # fmt: skip
     """The point loop of :func:`update_points` (compiled without reference counting)."""
     for q in range(sig_n.shape[0]):
         its[q] = update_point(P, sig_n[q], st_n[q], deps[q], sig[q], st[q], D[q], tangent_mode,
                               WS, WI, J, piv, MV, DPS, SC, Q, V, WT, T, s6, de6, ds6, WV, WB,
                               EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE, DE,
-                              DS[q], dec[q], frz, decw)  # fmt: skip
+                              DS[q], dec[q], frz, decw, mem[q], memw)  # fmt: skip

@@ -229,6 +229,7 @@ class Hujeux:
         object.__setattr__(self, "_records", None)
         # implicit: consistency flags of each update's output state (check_step)
         object.__setattr__(self, "_outputs", {})
+        object.__setattr__(self, "_frozen", None)
 
     def begin_step(self) -> None:
         """Open a global step: later updates from one start state replay its decisions.
@@ -244,6 +245,16 @@ class Hujeux:
         """
         object.__setattr__(self, "_records", {})
         object.__setattr__(self, "_outputs", {})
+        object.__setattr__(self, "_frozen", None)
+
+    def freeze_step(self, frozen: bool) -> None:
+        """Driver control of the open step: replay the last decisions (True) or decide (False).
+
+        Once called in a step it replaces the ``DECIDING_UPDATES`` count: while False every
+        update decides anew (and records); from True on, every update from a start state
+        replays that state's last record (the decisions taken at the last deciding iterate).
+        """
+        object.__setattr__(self, "_frozen", bool(frozen))
 
     def check_step(self, state: dict[str, Array]) -> dict[str, int]:
         """Re-decide the points whose replayed decisions do not hold at ``state``.
@@ -406,9 +417,9 @@ class Hujeux:
         S = None
         if self.integration == "implicit":
             kernel = _I if self.backend == "numba" else reference_implicit_kernel()
-            dec, frz = self._record(state_n["hujeux"], len(sig))
+            dec, mem, frz = self._record(state_n["hujeux"], len(sig))
             sigma, st_new, D, S, _its = kernel.update_points_dec(
-                self._packed, sig, st, de, mode, dec, frz
+                self._packed, sig, st, de, mode, dec, frz, mem
             )
             if self._records is not None:  # the flags of this output, for check_step
                 outputs = self._outputs
@@ -418,8 +429,13 @@ class Hujeux:
                 if log.isEnabledFor(logging.DEBUG):  # per-update counts: where Newton stalls
                     bad = dec[:, _I.D_BAD]
                     log.debug(
-                        "update %s (%d points, replay %s): explicit fallback %d, tension %d, %s",
+                        "update %s (%d points, replay %s): sub-stepped %d (> %d: %d), local "
+                        "iterations max %d, explicit fallback %d, tension %d, %s",
                         hex(id(state_n["hujeux"]))[-6:], len(sig), frz,
+                        int(np.count_nonzero((st_new[:, _K.NSUB] > 1) & (st_new[:, _K.NSUB] < 1000))),
+                        _I.NACT, int(np.count_nonzero((st_new[:, _K.NSUB] > _I.NACT)
+                                                      & (st_new[:, _K.NSUB] < 1000))),
+                        int(np.abs(_its).max()) if len(_its) else 0,
                         int(np.count_nonzero(st_new[:, _K.NSUB] >= 1000)),
                         int(np.count_nonzero(st_new[:, _K.TENS] > 0.75)),
                         {n: int(np.count_nonzero(bad & b)) for n, b in _FLAGS.items()
@@ -429,19 +445,23 @@ class Hujeux:
             sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
         return sigma, D, {"hujeux": st_new}, S
 
-    def _record(self, key: Array, nq: int) -> tuple[Array, bool]:
-        """The decision record of the start state ``key`` in the open step; whether to replay."""
+    def _record(self, key: Array, nq: int) -> tuple[Array, Array, bool]:
+        """The decision record (decisions, reversal memory) of the start state ``key`` in the
+        open step; whether to replay."""
         records = self._records
         if records is None:  # no step open: decide anew
-            return np.zeros((nq, _I.ND), dtype=np.int64), False
+            return np.zeros((nq, _I.ND), dtype=np.int64), np.zeros((nq, _I.NMEM)), False
         entry = records.get(id(key))
         if entry is None or entry[0] is not key or len(entry[1]) != nq:
             if len(records) > 64:  # a driver that never reopens: bounded
                 records.clear()
             # the key array is held, so its id is not reused while the record lives
-            entry = records[id(key)] = [key, np.zeros((nq, _I.ND), dtype=np.int64), 0]
+            entry = records[id(key)] = [key, np.zeros((nq, _I.ND), dtype=np.int64), 0,
+                                        np.zeros((nq, _I.NMEM))]
         entry[2] += 1
-        return entry[1], entry[2] > DECIDING_UPDATES
+        if self._frozen is not None:  # the driver decides when to freeze (freeze_step)
+            return entry[1], entry[3], self._frozen
+        return entry[1], entry[3], entry[2] > DECIDING_UPDATES
 
     def consolidated_pc(self, sigma: Array, target: float = 0.98) -> Array:
         """Per point the smallest |p_c| >= |p_c0| that keeps every mechanism inside at ``sigma``.

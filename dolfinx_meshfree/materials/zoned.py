@@ -73,6 +73,13 @@ class Zoned:
             if method is not None:
                 method()
 
+    def freeze_step(self, frozen: bool) -> None:
+        """Forward the driver's freeze / decide switch to the zones' laws that have it."""
+        for law in self.laws.values():
+            method = getattr(law, "freeze_step", None)
+            if method is not None:
+                method(frozen)
+
     def check_step(self, state: dict[str, Array]) -> dict[str, int]:
         """The zones' ``check_step`` on their parts of ``state``; counts summed over zones."""
         total: dict[str, int] = {}

@@ -42,6 +42,12 @@ log = logging.getLogger(__name__)
 #: hold at a converged state are re-taken there and Newton continues; after the last pass the
 #: state is accepted as it is)
 DECISION_PASSES = 3
+#: Newton solves of one decision pass after which a non-converged step re-decides too
+STALL_ITERATIONS = 4
+#: a law with ``freeze_step`` decides at every iterate until the relative residual is below
+#: FREEZE_BELOW (or FREEZE_AFTER solves were made), then its decisions are frozen
+FREEZE_BELOW = 1e-3
+FREEZE_AFTER = 3
 
 
 class Factor:
@@ -266,7 +272,11 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
     if begin is not None:  # the law's discrete decisions are taken once per step attempt
         begin()
     check = getattr(s.model.law, "check_step", None)
-    passes = redecided = 0
+    freeze = getattr(s.model.law, "freeze_step", None)
+    frozen = freeze is None
+    if not frozen:  # decide at every iterate until the residual is small (FREEZE_BELOW)
+        freeze(False)
+    passes = redecided = pass_it = 0
     try:
         ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor)
         it = 0
@@ -294,16 +304,26 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                     res_ok = np.all(r <= o.tol_residual * ref)
                     inc_ok = np.all(dx_norm <= o.tol_increment * inc_ref)
                     converged = res_ok and inc_ok
-                if converged and check is not None and passes < DECISION_PASSES:
+                if not frozen and (rel <= FREEZE_BELOW or it >= FREEZE_AFTER) and not converged:
+                    # the decisions of this iterate (near the solution) hold for the step
+                    freeze(True)
+                    frozen = True
+                    pass_it = it
+                stalled = frozen and it - pass_it >= STALL_ITERATIONS
+                if (converged or stalled) and check is not None and passes < DECISION_PASSES:
                     # the law's decisions were frozen during the step: points whose decisions
-                    # do not hold at the converged state decide anew here, Newton goes on
+                    # do not hold at the converged (or stalled: a frozen map extended far
+                    # beyond its decision, e.g. a negative multiplier, can have no nearby
+                    # root) iterate decide anew there, and Newton goes on
                     counts = check(ev.stress.state)
                     n_bad = counts.get("points", 0)
                     if n_bad:
-                        log.info("t = %.6g s, pass %d: re-deciding %s", t, passes + 1,
+                        log.info("t = %.6g s, pass %d (%s, iteration %d): re-deciding %s", t,
+                                 passes + 1, "converged" if converged else "stalled", it,
                                  {k: v for k, v in counts.items() if v})
                         passes += 1
                         redecided += n_bad
+                        pass_it = it
                         limit = it + o.max_iterations
                         ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor)
                         continue

@@ -225,7 +225,7 @@ def test_decisions_replayed_within_a_global_step():
     rep = rep["hujeux"]
     assert rep[0, KI.MODE + 2] == 0.0 and rep[0, KI.ACT + 2] == 1.0  # reversal left to next step
     assert np.array_equal(rep[0, KI.XIR : KI.S4 + 1], st[0, KI.XIR : KI.S4 + 1])
-    dec = law._records[id(st)][1]
+    dec, mem = law._records[id(st)][1], law._records[id(st)][3]
     assert dec[0, KI.D_OK] == 1 and np.all(dec[0, KI.D_REV : KI.D_REV + 4] == 0)
     # unloading every plane (xy by the shear, yz and zx by the z extension) keeps the FD off
     # the kinks of the planes a pure xy shear leaves on their surfaces
@@ -238,13 +238,13 @@ def test_decisions_replayed_within_a_global_step():
             dp, dm = back.copy(), back.copy()
             dp[0, k, m] += h
             dm[0, k, m] -= h
-            sp = KI.update_points_dec(law.packed, sig, st, dp, 1, dec.copy(), True)[0][0]
-            sm = KI.update_points_dec(law.packed, sig, st, dm, 1, dec.copy(), True)[0][0]
+            sp = KI.update_points_dec(law.packed, sig, st, dp, 1, dec.copy(), True, mem)[0][0]
+            sm = KI.update_points_dec(law.packed, sig, st, dm, 1, dec.copy(), True, mem)[0][0]
             Dfd[..., k, m] = (sp - sm) / (2 * h)
     assert np.abs(D[0] - Dfd).max() < FD_TOL * np.abs(Dfd).max()
-    fast = KI.update_points_dec(law.packed, sig, st, -shear, 1, dec.copy(), True)
+    fast = KI.update_points_dec(law.packed, sig, st, -shear, 1, dec.copy(), True, mem)
     slow = reference_implicit_kernel().update_points_dec(law.packed, sig, st, -shear, 1,
-                                                         dec.copy(), True)  # fmt: skip
+                                                         dec.copy(), True, mem)  # fmt: skip
     assert np.abs(slow[0] - fast[0]).max() <= 1e-9 * np.abs(fast[0]).max()
     assert np.allclose(slow[1], rep, rtol=1e-9, atol=1e-12) and np.allclose(fast[1], rep)
     law.begin_step()
@@ -279,11 +279,12 @@ def test_frozen_replay_tangent_matches_finite_differences():
     hist = _history(law, 40, 1e-5, 5, unload_every=3) + _history(law, 10, 2e-4, 6, unload_every=2)
     for sig, st, de in hist:
         dec = np.zeros((1, KI.ND), dtype=np.int64)
-        s0 = KI.update_points_dec(P, sig, st, de, 1, dec, False)[0]
+        mem = np.zeros((1, KI.NMEM))
+        s0 = KI.update_points_dec(P, sig, st, de, 1, dec, False, mem)[0]
         if not 0 < dec[0, KI.D_NS] <= KI.NACT or np.any(dec[0, KI.D_REV : KI.D_REV + 4] > 1):
             continue
         rec = dec.copy()
-        s, st1, D, _S, its = KI.update_points_dec(P, sig, st, de, 1, rec, True)
+        s, st1, D, _S, its = KI.update_points_dec(P, sig, st, de, 1, rec, True, mem)
         assert rec[0, KI.D_BAD] == 0 and np.abs(s - s0).max() <= 1e-9 * np.abs(s0).max()
         h = 1e-10
         Dfd = np.zeros((3, 3, 3, 3))
@@ -292,8 +293,8 @@ def test_frozen_replay_tangent_matches_finite_differences():
                 dp, dm = de.copy(), de.copy()
                 dp[0, k, m] += h
                 dm[0, k, m] -= h
-                sp = KI.update_points_dec(P, sig, st, dp, 1, dec.copy(), True)[0][0]
-                sm = KI.update_points_dec(P, sig, st, dm, 1, dec.copy(), True)[0][0]
+                sp = KI.update_points_dec(P, sig, st, dp, 1, dec.copy(), True, mem)[0][0]
+                sm = KI.update_points_dec(P, sig, st, dm, 1, dec.copy(), True, mem)[0][0]
                 Dfd[..., k, m] = (sp - sm) / (2 * h)
         err = np.abs(D[0] - Dfd).max() / np.abs(Dfd).max()
         assert err < FD_TOL, (dec[0], err)
