@@ -46,8 +46,8 @@ DECISION_PASSES = 3
 STALL_ITERATIONS = 4
 #: a law with ``freeze_step`` decides at every iterate until the relative residual is below
 #: FREEZE_BELOW (or FREEZE_AFTER solves were made), then its decisions are frozen
-FREEZE_BELOW = 1e-3
-FREEZE_AFTER = 3
+FREEZE_BELOW = 1e-4
+FREEZE_AFTER = 8
 
 
 class Factor:

@@ -1,5 +1,7 @@
 """The driver's Newton: quadratic convergence, acceptance only below the physical tolerance."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -76,3 +78,44 @@ def test_reference_is_the_step_not_the_run():
     assert all(rel <= 1e-6 for rel in res.relative)
     weight = RHO * 9.81 * H * 1.0
     assert res.residuals[1][-1][0] <= 1e-6 * max(weight, 1e4)
+
+
+class _Deciding:
+    """Hooke with the step protocol of a law with frozen decisions (implicit Hujeux).
+
+    ``check_step`` reports one inconsistent point at the first converged iterate of each
+    step, none after: the driver must re-evaluate, go on, and count the re-decision.
+    """
+
+    def __init__(self, law):
+        self.law = law
+        self.calls = []
+
+    def __getattr__(self, name):
+        return getattr(self.law, name)
+
+    def begin_step(self):
+        self.calls.append("begin")
+
+    def freeze_step(self, frozen):
+        self.calls.append(f"freeze {frozen}")
+
+    def check_step(self, state):
+        first = self.calls.count("begin") > sum(c == "check 1" for c in self.calls)
+        self.calls.append("check 1" if first else "check 0")
+        return {"points": 1 if first else 0}
+
+
+def test_newton_redecides_once_per_step_and_keeps_the_result():
+    plain = _block(1e5)
+    law = _Deciding(Hooke(E, NU))
+    model = dataclasses.replace(_block(1e5), law=law)
+    o = Options(mode="dynamic", rate="jaumann", tol_residual=1e-8, tol_increment=1e-8,
+                quiet=True)
+    times = 0.02 * np.arange(1, 4)
+    ref = simulate(plain, o, times)
+    res = simulate(model, o, times)
+    assert res.redecided == 3 and res.newton_metrics()["redecided_points"] == 3
+    assert law.calls.count("begin") == 3 and law.calls.count("check 1") == 3
+    assert law.calls[1] == "freeze False"  # decide until the residual is small
+    assert np.allclose(res.state.U, ref.state.U, rtol=0, atol=1e-9 * np.abs(ref.state.U).max())
