@@ -42,13 +42,17 @@ so a global Newton whose iterates straddle them sees jumps of the residual (meas
 El Infiernillo dam: from 1.0 s on, 10-40 % of the repeated updates of a step changed the
 decision of up to 665 points, reversals first, then sub-step counts and returns to
 monotonic; the Newton stalled at a residual floor ~1e-5 at t = 1.189 s). Decision records
-(:func:`update_points_dec`): the first updates of a global step (``DECIDING_UPDATES`` in
-``hujeux.py``: the predictor and the first Newton iterate) record each point's decisions
-(sub-step count, explicit fallback, the sub-step of each reversal and return to
-monotonic); the next updates of that step replay them (a reversal the replay does not make
-is left to the next step: the mechanism stays marked plastic, ACT = 1), so within a step
-the update is a smooth function of d_eps up to the active set; a replay that fails decides
-anew. ``Hujeux.begin_step`` opens a step (the dynamic driver calls it).
+(:func:`update_points_dec`): a deciding update records each point's decisions (sub-step
+count, explicit fallback, the sub-step of each reversal and return to monotonic, the active
+set of each of the first NACT sub-steps, the reversal memory pinned at the first sub-step's
+start stress); a replaying update (``frz``) freezes them all (:func:`replay_step`: the
+recorded active set solved directly, the recorded memory), so within a global step the
+update is a smooth function of d_eps and D, DS are its exact derivatives, and flags in the
+record (B_*) where the frozen decisions do not hold at the end state. A replay whose local
+Newton fails is retried (explicit predictor start, then 2, 4, 8 sub-steps per recorded one,
+same decisions) before that one update is decided anew (flagged B_FAIL, the record kept).
+The driver chooses when to freeze and re-decides the flagged points (``Hujeux.begin_step``,
+``freeze_step``, ``check_step``; docs/hujeux.md §7.1).
 
 Accuracy sub-steps (code_aster ``hujdp``): the increment is split into n equal backward-Euler
 sub-steps, n = ceil(ratio / SUBTOL_IMPLICIT), ratio the largest trial change of |p| / |p|,

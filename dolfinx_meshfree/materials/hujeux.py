@@ -45,7 +45,9 @@ loop (drop dlambda < 0, add f > 0, reversal of a mechanism that was plastic and 
 elastic, re-solve), K and G at the end pressure (p+ implicit), the exact algorithmic tangent
 (J^-1 C(p+), chained through the sub-steps) and d sigma / d sigma_start
 (:meth:`Hujeux.update_with_start_sensitivity`, for the finite-strain stress update), both
-checked against finite differences in tests/materials/test_hujeux_implicit.py. Same law as
+checked against finite differences in tests/materials/test_hujeux_implicit.py. Within a
+global Newton step its discrete decisions are frozen and checked (:meth:`Hujeux.begin_step`,
+:meth:`Hujeux.freeze_step`, :meth:`Hujeux.check_step`; docs/hujeux.md §7.1). Same law as
 the explicit kernel (start-on-surface activity, isotropic reversal against its branch only,
 cyclic isotropic -> monotonic at the end stress): T1 (400 steps), T2, T6 (2200) pass, T5 at
 1000 steps (at 200: q at 0.1 % is 5.2 % low, first order). Not the default: at the bench's
