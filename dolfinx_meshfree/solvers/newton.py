@@ -186,8 +186,8 @@ class StepReport:
         residuals: (||R_u||, ||R_p||) per evaluation, the first one is the predictor's.
         reference: (R_u, R_p) reference forces of the test (:func:`newton_step`).
         relative: max over the fields of ||R_f|| / reference_f at acceptance.
-        redecided: points whose frozen law decisions were re-taken after convergence
-            (``law.check_step``; each pass re-evaluates and continues Newton).
+        redecided: points whose frozen law decisions were re-taken at a converged or
+            stalled iterate (``law.check_step``; each pass re-evaluates and continues Newton).
     """
 
     iterations: int
@@ -241,6 +241,13 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
 
     or the residual is at round-off, ||R_f|| <= atol * F_f (the predictor is accepted without
     a solve only then).
+
+    A law with discrete decisions (implicit Hujeux: ``freeze_step``, ``check_step``; docs/
+    hujeux.md §7.1) decides at every iterate until the relative residual is below
+    FREEZE_BELOW (or FREEZE_AFTER solves), then replays those decisions; at a converged
+    iterate, or STALL_ITERATIONS solves after the last freeze, the points whose decisions do
+    not hold are re-decided and Newton continues with a fresh budget, at most DECISION_PASSES
+    times; then the step is accepted (or halved) with the decisions as they are.
     """
     o = s.options
     t = state.t + dt
