@@ -1080,7 +1080,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
 
 @jit
 def memory_out(st, k, mem):
-    """mem <- the start-stress-dependent slots :func:`reverse` wrote for mechanism k."""
+    """Copy into mem the start-stress-dependent slots :func:`reverse` wrote for mechanism k."""
     if k == 3:
         mem[MEM_ISO] = st[X4R]
         return
@@ -1131,7 +1131,7 @@ def replay_step(P, sig6, st, de6, T, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT
     says. A reversal the record lacks is left to the next step (ACT = 1), as in
     :func:`implicit_step`. Returns (Newton iterations, ok, flags).
     """
-    Y, R, dY, sn6, Ytr, dse6 = WS[0], WS[1], WS[2], WS[3], WS[4], WS[5]
+    Y, R, dY, sn6, dse6 = WS[0], WS[1], WS[2], WS[3], WS[5]
     idx, tidx = WI[0], WI[1]
     for a in range(6):
         sn6[a] = sig6[a]

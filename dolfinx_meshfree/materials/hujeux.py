@@ -434,7 +434,8 @@ class Hujeux:
                         "update %s (%d points, replay %s): sub-stepped %d (> %d: %d), local "
                         "iterations max %d, explicit fallback %d, tension %d, %s",
                         hex(id(state_n["hujeux"]))[-6:], len(sig), frz,
-                        int(np.count_nonzero((st_new[:, _K.NSUB] > 1) & (st_new[:, _K.NSUB] < 1000))),
+                        int(np.count_nonzero((st_new[:, _K.NSUB] > 1)
+                                             & (st_new[:, _K.NSUB] < 1000))),
                         _I.NACT, int(np.count_nonzero((st_new[:, _K.NSUB] > _I.NACT)
                                                       & (st_new[:, _K.NSUB] < 1000))),
                         int(np.abs(_its).max()) if len(_its) else 0,
@@ -448,8 +449,10 @@ class Hujeux:
         return sigma, D, {"hujeux": st_new}, S
 
     def _record(self, key: Array, nq: int) -> tuple[Array, Array, bool]:
-        """The decision record (decisions, reversal memory) of the start state ``key`` in the
-        open step; whether to replay."""
+        """The record of the start state ``key`` in the open step, and whether to replay it.
+
+        The record: decisions (nq, ND) and reversal memory (nq, NMEM) (``_hujeux_implicit``).
+        """
         records = self._records
         if records is None:  # no step open: decide anew
             return np.zeros((nq, _I.ND), dtype=np.int64), np.zeros((nq, _I.NMEM)), False
