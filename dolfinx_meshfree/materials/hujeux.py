@@ -258,7 +258,7 @@ class Hujeux:
         """
         object.__setattr__(self, "_frozen", bool(frozen))
 
-    def check_step(self, state: dict[str, Array], final: bool = False) -> dict[str, int]:
+    def check_step(self, state: dict[str, Array]) -> dict[str, int]:
         """Re-decide the points whose replayed decisions do not hold at ``state``.
 
         ``state`` is an output of :meth:`update` in the open step (the driver's converged
@@ -268,30 +268,15 @@ class Hujeux:
         few sub-steps, a failed replay) get their record cleared: the next update from the
         same start state decides them anew (at the driver's current iterate) and records that.
 
-        ``final``: the driver's last pass; the flagged points are not re-decided but frozen
-        elastic for the rest of the step (one sub-step, no active mechanism, no reversal or
-        return to monotonic): a smooth map the Newton converges on, where the point may end
-        slightly outside a surface, which its next step's deciding update returns (a point
-        whose decisions flip between the passes otherwise keeps the global Newton at a
-        linear rate: measured on the dam at t = 0.97 s, one point, residual halving per
-        iteration).
-
         Returns:
-            Counts: ``points`` re-decided (or frozen elastic) and, per flag, the points that
-            raised it.
+            Counts: ``points`` re-decided and, per flag, the points that raised it.
         """
         entry = self._outputs.get(id(state.get("hujeux")))
         if entry is None or entry[0] is not state["hujeux"]:
             return {}
         bad = entry[2]
         hit = bad != 0
-        dec = entry[1]
-        if final:
-            dec[hit] = 0
-            dec[hit, _I.D_OK] = 1
-            dec[hit, _I.D_NS] = 1
-        else:
-            dec[hit, _I.D_OK] = 0
+        entry[1][hit, _I.D_OK] = 0
         counts = {"points": int(hit.sum())}
         for name, bit in _FLAGS.items():
             counts[name] = int(np.count_nonzero(bad & bit))

@@ -80,7 +80,7 @@ class Zoned:
             if method is not None:
                 method(frozen)
 
-    def check_step(self, state: dict[str, Array], final: bool = False) -> dict[str, int]:
+    def check_step(self, state: dict[str, Array]) -> dict[str, int]:
         """The zones' ``check_step`` on their parts of ``state``; counts summed over zones."""
         total: dict[str, int] = {}
         for name, law in self.laws.items():
@@ -89,7 +89,7 @@ class Zoned:
                 continue
             prefix = f"{name}/"
             part = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
-            for key, n in method(part, final).items():
+            for key, n in method(part).items():
                 total[key] = total.get(key, 0) + n
         return total
 

@@ -39,8 +39,8 @@ Array = npt.NDArray[np.float64]
 log = logging.getLogger(__name__)
 
 #: passes of re-decision per step for a law with ``check_step`` (frozen decisions that do not
-#: hold at a converged or stalled state are re-taken there and Newton continues; one more pass
-#: freezes the points still flagged elastic for the rest of the step)
+#: hold at a converged state are re-taken there and Newton continues; after the last pass the
+#: state is accepted as it is)
 DECISION_PASSES = 3
 #: Newton solves of one decision pass after which a non-converged step re-decides too
 STALL_ITERATIONS = 4
@@ -317,20 +317,16 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                     frozen = True
                     pass_it = it
                 stalled = frozen and it - pass_it >= STALL_ITERATIONS
-                if (converged or stalled) and check is not None and passes <= DECISION_PASSES:
+                if (converged or stalled) and check is not None and passes < DECISION_PASSES:
                     # the law's decisions were frozen during the step: points whose decisions
                     # do not hold at the converged (or stalled: a frozen map extended far
                     # beyond its decision, e.g. a negative multiplier, can have no nearby
                     # root) iterate decide anew there, and Newton goes on
-                    # after DECISION_PASSES re-decisions, one last pass freezes the points
-                    # still flagged elastic (a smooth map for the rest of the step)
-                    final = passes == DECISION_PASSES
-                    counts = check(ev.stress.state, final)
+                    counts = check(ev.stress.state)
                     n_bad = counts.get("points", 0)
                     if n_bad:
-                        log.info("t = %.6g s, pass %d (%s, iteration %d): %s %s", t,
+                        log.info("t = %.6g s, pass %d (%s, iteration %d): re-deciding %s", t,
                                  passes + 1, "converged" if converged else "stalled", it,
-                                 "freezing elastic" if final else "re-deciding",
                                  {k: v for k, v in counts.items() if v})
                         passes += 1
                         redecided += n_bad

@@ -334,34 +334,3 @@ def test_check_step_redecides_inconsistent_points():
     assert np.abs(again[0] - free[0]).max() <= 1e-9 * np.abs(free[0]).max()
     final = law.update(sig, state, -shear)[2]
     assert law.check_step(final)["points"] == 0
-
-
-def test_check_step_final_pass_freezes_flagged_points_elastic():
-    """The driver's last pass: a flagged point replays elastic (no active set, no reversal)."""
-    law = _law()
-    sig = np.diag([-60e3, -60e3, -100e3])[None].astype(float)
-    st = law.initial_state(sig)["hujeux"]
-    shear = np.zeros((1, 3, 3))
-    shear[0, 0, 1] = shear[0, 1, 0] = 1e-5
-    for _ in range(6):
-        sig, _, new = law.update(sig, {"hujeux": st}, shear)
-        st = new["hujeux"]
-    state = {"hujeux": st}
-    law.begin_step()
-    for _ in range(DECIDING_UPDATES):
-        law.update(sig, state, shear)
-    out = law.update(sig, state, -shear)[2]
-    assert law.check_step(out, final=True)["negative_multiplier"] == 1
-    dec = law._records[id(st)][1]
-    assert dec[0, KI.D_OK] == 1 and dec[0, KI.D_NS] == 1 and dec[0, KI.D_ACT] == 0
-    s, D, rep = law.update(sig, state, -shear)
-    rep = rep["hujeux"]
-    assert rep[0, KI.ACT + 2] == 1.0 and rep[0, KI.MODE + 2] == 0.0  # reversal left to next step
-    counts = law.check_step(law.update(sig, state, -shear)[2])
-    assert counts["reversal"] == 1 and counts["negative_multiplier"] == 0, counts
-    # the elastic replay: sigma_n + C(p+) : d_eps, with the implicit pressure
-    c = (np.trace(s[0]) / 3 / law.pref) ** law.n
-    K, G = law.k * c, law.g * c
-    de = -shear[0]
-    trial = sig[0] + 2 * G * de + (K - 2 * G / 3) * np.trace(de) * np.eye(3)
-    assert np.abs(s[0] - trial).max() <= 1e-9 * np.abs(sig).max()

@@ -100,7 +100,7 @@ class _Deciding:
     def freeze_step(self, frozen):
         self.calls.append(f"freeze {frozen}")
 
-    def check_step(self, state, final=False):
+    def check_step(self, state):
         first = self.calls.count("begin") > sum(c == "check 1" for c in self.calls)
         self.calls.append("check 1" if first else "check 0")
         return {"points": 1 if first else 0}
