@@ -1485,7 +1485,8 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
     total = 0
     ok = False
     ns = 0
-    replay = frz and dec[D_OK] == 1 and 0 < dec[D_NS] <= NACT
+    # frz: 0 decide, 1 (True) replay every decision, 2 replay all but the active sets
+    replay = frz == 1 and dec[D_OK] == 1 and 0 < dec[D_NS] <= NACT
     if replay:
         for attempt in range(5):
             mult = 1 if attempt < 2 else 1 << (attempt - 1)
@@ -1508,7 +1509,7 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
                                       XD, SE, STE, DE, decw, False, ns0, memw)  # fmt: skip
             dec[D_BAD] = B_FAIL
         else:
-            use0 = frz and dec[D_OK] == 1
+            use0 = frz > 0 and dec[D_OK] == 1
             dec[D_BAD] = 0
             its, ok, ns, use = _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV,
                                        DPS, SC, Q, V, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS,

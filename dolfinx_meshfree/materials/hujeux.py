@@ -187,6 +187,10 @@ class Hujeux:
             d sigma / d d_eps of the step) or ``"explicit"`` (sub-stepping, continuum tangent:
             ``_hujeux_kernel.py``; ``substep_tol``, ``substep_floor`` and ``drift_tol`` only
             act there; ``max_substeps`` is shared).
+        freeze: implicit, within a global step (:meth:`freeze_step`): ``"all"`` replays
+            every recorded decision (active sets included: a smooth map, exact tangent) or
+            ``"memory"`` the sub-step counts, reversals and returns to monotonic only (the
+            active set found again at each update: a continuous, piecewise smooth map).
     """
 
     k: float
@@ -222,6 +226,7 @@ class Hujeux:
     backend: str = "numba"
     init_pc: str = "error"
     integration: str = "explicit"
+    freeze: str = "all"
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -420,8 +425,9 @@ class Hujeux:
         if self.integration == "implicit":
             kernel = _I if self.backend == "numba" else reference_implicit_kernel()
             dec, mem, frz = self._record(state_n["hujeux"], len(sig))
+            level = (1 if self.freeze == "all" else 2) if frz else 0
             sigma, st_new, D, S, _its = kernel.update_points_dec(
-                self._packed, sig, st, de, mode, dec, frz, mem
+                self._packed, sig, st, de, mode, dec, level, mem
             )
             if self._records is not None:  # the flags of this output, for check_step
                 outputs = self._outputs
@@ -627,6 +633,8 @@ def _validate(law: Hujeux) -> None:
         bad(f"backend = {law.backend!r}: use 'numba' or 'reference'.")
     if law.integration not in ("implicit", "explicit"):
         bad(f"integration = {law.integration!r}: use 'implicit' or 'explicit'.")
+    if law.freeze not in ("all", "memory"):
+        bad(f"freeze = {law.freeze!r}: use 'all' or 'memory'.")
     if law.init_pc not in ("error", "harden"):
         bad(f"init_pc = {law.init_pc!r}: use 'error' or 'harden'.")
 

@@ -163,6 +163,8 @@ def test_integration_is_validated():
     with pytest.raises(InputError, match="integration = 'rk4'"):
         _law(integration="rk4")
     assert Hujeux.__dataclass_fields__["integration"].default in ("implicit", "explicit")
+    with pytest.raises(InputError, match="freeze = 'some'"):
+        _law(freeze="some")
 
 
 def test_start_sensitivity_matches_finite_differences():
@@ -334,3 +336,29 @@ def test_check_step_redecides_inconsistent_points():
     assert np.abs(again[0] - free[0]).max() <= 1e-9 * np.abs(free[0]).max()
     final = law.update(sig, state, -shear)[2]
     assert law.check_step(final)["points"] == 0
+
+
+def test_freeze_memory_finds_the_active_set_again():
+    """freeze="memory": the replay keeps the reversals (none here) but not the active set.
+
+    The loading-on record replayed for an unloading increment: the plane is dropped (no
+    negative multiplier, unlike freeze="all"), the reversal is left to the next step and
+    flagged, so check_step re-decides the point.
+    """
+    law = _law(freeze="memory")
+    sig = np.diag([-60e3, -60e3, -100e3])[None].astype(float)
+    st = law.initial_state(sig)["hujeux"]
+    shear = np.zeros((1, 3, 3))
+    shear[0, 0, 1] = shear[0, 1, 0] = 1e-5
+    for _ in range(6):
+        sig, _, new = law.update(sig, {"hujeux": st}, shear)
+        st = new["hujeux"]
+    state = {"hujeux": st}
+    law.begin_step()
+    for _ in range(DECIDING_UPDATES):
+        law.update(sig, state, shear)
+    out = law.update(sig, state, -shear)[2]
+    rep = out["hujeux"]
+    assert rep[0, KI.MODE + 2] == 0.0 and rep[0, KI.ACT + 2] == 1.0  # left to the next step
+    counts = law.check_step(out)
+    assert counts["reversal"] == 1 and counts["negative_multiplier"] == 0, counts
