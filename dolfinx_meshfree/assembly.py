@@ -14,12 +14,17 @@ with G^0 = phi and G^{1+k} = d phi / dX_k. FEM, meshfree and coupled spaces all 
 :class:`~dolfinx_meshfree.spaces.base.PointOperators` (the thesis's ``loopPoint`` idea, as
 arrays). DOFs are blocked: ``dof = I * c + i``.
 
-The matrix scatter is an irregular loop, so it is compiled with numba
-(:func:`_scatter_blocks`); :func:`assemble_matrix_reference` is the pure scipy version that
-the tests compare it with.
+The matrix scatter is an irregular loop, so it is compiled with numba (``_scatter_csr``, one kernel per component and slot count): the
+position in the CSR data of every (point, test slot, trial slot) is found once per pair of
+operators (:class:`MatrixPlan`, :func:`matrix_plan`), and each assembly adds into the flat CSR
+values directly; :func:`assemble_matrix_reference` is the pure scipy version that the tests
+compare it with.
 """
 
 from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
@@ -35,6 +40,8 @@ __all__ = [
     "assemble_vector",
     "assemble_vector_reference",
     "block_dofs",
+    "MatrixPlan",
+    "matrix_plan",
     "sparsity",
 ]
 
@@ -100,27 +107,80 @@ def sparsity(test: PointOperators, trial: PointOperators) -> sp.csr_array:
     return pattern
 
 
+@dataclass(frozen=True, eq=False)
+class MatrixPlan:
+    """Where each point's contribution to a (test, trial) tangent lands in the CSR data.
+
+    Built once per pair of operators by :func:`matrix_plan` (total Lagrangian: once per run),
+    so that every assembly is one compiled pass over the points that adds into a flat CSR
+    ``data`` array: no search of the pattern and no format conversion per assembly.
+
+    The scalar matrix is CSR in blocked numbering, row ``I * c_t + i``, column ``J * c_s + j``;
+    its row ``I * c_t + i`` holds the columns of node row I of :attr:`nodes`, each expanded to
+    its c_s components, so the position of entry (I i, J j) is
+    ``c_t c_s start_I + i c_s len_I + (p - start_I) c_s + j``, with p the position of the node
+    pair (I, J) in ``nodes.indices``, start_I = ``nodes.indptr[I]`` and len_I the row length.
+
+    Attributes:
+        nodes: Node-to-node pattern (N_test, N_trial), sorted CSR (:func:`sparsity`).
+        slot: (nq, m_test, m_trial) int64: p of the pair (test.index[q, a], trial.index[q, b]);
+            -1 where either slot is padding.
+        n_test, n_trial: Scalar basis functions of the two spaces.
+    """
+
+    nodes: sp.csr_array
+    slot: npt.NDArray[np.int64]
+    n_test: int
+    n_trial: int
+    _structure: dict = field(default_factory=dict, repr=False)
+
+    def structure(self, ct: int, cs: int) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.int32]]:
+        """(indptr, indices) of the scalar CSR matrix with ``ct`` x ``cs`` components (cached)."""
+        key = (ct, cs)
+        if key not in self._structure:
+            indptr_b = self.nodes.indptr.astype(np.int64)
+            # node column J -> scalar columns J cs + j, grouped by node row as in ``nodes``
+            expanded = (self.nodes.indices.astype(np.int64)[:, None] * cs + np.arange(cs)).ravel()
+            # scalar row I ct + i repeats node row I's expanded columns (length cs len_I)
+            row_len = np.repeat(cs * np.diff(indptr_b), ct)
+            src = np.repeat(cs * indptr_b[:-1], ct)
+            indptr = np.concatenate([[0], np.cumsum(row_len)])
+            local = np.arange(indptr[-1]) - np.repeat(indptr[:-1], row_len)
+            indices = expanded[np.repeat(src, row_len) + local]
+            idx_type = np.int32 if indptr[-1] < np.iinfo(np.int32).max else np.int64
+            self._structure[key] = (indptr.astype(idx_type), indices.astype(idx_type))
+        return self._structure[key]
+
+
+def matrix_plan(
+    test: PointOperators, trial: PointOperators, pattern: sp.csr_array | None = None
+) -> MatrixPlan:
+    """The :class:`MatrixPlan` of a (test, trial) pair (``pattern``: a precomputed sparsity)."""
+    if len(test.w) != len(trial.w):
+        raise ValueError(
+            "Quadrature mismatch: test and trial operators must be built on the same points"
+        )
+    nodes = sparsity(test, trial) if pattern is None else sp.csr_array(pattern)
+    nodes.sort_indices()
+    slot = np.full((len(test.w), test.index.shape[1], trial.index.shape[1]), -1, dtype=np.int64)
+    _find_slots(
+        nodes.indptr.astype(np.int64), nodes.indices.astype(np.int64), test.index, trial.index,
+        slot,
+    )
+    return MatrixPlan(nodes, slot, test.n, trial.n)
+
+
 @numba.njit(cache=True)
-def _scatter_blocks(indptr, indices, data, index_t, values_t, index_s, values_s, a, w):  # noqa: D103
-    # data (nnzb, ct, cs): block CSR values, added into in place.
-    nq, mt, nk = values_t.shape
-    ms = values_s.shape[1]
-    ct = a.shape[1]
-    cs = a.shape[3]
-    tmp = np.zeros((ct, cs, nk))
+def _find_slots(indptr, indices, index_t, index_s, slot):  # noqa: D103
+    # slot (nq, mt, ms) is written in place: the position of (row, col) in the sorted rows;
+    # -1 if padding (or, for a pattern that lacks the pair, -2: caught by the caller)
+    nq, mt = index_t.shape
+    ms = index_s.shape[1]
     for q in range(nq):
         for ia in range(mt):
             row = index_t[q, ia]
             if row < 0:
                 continue
-            # tmp[i, j, l] = w * sum_k G_a^k a[q, i, k, j, l]
-            for i in range(ct):
-                for j in range(cs):
-                    for ll in range(nk):
-                        s = 0.0
-                        for k in range(nk):
-                            s += values_t[q, ia, k] * a[q, i, k, j, ll]
-                        tmp[i, j, ll] = s * w[q]
             start = indptr[row]
             stop = indptr[row + 1]
             for ib in range(ms):
@@ -129,18 +189,60 @@ def _scatter_blocks(indptr, indices, data, index_t, values_t, index_s, values_s,
                     continue
                 lo = start
                 hi = stop - 1
-                while lo < hi:  # binary search of col in the sorted row
+                while lo < hi:  # binary search of col in the sorted row (once per plan)
                     mid = (lo + hi) // 2
                     if indices[mid] < col:
                         lo = mid + 1
                     else:
                         hi = mid
+                slot[q, ia, ib] = lo if (lo < stop and indices[lo] == col) else -2
+
+
+@functools.lru_cache(maxsize=None)
+def _scatter_csr(ct: int, cs: int, nk: int):
+    """The compiled matrix scatter for ``ct`` x ``cs`` components and ``nk`` = 1 + d slots.
+
+    One kernel per shape: the component and slot counts are compile-time constants of the
+    closure, so LLVM unrolls the small loops (measured 3x faster than the same loops with
+    run-time bounds on the assembly bench; numba caches each on disk).
+    """
+
+    @numba.njit(cache=True)
+    def scatter(indptr_b, slot, index_t, values_t, values_s, a, w, data):  # noqa: ANN001, ANN202
+        # data (nnz_nodes * ct * cs,): scalar CSR values in MatrixPlan's layout, added into
+        nq, mt, _ = values_t.shape
+        ms = values_s.shape[1]
+        tmp = np.zeros((ct, cs, nk))
+        for q in range(nq):
+            for ia in range(mt):
+                row = index_t[q, ia]
+                if row < 0:
+                    continue
+                # tmp[i, j, l] = w * sum_k G_a^k a[q, i, k, j, l]
                 for i in range(ct):
                     for j in range(cs):
-                        s = 0.0
                         for ll in range(nk):
-                            s += tmp[i, j, ll] * values_s[q, ib, ll]
-                        data[lo, i, j] += s
+                            s = 0.0
+                            for k in range(nk):
+                                s += values_t[q, ia, k] * a[q, i, k, j, ll]
+                            tmp[i, j, ll] = s * w[q]
+                start = indptr_b[row]
+                stride = cs * (indptr_b[row + 1] - start)  # one scalar row of this node row
+                base = ct * cs * start
+                for ib in range(ms):
+                    p = slot[q, ia, ib]
+                    if p < 0:
+                        continue
+                    off = base + (p - start) * cs
+                    for i in range(ct):
+                        o = off + i * stride
+                        for j in range(cs):
+                            s = 0.0
+                            for ll in range(nk):
+                                s += tmp[i, j, ll] * values_s[q, ib, ll]
+                            data[o + j] += s
+
+    return scatter
 
 
 def _check_tangent(test: PointOperators, trial: PointOperators, a: Array) -> None:
@@ -158,7 +260,7 @@ def assemble_matrix(
     test: PointOperators,
     trial: PointOperators,
     a: Array,
-    pattern: sp.csr_array | None = None,
+    pattern: MatrixPlan | sp.csr_array | None = None,
 ) -> sp.csr_array:
     """Tangent matrix (N_t * c_t, N_s * c_s) from pointwise tangents ``a`` (module docstring).
 
@@ -166,31 +268,38 @@ def assemble_matrix(
         test: Operators of the test space.
         trial: Operators of the trial space (same quadrature points).
         a: Pointwise tangent, shape (nq, c_test, 1 + d, c_trial, 1 + d).
-        pattern: Precomputed :func:`sparsity` (reuse it across Newton iterations).
+        pattern: A :class:`MatrixPlan` of (test, trial) from :func:`matrix_plan` (build it once
+            and reuse it across assemblies), or a node :func:`sparsity` (a plan is then built
+            for this call), or None.
 
     Returns:
-        scipy CSR matrix in blocked numbering.
+        scipy CSR matrix in blocked numbering, sorted indices; every matrix of one plan and
+        component counts has the same structure (explicit zeros kept).
     """
     _check_tangent(test, trial, a)
-    if pattern is None:
-        pattern = sparsity(test, trial)
+    plan = pattern if isinstance(pattern, MatrixPlan) else matrix_plan(test, trial, pattern)
+    if plan.slot.shape != (len(test.w), test.index.shape[1], trial.index.shape[1]):
+        raise ValueError("assemble_matrix: the plan was built for other operators")
+    if plan.slot.size and plan.slot.min() < -1:
+        raise ValueError("assemble_matrix: the given pattern lacks pairs that share a point")
     ct, cs = a.shape[1], a.shape[3]
-    data = np.zeros((pattern.nnz, ct, cs))
-    _scatter_blocks(
-        pattern.indptr.astype(np.int64),
-        pattern.indices.astype(np.int64),
-        data,
+    indptr, indices = plan.structure(ct, cs)
+    data = np.zeros(indices.size)
+    _scatter_csr(ct, cs, a.shape[2])(
+        plan.nodes.indptr.astype(np.int64, copy=False),
+        plan.slot,
         test.index,
         np.ascontiguousarray(test.values),
-        trial.index,
         np.ascontiguousarray(trial.values),
         np.ascontiguousarray(a, dtype=np.float64),
         test.w,
+        data,
     )
-    K = sp.bsr_array(
-        (data, pattern.indices, pattern.indptr), shape=(test.n * ct, trial.n * cs)
-    )
-    return sp.csr_array(K.tocsr())
+    # the structure is copied: a caller may change a matrix's pattern in place
+    # (eliminate_zeros, ...), which must not reach the plan's cached arrays
+    K = sp.csr_array((data, indices.copy(), indptr.copy()), shape=(test.n * ct, trial.n * cs))
+    K.has_sorted_indices = True
+    return K
 
 
 def assemble_matrix_reference(

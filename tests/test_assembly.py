@@ -1,5 +1,7 @@
 """FEM through the custom assembler equals dolfinx's own assembly to round-off."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -195,3 +197,70 @@ def test_sparsity_counts_many_shared_points():
     a = np.zeros((nq, 1, 3, 1, 3))
     a[:, 0, 0, 0, 0] = 1.0
     assert np.allclose(assemble_matrix(op, op, a).toarray(), nq)
+
+
+def padded_operators(seed=0, nq=40, n=9, m=5):
+    """Random meshfree-like operators: a varying number of neighbours, padding at the end."""
+    from dolfinx_meshfree.spaces.base import PointOperators
+
+    rng = np.random.default_rng(seed)
+    index = np.full((nq, m), -1, dtype=np.int64)
+    values = np.zeros((nq, m, 3))
+    for q in range(nq):  # test data, not a hot path
+        k = rng.integers(1, m + 1)
+        index[q, :k] = rng.choice(n, k, replace=False)
+        values[q, :k] = rng.standard_normal((k, 3))
+    return PointOperators(index=index, values=values, w=rng.random(nq) + 0.1, n=n)
+
+
+def test_matrix_plan_blocks_equal_reference():
+    """The plan's CSR scatter equals the scipy reference for every component pairing."""
+    from dolfinx_meshfree.assembly import matrix_plan
+
+    rng = np.random.default_rng(1)
+    op_a, op_b = padded_operators(1), padded_operators(2, n=6, m=3)
+    op_b = dataclasses.replace(op_b, w=op_a.w)  # the same quadrature points
+    for test, trial in ((op_a, op_a), (op_a, op_b), (op_b, op_a)):
+        plan = matrix_plan(test, trial)
+        for ct, cs in ((1, 1), (2, 1), (1, 2), (2, 2)):
+            a = rng.standard_normal((len(test.w), ct, 3, cs, 3))
+            K = assemble_matrix(test, trial, a, plan)
+            K_ref = assemble_matrix_reference(test, trial, a)
+            assert K.shape == (test.n * ct, trial.n * cs)
+            assert rel(K, K_ref) <= 1e-13
+            assert K.has_canonical_format
+            # one structure per plan and component counts, with explicit zeros kept
+            K2 = assemble_matrix(test, trial, 0.0 * a, plan)
+            assert np.array_equal(K2.indices, K.indices) and np.array_equal(K2.indptr, K.indptr)
+            assert not np.any(K2.data)
+
+
+def test_matrix_plan_rejects_a_pattern_without_the_pairs():
+    from dolfinx_meshfree.assembly import matrix_plan
+
+    op = padded_operators(3)
+    short = sp.csr_array(sp.eye_array(op.n, format="csr"))  # diagonal only
+    with pytest.raises(ValueError, match="lacks pairs"):
+        assemble_matrix(op, op, np.ones((len(op.w), 1, 3, 1, 3)), matrix_plan(op, op, short))
+
+
+def test_compiled_interpolation_equals_reference():
+    op = padded_operators(4)
+    coef = np.random.default_rng(5).standard_normal((op.n, 3))
+    u, g = op.interpolate(coef)
+    u_ref, g_ref = op.interpolate_reference(coef)
+    assert np.allclose(u, u_ref, rtol=1e-14, atol=1e-14)
+    assert np.allclose(g, g_ref, rtol=1e-14, atol=1e-14)
+    assert np.array_equal(op.value(coef), u) and np.array_equal(op.gradient(coef), g)
+    u1, g1 = op.interpolate(coef[:, 1])
+    assert u1.shape == (len(op.w),) and g1.shape == (len(op.w), 2)
+    assert np.array_equal(u1, u[:, 1]) and np.array_equal(op.gradient(coef[:, 1]), g[:, 1])
+
+
+def test_compiled_elastic_integrand_equals_numpy():
+    rng = np.random.default_rng(6)
+    for d in (2, 3):
+        g, b = rng.standard_normal((50, d, d)), rng.standard_normal((50, d))
+        f = linear_elastic_residual(g, b, E, NU)
+        f_ref = linear_elastic_residual(g, b, E, NU, backend="numpy")
+        assert np.allclose(f, f_ref, rtol=1e-14, atol=1e-12 * E)

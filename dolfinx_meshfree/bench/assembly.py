@@ -2,9 +2,14 @@
 
 ``python -m dolfinx_meshfree.bench assembly [--n 200] [--cell triangle] [--repeat 3] [--json PATH]``
 
-Both are timed in the same run, after warm-up (form JIT, numba JIT): best of ``repeat``.
-The custom path times the matrix scatter given the pointwise tangent; building the operators
-(basix tabulation, once per run in Total Lagrangian) is reported separately.
+Both are timed in the same run, after warm-up (form JIT, numba JIT): best of ``repeat``, in
+wall time (``*_s``) and in process CPU time (``*_cpu_s``, the fairer figure on a shared
+machine; the ratios ``*_ratio_*`` are wall, ``*_cpu_ratio_*`` CPU). The custom matrix is the
+scatter given the pointwise tangent, through the :class:`~dolfinx_meshfree.assembly.MatrixPlan`
+built once; the custom vector is the whole residual path: Grad u at the points (compiled
+gather), the pointwise physics (compiled plane-strain Hooke) and the scatter. Building the
+operators (basix tabulation, once per run in Total Lagrangian) and the plan are reported
+separately.
 """
 
 from __future__ import annotations
@@ -16,20 +21,22 @@ import time
 import numpy as np
 
 from dolfinx_meshfree._host import MPI, dolfinx, ufl
-from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector, sparsity
+from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector, matrix_plan
 from dolfinx_meshfree.io.output import write_json_atomic
 from dolfinx_meshfree.physics.elastic import elasticity_tangent, linear_elastic_residual
 from dolfinx_meshfree.quadrature import cell_quadrature
 from dolfinx_meshfree.spaces.fe import FESpace
 
 
-def _best(fn, repeat: int) -> float:
-    times = []
+def _best(fn, repeat: int) -> tuple[float, float]:
+    """(wall, CPU) seconds: the best of ``repeat`` calls of each."""
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - t0)
+    return min(wall), min(cpu)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     op = FESpace(S).operators(quad)
     t_ops = time.perf_counter() - t0
     t0 = time.perf_counter()
-    pattern = sparsity(op, op)
+    pattern = matrix_plan(op, op)
     t_pattern = time.perf_counter() - t0
     tangent = elasticity_tangent(quad.size, 2, E, nu)
     coef = uh.x.array.reshape(-1, 2)
@@ -82,11 +89,12 @@ def main(argv: list[str] | None = None) -> int:
     def custom_matrix():
         assemble_matrix(op, op, tangent, pattern)
 
-    def custom_vector():
-        _, g = op.interpolate(coef)
-        assemble_vector(op, linear_elastic_residual(g, np.zeros((quad.size, 2)), E, nu))
+    zero_body = np.zeros((quad.size, 2))
 
-    f_fixed = linear_elastic_residual(op.interpolate(coef)[1], np.zeros((quad.size, 2)), E, nu)
+    def custom_vector():
+        assemble_vector(op, linear_elastic_residual(op.gradient(coef), zero_body, E, nu))
+
+    f_fixed = linear_elastic_residual(op.gradient(coef), zero_body, E, nu)
 
     def custom_vector_scatter():
         assemble_vector(op, f_fixed)
@@ -96,16 +104,25 @@ def main(argv: list[str] | None = None) -> int:
     res = {
         "mesh": f"{a.n}x{a.n} {a.cell} P{a.degree}",
         "dofs": int(V.dofmap.index_map.size_global * 2),
-        "dolfinx_matrix_s": _best(dolfinx_matrix, a.repeat),
-        "custom_matrix_s": _best(custom_matrix, a.repeat),
-        "dolfinx_vector_s": _best(dolfinx_vector, a.repeat),
-        "custom_vector_s": _best(custom_vector, a.repeat),
-        "custom_vector_scatter_only_s": _best(custom_vector_scatter, a.repeat),
-        "custom_operators_once_s": t_ops,
-        "custom_pattern_once_s": t_pattern,
     }
-    res["matrix_ratio_custom_over_dolfinx"] = res["custom_matrix_s"] / res["dolfinx_matrix_s"]
-    res["vector_ratio_custom_over_dolfinx"] = res["custom_vector_s"] / res["dolfinx_vector_s"]
+    timed = {
+        "dolfinx_matrix": dolfinx_matrix,
+        "custom_matrix": custom_matrix,
+        "dolfinx_vector": dolfinx_vector,
+        "custom_vector": custom_vector,
+        "custom_vector_scatter_only": custom_vector_scatter,
+    }
+    for name, fn in timed.items():
+        res[f"{name}_s"], res[f"{name}_cpu_s"] = _best(fn, a.repeat)
+    res["custom_operators_once_s"] = t_ops
+    res["custom_plan_once_s"] = t_pattern
+    for kind in ("matrix", "vector"):
+        res[f"{kind}_ratio_custom_over_dolfinx"] = (
+            res[f"custom_{kind}_s"] / res[f"dolfinx_{kind}_s"]
+        )
+        res[f"{kind}_cpu_ratio_custom_over_dolfinx"] = (
+            res[f"custom_{kind}_cpu_s"] / res[f"dolfinx_{kind}_cpu_s"]
+        )
     res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     for k, val in res.items():
         print(f"{k:34s} {val:.4g}" if isinstance(val, float) else f"{k:34s} {val}")

@@ -8,6 +8,7 @@ Integrands follow the assembler's convention (:mod:`dolfinx_meshfree.assembly`):
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -51,14 +52,46 @@ def elasticity_tangent(nq: int, d: int, E: float, nu: float) -> Array:
     return a
 
 
-def linear_elastic_residual(grad_u: Array, body: Array, E: float, nu: float) -> Array:
-    """Residual integrand sigma : grad v - b . v, shape (nq, d, 1 + d); body force (nq, d)."""
+def linear_elastic_residual(
+    grad_u: Array, body: Array, E: float, nu: float, backend: str = "numba"
+) -> Array:
+    """Residual integrand sigma : grad v - b . v, shape (nq, d, 1 + d); body force (nq, d).
+
+    Isotropic Hooke (2.26) in small strain. ``backend="numba"`` (default) runs the compiled
+    per-point twin ``_linear_elastic_kernel`` (one pass, no (nq, 3, 3) temporaries);
+    ``"numpy"`` the vectorised reference below, which the tests compare it with.
+    """
+    if backend not in ("numba", "numpy"):
+        raise ValueError(f"Unknown backend {backend!r}; choose numba or numpy.")
     d = grad_u.shape[1]
-    sigma = plane_strain_stress(grad_u, E, nu)[:, :d, :d]
     f = np.zeros((len(grad_u), d, 1 + d))
+    if backend == "numba":
+        lmbda, mu = lame_parameters(E, nu)
+        _linear_elastic_kernel(
+            np.ascontiguousarray(grad_u, dtype=np.float64),
+            np.ascontiguousarray(np.broadcast_to(body, (len(grad_u), d)), dtype=np.float64),
+            float(lmbda), float(mu), f,
+        )
+        return f
+    sigma = plane_strain_stress(grad_u, E, nu)[:, :d, :d]
     f[:, :, 0] = -body
     f[:, :, 1:] = sigma
     return f
+
+
+@numba.njit(cache=True)
+def _linear_elastic_kernel(grad_u, body, lmbda, mu, f):  # noqa: ANN001, ANN202
+    # f (nq, d, 1 + d) is written: f0 = -b, f1 = sigma = 2 mu eps + lambda tr(eps) 1 (d x d)
+    nq, d, _ = grad_u.shape
+    for q in range(nq):
+        tr = 0.0
+        for i in range(d):
+            tr += grad_u[q, i, i]
+        for i in range(d):
+            f[q, i, 0] = -body[q, i]
+            for j in range(d):
+                f[q, i, 1 + j] = mu * (grad_u[q, i, j] + grad_u[q, j, i])
+            f[q, i, 1 + i] += lmbda * tr
 
 
 def neo_hookean_residual_tangent(grad_u: Array, E: float, nu: float) -> tuple[Array, Array]:

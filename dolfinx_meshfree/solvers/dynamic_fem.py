@@ -267,5 +267,5 @@ class DolfinxCells:
         blocks = None
         if tangent:
             blocks = {k: _csr(dolfinx.fem.petsc.assemble_matrix(a)) for k, a in self.K.items()}
-        _, gu = s.opu.interpolate(U)
+        gu = s.opu.gradient(U)
         return Ru, Rp, blocks, st, gu

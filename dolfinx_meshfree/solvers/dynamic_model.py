@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
 
-from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector, sparsity
+from dolfinx_meshfree.assembly import MatrixPlan, assemble_matrix, assemble_vector, matrix_plan
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.physics.stress_update import RATES, update_stress
@@ -163,7 +163,7 @@ class Setup:
     quad: Any
     opu: Any
     opp: Any
-    patterns: dict[str, sp.csr_array]
+    patterns: dict[str, MatrixPlan]  # "uu", "up", "pu", "pp": scatter plans of the blocks
     mass: sp.csr_array  # (N_u d)^2 consistent mass
     damping: sp.csr_array | None  # Rayleigh + dashpots
     nitsche_u: list  # [NitscheEntry]
@@ -260,9 +260,11 @@ def setup(
             raise InputError("setup: the operators do not belong to the model's spaces")
     timings = {"shape_functions": time.perf_counter() - t0}
     t0 = time.perf_counter()
-    patterns = {"uu": sparsity(opu, opu)}
+    patterns = {"uu": matrix_plan(opu, opu)}
     if opp is not None:
-        patterns.update(up=sparsity(opu, opp), pu=sparsity(opp, opu), pp=sparsity(opp, opp))
+        patterns.update(
+            up=matrix_plan(opu, opp), pu=matrix_plan(opp, opu), pp=matrix_plan(opp, opp)
+        )
     nq = quad.size
     a = np.zeros((nq, d, 1 + d, d, 1 + d))
     for i in range(d):

@@ -18,7 +18,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from dolfinx_meshfree._host import dolfinx
-from dolfinx_meshfree.assembly import assemble_matrix, sparsity
+from dolfinx_meshfree.assembly import assemble_matrix, matrix_plan
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.meshing import TaggedMesh
 from dolfinx_meshfree.physics.elastic import elasticity_tangent
@@ -101,7 +101,7 @@ def natural_frequencies(
     quad = cell_quadrature(mesh, quad_degree)
     op = space.operators(quad)
     a_k, a_m = zone_tangents(tm, quad.cell, zones)
-    pattern = sparsity(op, op)
+    pattern = matrix_plan(op, op)
     K = assemble_matrix(op, op, a_k, pattern)
     M = assemble_matrix(op, op, a_m, pattern)
     ndof = K.shape[0]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -37,12 +38,26 @@ Array = npt.NDArray[np.float64]
 
 @dataclass
 class Evaluation:
-    """Residual, tangent and the pointwise stress update at one iterate."""
+    """Residual, tangent and the pointwise stress update at one iterate.
+
+    The tangent is assembled on first access of :attr:`K` (from the pointwise tangents the
+    evaluation kept), so a Newton that discards an iterate (a rejected line-search trial, the
+    converged iterate) never assembles it; None if the evaluation was made without one.
+    """
 
     R: Array
-    K: sp.csr_array | None
+    tangent: Callable[[], sp.csr_array] | None
     stress: Any
     grad_u: Array  # (nq, d, d) at the iterate
+    _K: sp.csr_array | None = dataclasses.field(default=None, repr=False)
+
+    @property
+    def K(self) -> sp.csr_array | None:
+        """The tangent at the iterate (assembled once, on first access)."""
+        if self._K is None and self.tangent is not None:
+            self._K = self.tangent()
+            self.tangent = None  # the pointwise tangents are no longer needed
+        return self._K
 
 
 def _cells_custom(
@@ -58,15 +73,15 @@ def _cells_custom(
     d = s.opu.gdim
     U, V, A, P, Pd = fields
     c_mass, c_damp, c_store = coefficients
-    # one interpolation for u, v and a: values (nq, 3d), gradients (nq, 3d, d)
-    vals_u, grads_u = s.opu.interpolate(np.concatenate([U, V, A], axis=1))
-    gu, gv = grads_u[:, :d], grads_u[:, d : 2 * d]
+    # only what the forms read: Grad u; a (inertia); Grad v, p, Grad p, pdot (mass balance)
+    gu = s.opu.gradient(U)
     st = update_stress(state.grad_u, gu, state.sigma, state.law_state, m.law, o.rate)
-    p_q = gp_q = pd_q = None
+    p_q = gp_q = pd_q = gv = None
     if s.coupled:
-        vals_p, grads_p = s.opp.interpolate(np.stack([P, Pd], axis=1))
-        p_q, gp_q, pd_q = vals_p[:, 0], grads_p[:, 0], vals_p[:, 1]
-    accel = vals_u[:, 2 * d :] if o.mode == "dynamic" else None
+        gv = s.opu.gradient(V)
+        p_q, gp_q = s.opp.interpolate(P)
+        pd_q = s.opp.value(Pd)
+    accel = s.opu.value(A) if o.mode == "dynamic" else None
     mom = momentum_forms(st, params_m, p=p_q, accel=accel, c_mass=c_mass, finite=o.finite)
     Ru = assemble_vector(s.opu, mom.packed())
     Rp = None
@@ -77,12 +92,17 @@ def _cells_custom(
         )
         Rp = assemble_vector(s.opp, mass.packed())
     blocks = None
-    if tangent:
-        blocks = {"uu": assemble_matrix(s.opu, s.opu, mom.packed_tangent("u"), s.patterns["uu"])}
-        if s.coupled:
-            blocks["up"] = assemble_matrix(s.opu, s.opp, mom.packed_tangent("p"), s.patterns["up"])
-            blocks["pu"] = assemble_matrix(s.opp, s.opu, mass.packed_tangent("u"), s.patterns["pu"])
-            blocks["pp"] = assemble_matrix(s.opp, s.opp, mass.packed_tangent("p"), s.patterns["pp"])
+    if tangent:  # assembled when the Newton asks for it (Evaluation.K), from these forms
+
+        def blocks() -> dict[str, sp.csr_array]:
+            pat = s.patterns
+            out = {"uu": assemble_matrix(s.opu, s.opu, mom.packed_tangent("u"), pat["uu"])}
+            if s.coupled:
+                out["up"] = assemble_matrix(s.opu, s.opp, mom.packed_tangent("p"), pat["up"])
+                out["pu"] = assemble_matrix(s.opp, s.opu, mass.packed_tangent("u"), pat["pu"])
+                out["pp"] = assemble_matrix(s.opp, s.opp, mass.packed_tangent("p"), pat["pp"])
+            return out
+
     return Ru, Rp, blocks, st, gu
 
 
@@ -190,29 +210,41 @@ def evaluate(
             if w.p < 1.0:
                 Rp += (1.0 - w.p) * (Kb @ state.P - e.rhs(state.t, beta_p))
         R = np.concatenate([Ru, Rp])
-    K = None
-    if tangent:
-        Kuu = blocks["uu"]
-        if s.damping is not None and o.mode != "static":
-            Kuu = Kuu + (co.damping if o.mode == "dynamic" else co.storage) * s.damping
-        for entry in s.nitsche_u:
-            Kuu = Kuu + entry.matrix
-        Kuu = w.u * Kuu
-        if s.coupled:
-            Kpp = blocks["pp"]
-            if s.stab is not None:
-                Kpp = Kpp + c_store * s.stab
-            for e in s.nitsche_p:
-                Kpp = Kpp + e.matrix(e.beta(rate_p))
-            Kpp = w.p * Kpp
-            K = sp.csr_array(
-                sp.block_array(
-                    [[Kuu, w.u * blocks["up"]], [w.p * blocks["pu"], Kpp]], format="csr"
-                )
+    if not tangent:
+        return Evaluation(R, None, st, gu)
+
+    def assemble_tangent() -> sp.csr_array:
+        return _tangent(s, blocks() if callable(blocks) else blocks, co, w, c_store, rate_p)
+
+    return Evaluation(R, assemble_tangent, st, gu)
+
+
+def _tangent(
+    s: Setup, blocks: dict, co: Any, w: Weights, c_store: float, rate_p: float
+) -> sp.csr_array:
+    """The block tangent of :func:`evaluate` from the cell blocks and the constant matrices."""
+    o = s.options
+    Kuu = blocks["uu"]
+    if s.damping is not None and o.mode != "static":
+        Kuu = Kuu + (co.damping if o.mode == "dynamic" else co.storage) * s.damping
+    for entry in s.nitsche_u:
+        Kuu = Kuu + entry.matrix
+    Kuu = w.u * Kuu
+    if s.coupled:
+        Kpp = blocks["pp"]
+        if s.stab is not None:
+            Kpp = Kpp + c_store * s.stab
+        for e in s.nitsche_p:
+            Kpp = Kpp + e.matrix(e.beta(rate_p))
+        Kpp = w.p * Kpp
+        K = sp.csr_array(
+            sp.block_array(
+                [[Kuu, w.u * blocks["up"]], [w.p * blocks["pu"], Kpp]], format="csr"
             )
-        else:
-            K = sp.csr_array(Kuu)
-    return Evaluation(R, K, st, gu)
+        )
+    else:
+        K = sp.csr_array(Kuu)
+    return K
 
 
 def _momentum_params(s: Setup, t: float) -> BiotParameters:

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+import numba
 import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
@@ -69,7 +70,35 @@ class PointOperators:
         """Field values (nq, c) and gradients (nq, c, d) from nodal coefficients (N, c).
 
         For non-interpolating (meshfree) spaces, ``coefficients`` are not nodal values.
+        Compiled (:meth:`value` and :meth:`gradient` give one of the two alone);
+        :meth:`interpolate_reference` is the numpy twin the tests compare with.
         """
+        coef, squeeze = self._coefficients(coefficients)
+        out = _gather(self, coef, 0, 1 + self.gdim)
+        u, grad = out[:, :, 0], out[:, :, 1:]
+        if squeeze:
+            return u[:, 0], grad[:, 0, :]
+        return u, grad
+
+    def value(self, coefficients: Array) -> Array:
+        """Field values (nq, c) (or (nq,) from (N,)) only: no gradient is computed."""
+        coef, squeeze = self._coefficients(coefficients)
+        u = _gather(self, coef, 0, 1)[:, :, 0]
+        return u[:, 0] if squeeze else u
+
+    def gradient(self, coefficients: Array) -> Array:
+        """Field gradients (nq, c, d) (or (nq, d) from (N,)) only: no value is computed."""
+        coef, squeeze = self._coefficients(coefficients)
+        g = _gather(self, coef, 1, 1 + self.gdim)
+        return g[:, 0, :] if squeeze else g
+
+    def _coefficients(self, coefficients: Array) -> tuple[Array, bool]:
+        coef = np.asarray(coefficients, dtype=np.float64)
+        squeeze = coef.ndim == 1
+        return np.ascontiguousarray(coef.reshape(self.n, -1)), squeeze
+
+    def interpolate_reference(self, coefficients: Array) -> tuple[Array, Array]:
+        """Pure numpy version of :meth:`interpolate` (gather + einsum), for tests."""
         coef = np.asarray(coefficients, dtype=float)
         squeeze = coef.ndim == 1
         coef = coef.reshape(self.n, -1)
@@ -80,6 +109,30 @@ class PointOperators:
         if squeeze:
             return u[:, 0], grad[:, 0, :]
         return u, grad
+
+
+def _gather(op: PointOperators, coef: Array, k0: int, k1: int) -> Array:
+    """(nq, c, k1 - k0): slots k0..k1-1 (0 value, 1 + k d/dX_k) of the field ``coef`` (N, c)."""
+    out = np.zeros((len(op.w), coef.shape[1], k1 - k0))
+    _gather_kernel(op.index, op.values, coef, k0, out)
+    return out
+
+
+@numba.njit(cache=True)
+def _gather_kernel(index, values, coef, k0, out):  # noqa: ANN001, ANN202
+    # out (nq, c, nk) is added into: sum over the point's basis functions, in slot order
+    nq, m = index.shape
+    c = coef.shape[1]
+    nk = out.shape[2]
+    for q in range(nq):
+        for a in range(m):
+            node = index[q, a]
+            if node < 0:
+                continue
+            for i in range(c):
+                ci = coef[node, i]
+                for k in range(nk):
+                    out[q, i, k] += values[q, a, k0 + k] * ci
 
 
 def from_csr(

@@ -68,7 +68,7 @@ def construct(
     ``reservoir``) adds the effective-stress load int p0 div w, so that sigma' - p0 1 is in
     discrete equilibrium with the weight and the water.
     """
-    from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector, sparsity
+    from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector, matrix_plan
     from dolfinx_meshfree.quadrature import facet_quadrature
     from dolfinx_meshfree.solvers.boundary import boundary_nodes, facet_load
 
@@ -82,7 +82,7 @@ def construct(
     base = boundary_nodes(tm, space, "base")
     fixed = np.concatenate([base * d, base * d + 1])
     free = np.setdiff1d(np.arange(op.n * d), fixed)
-    pattern = sparsity(op, op)
+    pattern = matrix_plan(op, op)
     sigma = np.zeros((nq, 3, 3))
     gvec = np.array([0.0, -G_STD])
     rho_col = np.reshape(rho, (-1, 1)) if np.ndim(rho) else rho
