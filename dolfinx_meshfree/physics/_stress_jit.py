@@ -41,6 +41,7 @@ import numpy as np
 
 __all__ = [
     "hughes_winget_inputs",
+    "inv3",
     "hughes_winget_tangent",
     "jaumann_inputs",
     "jaumann_tangent",
@@ -360,3 +361,8 @@ def small_tangent(T):  # noqa: ANN001, ANN201
                     for L in range(3):
                         A[q, i, j, k, L] = 0.5 * (T[q, i, j, k, L] + T[q, i, j, L, k])
     return A
+
+
+#: The closed-form 3x3 inverse of the kernels, for the other compiled physics
+#: (:mod:`~dolfinx_meshfree.physics._biot_jit`).
+inv3 = _inv3

@@ -43,6 +43,7 @@ before the fields existed.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,11 @@ from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.physics.kinematics import deformation_gradient
 from dolfinx_meshfree.physics.stress_update import StressUpdate
 
+try:  # numba is a declared dependency; without it momentum_packed runs the numpy reference
+    from dolfinx_meshfree.physics import _biot_jit
+except ImportError:  # pragma: no cover
+    _biot_jit = None
+
 __all__ = [
     "POINT_FIELDS",
     "BiotParameters",
@@ -60,6 +66,7 @@ __all__ = [
     "darcy_mobility",
     "mass_forms",
     "momentum_forms",
+    "momentum_packed",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -370,6 +377,60 @@ def momentum_forms(
         f1 -= p[:, None, None] * JFiT[:, :d, :d]
         dp = FieldTangent(d1=-JFiT[:, :d, :d, None].copy())
     return PointForms(f0, f1, FieldTangent(d0=d0, d1g=d1g), dp)
+
+
+def momentum_packed(
+    stress: StressUpdate,
+    params: BiotParameters,
+    p: Array | None = None,
+    accel: Array | None = None,
+    c_mass: float = 0.0,
+    finite: bool = True,
+    backend: str = "numba",
+) -> tuple[Array, Callable[[str], Array]]:
+    """Momentum integrands (3.115) in the assembler's layout, the tangent on demand.
+
+    The same terms as :func:`momentum_forms` (same arguments) followed by
+    :meth:`PointForms.packed` and :meth:`PointForms.packed_tangent`, which are the numpy
+    reference (``backend="numpy"``); ``"numba"`` (default) writes them point by point with the
+    kernels of :mod:`~dolfinx_meshfree.physics._biot_jit`.
+
+    Returns:
+        ``f`` (nq, d, 1 + d) and ``tangent(field)``, which returns the block
+        ``a (nq, d, 1 + d, c, 1 + d)`` for ``field`` = ``"u"`` (c = d) or ``"p"`` (c = 1);
+        called only when a tangent is assembled.
+    """
+    if backend not in ("numba", "numpy"):
+        raise ValueError(f"Unknown backend {backend!r}; choose numba or numpy.")
+    if backend == "numpy" or _biot_jit is None:
+        forms = momentum_forms(stress, params, p=p, accel=accel, c_mass=c_mass, finite=finite)
+        return forms.packed(), forms.packed_tangent
+    d = len(params.gravity)
+    nq = stress.P.shape[0]
+    params.check_points(nq, "the stress update has")
+    g = np.asarray(params.gravity, dtype=np.float64)
+    rho = np.broadcast_to(np.asarray(params.rho, dtype=np.float64), (nq,))
+    use_accel, use_p = accel is not None, p is not None
+    accel_q = np.ascontiguousarray(accel, dtype=np.float64) if use_accel else np.zeros((1, d))
+    p_q = np.ascontiguousarray(p, dtype=np.float64) if use_p else np.zeros(1)
+    P, F = np.ascontiguousarray(stress.P), np.ascontiguousarray(stress.F)
+    f = np.empty((nq, d, 1 + d))
+    _biot_jit.momentum_residual(P, F, rho, g, accel_q, use_accel, p_q, use_p, finite, f)
+
+    def tangent(field: str) -> Array:
+        if field not in ("u", "p"):
+            raise ValueError(f"tangent: field must be 'u' or 'p', got {field!r}.")
+        a_u = np.zeros((nq, d, 1 + d, d, 1 + d))
+        a_p = np.zeros((nq, d, 1 + d, 1, 1 + d) if use_p else (1, d, 1 + d, 1, 1 + d))
+        rho_c = rho * c_mass if use_accel else rho
+        _biot_jit.momentum_tangent(
+            np.ascontiguousarray(stress.A), F, rho_c, use_accel, p_q, use_p, finite, a_u, a_p
+        )
+        if field == "u":
+            return a_u
+        return a_p if use_p else np.zeros((nq, d, 1 + d, 1, 1 + d))
+
+    return f, tangent
 
 
 def mass_forms(

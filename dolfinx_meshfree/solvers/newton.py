@@ -110,6 +110,31 @@ class Scales:
 
     def __init__(self) -> None:
         self.factor: Factor | None = None
+        self._free_block: tuple | None = None  # (indptr, indices, free, positions, sub-CSR)
+
+    def restrict(self, K: sp.csr_array, free: npt.NDArray[np.int64]) -> sp.csr_array:
+        """:func:`restrict`, as one gather of K.data when K has the structure of the last call.
+
+        The tangents of a run share their sparsity structure (one
+        :class:`~dolfinx_meshfree.assembly.MatrixPlan` per block, the same constant matrices
+        added), so the positions of the free-free entries are found once (by restricting a
+        matrix holding the entry numbers) and reused; any other structure is restricted anew.
+        """
+        K = sp.csr_array(K)
+        fb = self._free_block
+        if not (
+            fb is not None and np.array_equal(fb[2], free) and np.array_equal(fb[0], K.indptr)
+            and np.array_equal(fb[1], K.indices)
+        ):
+            numbers = sp.csr_array(
+                (np.arange(1.0, K.nnz + 1.0), K.indices, K.indptr), shape=K.shape
+            )
+            sub = restrict(numbers, free)
+            positions = sub.data.astype(np.int64) - 1
+            fb = self._free_block = (K.indptr.copy(), K.indices.copy(), free.copy(), positions,
+                                     (sub.indices, sub.indptr, sub.shape))
+        indices, indptr, shape = fb[4]
+        return sp.csr_array((K.data[fb[3]], indices.copy(), indptr.copy()), shape=shape)
 
     def destroy(self) -> None:
         """Free the factorisation (a new one is built on the next need)."""
@@ -286,7 +311,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                     f"{tail}; tol_residual = {o.tol_residual:g})"
                 )
             if need_K:
-                Kf = restrict(ev.K, free)
+                Kf = scales.restrict(ev.K, free)
                 factor = scales.factor = _factorise(scales.factor, Kf)
             try:
                 dx = factor.solve(-ev.R[free])

@@ -20,7 +20,7 @@ import numpy.typing as npt
 import scipy.sparse as sp
 
 from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
-from dolfinx_meshfree.physics.biot import BiotParameters, mass_forms, momentum_forms
+from dolfinx_meshfree.physics.biot import BiotParameters, mass_forms, momentum_packed
 from dolfinx_meshfree.physics.stress_update import update_stress
 from dolfinx_meshfree.solvers.boundary import facet_load
 from dolfinx_meshfree.solvers.dynamic_model import Options, Setup, State
@@ -82,8 +82,10 @@ def _cells_custom(
         p_q, gp_q = s.opp.interpolate(P)
         pd_q = s.opp.value(Pd)
     accel = s.opu.value(A) if o.mode == "dynamic" else None
-    mom = momentum_forms(st, params_m, p=p_q, accel=accel, c_mass=c_mass, finite=o.finite)
-    Ru = assemble_vector(s.opu, mom.packed())
+    f_u, mom_tangent = momentum_packed(
+        st, params_m, p=p_q, accel=accel, c_mass=c_mass, finite=o.finite
+    )
+    Ru = assemble_vector(s.opu, f_u)
     Rp = None
     if s.coupled:
         mass = mass_forms(
@@ -96,9 +98,9 @@ def _cells_custom(
 
         def blocks() -> dict[str, sp.csr_array]:
             pat = s.patterns
-            out = {"uu": assemble_matrix(s.opu, s.opu, mom.packed_tangent("u"), pat["uu"])}
+            out = {"uu": assemble_matrix(s.opu, s.opu, mom_tangent("u"), pat["uu"])}
             if s.coupled:
-                out["up"] = assemble_matrix(s.opu, s.opp, mom.packed_tangent("p"), pat["up"])
+                out["up"] = assemble_matrix(s.opu, s.opp, mom_tangent("p"), pat["up"])
                 out["pu"] = assemble_matrix(s.opp, s.opu, mass.packed_tangent("u"), pat["pu"])
                 out["pp"] = assemble_matrix(s.opp, s.opp, mass.packed_tangent("p"), pat["pp"])
             return out

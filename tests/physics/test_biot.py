@@ -146,3 +146,28 @@ def test_packed_layout_matches_the_assembler_slots():
     assert np.array_equal(b[:, :, 0, :, 1:], mass.du.d0g)
     c = mom.packed_tangent("p")
     assert c.shape == (4, 2, 3, 1, 3) and np.array_equal(c[:, :, 1:, :, 0], mom.dp.d1)
+
+
+@pytest.mark.parametrize("rate", ["jaumann", "small"])
+@pytest.mark.parametrize("d", [2, 3])
+def test_compiled_momentum_packing_equals_numpy(d, rate):
+    """momentum_packed: the numba kernels equal momentum_forms + packed / packed_tangent."""
+    from dolfinx_meshfree.physics.biot import momentum_packed
+
+    finite = rate != "small"
+    x, ref, sig, params = _setup(d, nq=7)
+    st = update_stress(ref["gu"], x["gu"], sig, {}, Hooke(10.0, 0.2), rate)
+    rho_q = np.linspace(1.5, 2.5, 7)  # per-point density, as the zoned dam has
+    zoned = BiotParameters(rho=rho_q, gravity=params.gravity)
+    for prm in (params, zoned):
+        for p, accel in ((None, None), (x["p"], None), (None, x["u"]), (x["p"], x["u"])):
+            kw = dict(p=p, accel=accel, c_mass=C_MASS, finite=finite)
+            f, tan = momentum_packed(st, prm, **kw)
+            f_ref, tan_ref = momentum_packed(st, prm, backend="numpy", **kw)
+            exact = p is None  # drained: the same operations; coupled: F^-1 closed form
+            for ours, theirs in ((f, f_ref), (tan("u"), tan_ref("u")), (tan("p"), tan_ref("p"))):
+                assert ours.shape == theirs.shape
+                if exact:
+                    assert np.array_equal(ours, theirs)
+                else:
+                    assert np.allclose(ours, theirs, rtol=1e-13, atol=1e-13 * np.abs(theirs).max())

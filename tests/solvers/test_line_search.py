@@ -66,3 +66,21 @@ def test_descent_step_is_kept_whole(arctan_residual):
 def test_negative_line_search_is_refused():
     with pytest.raises(InputError, match="line_search"):
         dyn.Options(line_search=-1)
+
+
+def test_scales_restrict_equals_restrict():
+    """Scales.restrict (cached positions) equals restrict, also after a structure change."""
+    import scipy.sparse as sp
+
+    from dolfinx_meshfree.solvers.newton import Scales, restrict
+
+    rng = np.random.default_rng(0)
+    scales = Scales()
+    free = np.array([0, 2, 3, 5, 6])
+    for density in (0.4, 0.4, 0.7):  # the same structure twice, then another one
+        K = sp.random_array((8, 8), density=density, format="csr", rng=rng)
+        for _ in range(2):
+            K = sp.csr_array((rng.standard_normal(K.nnz), K.indices, K.indptr), shape=K.shape)
+            ours, ref = scales.restrict(K, free), restrict(K, free)
+            assert np.array_equal(ours.toarray(), ref.toarray())
+            assert np.array_equal(ours.indices, ref.indices)
