@@ -164,8 +164,10 @@ def line_search(
     taken. This breaks the two-cycles of piecewise-smooth laws (a point switching between
     loading and unloading from one iterate to the next, e.g. the Hujeux mechanisms under
     cyclic load: measured on the El Infiernillo run, docs/infiernillo.md), which a plain
-    Newton iteration repeats until max_iterations. Every trial is a full evaluation (with the
-    tangent when ``newton=full``): it is the next iterate if accepted.
+    Newton iteration repeats until max_iterations. Every trial is a full evaluation of the
+    residual and the stress update; its tangent (``newton=full``) is assembled only if the
+    Newton step then factorises it (:class:`~dolfinx_meshfree.solvers.residual.Evaluation`),
+    so rejected trials and the converged iterate cost no matrix assembly.
     """
     o = s.options
     nu, d = s.nu_dofs, s.opu.gdim
