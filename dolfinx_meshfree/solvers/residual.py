@@ -6,6 +6,13 @@ the one assembler or a backend of :mod:`dolfinx_meshfree.solvers.dynamic_fem`), 
 damping and projection stabilisation, and the Nitsche / penalty terms of
 :mod:`dolfinx_meshfree.solvers.nitsche`, composed at the alpha points of the time scheme
 (:class:`Weights`; the scheme's paragraph in :mod:`dolfinx_meshfree.solvers.dynamic`).
+
+Only what the forms read is interpolated (Grad u always; a in dynamic mode; Grad v, p,
+Grad p and pdot when coupled), by the compiled gathers of
+:class:`~dolfinx_meshfree.spaces.base.PointOperators`. The tangent of an evaluation is
+assembled when :attr:`Evaluation.K` is first read, from the pointwise tangents it kept
+(one-assembler backend; the dolfinx backend assembles at once, its quadrature functions are
+overwritten by the next evaluation).
 """
 
 from __future__ import annotations
