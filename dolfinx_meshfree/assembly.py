@@ -56,7 +56,7 @@ def assemble_vector(op: PointOperators, f: Array) -> Array:
             f"({len(op.w)}, c, {op.values.shape[2]})"
         )
     out = np.zeros((op.n, f.shape[1]))
-    _scatter_vector(op.index, np.ascontiguousarray(op.values), np.ascontiguousarray(f), op.w, out)
+    _scatter_vector(f.shape[1], f.shape[2])(op.index, np.ascontiguousarray(op.values), np.ascontiguousarray(f), op.w, out)
     return out.ravel()
 
 
@@ -73,21 +73,26 @@ def assemble_vector_reference(op: PointOperators, f: Array) -> Array:
     return out.ravel()
 
 
-@numba.njit(cache=True)
-def _scatter_vector(index, values, f, w, out):  # noqa: D103
-    # out (N, c) is added into in place
-    nq, m, nk = values.shape
-    c = f.shape[1]
-    for q in range(nq):
-        for a in range(m):
-            row = index[q, a]
-            if row < 0:
-                continue
-            for i in range(c):
-                s = 0.0
-                for k in range(nk):
-                    s += values[q, a, k] * f[q, i, k]
-                out[row, i] += s * w[q]
+@functools.lru_cache(maxsize=None)
+def _scatter_vector(c: int, nk: int):
+    """The compiled vector scatter for ``c`` components and ``nk`` slots (see _scatter_csr)."""
+
+    @numba.njit(cache=True)
+    def scatter(index, values, f, w, out):  # noqa: ANN001, ANN202
+        # out (N, c) is added into in place
+        nq, m, _ = values.shape
+        for q in range(nq):
+            for a in range(m):
+                row = index[q, a]
+                if row < 0:
+                    continue
+                for i in range(c):
+                    s = 0.0
+                    for k in range(nk):
+                        s += values[q, a, k] * f[q, i, k]
+                    out[row, i] += s * w[q]
+
+    return scatter
 
 
 def sparsity(test: PointOperators, trial: PointOperators) -> sp.csr_array:

@@ -8,6 +8,8 @@ Integrands follow the assembler's convention (:mod:`dolfinx_meshfree.assembly`):
 
 from __future__ import annotations
 
+import functools
+
 import numba
 import numpy as np
 import numpy.typing as npt
@@ -64,34 +66,41 @@ def linear_elastic_residual(
     if backend not in ("numba", "numpy"):
         raise ValueError(f"Unknown backend {backend!r}; choose numba or numpy.")
     d = grad_u.shape[1]
-    f = np.zeros((len(grad_u), d, 1 + d))
     if backend == "numba":
         lmbda, mu = lame_parameters(E, nu)
-        _linear_elastic_kernel(
-            np.ascontiguousarray(grad_u, dtype=np.float64),
-            np.ascontiguousarray(np.broadcast_to(body, (len(grad_u), d)), dtype=np.float64),
+        f = np.empty((len(grad_u), d, 1 + d))  # every entry is written
+        _linear_elastic_kernel(d)(
+            np.asarray(grad_u, dtype=np.float64),
+            np.broadcast_to(np.asarray(body, dtype=np.float64), (len(grad_u), d)),
             float(lmbda), float(mu), f,
         )
         return f
+    f = np.zeros((len(grad_u), d, 1 + d))
     sigma = plane_strain_stress(grad_u, E, nu)[:, :d, :d]
     f[:, :, 0] = -body
     f[:, :, 1:] = sigma
     return f
 
 
-@numba.njit(cache=True)
-def _linear_elastic_kernel(grad_u, body, lmbda, mu, f):  # noqa: ANN001, ANN202
-    # f (nq, d, 1 + d) is written: f0 = -b, f1 = sigma = 2 mu eps + lambda tr(eps) 1 (d x d)
-    nq, d, _ = grad_u.shape
-    for q in range(nq):
-        tr = 0.0
-        for i in range(d):
-            tr += grad_u[q, i, i]
-        for i in range(d):
-            f[q, i, 0] = -body[q, i]
-            for j in range(d):
-                f[q, i, 1 + j] = mu * (grad_u[q, i, j] + grad_u[q, j, i])
-            f[q, i, 1 + i] += lmbda * tr
+@functools.lru_cache(maxsize=None)
+def _linear_elastic_kernel(d: int):
+    """The compiled integrand for dimension ``d`` (a compile-time constant; cached on disk)."""
+
+    @numba.njit(cache=True)
+    def kernel(grad_u, body, lmbda, mu, f):  # noqa: ANN001, ANN202
+        # f (nq, d, 1 + d) is written: f0 = -b, f1 = sigma = 2 mu eps + lambda tr(eps) 1
+        nq = grad_u.shape[0]
+        for q in range(nq):
+            tr = 0.0
+            for i in range(d):
+                tr += grad_u[q, i, i]
+            for i in range(d):
+                f[q, i, 0] = -body[q, i]
+                for j in range(d):
+                    f[q, i, 1 + j] = mu * (grad_u[q, i, j] + grad_u[q, j, i])
+                f[q, i, 1 + i] += lmbda * tr
+
+    return kernel
 
 
 def neo_hookean_residual_tangent(grad_u: Array, E: float, nu: float) -> tuple[Array, Array]:

@@ -16,6 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+import functools
+
 import numba
 import numpy as np
 import numpy.typing as npt
@@ -113,26 +115,36 @@ class PointOperators:
 
 def _gather(op: PointOperators, coef: Array, k0: int, k1: int) -> Array:
     """(nq, c, k1 - k0): slots k0..k1-1 (0 value, 1 + k d/dX_k) of the field ``coef`` (N, c)."""
-    out = np.zeros((len(op.w), coef.shape[1], k1 - k0))
-    _gather_kernel(op.index, op.values, coef, k0, out)
+    out = np.empty((len(op.w), coef.shape[1], k1 - k0))
+    _gather_kernel(coef.shape[1], k1 - k0)(op.index, op.values, coef, k0, out)
     return out
 
 
-@numba.njit(cache=True)
-def _gather_kernel(index, values, coef, k0, out):  # noqa: ANN001, ANN202
-    # out (nq, c, nk) is added into: sum over the point's basis functions, in slot order
-    nq, m = index.shape
-    c = coef.shape[1]
-    nk = out.shape[2]
-    for q in range(nq):
-        for a in range(m):
-            node = index[q, a]
-            if node < 0:
-                continue
+@functools.lru_cache(maxsize=None)
+def _gather_kernel(c: int, nk: int):
+    """The compiled gather for ``c`` components and ``nk`` slots (compile-time constants, so
+    the small loops unroll, as in the assembler's kernels; numba caches each on disk)."""
+
+    @numba.njit(cache=True)
+    def gather(index, values, coef, k0, out):  # noqa: ANN001, ANN202
+        # out (nq, c, nk) is written: the sum over the point's basis functions, in slot order
+        nq, m = index.shape
+        acc = np.zeros((c, nk))
+        for q in range(nq):
+            acc[:] = 0.0
+            for a in range(m):
+                node = index[q, a]
+                if node < 0:
+                    continue
+                for i in range(c):
+                    ci = coef[node, i]
+                    for k in range(nk):
+                        acc[i, k] += values[q, a, k0 + k] * ci
             for i in range(c):
-                ci = coef[node, i]
                 for k in range(nk):
-                    out[q, i, k] += values[q, a, k0 + k] * ci
+                    out[q, i, k] = acc[i, k]
+
+    return gather
 
 
 def from_csr(
