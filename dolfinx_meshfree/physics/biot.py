@@ -66,6 +66,7 @@ __all__ = [
     "darcy_mobility",
     "mass_forms",
     "momentum_forms",
+    "mass_packed",
     "momentum_packed",
 ]
 
@@ -503,3 +504,67 @@ def mass_forms(
         d1g=(K * J)[:, None, None, None, None] * Ci[:, None, :d, None, :d],
     )
     return PointForms(f0[:, None], flux[:, None, :d], du, dp)
+
+
+def mass_packed(
+    grad_u: Array,
+    grad_v: Array,
+    p: Array,
+    pdot: Array,
+    grad_p: Array,
+    params: BiotParameters,
+    c_damping: float = 0.0,
+    c_storage: float = 0.0,
+    finite: bool = True,
+    backend: str = "numba",
+) -> tuple[Array, Callable[[str], Array]]:
+    """Fluid mass integrands (3.117) in the assembler's layout, the tangent on demand.
+
+    The same terms as :func:`mass_forms` (same arguments) followed by
+    :meth:`PointForms.packed` / :meth:`PointForms.packed_tangent` (the numpy reference,
+    ``backend="numpy"``); ``"numba"`` (default) evaluates them point by point with
+    :func:`~dolfinx_meshfree.physics._biot_jit.mass_point` (equal to round-off).
+
+    Returns:
+        ``f`` (nq, 1, 1 + d) and ``tangent(field)``, the block ``a (nq, 1, 1 + d, c, 1 + d)``
+        for ``field`` = ``"u"`` (c = d) or ``"p"`` (c = 1).
+    """
+    if backend not in ("numba", "numpy"):
+        raise ValueError(f"Unknown backend {backend!r}; choose numba or numpy.")
+    if backend == "numpy" or _biot_jit is None:
+        forms = mass_forms(grad_u, grad_v, p, pdot, grad_p, params, c_damping, c_storage, finite)
+        return forms.packed(), forms.packed_tangent
+    grad_u = np.asarray(grad_u, dtype=np.float64)
+    nq, d = grad_u.shape[0], grad_u.shape[1]
+    params.check_points(nq, "grad_u has")
+    fields = [
+        np.broadcast_to(np.asarray(getattr(params, k), dtype=np.float64), (nq,))
+        for k in ("n0", "beta_w", "mobility", "rho_w")
+    ]
+    args = (
+        grad_u,
+        np.asarray(grad_v, dtype=np.float64),
+        np.asarray(grad_p, dtype=np.float64),
+        np.asarray(pdot, dtype=np.float64),
+        *fields,
+        np.asarray(params.gravity, dtype=np.float64),
+        float(c_damping),
+        float(c_storage),
+        bool(finite),
+    )
+    f = np.empty((nq, 1, 1 + d))
+    none = np.zeros((1, 1, 1 + d, 1, 1 + d))
+    _biot_jit.mass_point(*args, False, f, none, none)
+    blocks: dict[str, Array] = {}
+
+    def tangent(field: str) -> Array:
+        if field not in ("u", "p"):
+            raise ValueError(f"tangent: field must be 'u' or 'p', got {field!r}.")
+        if not blocks:  # both blocks in one pass, on the first request
+            blocks["u"] = np.zeros((nq, 1, 1 + d, d, 1 + d))
+            blocks["p"] = np.zeros((nq, 1, 1 + d, 1, 1 + d))
+            _biot_jit.mass_point(*args, True, np.empty((nq, 1, 1 + d)), blocks["u"], blocks["p"])
+        return blocks[field]
+
+    return f, tangent
+

@@ -27,7 +27,7 @@ import numpy.typing as npt
 import scipy.sparse as sp
 
 from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
-from dolfinx_meshfree.physics.biot import BiotParameters, mass_forms, momentum_packed
+from dolfinx_meshfree.physics.biot import BiotParameters, mass_packed, momentum_packed
 from dolfinx_meshfree.physics.stress_update import update_stress
 from dolfinx_meshfree.solvers.boundary import facet_load
 from dolfinx_meshfree.solvers.dynamic_model import Options, Setup, State
@@ -95,11 +95,11 @@ def _cells_custom(
     Ru = assemble_vector(s.opu, f_u)
     Rp = None
     if s.coupled:
-        mass = mass_forms(
+        f_p, mass_tangent = mass_packed(
             gu, gv, p_q, pd_q, gp_q, m.params, c_damping=c_damp, c_storage=c_store,
             finite=o.finite,
         )
-        Rp = assemble_vector(s.opp, mass.packed())
+        Rp = assemble_vector(s.opp, f_p)
     blocks = None
     if tangent:  # assembled when the Newton asks for it (Evaluation.K), from these forms
 
@@ -108,8 +108,8 @@ def _cells_custom(
             out = {"uu": assemble_matrix(s.opu, s.opu, mom_tangent("u"), pat["uu"])}
             if s.coupled:
                 out["up"] = assemble_matrix(s.opu, s.opp, mom_tangent("p"), pat["up"])
-                out["pu"] = assemble_matrix(s.opp, s.opu, mass.packed_tangent("u"), pat["pu"])
-                out["pp"] = assemble_matrix(s.opp, s.opp, mass.packed_tangent("p"), pat["pp"])
+                out["pu"] = assemble_matrix(s.opp, s.opu, mass_tangent("u"), pat["pu"])
+                out["pp"] = assemble_matrix(s.opp, s.opp, mass_tangent("p"), pat["pp"])
             return out
 
     return Ru, Rp, blocks, st, gu

@@ -171,3 +171,26 @@ def test_compiled_momentum_packing_equals_numpy(d, rate):
                     assert np.array_equal(ours, theirs)
                 else:
                     assert np.allclose(ours, theirs, rtol=1e-13, atol=1e-13 * np.abs(theirs).max())
+
+
+@pytest.mark.parametrize("rate", ["jaumann", "small"])
+@pytest.mark.parametrize("d", [2, 3])
+def test_compiled_mass_packing_equals_numpy(d, rate):
+    """mass_packed: the numba kernel equals mass_forms + packed / packed_tangent."""
+    from dolfinx_meshfree.physics.biot import mass_packed
+
+    finite = rate != "small"
+    x, ref, _, params = _setup(d, nq=7)
+    rng = np.random.default_rng(3)
+    grad_v, pdot = rng.standard_normal((7, d, d)), rng.standard_normal(7)
+    zoned = BiotParameters(  # per-point fields, as the zoned dam has
+        rho=2.0, gravity=params.gravity, n0=np.linspace(0.2, 0.4, 7), beta_w=0.5,
+        mobility=np.linspace(0.5, 0.9, 7), rho_w=np.linspace(1.0, 1.5, 7),
+    )
+    for prm in (params, zoned):
+        args = (x["gu"], grad_v, x["p"], pdot, x["gp"], prm, C_DAMP, C_STOR, finite)
+        f, tan = mass_packed(*args)
+        f_ref, tan_ref = mass_packed(*args, backend="numpy")
+        for ours, theirs in ((f, f_ref), (tan("u"), tan_ref("u")), (tan("p"), tan_ref("p"))):
+            assert ours.shape == theirs.shape
+            assert np.allclose(ours, theirs, rtol=1e-13, atol=1e-13 * np.abs(theirs).max())
