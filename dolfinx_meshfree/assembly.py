@@ -14,11 +14,11 @@ with G^0 = phi and G^{1+k} = d phi / dX_k. FEM, meshfree and coupled spaces all 
 :class:`~dolfinx_meshfree.spaces.base.PointOperators` (the thesis's ``loopPoint`` idea, as
 arrays). DOFs are blocked: ``dof = I * c + i``.
 
-The matrix scatter is an irregular loop, so it is compiled with numba (``_scatter_csr``, one kernel per component and slot count): the
-position in the CSR data of every (point, test slot, trial slot) is found once per pair of
-operators (:class:`MatrixPlan`, :func:`matrix_plan`), and each assembly adds into the flat CSR
-values directly; :func:`assemble_matrix_reference` is the pure scipy version that the tests
-compare it with.
+The matrix scatter is an irregular loop, so it is compiled with numba (``_scatter_csr``, one
+kernel per component and slot count): the position in the CSR data of every (point, test slot,
+trial slot) is found once per pair of operators (:class:`MatrixPlan`, :func:`matrix_plan`),
+and each assembly adds into the flat CSR values directly; :func:`assemble_matrix_reference` is
+the pure scipy version that the tests compare it with.
 """
 
 from __future__ import annotations
@@ -56,7 +56,9 @@ def assemble_vector(op: PointOperators, f: Array) -> Array:
             f"({len(op.w)}, c, {op.values.shape[2]})"
         )
     out = np.zeros((op.n, f.shape[1]))
-    _scatter_vector(f.shape[1], f.shape[2])(op.index, np.ascontiguousarray(op.values), np.ascontiguousarray(f), op.w, out)
+    _scatter_vector(f.shape[1], f.shape[2])(
+        op.index, np.ascontiguousarray(op.values), np.ascontiguousarray(f), op.w, out
+    )
     return out.ravel()
 
 
@@ -73,7 +75,7 @@ def assemble_vector_reference(op: PointOperators, f: Array) -> Array:
     return out.ravel()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _scatter_vector(c: int, nk: int):
     """The compiled vector scatter for ``c`` components and ``nk`` slots (see _scatter_csr)."""
 
@@ -203,7 +205,7 @@ def _find_slots(indptr, indices, index_t, index_s, slot):  # noqa: D103
                 slot[q, ia, ib] = lo if (lo < stop and indices[lo] == col) else -2
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _scatter_csr(ct: int, cs: int, nk: int):
     """The compiled matrix scatter for ``ct`` x ``cs`` components and ``nk`` = 1 + d slots.
 

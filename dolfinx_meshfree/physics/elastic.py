@@ -82,7 +82,7 @@ def linear_elastic_residual(
     return f
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _linear_elastic_kernel(d: int):
     """The compiled integrand for dimension ``d`` (a compile-time constant; cached on disk)."""
 

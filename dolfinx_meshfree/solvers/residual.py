@@ -18,8 +18,8 @@ overwritten by the next evaluation).
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -77,7 +77,6 @@ def _cells_custom(
     c_storage) of the time scheme.
     """
     m, o = s.model, s.options
-    d = s.opu.gdim
     U, V, A, P, Pd = fields
     c_mass, c_damp, c_store = coefficients
     # only what the forms read: Grad u; a (inertia); Grad v, p, Grad p, pdot (mass balance)

@@ -13,10 +13,9 @@ same data as scipy CSR matrices (nq, N), the form of the data flow in docs/archi
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Protocol
-
-import functools
 
 import numba
 import numpy as np
@@ -120,10 +119,13 @@ def _gather(op: PointOperators, coef: Array, k0: int, k1: int) -> Array:
     return out
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _gather_kernel(c: int, nk: int):
-    """The compiled gather for ``c`` components and ``nk`` slots (compile-time constants, so
-    the small loops unroll, as in the assembler's kernels; numba caches each on disk)."""
+    """The compiled gather for ``c`` components and ``nk`` slots.
+
+    The counts are compile-time constants, so the small loops unroll, as in the assembler's
+    kernels; numba caches each on disk.
+    """
 
     @numba.njit(cache=True)
     def gather(index, values, coef, k0, out):  # noqa: ANN001, ANN202
