@@ -47,24 +47,23 @@ Array = npt.NDArray[np.float64]
 class Evaluation:
     """Residual, tangent and the pointwise stress update at one iterate.
 
-    The tangent is assembled on first access of :attr:`K` (from the pointwise tangents the
-    evaluation kept), so a Newton that discards an iterate (a rejected line-search trial, the
-    converged iterate) never assembles it; None if the evaluation was made without one.
+    ``tangent`` is the tangent matrix itself or, from :func:`evaluate`, a function that
+    assembles it from the pointwise tangents the evaluation kept: :attr:`K` calls it on first
+    access, so a Newton that discards an iterate (a rejected line-search trial, the converged
+    iterate) never assembles it. None if the evaluation was made without a tangent.
     """
 
     R: Array
-    tangent: Callable[[], sp.csr_array] | None
+    tangent: Callable[[], sp.csr_array] | sp.csr_array | None
     stress: Any
     grad_u: Array  # (nq, d, d) at the iterate
-    _K: sp.csr_array | None = dataclasses.field(default=None, repr=False)
 
     @property
     def K(self) -> sp.csr_array | None:
         """The tangent at the iterate (assembled once, on first access)."""
-        if self._K is None and self.tangent is not None:
-            self._K = self.tangent()
-            self.tangent = None  # the pointwise tangents are no longer needed
-        return self._K
+        if callable(self.tangent):
+            self.tangent = self.tangent()  # the pointwise tangents are released with it
+        return self.tangent
 
 
 def _cells_custom(
