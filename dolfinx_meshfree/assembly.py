@@ -174,6 +174,8 @@ def matrix_plan(
         nodes.indptr.astype(np.int64), nodes.indices.astype(np.int64), test.index, trial.index,
         slot,
     )
+    if slot.size and slot.min() < -1:
+        raise ValueError("matrix_plan: the given pattern lacks pairs that share a point")
     return MatrixPlan(nodes, slot, test.n, trial.n)
 
 
@@ -287,8 +289,6 @@ def assemble_matrix(
     plan = pattern if isinstance(pattern, MatrixPlan) else matrix_plan(test, trial, pattern)
     if plan.slot.shape != (len(test.w), test.index.shape[1], trial.index.shape[1]):
         raise ValueError("assemble_matrix: the plan was built for other operators")
-    if plan.slot.size and plan.slot.min() < -1:
-        raise ValueError("assemble_matrix: the given pattern lacks pairs that share a point")
     ct, cs = a.shape[1], a.shape[3]
     indptr, indices = plan.structure(ct, cs)
     data = np.zeros(indices.size)

@@ -241,7 +241,9 @@ def test_matrix_plan_rejects_a_pattern_without_the_pairs():
     op = padded_operators(3)
     short = sp.csr_array(sp.eye_array(op.n, format="csr"))  # diagonal only
     with pytest.raises(ValueError, match="lacks pairs"):
-        assemble_matrix(op, op, np.ones((len(op.w), 1, 3, 1, 3)), matrix_plan(op, op, short))
+        matrix_plan(op, op, short)
+    with pytest.raises(ValueError, match="lacks pairs"):  # a node pattern given directly
+        assemble_matrix(op, op, np.ones((len(op.w), 1, 3, 1, 3)), short)
 
 
 def test_compiled_interpolation_equals_reference():
