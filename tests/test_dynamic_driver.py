@@ -248,3 +248,22 @@ def test_meshfree_undrained_coarse_pressure_cloud_is_stable(coarse, stable):
     assert abs(pl[0]) < 0.02  # drained top
     index = np.abs(np.diff(pl)).sum() - (pl.max() - pl.min())
     assert (index < 1.0) if stable else (index > 5.0), index
+
+
+def test_tangents_are_assembled_only_to_be_factorised(monkeypatch):
+    """Full Newton with line search: one tangent assembly per Newton solve, none for the
+    converged iterate or a rejected trial (Evaluation.K is assembled on first access)."""
+    from dolfinx_meshfree.solvers import residual
+
+    model, _ = _column_model()
+    calls = []
+    tangent = residual._tangent
+
+    def counted(*args, **kw):
+        calls.append(1)
+        return tangent(*args, **kw)
+
+    monkeypatch.setattr(residual, "_tangent", counted)
+    r = simulate(model, Options(mode="dynamic", quiet=True), 0.005 * np.arange(1, 6))
+    assert r.newton_iterations > 0
+    assert len(calls) == r.newton_iterations
