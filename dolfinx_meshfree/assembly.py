@@ -207,21 +207,13 @@ def _find_slots(indptr, indices, index_t, index_s, slot):  # noqa: D103
                 slot[q, ia, ib] = lo if (lo < stop and indices[lo] == col) else -2
 
 
-#: Trial neighbours per point from which the matrix scatter takes its "wide" form (measured:
-#: the same speed at 6-9 neighbours, 1.4-2x faster from 16, as meshfree supports have).
-_WIDE = 12
-
-
 @functools.cache
-def _scatter_csr(ct: int, cs: int, nk: int, wide: bool = False):
+def _scatter_csr(ct: int, cs: int, nk: int):
     """The compiled matrix scatter for ``ct`` x ``cs`` components and ``nk`` = 1 + d slots.
 
     One kernel per shape: the component and slot counts are compile-time constants of the
     closure, so LLVM unrolls the small loops (measured 3x faster than the same loops with
-    run-time bounds on the assembly bench; numba caches each on disk). ``wide`` (many trial
-    neighbours per point, meshfree) first forms a test row's products with all trial
-    neighbours in a contiguous buffer, then scatters it; both forms make the same floating-
-    point operations in the same order (equal bit for bit).
+    run-time bounds on the assembly bench; numba caches each on disk).
     """
 
     @numba.njit(cache=True)
@@ -259,49 +251,7 @@ def _scatter_csr(ct: int, cs: int, nk: int, wide: bool = False):
                                 s += tmp[i, j, ll] * values_s[q, ib, ll]
                             data[o + j] += s
 
-    @numba.njit(cache=True)
-    def scatter_wide(indptr_b, slot, index_t, values_t, values_s, a, w, data):  # noqa: ANN001, ANN202
-        nq, mt, _ = values_t.shape
-        ms = values_s.shape[1]
-        tmp = np.zeros((ct, cs, nk))
-        vs = np.zeros((nk, ms))  # the point's trial values and gradients, neighbour-contiguous
-        buf = np.zeros((ct, cs, ms))
-        for q in range(nq):
-            for ib in range(ms):
-                for ll in range(nk):
-                    vs[ll, ib] = values_s[q, ib, ll]
-            for ia in range(mt):
-                row = index_t[q, ia]
-                if row < 0:
-                    continue
-                for i in range(ct):
-                    for j in range(cs):
-                        for ll in range(nk):
-                            s = 0.0
-                            for k in range(nk):
-                                s += values_t[q, ia, k] * a[q, i, k, j, ll]
-                            tmp[i, j, ll] = s * w[q]
-                for i in range(ct):
-                    for j in range(cs):
-                        for ib in range(ms):
-                            s = 0.0
-                            for ll in range(nk):
-                                s += tmp[i, j, ll] * vs[ll, ib]
-                            buf[i, j, ib] = s
-                start = indptr_b[row]
-                stride = cs * (indptr_b[row + 1] - start)
-                base = ct * cs * start
-                for ib in range(ms):
-                    p = slot[q, ia, ib]
-                    if p < 0:
-                        continue
-                    off = base + (p - start) * cs
-                    for i in range(ct):
-                        o = off + i * stride
-                        for j in range(cs):
-                            data[o + j] += buf[i, j, ib]
-
-    return scatter_wide if wide else scatter
+    return scatter
 
 
 def _check_tangent(test: PointOperators, trial: PointOperators, a: Array) -> None:
@@ -342,7 +292,7 @@ def assemble_matrix(
     ct, cs = a.shape[1], a.shape[3]
     indptr, indices = plan.structure(ct, cs)
     data = np.zeros(indices.size)
-    _scatter_csr(ct, cs, a.shape[2], trial.index.shape[1] >= _WIDE)(
+    _scatter_csr(ct, cs, a.shape[2])(
         plan.nodes.indptr.astype(np.int64, copy=False),
         plan.slot,
         test.index,

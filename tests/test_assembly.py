@@ -220,8 +220,7 @@ def test_matrix_plan_blocks_equal_reference():
     rng = np.random.default_rng(1)
     op_a, op_b = padded_operators(1), padded_operators(2, n=6, m=3)
     op_b = dataclasses.replace(op_b, w=op_a.w)  # the same quadrature points
-    op_c = dataclasses.replace(padded_operators(7, n=30, m=14), w=op_a.w)  # the "wide" kernel
-    for test, trial in ((op_a, op_a), (op_a, op_b), (op_b, op_a), (op_c, op_c), (op_a, op_c)):
+    for test, trial in ((op_a, op_a), (op_a, op_b), (op_b, op_a)):
         plan = matrix_plan(test, trial)
         for ct, cs in ((1, 1), (2, 1), (1, 2), (2, 2)):
             a = rng.standard_normal((len(test.w), ct, 3, cs, 3))
@@ -267,21 +266,3 @@ def test_compiled_elastic_integrand_equals_numpy():
         f = linear_elastic_residual(g, b, E, NU)
         f_ref = linear_elastic_residual(g, b, E, NU, backend="numpy")
         assert np.allclose(f, f_ref, rtol=1e-14, atol=1e-12 * E)
-
-
-def test_wide_and_narrow_scatter_are_equal_bit_for_bit():
-    """The two forms of the compiled matrix scatter make the same sums in the same order."""
-    from dolfinx_meshfree.assembly import _scatter_csr, matrix_plan
-
-    op = padded_operators(8, n=30, m=14)
-    plan = matrix_plan(op, op)
-    a = np.random.default_rng(9).standard_normal((len(op.w), 2, 3, 1, 3))
-    out = []
-    for wide in (False, True):
-        data = np.zeros(plan.structure(2, 1)[1].size)
-        _scatter_csr(2, 1, 3, wide)(
-            plan.nodes.indptr.astype(np.int64), plan.slot, op.index, op.values, op.values, a,
-            op.w, data,
-        )
-        out.append(data)
-    assert np.any(out[0]) and np.array_equal(out[0], out[1])
