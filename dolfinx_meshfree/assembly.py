@@ -130,13 +130,14 @@ class MatrixPlan:
 
     Attributes:
         nodes: Node-to-node pattern (N_test, N_trial), sorted CSR (:func:`sparsity`).
-        slot: (nq, m_test, m_trial) int64: p of the pair (test.index[q, a], trial.index[q, b]);
+        slot: (nq, m_test, m_trial) int32 (int64 for patterns of 2^31 pairs or more): p of the
+            pair (test.index[q, a], trial.index[q, b]);
             -1 where either slot is padding.
         n_test, n_trial: Scalar basis functions of the two spaces.
     """
 
     nodes: sp.csr_array
-    slot: npt.NDArray[np.int64]
+    slot: npt.NDArray[np.integer]
     n_test: int
     n_trial: int
     _structure: dict = field(default_factory=dict, repr=False)
@@ -169,7 +170,9 @@ def matrix_plan(
         )
     nodes = sparsity(test, trial) if pattern is None else sp.csr_array(pattern)
     nodes.sort_indices()
-    slot = np.full((len(test.w), test.index.shape[1], trial.index.shape[1]), -1, dtype=np.int64)
+    # int32 halves the plan's largest array (nq m_t m_s entries: 11 MB -> 6 MB on the dam's RPIM)
+    slot_type = np.int32 if nodes.nnz < np.iinfo(np.int32).max else np.int64
+    slot = np.full((len(test.w), test.index.shape[1], trial.index.shape[1]), -1, dtype=slot_type)
     _find_slots(
         nodes.indptr.astype(np.int64), nodes.indices.astype(np.int64), test.index, trial.index,
         slot,
