@@ -14,13 +14,14 @@ import os
 import shutil
 import stat
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from dolfinx_meshfree.errors import InputError
 
 __all__ = [
     "ResultSet", "check_file_target", "check_folder_target", "check_study_folder",
-    "existing_ancestor",
+    "existing_ancestor", "study_outputs",
 ]
 
 _LOCK_SUFFIX = ".dolfinx-meshfree.lock"
@@ -136,12 +137,17 @@ class ResultSet:
         folder: The ``--out`` folder target (checked), or None.
         files: Named file targets (checked), e.g. ``{"json": Path(...)}``.
         overwrite: Replace an existing non-empty folder at commit.
+        merge: Commit the folder entry by entry: each staged file or sub-folder replaces its
+            namesake in ``folder`` and everything else there stays (a study's folder, whose
+            files are rewritten in place). Implies ``overwrite``.
     """
 
-    def __init__(self, folder: Path | None, files: dict[str, Path], overwrite: bool = False):
+    def __init__(self, folder: Path | None, files: dict[str, Path], overwrite: bool = False,
+                 merge: bool = False):
         self.folder = folder
         self.files = dict(files)
-        self.overwrite = overwrite
+        self.overwrite = overwrite or merge
+        self.merge = merge
         self.staging: Path | None = None
         self._staged_files: dict[str, Path] = {}
         self._locks: list[Path] = []
@@ -209,7 +215,9 @@ class ResultSet:
         moved: list[tuple[Path, Path]] = []
         old: Path | None = None
         try:
-            if self.folder is not None:
+            if self.folder is not None and self.merge:
+                self._merge_folder()  # complete or undone: later failures leave it
+            elif self.folder is not None:
                 src = self.out
                 assert src is not None
                 self.folder.parent.mkdir(parents=True, exist_ok=True)
@@ -238,6 +246,29 @@ class ResultSet:
         finally:
             self.discard()
 
+    def _merge_folder(self) -> None:
+        """Move each staged entry into ``folder``, its namesake aside first; undone on failure."""
+        src = self.out
+        assert src is not None and self.folder is not None and self.staging is not None
+        self.folder.mkdir(parents=True, exist_ok=True)
+        aside = self.staging / "previous"
+        aside.mkdir(exist_ok=True)
+        moved: list[tuple[Path, Path]] = []
+        try:
+            for entry in sorted(src.iterdir()):
+                target = self.folder / entry.name
+                if target.exists() or target.is_symlink():
+                    os.replace(target, aside / entry.name)
+                os.replace(entry, target)
+                moved.append((target, entry))
+        except BaseException:
+            for target, entry in reversed(moved):
+                with contextlib.suppress(OSError):
+                    os.replace(target, entry)
+                    if (aside / entry.name).exists():
+                        os.replace(aside / entry.name, target)
+            raise
+
     def discard(self) -> None:
         """Remove the staging folder and the locks (targets stay as they were)."""
         if self.staging is not None:
@@ -250,3 +281,26 @@ class ResultSet:
             with contextlib.suppress(OSError):
                 lock.unlink()
         self._locks = []
+
+
+@contextlib.contextmanager
+def study_outputs(folder: Path, flag: str = "--out") -> Iterator[Path]:
+    """A study's output folder, written all-or-nothing.
+
+    Yields the staging folder the study writes into. When the ``with`` body ends normally each
+    staged file or sub-folder replaces its namesake in ``folder`` (other files there stay, as a
+    study rewrites its files in place); on an error or an interruption (Ctrl-C, SIGTERM)
+    ``folder`` is left exactly as it was.
+
+    Raises:
+        InputError: the checks of :func:`check_study_folder`, or another run writing there.
+    """
+    result = ResultSet(check_study_folder(folder, flag), {}, merge=True)
+    try:
+        out = result.out
+        assert out is not None
+        yield out
+        result.commit()
+    except BaseException:
+        result.discard()
+        raise

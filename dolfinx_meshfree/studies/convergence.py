@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from dolfinx_meshfree.io.targets import study_outputs
 from dolfinx_meshfree.studies._common import (
     ERRORS,
     fit_rate,
@@ -76,26 +77,27 @@ def main(argv: list[str]) -> int:
     args = parse("convergence", argv, "fem-p1,efgm,rkpm,rpim", _extra)
     sizes = [float(s) for s in args.sizes.split(",")]
     rows, times, rates = sweep(args.scene, args.methods, sizes, args.overrides)
-    write_csv(args.out / "convergence.csv", rows)
-    write_csv(args.out / "convergence-rates.csv", rates)
-    write_csv(args.out / "convergence-timings.csv", times)
-    for key, xlab, fname in (
-        ("mesh_size", "h = mesh_size [m]", "convergence-h.png"),
-        ("dofs", "DOFs", "convergence-dofs.png"),
-    ):
-        series = {}
-        for m in args.methods:
-            mr = [r for r in rows if r["method"] == m]
-            x = [r[key] if r[key] is not None else r["mesh_size"] for r in mr]
-            series[m] = (x, [r[args.error] for r in mr], [r["status"] != "ok" for r in mr])
-        settings = ", ".join(f"{k}={v}" for k, v in args.overrides.items())
-        plot_lines(
-            args.out / fname,
-            series,
-            xlab,
-            f"{args.error} [%]",
-            f"{args.scene}: convergence ({settings})",
-        )
+    with study_outputs(args.out) as out:  # all-or-nothing (io/targets.py)
+        write_csv(out / "convergence.csv", rows)
+        write_csv(out / "convergence-rates.csv", rates)
+        write_csv(out / "convergence-timings.csv", times)
+        for key, xlab, fname in (
+            ("mesh_size", "h = mesh_size [m]", "convergence-h.png"),
+            ("dofs", "DOFs", "convergence-dofs.png"),
+        ):
+            series = {}
+            for m in args.methods:
+                mr = [r for r in rows if r["method"] == m]
+                x = [r[key] if r[key] is not None else r["mesh_size"] for r in mr]
+                series[m] = (x, [r[args.error] for r in mr], [r["status"] != "ok" for r in mr])
+            settings = ", ".join(f"{k}={v}" for k, v in args.overrides.items())
+            plot_lines(
+                out / fname,
+                series,
+                xlab,
+                f"{args.error} [%]",
+                f"{args.scene}: convergence ({settings})",
+            )
     for r in rates:
         print(
             f"{r['method']:>8}: rate e_u = {r['rate_e_u']:.2f}, rate e_energy = "

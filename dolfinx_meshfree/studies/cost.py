@@ -9,6 +9,7 @@ time; failed runs are crosses at the top of the chart). Each configuration is ru
 
 from __future__ import annotations
 
+from dolfinx_meshfree.io.targets import study_outputs
 from dolfinx_meshfree.studies._common import ERRORS, parse, plot_lines, run_case, write_csv
 
 __all__ = ["main"]
@@ -55,23 +56,24 @@ def main(argv: list[str]) -> int:
                     },
                 }
             )
-    write_csv(args.out / "cost.csv", rows)
-    write_csv(args.out / "cost-timings.csv", times)
-    series = {}
-    for m in args.methods:
-        mr = [(r, t) for r, t in zip(rows, times, strict=True) if r["method"] == m]
-        t = [tt["t_total"] if tt["t_total"] is not None else float("nan") for _, tt in mr]
-        if any(x != x for x in t):  # failed runs have no time: place them at the median
-            ok = [x for x in t if x == x] or [1.0]
-            t = [x if x == x else sorted(ok)[len(ok) // 2] for x in t]
-        series[m] = (t, [r[args.error] for r, _ in mr], [r["status"] != "ok" for r, _ in mr])
-    plot_lines(
-        args.out / "cost.png",
-        series,
-        "wall time per run [s]",
-        f"{args.error} [%]",
-        f"{args.scene}: accuracy against cost (sizes {args.sizes})",
-    )
+    with study_outputs(args.out) as out:  # all-or-nothing (io/targets.py)
+        write_csv(out / "cost.csv", rows)
+        write_csv(out / "cost-timings.csv", times)
+        series = {}
+        for m in args.methods:
+            mr = [(r, t) for r, t in zip(rows, times, strict=True) if r["method"] == m]
+            t = [tt["t_total"] if tt["t_total"] is not None else float("nan") for _, tt in mr]
+            if any(x != x for x in t):  # failed runs have no time: place them at the median
+                ok = [x for x in t if x == x] or [1.0]
+                t = [x if x == x else sorted(ok)[len(ok) // 2] for x in t]
+            series[m] = (t, [r[args.error] for r, _ in mr], [r["status"] != "ok" for r, _ in mr])
+        plot_lines(
+            out / "cost.png",
+            series,
+            "wall time per run [s]",
+            f"{args.error} [%]",
+            f"{args.scene}: accuracy against cost (sizes {args.sizes})",
+        )
     for r in rows:
         print(
             f"{r['method']:>8} h={r['mesh_size']:<6} dofs={r['dofs']} {args.error}="

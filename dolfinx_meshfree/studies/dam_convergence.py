@@ -35,6 +35,7 @@ import numpy as np
 
 from dolfinx_meshfree.errors import InputError, NewtonDivergence
 from dolfinx_meshfree.io.output import write_rows
+from dolfinx_meshfree.io.targets import check_study_folder, study_outputs
 
 __all__ = ["CHECKS", "chatter", "compare", "main"]
 
@@ -135,6 +136,7 @@ def main(argv: list[str]) -> int:
                     help="scene parameters of the base run (dolfinx-meshfree list)")
     ap.add_argument("--out", type=Path, default=Path("results/dam-convergence"))
     a = ap.parse_args(argv)
+    check_study_folder(a.out)  # before any computation
     runs = [r for r in a.runs.split(",") if r]
     unknown = sorted(set(runs) - set(RUNS))
     if unknown or "base" not in runs:
@@ -143,42 +145,43 @@ def main(argv: list[str]) -> int:
     rows: dict[str, dict] = {}
     base_params: dict = {}
     failed: dict[str, str] = {}
-    for run in runs:
-        try:
-            res = run_scene("infiernillo", a.method, _overrides(run, base_params, extra),
-                            a.out / run)
-        except NewtonDivergence as exc:
+    with study_outputs(a.out) as out:  # all-or-nothing (io/targets.py)
+        for run in runs:
+            try:
+                res = run_scene("infiernillo", a.method, _overrides(run, base_params, extra),
+                                out / run)
+            except NewtonDivergence as exc:
+                if run == "base":
+                    raise
+                failed[run] = str(exc).split(" (")[0]  # "Newton did not converge at t = ... s"
+                print(f"{run:9s} FAILED: {failed[run]}")
+                continue
             if run == "base":
-                raise
-            failed[run] = str(exc).split(" (")[0]  # "Newton did not converge at t = ... s"
-            print(f"{run:9s} FAILED: {failed[run]}")
-            continue
-        if run == "base":
-            base_params = res["parameters"]
-        mt = res["metrics"]
-        steps = max(int(mt.get("steps") or 0), 1)
-        rows[run] = {
-            "run": run, "dt": res["parameters"]["dt"], "tol": res["parameters"]["tol"],
-            **{m: mt[m] for m in METRICS},
-            "newton_mean": mt["newton_iterations"] / steps,
-            "halvings": mt.get("halvings"), "worst_residual": mt.get("worst_residual"),
-            **chatter(a.out / run / f"histories_{a.method}.csv"),
-            "cpu_time": mt["cpu_time"],
-        }
-        r = rows[run]
-        print(f"{run:9s} dt {r['dt']:.4g} tol {r['tol']:.3g}: settlement "
-              f"{100 * r['crest_settlement']:.3f} cm, PGA {r['crest_pga']:.4f} g, f_peak "
-              f"{r['crest_peak_frequency']:.2f} Hz, Newton {r['newton_mean']:.2f} it/step, "
-              f"crest power > 10 Hz {max(r['cc_hf_x'], r['cc_hf_y']):.3f} (record "
-              f"{max(r['base_hf_x'], r['base_hf_y']):.3f}), CPU {r['cpu_time']:.1f} s")
-    write_rows(a.out / "dam_convergence", list(rows.values()))
-    checks = compare(rows) + [(f"{run} run completes", 1.0, 0.0, False) for run in failed]
-    lines = [f"Dam convergence: method {a.method}, level {a.level}, duration {a.duration} s, "
-             f"settings {extra}", "", "| check | measured | limit | |", "|---|---|---|---|"]
-    lines += [f"| {n} | {v:.4g} | {lim:.4g} | {'PASS' if ok else 'FAIL'} |"
-              for n, v, lim, ok in checks]
-    lines += ["", *(f"* {run}: {msg}" for run, msg in failed.items())]
-    text = "\n".join(lines) + "\n"
-    (a.out / "dam_convergence.md").write_text(text)
+                base_params = res["parameters"]
+            mt = res["metrics"]
+            steps = max(int(mt.get("steps") or 0), 1)
+            rows[run] = {
+                "run": run, "dt": res["parameters"]["dt"], "tol": res["parameters"]["tol"],
+                **{m: mt[m] for m in METRICS},
+                "newton_mean": mt["newton_iterations"] / steps,
+                "halvings": mt.get("halvings"), "worst_residual": mt.get("worst_residual"),
+                **chatter(out / run / f"histories_{a.method}.csv"),
+                "cpu_time": mt["cpu_time"],
+            }
+            r = rows[run]
+            print(f"{run:9s} dt {r['dt']:.4g} tol {r['tol']:.3g}: settlement "
+                  f"{100 * r['crest_settlement']:.3f} cm, PGA {r['crest_pga']:.4f} g, f_peak "
+                  f"{r['crest_peak_frequency']:.2f} Hz, Newton {r['newton_mean']:.2f} it/step, "
+                  f"crest power > 10 Hz {max(r['cc_hf_x'], r['cc_hf_y']):.3f} (record "
+                  f"{max(r['base_hf_x'], r['base_hf_y']):.3f}), CPU {r['cpu_time']:.1f} s")
+        write_rows(out / "dam_convergence", list(rows.values()))
+        checks = compare(rows) + [(f"{run} run completes", 1.0, 0.0, False) for run in failed]
+        lines = [f"Dam convergence: method {a.method}, level {a.level}, duration {a.duration} s, "
+                 f"settings {extra}", "", "| check | measured | limit | |", "|---|---|---|---|"]
+        lines += [f"| {n} | {v:.4g} | {lim:.4g} | {'PASS' if ok else 'FAIL'} |"
+                  for n, v, lim, ok in checks]
+        lines += ["", *(f"* {run}: {msg}" for run, msg in failed.items())]
+        text = "\n".join(lines) + "\n"
+        (out / "dam_convergence.md").write_text(text)
     print(text + f"wrote {a.out}/dam_convergence.csv, .json, .md")
     return 0

@@ -47,7 +47,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--modes", type=int, default=4)
     ap.add_argument("--out", type=Path, default=Path("results/dam-modes"))
     a = ap.parse_args(argv)
-    from dolfinx_meshfree.io.targets import check_study_folder
+    from dolfinx_meshfree.io.targets import check_study_folder, study_outputs
 
     check_study_folder(a.out)  # before any computation
     from dolfinx_meshfree.meshing import build
@@ -81,24 +81,24 @@ def main(argv: list[str]) -> int:
                              "time_s": time.perf_counter() - t0})
                 print(f"level {level} ({nodes} nodes) unit {unit:8.2e} Pa {m:7s} "
                       + " ".join(f"{v:6.3f}" for v in f) + " Hz")
-    a.out.mkdir(parents=True, exist_ok=True)
-    write_rows(a.out / "dam_modes", rows)
-    import matplotlib
+    with study_outputs(a.out) as out:  # all-or-nothing (io/targets.py)
+        write_rows(out / "dam_modes", rows)
+        import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for m in methods:
-        sel = [r for r in rows if r["method"] == m and r["level"] == levels[0]]
-        ax.loglog([r["unit_Pa"] for r in sel], [r["f1_Hz"] for r in sel], "o-", label=m)
-    ax.axhline(1.3, color="k", ls="--", label="recorded crest peak 1.3 Hz")
-    ax.set(xlabel="Table 4.1 stiffness unit [Pa]", ylabel="first frequency [Hz]",
-           title="El Infiernillo: f1 against the unit reading")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(a.out / "dam_modes.png", dpi=120)
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for m in methods:
+            sel = [r for r in rows if r["method"] == m and r["level"] == levels[0]]
+            ax.loglog([r["unit_Pa"] for r in sel], [r["f1_Hz"] for r in sel], "o-", label=m)
+        ax.axhline(1.3, color="k", ls="--", label="recorded crest peak 1.3 Hz")
+        ax.set(xlabel="Table 4.1 stiffness unit [Pa]", ylabel="first frequency [Hz]",
+               title="El Infiernillo: f1 against the unit reading")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out / "dam_modes.png", dpi=120)
     plt.close(fig)
     print(f"wrote {a.out}/dam_modes.csv, dam_modes.json, dam_modes.png")
     return 0

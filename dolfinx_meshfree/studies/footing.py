@@ -28,7 +28,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--support", type=float, default=2.0, help="radius factor (thesis: >= 2)")
     ap.add_argument("--out", type=Path, default=Path("results/footing"))
     a = ap.parse_args(argv)
-    from dolfinx_meshfree.io.targets import check_study_folder
+    from dolfinx_meshfree.io.targets import check_study_folder, study_outputs
 
     check_study_folder(a.out)  # before any computation
     params, _ = split_overrides(load_scene("footing"), parse_set_items(a.set))
@@ -36,8 +36,9 @@ def main(argv: list[str]) -> int:
     unknown = [m for m in methods if m not in footing.SWEEP]
     if unknown:
         raise InputError(f"--methods {','.join(unknown)}: choose from {', '.join(footing.SWEEP)}")
-    rows = footing.sensitivity(a.out, params, {m: footing.SWEEP[m] for m in methods}, a.support)
-    (a.out / "footing_sensitivity.json").write_text(json.dumps(rows, indent=2))
+    with study_outputs(a.out) as out:  # all-or-nothing (io/targets.py)
+        rows = footing.sensitivity(a.out, params, {m: footing.SWEEP[m] for m in methods}, a.support)
+        (out / "footing_sensitivity.json").write_text(json.dumps(rows, indent=2))
     for name, m in rows.items():
         print(f"{name:22s} uA_y_min = {m['uA_y_min'] * 1e3:8.2f} mm   uB_y_min = "
               f"{m['uB_y_min'] * 1e3:8.2f} mm")

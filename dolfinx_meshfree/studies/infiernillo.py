@@ -37,7 +37,7 @@ def main(argv: list[str]) -> int:
                     help="extra scene parameters")
     ap.add_argument("--out", type=Path, default=Path("results/infiernillo-study"))
     a = ap.parse_args(argv)
-    from dolfinx_meshfree.io.targets import check_study_folder
+    from dolfinx_meshfree.io.targets import check_study_folder, study_outputs
 
     check_study_folder(a.out)  # before any computation
     try:
@@ -49,33 +49,34 @@ def main(argv: list[str]) -> int:
     extra = parse_set_items(a.set)
     methods = [m for m in a.methods.split(",") if m]
     rows = []
-    for level in levels:
-        for m in methods:
-            res = run_scene("infiernillo", m, {"level": str(level), "duration": a.duration,
-                                               "law": a.law, **extra},
-                            a.out / f"level{level}" / m)
-            mt = res["metrics"]
-            row = {"level": level, "method": m, "dofs": res["dofs"],
-                   **{k: mt.get(k) for k in FIELDS}}
-            rows.append(row)
-            print(f"level {level} {m:7s} dofs {res['dofs']:5d}: settlement "
-                  f"{100 * mt['crest_settlement']:.2f} cm, DM {100 * mt['dm_horizontal']:.2f} cm, "
-                  f"f_peak {mt['crest_peak_frequency']:.2f} Hz, PGA {mt['crest_pga']:.3f} g, "
-                  f"CPU {mt['cpu_time']:.1f} s, wall {mt['wall_time']:.1f} s")
-    a.out.mkdir(parents=True, exist_ok=True)
-    write_rows(a.out / "infiernillo_study", rows)
-    lines = ["| level | method | dofs | crest settlement [cm] | DM horizontal [cm] | "
-             "crest peak f [Hz] | crest PGA [g] | CPU [s] | thesis peak f [Hz] |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        th = THESIS_T43.get("fem" if r["method"].startswith("fem") else r["method"], ("-",))[0]
-        lines.append(f"| {r['level']} | {r['method']} | {r['dofs']} | "
-                     f"{100 * r['crest_settlement']:.2f} | {100 * r['dm_horizontal']:.2f} | "
-                     f"{r['crest_peak_frequency']:.2f} | {r['crest_pga']:.3f} | "
-                     f"{r['cpu_time']:.1f} | {th} |")
-    text = (f"El Infiernillo study: duration {a.duration} s, law {a.law}, extra {extra}\n\n"
-            + "\n".join(lines) + "\n")
-    (a.out / "infiernillo_study.md").write_text(text)
+    with study_outputs(a.out) as out:  # all-or-nothing (io/targets.py)
+        for level in levels:
+            for m in methods:
+                res = run_scene("infiernillo", m, {"level": str(level), "duration": a.duration,
+                                                   "law": a.law, **extra},
+                                out / f"level{level}" / m)
+                mt = res["metrics"]
+                row = {"level": level, "method": m, "dofs": res["dofs"],
+                       **{k: mt.get(k) for k in FIELDS}}
+                rows.append(row)
+                print(f"level {level} {m:7s} dofs {res['dofs']:5d}: settlement "
+                      f"{100 * mt['crest_settlement']:.2f} cm, "
+                      f"DM {100 * mt['dm_horizontal']:.2f} cm, "
+                      f"f_peak {mt['crest_peak_frequency']:.2f} Hz, PGA {mt['crest_pga']:.3f} g, "
+                      f"CPU {mt['cpu_time']:.1f} s, wall {mt['wall_time']:.1f} s")
+        write_rows(out / "infiernillo_study", rows)
+        lines = ["| level | method | dofs | crest settlement [cm] | DM horizontal [cm] | "
+                 "crest peak f [Hz] | crest PGA [g] | CPU [s] | thesis peak f [Hz] |",
+                 "|---|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            th = THESIS_T43.get("fem" if r["method"].startswith("fem") else r["method"], ("-",))[0]
+            lines.append(f"| {r['level']} | {r['method']} | {r['dofs']} | "
+                         f"{100 * r['crest_settlement']:.2f} | {100 * r['dm_horizontal']:.2f} | "
+                         f"{r['crest_peak_frequency']:.2f} | {r['crest_pga']:.3f} | "
+                         f"{r['cpu_time']:.1f} | {th} |")
+        text = (f"El Infiernillo study: duration {a.duration} s, law {a.law}, extra {extra}\n\n"
+                + "\n".join(lines) + "\n")
+        (out / "infiernillo_study.md").write_text(text)
     print(text)
     print(f"wrote {a.out}/infiernillo_study.csv, .json, .md")
     return 0

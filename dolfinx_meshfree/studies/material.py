@@ -166,16 +166,16 @@ def main(argv: list[str]) -> int:
         )
     prm = apply_overrides(cls(), items)
     law = _load_law(args.law, args.params, integration)
-    out = args.out or Path(f"out_material_{args.path}")
-    from dolfinx_meshfree.io.targets import check_study_folder
+    final = args.out or Path(f"out_material_{args.path}")
+    from dolfinx_meshfree.io.targets import check_study_folder, study_outputs
 
-    check_study_folder(out)  # before any computation
+    check_study_folder(final)  # before any computation
     history = run(law, prm)
     table = history_table(history)
-    out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "history.csv", table, header=COLUMNS, fmt="%.10g")
-    files = _charts(table, args.path, out)
+    with study_outputs(final) as out:  # all-or-nothing (io/targets.py)
+        write_csv(out / "history.csv", table, header=COLUMNS, fmt="%.10g")
+        files = _charts(table, args.path, out)
     if not args.quiet:
-        print(f"{args.path} ({args.law}): {len(table)} steps -> {out / 'history.csv'}, "
+        print(f"{args.path} ({args.law}): {len(table)} steps -> {final / 'history.csv'}, "
               f"{len(files)} charts")  # fmt: skip
     return 0

@@ -128,7 +128,7 @@ def plot_shapes(settings: MeshfreeSettings, out: Path) -> list[Path]:
 def main(argv: list[str]) -> int:
     """Parse the options, draw the pictures, print where they are."""
     args = _parser().parse_args(argv)
-    from dolfinx_meshfree.io.targets import check_study_folder
+    from dolfinx_meshfree.io.targets import check_study_folder, study_outputs
 
     check_study_folder(args.out)  # before any computation
     base = MeshfreeSettings(
@@ -142,6 +142,8 @@ def main(argv: list[str]) -> int:
     settings.check()
     if args.basis_order not in (0, 1, 2):
         raise InputError(f"--basis-order {args.basis_order}: choose 0, 1 or 2")
-    for path in plot_shapes(settings, args.out):
-        print(path)
+    with study_outputs(args.out) as out:  # all-or-nothing (io/targets.py)
+        paths = plot_shapes(settings, out)
+    for path in paths:
+        print(args.out / Path(path).name)
     return 0

@@ -23,6 +23,7 @@ import dataclasses
 import numpy as np
 
 from dolfinx_meshfree.errors import MeshfreeError
+from dolfinx_meshfree.io.targets import study_outputs
 from dolfinx_meshfree.studies._common import parse, plot_lines, run_case, write_csv
 
 __all__ = ["main", "zero_energy_modes"]
@@ -106,150 +107,150 @@ def main(argv: list[str]) -> int:
 
     args = parse("stability", argv, "efgm,rkpm,rpim,mlsrbf,pim", _extra)
     err = args.error
-    out = args.out
-    # 1. support size
-    rows = []
-    for m in args.methods:
-        for s in SUPPORTS:
-            over = {**args.overrides, "support": s, "support_k": 1}
-            r = run_case(args.scene, m, over)
-            e = r["errors"] or {}
-            rows.append(
-                {
-                    "method": m,
-                    "support": s,
-                    "dofs": r["dofs"],
-                    "e_u": e.get("e_u"),
-                    "e_energy": e.get("e_energy"),
-                    "status": r["status"],
-                    **_conditions(args.scene, m, over),
-                }
-            )
-    write_csv(out / "stability-support.csv", rows)
-    series = {
-        m: (
-            [r["support"] for r in rows if r["method"] == m],
-            [r[err] for r in rows if r["method"] == m],
-            [r["status"] != "ok" for r in rows if r["method"] == m],
-        )
-        for m in args.methods
-    }
-    plot_lines(
-        out / "stability-support.png",
-        series,
-        "support radius / nearest-node spacing",
-        f"{err} [%]",
-        f"{args.scene}: support sweep (x = singular or diverged)",
-        logx=False,
-    )
-    cond = {
-        m: (
-            [r["support"] for r in rows if r["method"] == m],
-            [r["cond_max"] for r in rows if r["method"] == m],
-            [r["cond_max"] is None for r in rows if r["method"] == m],
-        )
-        for m in args.methods
-    }
-    plot_lines(
-        out / "stability-condition.png",
-        cond,
-        "support radius / nearest-node spacing",
-        "max Jacobi-scaled condition number",
-        f"{args.scene}: moment / RBF matrices",
-        logx=False,
-    )
-    # 2. quadrature degree
-    rows = []
-    for m in args.methods:
-        for q in DEGREES:
-            r = run_case(args.scene, m, {**args.overrides, "quad_degree": q})
-            e = r["errors"] or {}
-            rows.append(
-                {
-                    "method": m,
-                    "quad_degree": q,
-                    "e_u": e.get("e_u"),
-                    "e_energy": e.get("e_energy"),
-                    "status": r["status"],
-                }
-            )
-    write_csv(out / "stability-quadrature.csv", rows)
-    series = {
-        m: (
-            [r["quad_degree"] for r in rows if r["method"] == m],
-            [r[err] for r in rows if r["method"] == m],
-            [r["status"] != "ok" for r in rows if r["method"] == m],
-        )
-        for m in args.methods
-    }
-    plot_lines(
-        out / "stability-quadrature.png",
-        series,
-        "Gauss degree",
-        f"{err} [%]",
-        f"{args.scene}: quadrature sweep",
-        logx=False,
-    )
-    # 3. irregularity (patch36 layouts, Nitsche: only the approximation and integration count)
-    rows = []
-    for a in AMOUNTS:
-        nodes = perturb_interior(grid_nodes(0.0, 0.0, 2.0, 2.0, 6), 0.4, a, args.seed)
-        path = out / f"layout-{a:.2f}.csv"
-        np.savetxt(path, nodes, delimiter=",", header="x,y", comments="", fmt="%.17g")
+    with study_outputs(args.out) as out:  # all-or-nothing (io/targets.py)
+        # 1. support size
+        rows = []
         for m in args.methods:
-            r = run_case("patch36", m, {"nodes_file": str(path), "dirichlet": "nitsche"})
-            e = r["errors"] or {}
-            rows.append(
-                {
-                    "method": m,
-                    "amount": a,
-                    "e_u": e.get("e_u"),
-                    "e_energy": e.get("e_energy"),
-                    "status": r["status"],
-                }
+            for s in SUPPORTS:
+                over = {**args.overrides, "support": s, "support_k": 1}
+                r = run_case(args.scene, m, over)
+                e = r["errors"] or {}
+                rows.append(
+                    {
+                        "method": m,
+                        "support": s,
+                        "dofs": r["dofs"],
+                        "e_u": e.get("e_u"),
+                        "e_energy": e.get("e_energy"),
+                        "status": r["status"],
+                        **_conditions(args.scene, m, over),
+                    }
+                )
+        write_csv(out / "stability-support.csv", rows)
+        series = {
+            m: (
+                [r["support"] for r in rows if r["method"] == m],
+                [r[err] for r in rows if r["method"] == m],
+                [r["status"] != "ok" for r in rows if r["method"] == m],
             )
-    write_csv(out / "stability-irregularity.csv", rows)
-    series = {
-        m: (
-            [r["amount"] for r in rows if r["method"] == m],
-            [r[err] for r in rows if r["method"] == m],
-            [r["status"] != "ok" for r in rows if r["method"] == m],
+            for m in args.methods
+        }
+        plot_lines(
+            out / "stability-support.png",
+            series,
+            "support radius / nearest-node spacing",
+            f"{err} [%]",
+            f"{args.scene}: support sweep (x = singular or diverged)",
+            logx=False,
         )
-        for m in args.methods
-    }
-    plot_lines(
-        out / "stability-irregularity.png",
-        series,
-        "interior displacement / spacing (uniform, seeded)",
-        f"{err} [%] (patch test)",
-        "patch36: irregularity sweep (Nitsche, Gauss)",
-        logx=False,
-    )
-    # 4. zero-energy modes
-    rows = []
-    for m in [m for m in args.methods if not m.startswith("fem")]:
-        for integ in INTEGRATIONS:
-            try:
-                n, soft = zero_energy_modes(m, integ)
-                status = "ok"
-            except (MeshfreeError, RuntimeError) as exc:
-                n, soft, status = None, None, f"failed: {type(exc).__name__}"
-            rows.append(
-                {
-                    "method": m,
-                    "integration": integ,
-                    "spurious_modes": n,
-                    "softest_mode": soft,
-                    "status": status,
-                }
+        cond = {
+            m: (
+                [r["support"] for r in rows if r["method"] == m],
+                [r["cond_max"] for r in rows if r["method"] == m],
+                [r["cond_max"] is None for r in rows if r["method"] == m],
             )
-    write_csv(out / "stability-modes.csv", rows)
-    _plot_modes(out / "stability-modes.png", rows)
-    for r in rows:
-        print(
-            f"{r['method']:>8} {r['integration']:>14}: spurious zero-energy modes = "
-            f"{r['spurious_modes']}, softest mode {r['softest_mode']} ({r['status']})"
+            for m in args.methods
+        }
+        plot_lines(
+            out / "stability-condition.png",
+            cond,
+            "support radius / nearest-node spacing",
+            "max Jacobi-scaled condition number",
+            f"{args.scene}: moment / RBF matrices",
+            logx=False,
         )
+        # 2. quadrature degree
+        rows = []
+        for m in args.methods:
+            for q in DEGREES:
+                r = run_case(args.scene, m, {**args.overrides, "quad_degree": q})
+                e = r["errors"] or {}
+                rows.append(
+                    {
+                        "method": m,
+                        "quad_degree": q,
+                        "e_u": e.get("e_u"),
+                        "e_energy": e.get("e_energy"),
+                        "status": r["status"],
+                    }
+                )
+        write_csv(out / "stability-quadrature.csv", rows)
+        series = {
+            m: (
+                [r["quad_degree"] for r in rows if r["method"] == m],
+                [r[err] for r in rows if r["method"] == m],
+                [r["status"] != "ok" for r in rows if r["method"] == m],
+            )
+            for m in args.methods
+        }
+        plot_lines(
+            out / "stability-quadrature.png",
+            series,
+            "Gauss degree",
+            f"{err} [%]",
+            f"{args.scene}: quadrature sweep",
+            logx=False,
+        )
+        # 3. irregularity (patch36 layouts, Nitsche: only the approximation and integration count)
+        rows = []
+        for a in AMOUNTS:
+            nodes = perturb_interior(grid_nodes(0.0, 0.0, 2.0, 2.0, 6), 0.4, a, args.seed)
+            path = out / f"layout-{a:.2f}.csv"
+            np.savetxt(path, nodes, delimiter=",", header="x,y", comments="", fmt="%.17g")
+            for m in args.methods:
+                r = run_case("patch36", m, {"nodes_file": str(path), "dirichlet": "nitsche"})
+                e = r["errors"] or {}
+                rows.append(
+                    {
+                        "method": m,
+                        "amount": a,
+                        "e_u": e.get("e_u"),
+                        "e_energy": e.get("e_energy"),
+                        "status": r["status"],
+                    }
+                )
+        write_csv(out / "stability-irregularity.csv", rows)
+        series = {
+            m: (
+                [r["amount"] for r in rows if r["method"] == m],
+                [r[err] for r in rows if r["method"] == m],
+                [r["status"] != "ok" for r in rows if r["method"] == m],
+            )
+            for m in args.methods
+        }
+        plot_lines(
+            out / "stability-irregularity.png",
+            series,
+            "interior displacement / spacing (uniform, seeded)",
+            f"{err} [%] (patch test)",
+            "patch36: irregularity sweep (Nitsche, Gauss)",
+            logx=False,
+        )
+        # 4. zero-energy modes
+        rows = []
+        for m in [m for m in args.methods if not m.startswith("fem")]:
+            for integ in INTEGRATIONS:
+                try:
+                    n, soft = zero_energy_modes(m, integ)
+                    status = "ok"
+                except (MeshfreeError, RuntimeError) as exc:
+                    n, soft, status = None, None, f"failed: {type(exc).__name__}"
+                rows.append(
+                    {
+                        "method": m,
+                        "integration": integ,
+                        "spurious_modes": n,
+                        "softest_mode": soft,
+                        "status": status,
+                    }
+                )
+        write_csv(out / "stability-modes.csv", rows)
+        _plot_modes(out / "stability-modes.png", rows)
+        for r in rows:
+            print(
+                f"{r['method']:>8} {r['integration']:>14}: spurious zero-energy modes = "
+                f"{r['spurious_modes']}, softest mode {r['softest_mode']} ({r['status']})"
+            )
     return 0
 
 
