@@ -96,6 +96,9 @@ class Parameters:
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"  # stress rate when strain=finite
     newton: Literal["full", "modified"] = "full"
+    # linear elastic + small strain: one factorisation per step size, one solve per step
+    # (solvers.linear_step); newton: Newton iterations as for a nonlinear law
+    solver: Literal["auto", "linear", "newton"] = "auto"
     # time scheme (docs/time-integration.md): generalised-alpha with rho_inf = 0.5 (second order,
     # no ringing after the step load); thesis: integrator=newmark, theta=1 (first order)
     integrator: Literal["newmark", "generalized-alpha", "hht"] = "generalized-alpha"
@@ -197,6 +200,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     opt = Options(
         mode="quasi-static", rate="small" if p.strain == "small" else p.rate,
         scheme=make_scheme(p.integrator, p.rho_inf, theta=p.theta), newton=p.newton,
+        solver=p.solver,
         tol_residual=p.tol, tol_increment=p.tol,
         quad_degree=_column.quad_degree(p, method, settings), stabilization=stab,
         dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha, backend=p.assembler,

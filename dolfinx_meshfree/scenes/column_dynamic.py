@@ -71,6 +71,9 @@ class Parameters:
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"  # stress rate when strain=finite
     newton: Literal["full", "modified"] = "full"
+    # linear elastic + small strain: one factorisation per step size, one solve per step
+    # (solvers.linear_step); newton: Newton iterations as for a nonlinear law
+    solver: Literal["auto", "linear", "newton"] = "auto"
     rayleigh_alpha: float = 0.0  # Rayleigh C = alpha M + beta K0 [1/s]
     rayleigh_beta: float = 0.0  # [s]
     quad_degree: int = 0  # 0: 2 x the displacement degree
@@ -115,6 +118,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     opt = Options(
         mode="dynamic", rate="small" if p.strain == "small" else p.rate,
         scheme=make_scheme(p.integrator, p.rho_inf, p.beta, p.gamma), newton=p.newton,
+        solver=p.solver,
         tol_residual=p.tol, tol_increment=p.tol,
         quad_degree=_column.quad_degree(p, method, settings),
         rayleigh=(p.rayleigh_alpha, p.rayleigh_beta), dirichlet=p.dirichlet,

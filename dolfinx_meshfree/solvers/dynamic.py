@@ -122,6 +122,12 @@ from dolfinx_meshfree.solvers.dynamic_model import (  # noqa: F401 (re-exported)
     setup,
     strong_values,
 )
+from dolfinx_meshfree.solvers.linear_step import (
+    LinearCells,
+    LinearFactor,
+    linear_step,
+    uses_linear,
+)
 from dolfinx_meshfree.solvers.newmark import Newmark
 from dolfinx_meshfree.solvers.newton import (  # noqa: F401 (re-exported)
     Factor,
@@ -134,6 +140,7 @@ from dolfinx_meshfree.solvers.newton import (  # noqa: F401 (re-exported)
 )
 from dolfinx_meshfree.solvers.residual import (  # noqa: F401 (re-exported)
     Evaluation,
+    cell_backend,
     committed_forces,
     evaluate,
 )
@@ -233,6 +240,11 @@ def simulate(
         state = initial_state(s)
         if options.mode == "dynamic":
             state.A = _initial_acceleration(s, state)
+    linear = uses_linear(model, options)
+    if linear:  # constant cell matrices (after a_0, which the backend itself computed)
+        t0 = time.perf_counter()
+        s = dataclasses.replace(s, cells=LinearCells(s, cell_backend(s)))
+        s.timings = dict(s.timings, linear_setup=time.perf_counter() - t0)
     times = np.asarray(times, dtype=float)
     if times.size and (times[0] <= state.t or np.any(np.diff(times) <= 0)):
         raise InputError("simulate: times must increase and start after the initial time")
@@ -250,6 +262,7 @@ def simulate(
     out_times, iterations, residuals, relative = [state.t], [], [], []
     halvings = 0
     scales = Scales()
+    store = LinearFactor()
     bar = _progress(len(times), options.quiet, desc)
     t_solve = 0.0
     try:
@@ -262,7 +275,11 @@ def simulate(
                 t0 = time.perf_counter()
                 starting = len(iterations) < n_start
                 try:
-                    new, report = newton_step(s_start if starting else s, state, dt, scales)
+                    s_step = s_start if starting else s
+                    if linear:
+                        new, report = linear_step(s_step, state, dt, store)
+                    else:
+                        new, report = newton_step(s_step, state, dt, scales)
                     if starting:
                         new.rates_prev = None  # the start's rates: not smooth (step load)
                 except NoConvergence as err:
@@ -292,6 +309,7 @@ def simulate(
                 bar.update(1)
     finally:
         scales.destroy()
+        store.destroy()
         if bar is not None:
             bar.close()
     timings = dict(s.timings)

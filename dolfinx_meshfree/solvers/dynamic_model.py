@@ -91,6 +91,7 @@ class Options:
     rate: str = "small"  # one of stress_update.RATES; "small" = small-strain model
     scheme: Newmark = Newmark()
     newton: str = "full"  # full | modified
+    solver: str = "auto"  # auto | linear | newton (solvers.linear_step: one solve per step)
     tol_increment: float = 1e-8
     tol_residual: float = 1e-8
     atol: float = 1e-12
@@ -117,6 +118,8 @@ class Options:
             raise InputError(f"start_steps={self.start_steps}: give 0 (none) or a positive count")
         if self.line_search < 0:
             raise InputError(f"line_search={self.line_search}: give 0 (off) or a positive count")
+        if self.solver not in ("auto", "linear", "newton"):
+            raise InputError(f"solver={self.solver!r}: choose auto, linear or newton")
         if self.newton not in ("full", "modified"):
             raise InputError(f"newton={self.newton!r}: choose full or modified")
         if self.dirichlet not in ("auto", "strong", "nitsche", "penalty"):

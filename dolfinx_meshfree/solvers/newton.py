@@ -31,7 +31,8 @@ from dolfinx_meshfree.solvers.newmark import (
 from dolfinx_meshfree.solvers.residual import Evaluation, committed_forces, evaluate, step_weights
 
 __all__ = [
-    "Factor", "NoConvergence", "Scales", "StepReport", "line_search", "newton_step", "restrict",
+    "Factor", "NoConvergence", "Scales", "StepReport", "factorise", "field_norms", "finish_step",
+    "line_search", "newton_step", "physical_scale", "predict", "restrict",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -87,7 +88,7 @@ class Factor:
         return True
 
 
-def _factorise(factor: Factor | None, K: sp.csr_array) -> Factor:
+def factorise(factor: Factor | None, K: sp.csr_array) -> Factor:
     """Refactorise ``factor`` with K's values if the pattern is the same, else a new one."""
     if factor is not None:
         if factor.refactor(K):
@@ -118,7 +119,7 @@ class Scales:
             self.factor = None
 
 
-def _norms(v_free: Array, is_u: npt.NDArray[np.bool_]) -> Array:
+def field_norms(v_free: Array, is_u: npt.NDArray[np.bool_]) -> Array:
     """Euclidean norms of the u and p parts of a free-DOF vector."""
     return np.array([np.linalg.norm(v_free[is_u]), np.linalg.norm(v_free[~is_u])])
 
@@ -152,7 +153,7 @@ def line_search(
         xt = x.copy()
         xt[free] += step * dx
         ev = evaluate(s, state, xt[:nu].reshape(-1, d), xt[nu:], dt, t, predictor, need_K)
-        rt = _norms(ev.R[free], is_u)
+        rt = field_norms(ev.R[free], is_u)
         m = _merit(rt, r0) if np.all(np.isfinite(rt)) else np.inf
         if best is None or m < best[0]:
             best = (m, xt, ev)
@@ -181,7 +182,7 @@ class StepReport:
     relative: float
 
 
-def _physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.NDArray[np.bool_]
+def physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.NDArray[np.bool_]
                     ) -> Array:
     """(F_u, F_p): the step's external load on the free DOFs and the body-load scales.
 
@@ -202,7 +203,7 @@ def _physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.N
         f[s.nu_dofs :] += facet_load(
             fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1)
         )
-    ext = _norms(f[free], is_u)
+    ext = field_norms(f[free], is_u)
     return np.maximum(ext, [s.force_scale, s.flux_scale])
 
 
@@ -215,7 +216,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
     * residual (3.152): ||R_f|| <= tol_residual * F_f with the reference
       F_f = max(||R_f^0||, ||(K dx^0)_f||, physical scale) -- the step's first residual, the
       size of the change its first increment makes in the equation, and the load / body-force
-      scale of :func:`_physical_scale`: the internal forces of the step balance these, so
+      scale of :func:`physical_scale`: the internal forces of the step balance these, so
       the test measures the out-of-balance against the forces in play, never against an
       earlier step;
     * increment (3.151): ||dx_f|| <= tol_increment * max(||x_{n+1} - x_n||_f,
@@ -232,22 +233,14 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
     nu = s.nu_dofs
     if not step_weights(o).trivial and state.forces is None:
         state = dataclasses.replace(state, forces=committed_forces(s, state))
-    state = _shift_rates(s, state, dt)
-    if o.mode == "dynamic":
-        Ut, Vt = gn22_predict(state.U, state.V, state.A, dt)
-    elif o.mode == "quasi-static":
-        Ut, Vt = gn11_predict(state.U, state.V, dt), None
-    else:
-        Ut, Vt = state.U.copy(), None
-    Pt = gn11_predict(state.P, state.Pd, dt)
-    predictor = {"Ut": Ut, "Vt": Vt, "Pt": Pt}
-    x = np.concatenate([Ut.ravel(), Pt])
+    state, predictor = predict(s, state, dt)
+    x = np.concatenate([predictor["Ut"].ravel(), predictor["Pt"]])
     fixed, vals = strong_values(s, t)
     x[fixed] = vals
     free = np.setdiff1d(np.arange(x.size), fixed)
     is_u = free < nu
     x_n = np.concatenate([state.U.ravel(), state.P])
-    phys = _physical_scale(s, t, free, is_u)
+    phys = physical_scale(s, t, free, is_u)
     factor = None  # this step's factorisation (scales.factor, refactorised in place)
     history: list[tuple[float, float]] = []
     r0 = ref = dx0 = dx_norm = None
@@ -259,7 +252,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
         ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor)
         for it in range(o.max_iterations + 1):
             need_K = o.newton == "full" or factor is None
-            r = _norms(ev.R[free], is_u)
+            r = field_norms(ev.R[free], is_u)
             if not np.all(np.isfinite(r)):
                 raise NoConvergence(f"non-finite residual at iteration {it}")
             history.append((float(r[0]), float(r[1])))
@@ -272,7 +265,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                 rel = float(np.max(r / np.where(ref > 0, ref, 1.0)))
                 if np.all(r <= o.atol * ref):
                     break  # residual at round-off: the increments carry no information
-                step_change = _norms((x - x_n)[free], is_u)
+                step_change = field_norms((x - x_n)[free], is_u)
                 kappa = min(np.linalg.norm(ref) / max(np.linalg.norm(r0), 1e-300), 1.0 / o.atol)
                 inc_ref = np.maximum(step_change, dx0 * kappa)
                 res_ok = np.all(r <= o.tol_residual * ref)
@@ -287,7 +280,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                 )
             if need_K:
                 Kf = restrict(ev.K, free)
-                factor = scales.factor = _factorise(scales.factor, Kf)
+                factor = scales.factor = factorise(scales.factor, Kf)
             try:
                 dx = factor.solve(-ev.R[free])
             except NewtonDivergence as err:  # singular at this iterate: halve the step
@@ -300,12 +293,44 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                 # change the first increment makes in each equation (a field whose own residual
                 # starts at zero, e.g. the mass equation under a mechanical load)
                 for part in (is_u, ~is_u):
-                    ref = np.maximum(ref, _norms(Kf[:, part] @ dx[part], is_u))
-                dx0 = _norms(dx, is_u)
+                    ref = np.maximum(ref, field_norms(Kf[:, part] @ dx[part], is_u))
+                dx0 = field_norms(dx, is_u)
             x, ev = line_search(s, state, x, dx, free, is_u, r, ref, dt, t, predictor)
-            dx_norm = _norms(dx, is_u)  # the full Newton correction, also after backtracking
+            dx_norm = field_norms(dx, is_u)  # the full Newton correction, also after backtracking
     except (np.linalg.LinAlgError, FloatingPointError) as err:
         raise NoConvergence(str(err)) from err
+    new = finish_step(s, state, x, predictor, dt, ev.stress.sigma, ev.stress.state, ev.grad_u)
+    if history and len(history) == 1:
+        rel = float(np.max(np.asarray(history[0]) / np.where(ref > 0, ref, 1.0)))
+    return new, StepReport(it, history, (float(ref[0]), float(ref[1])), rel)
+
+
+def predict(s: Setup, state: State, dt: float) -> tuple[State, dict]:
+    """The committed state with its rates shifted to dt, and the step's predictors.
+
+    GN22 (dynamic) or GN11 (quasi-static) predictors of u, and GN11 of p:
+    {"Ut", "Vt" (None but in dynamic mode), "Pt"}.
+    """
+    o = s.options
+    state = _shift_rates(s, state, dt)
+    if o.mode == "dynamic":
+        Ut, Vt = gn22_predict(state.U, state.V, state.A, dt)
+    elif o.mode == "quasi-static":
+        Ut, Vt = gn11_predict(state.U, state.V, dt), None
+    else:
+        Ut, Vt = state.U.copy(), None
+    Pt = gn11_predict(state.P, state.Pd, dt)
+    return state, {"Ut": Ut, "Vt": Vt, "Pt": Pt}
+
+
+def finish_step(
+    s: Setup, state: State, x: Array, predictor: dict, dt: float, sigma: Array,
+    law_state: dict, grad_u: Array,
+) -> State:
+    """The accepted state at t_n + dt: the unknowns x, the corrected rates, the point arrays."""
+    o = s.options
+    nu, d = s.nu_dofs, s.opu.gdim
+    Ut, Vt, Pt = predictor["Ut"], predictor["Vt"], predictor["Pt"]
     U, P = x[:nu].reshape(-1, d), x[nu:]
     if o.mode == "dynamic":
         V, A = gn22_correct(U, Ut, Vt, state.A, dt, o.scheme)
@@ -314,11 +339,8 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
     else:
         V, A = state.V, state.A
     Pd = gn11_correct(P, Pt, state.Pd, dt, o.scheme) if s.coupled else state.Pd
-    new = State(t, U, V, A, P, Pd, ev.stress.sigma, ev.stress.state, ev.grad_u, None, dt,
-                (state.V, state.Pd))
-    if history and len(history) == 1:
-        rel = float(np.max(np.asarray(history[0]) / np.where(ref > 0, ref, 1.0)))
-    return new, StepReport(it, history, (float(ref[0]), float(ref[1])), rel)
+    return State(state.t + dt, U, V, A, P, Pd, sigma, law_state, grad_u, None, dt,
+                 (state.V, state.Pd))
 
 
 def _shift_rates(s: Setup, state: State, dt: float) -> State:

@@ -30,7 +30,9 @@ from dolfinx_meshfree.solvers.newmark import (
 )
 from dolfinx_meshfree.solvers.nitsche import nitsche_rhs
 
-__all__ = ["Evaluation", "Weights", "committed_forces", "evaluate", "step_weights"]
+__all__ = [
+    "Evaluation", "Weights", "cell_backend", "committed_forces", "evaluate", "step_weights",
+]
 
 Array = npt.NDArray[np.float64]
 
@@ -84,6 +86,11 @@ def _cells_custom(
             blocks["pu"] = assemble_matrix(s.opp, s.opu, mass.packed_tangent("u"), s.patterns["pu"])
             blocks["pp"] = assemble_matrix(s.opp, s.opp, mass.packed_tangent("p"), s.patterns["pp"])
     return Ru, Rp, blocks, st, gu
+
+
+def cell_backend(s: Setup):
+    """The cell-integral callable of a run: ``Setup.cells``, or the one assembler."""
+    return _cells_custom if s.cells is None else s.cells
 
 
 @dataclass(frozen=True)
@@ -161,7 +168,7 @@ def evaluate(
         Pd_c = (w.r * Pd + (1.0 - w.r) * state.Pd) / w.p
         c_store = w.r * co.storage / w.p if o.mode != "static" else 0.0
         base.update(Pdn=state.Pd / w.p)
-    cells = _cells_custom if s.cells is None else s.cells
+    cells = cell_backend(s)
     Ru, Rp, blocks, st, gu = cells(
         s, state, (U, V_c, A_c, P, Pd_c), base, (c_mass, c_damp, c_store), params_m, tangent
     )
@@ -262,7 +269,7 @@ def committed_forces(s: Setup, state: State) -> Array:
     V = state.V if o.mode == "dynamic" else z
     Pd = np.zeros_like(P) if s.coupled else None
     base = {"Ut": U, "Pt": P, "An": z, "Vt": V, "Pdn": Pd}
-    cells = _cells_custom if s.cells is None else s.cells
+    cells = cell_backend(s)
     Ru, Rp, _, _, _ = cells(
         s, state, (U, V, z, P, Pd), base, (0.0, 0.0, 0.0), _momentum_params(s, state.t), False
     )

@@ -1,0 +1,268 @@
+"""Linear problems solved linearly: constant cell matrices, one factorisation, one solve a step.
+
+With a linear elastic law (:class:`~dolfinx_meshfree.materials.hooke.Hooke`, or a
+:class:`~dolfinx_meshfree.materials.zoned.Zoned` law of Hooke zones) and the small-strain model
+(``rate="small"``: F = 1 in (3.115), (3.117)), every cell integral of the u-p residual is an
+affine function of the fields,
+
+    R_u^c = K_uu U + K_up P + M a + r_u(g(t)),     R_p^c = Q v + S pdot + H P + r_p,
+
+with constant matrices (stiffness, coupling, mass, storage, Darcy) and a constant part (the
+initial stress, gravity -- through g(t) when a base acceleration is imposed -- and the gravity
+Darcy flux). :class:`LinearCells` extracts them once per run from the cell backend itself (two
+evaluations of the tangent: the scheme's rate coefficients at 0 and at 1 separate M, Q, S;
+d + 1 residuals at zero fields give the constant part and its gravity dependence), and
+then plays the backend's role with sparse products. The step's residual is therefore exact
+and affine in the unknowns, so one solve with the step's effective matrix gives the solution
+the Newton iteration would converge to: :func:`linear_step` assembles the residual once at the
+predictor, factorises the effective (free-free) matrix only when dt or the scheme changes
+(MUMPS, :class:`~dolfinx_meshfree.solvers.newton.Factor`), solves once and updates the stress
+by the law at the solution (as OpenSees's ``Linear`` algorithm). Everything else (boundary
+terms, loads, the alpha points of the scheme, damping, stabilisation) is the driver's own
+composition (:func:`~dolfinx_meshfree.solvers.residual.evaluate`), unchanged.
+
+``Options.solver``: ``auto`` (linear when :func:`is_linear`, else Newton), ``linear`` (an
+error for a nonlinear model), ``newton`` (always Newton).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+
+from dolfinx_meshfree.errors import InputError, NewtonDivergence
+from dolfinx_meshfree.materials.hooke import Hooke
+from dolfinx_meshfree.materials.zoned import Zoned
+from dolfinx_meshfree.solvers.dynamic_model import Model, Options, Setup, State, strong_values
+
+__all__ = ["LinearCells", "is_linear", "linear_step", "uses_linear"]
+
+Array = npt.NDArray[np.float64]
+
+
+def _law_is_linear(law: Any) -> bool:
+    """Hooke, or a zoned law whose every zone is Hooke."""
+    if isinstance(law, Hooke):
+        return True
+    if isinstance(law, Zoned):
+        return all(_law_is_linear(z) for z in law.laws.values())
+    return False
+
+
+def is_linear(model: Model, options: Options) -> bool:
+    """True when every term of the residual is affine in the unknowns.
+
+    Linear elastic law and small strain; the boundary terms (Nitsche / penalty, dashpots,
+    Rayleigh damping, projection stabilisation) and the small-strain Biot forms are linear.
+    """
+    return options.rate == "small" and _law_is_linear(model.law)
+
+
+def uses_linear(model: Model, options: Options) -> bool:
+    """Whether a run takes the linear path (``Options.solver``); InputError if impossible."""
+    if options.solver == "newton":
+        return False
+    linear = is_linear(model, options)
+    if options.solver == "linear" and not linear:
+        raise InputError(
+            "solver=linear needs a linear elastic law (Hooke) and small strain "
+            f"(got {type(model.law).__name__}, rate={options.rate}); use solver=auto or newton"
+        )
+    return linear
+
+
+def _gradient_operator(op: Any) -> sp.csr_array:
+    """G (nq d d, N d) with (G U.ravel())[q d d + i d + j] = dU_i/dX_j at point q."""
+    nq, m = op.index.shape
+    d = op.gdim
+    q, a = np.nonzero(op.index >= 0)
+    node = op.index[q, a]
+    rows, cols, vals = [], [], []
+    for i in range(d):  # d x d small fixed loops: a sparse pattern per component pair
+        for j in range(d):
+            rows.append(q * d * d + i * d + j)
+            cols.append(node * d + i)
+            vals.append(op.values[q, a, 1 + j])
+    return sp.csr_array(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(nq * d * d, op.n * d),
+    )
+
+
+class LinearCells:
+    """The cell integrals of a linear model as constant sparse matrices (the module docstring).
+
+    Callable like a cell backend (``Setup.cells``): (R_u, R_p, tangent blocks, None, None);
+    the stress is not formed here (:func:`linear_step` updates it once per step).
+    """
+
+    def __init__(self, s: Setup, base: Any) -> None:
+        self.base = base
+        self.mode = s.options.mode
+        d = s.opu.gdim
+        U = np.zeros((s.opu.n, d))
+        P = np.zeros(s.np_dofs)
+        nq = s.quad.size
+        sigma0 = np.zeros((nq, 3, 3)) if s.model.sigma0 is None else np.asarray(s.model.sigma0)
+        # the reference state: zero fields, the initial stress (Hooke: sigma = sigma0 + C : eps)
+        ref = State(0.0, U, U, U, P, P, sigma0, s.model.law.initial_state(sigma0),
+                    np.zeros((nq, d, d)))
+        fields = (U, U, U, P, P if s.coupled else None)
+        pred = {"Ut": U, "Pt": P, "An": U, "Vt": U, "Pdn": P if s.coupled else None}
+        prm = s.model.params
+
+        def cells(g, coefficients, tangent):
+            pm = dataclasses.replace(prm, gravity=tuple(float(x) for x in g))
+            return base(s, ref, fields, pred, coefficients, pm, tangent)
+
+        g0 = np.asarray(prm.gravity, float)
+        Ru0, Rp0, b0, _, _ = cells(np.zeros(d), (0.0, 0.0, 0.0), True)
+        _, _, b1, _, _ = cells(np.zeros(d), (1.0, 1.0, 1.0), True)
+        self.r_u = Ru0  # initial-stress internal force, no gravity
+        self.gravity_u = np.stack(  # d r_u / d g_k, column k
+            [cells(np.eye(d)[k], (0.0, 0.0, 0.0), False)[0] - Ru0 for k in range(d)], axis=1
+        )
+        self.r_p = None
+        if s.coupled:  # the mass balance sees the model's gravity (Darcy flux), not g(t)
+            self.r_p = cells(g0, (0.0, 0.0, 0.0), False)[1]
+        self.K_uu = sp.csr_array(b0["uu"])
+        self.M = sp.csr_array(b1["uu"] - b0["uu"])
+        if s.coupled:
+            self.K_up = sp.csr_array(b0["up"])
+            self.K_pu = sp.csr_array(b0["pu"])
+            self.Q = sp.csr_array(b1["pu"] - b0["pu"])
+            self.H = sp.csr_array(b0["pp"])
+            self.S = sp.csr_array(b1["pp"] - b0["pp"])
+        self.G = _gradient_operator(s.opu)
+        self._tangent: tuple[tuple, dict] | None = None
+
+    def __call__(self, s, state, fields, predictor, coefficients, params_m, tangent):
+        """(R_u, R_p, blocks, None, None) at the fields (U, V, A, P, Pdot) by sparse products."""
+        if s.options.mode != self.mode:  # extracted for another mode (e.g. a static a_0)
+            return self.base(s, state, fields, predictor, coefficients, params_m, tangent)
+        U, V, A, P, Pd = fields
+        u = U.ravel()
+        g = np.asarray(params_m.gravity, float)
+        Ru = self.K_uu @ u + self.r_u + self.gravity_u @ g
+        if self.mode == "dynamic":
+            Ru += self.M @ A.ravel()
+        Rp = None
+        if s.coupled:
+            Ru += self.K_up @ P
+            Rp = self.K_pu @ u + self.Q @ V.ravel() + self.S @ Pd + self.H @ P + self.r_p
+        blocks = self.blocks(coefficients, s.coupled) if tangent else None
+        return Ru, Rp, blocks, None, None
+
+    def blocks(self, coefficients: tuple, coupled: bool) -> dict:
+        """Tangent blocks K + c_mass M, K_pu + c_damping Q, H + c_storage S (cached)."""
+        key = tuple(float(c) for c in coefficients)
+        if self._tangent is not None and self._tangent[0] == key:
+            return self._tangent[1]
+        c_mass, c_damp, c_store = key
+        b = {"uu": sp.csr_array(self.K_uu + c_mass * self.M)}
+        if coupled:
+            b.update(up=self.K_up, pu=sp.csr_array(self.K_pu + c_damp * self.Q),
+                     pp=sp.csr_array(self.H + c_store * self.S))
+        self._tangent = (key, b)
+        return b
+
+    def gradient(self, U: Array, d: int) -> Array:
+        """Grad u at the points, (nq, d, d)."""
+        return (self.G @ U.ravel()).reshape(-1, d, d)
+
+
+def linear_stress(law: Any, state: State, grad_u: Array) -> tuple[Array, dict]:
+    """sigma_{n+1} = sigma_n + C : sym(Grad u_{n+1} - Grad u_n) (3.53, small strain), state."""
+    nq, d, _ = grad_u.shape
+    dH = np.zeros((nq, 3, 3))
+    dH[:, :d, :d] = grad_u - state.grad_u
+    sigma, _, law_state = law.update(state.sigma, state.law_state, 0.5 * (dH + dH.transpose(0, 2, 1)))
+    return np.asarray(sigma, dtype=np.float64), law_state
+
+
+class LinearFactor:
+    """The run's factorisation of the effective matrix, kept while (dt, scheme, mode) holds."""
+
+    def __init__(self) -> None:
+        self.key: tuple | None = None
+        self.factor = None
+        self.K: sp.csr_array | None = None
+        self.columns: tuple = ()  # K's u and p columns (the residual reference)
+
+    def matches(self, dt: float, options: Options, nfree: int) -> bool:
+        """True when the stored factorisation is that of this step's matrix."""
+        if self.key is None:
+            return False
+        kdt, scheme, mode, n = self.key
+        return (abs(dt - kdt) <= 1e-12 * dt and scheme == options.scheme and mode == options.mode
+                and n == nfree)
+
+    def destroy(self) -> None:
+        """Free the PETSc objects."""
+        if self.factor is not None:
+            self.factor.destroy()
+        self.factor, self.key, self.K = None, None, None
+
+
+def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
+    """One step of a linear model: residual at the predictor, one solve, stress at the end.
+
+    Returns (State, StepReport) like :func:`~dolfinx_meshfree.solvers.newton.newton_step`;
+    ``iterations`` = 1 (one solve), ``relative`` = max_f ||(R + K dx)_f|| / F_f with
+    F_f = max(||R_f||, ||K_fu du||, ||K_fp dp||, load scale) (the solve's own residual, which is the step's residual
+    at the solution since R is affine, against the forces in play as in Newton's test).
+    """
+    from dolfinx_meshfree.solvers.newton import (
+        NoConvergence, StepReport, factorise, field_norms, finish_step, physical_scale, predict,
+        restrict,
+    )
+    from dolfinx_meshfree.solvers.residual import committed_forces, evaluate, step_weights
+
+    o = s.options
+    t = state.t + dt
+    d = s.opu.gdim
+    nu = s.nu_dofs
+    if not step_weights(o).trivial and state.forces is None:
+        state = dataclasses.replace(state, forces=committed_forces(s, state))
+    state, predictor = predict(s, state, dt)
+    x = np.concatenate([predictor["Ut"].ravel(), predictor["Pt"]])
+    fixed, vals = strong_values(s, t)
+    x[fixed] = vals
+    free = np.setdiff1d(np.arange(x.size), fixed)
+    is_u = free < nu
+    need_K = not store.matches(dt, o, free.size)
+    ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor, tangent=need_K)
+    r_free = ev.R[free]
+    if not np.all(np.isfinite(r_free)):
+        raise NoConvergence("non-finite residual")
+    if need_K:
+        Kf = restrict(ev.K, free)
+        store.factor = factorise(store.factor, Kf)
+        store.K = Kf
+        store.columns = (sp.csr_array(Kf[:, is_u]), sp.csr_array(Kf[:, ~is_u]))
+        store.key = (dt, o.scheme, o.mode, free.size)
+    try:
+        dx = store.factor.solve(-r_free)
+    except NewtonDivergence as err:
+        store.destroy()
+        raise NoConvergence(str(err)) from None
+    if not np.all(np.isfinite(dx)):
+        raise NoConvergence("non-finite increment")
+    x[free] += dx
+    r0 = field_norms(r_free, is_u)
+    Kdx = store.K @ dx
+    # Newton's reference (newton_step): the forces in play (the change each field's increment
+    # makes in each equation), and the loads
+    ref = np.maximum(r0, physical_scale(s, t, free, is_u))
+    for part, K_part in zip((is_u, ~is_u), store.columns):
+        ref = np.maximum(ref, field_norms(K_part @ dx[part], is_u))
+    rel = float(np.max(field_norms(r_free + Kdx, is_u) / np.where(ref > 0, ref, 1.0)))
+    U = x[:nu].reshape(-1, d)
+    gu = s.cells.gradient(U, d)
+    sigma, law_state = linear_stress(s.model.law, state, gu)
+    new = finish_step(s, state, x, predictor, dt, sigma, law_state, gu)
+    return new, StepReport(1, [(float(r0[0]), float(r0[1]))], (float(ref[0]), float(ref[1])), rel)
