@@ -138,6 +138,7 @@ class LinearCells:
             self.H = sp.csr_array(b0["pp"])
             self.S = sp.csr_array(b1["pp"] - b0["pp"])
         self.G = _gradient_operator(s.opu)
+        self.stress = _stress_operator(s.model.law, sigma0, self.G, d)
         self._tangent: tuple[tuple, dict] | None = None
 
     def __call__(self, s, state, fields, predictor, coefficients, params_m, tangent):
@@ -175,13 +176,30 @@ class LinearCells:
         return (self.G @ U.ravel()).reshape(-1, d, d)
 
 
-def linear_stress(law: Any, state: State, grad_u: Array) -> tuple[Array, dict]:
-    """sigma_{n+1} = sigma_n + C : sym(Grad u_{n+1} - Grad u_n) (3.53, small strain), state."""
-    nq, d, _ = grad_u.shape
-    dH = np.zeros((nq, 3, 3))
-    dH[:, :d, :d] = grad_u - state.grad_u
-    sigma, _, law_state = law.update(state.sigma, state.law_state, 0.5 * (dH + dH.transpose(0, 2, 1)))
-    return np.asarray(sigma, dtype=np.float64), law_state
+def _stress_operator(law: Any, sigma0: Array, G: sp.csr_array, d: int) -> sp.csr_array:
+    """S (nq 9, N d): sigma.ravel() = sigma_n.ravel() + S (U - U_n).ravel() (3.53, small strain).
+
+    S = T_sym E G: G the gradient operator, E the embedding of the d x d gradient in 3 x 3,
+    T_sym the law's (constant) tangent per point acting on sym(Grad u), as a block diagonal.
+    """
+    nq = sigma0.shape[0]
+    _, T, _ = law.update(sigma0, law.initial_state(sigma0), np.zeros((nq, 3, 3)))
+    T = np.broadcast_to(np.asarray(T, dtype=np.float64), (nq, 3, 3, 3, 3))
+    Tsym = 0.5 * (T + np.swapaxes(T, 3, 4))  # d sigma / d Grad u (small strain)
+    blocks = Tsym[:, :, :, :d, :d].reshape(nq, 9, d * d)
+    D = sp.bsr_array((blocks, np.arange(nq), np.arange(nq + 1)), shape=(nq * 9, nq * d * d))
+    return sp.csr_array(D.tocsr() @ G)
+
+
+def linear_stress(cells: LinearCells, state: State, U: Array) -> tuple[Array, Array]:
+    """(sigma_{n+1}, Grad u_{n+1}) at the points by the constant operators of ``cells``.
+
+    A linear law has no evolving internal variables: the law's state is kept as it is.
+    """
+    d = U.shape[1]
+    gu = cells.gradient(U, d)
+    dsig = cells.stress @ (U - state.U).ravel()
+    return state.sigma + dsig.reshape(-1, 3, 3), gu
 
 
 class LinearFactor:
@@ -192,6 +210,8 @@ class LinearFactor:
         self.factor = None
         self.K: sp.csr_array | None = None
         self.columns: tuple = ()  # K's u and p columns (the residual reference)
+        self.fixed: npt.NDArray[np.int64] | None = None  # prescribed DOFs, and the free ones
+        self.free: npt.NDArray[np.int64] | None = None
 
     def matches(self, dt: float, options: Options, nfree: int) -> bool:
         """True when the stored factorisation is that of this step's matrix."""
@@ -205,7 +225,7 @@ class LinearFactor:
         """Free the PETSc objects."""
         if self.factor is not None:
             self.factor.destroy()
-        self.factor, self.key, self.K = None, None, None
+        self.factor, self.key, self.K, self.fixed = None, None, None, None
 
 
 def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
@@ -232,7 +252,10 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     x = np.concatenate([predictor["Ut"].ravel(), predictor["Pt"]])
     fixed, vals = strong_values(s, t)
     x[fixed] = vals
-    free = np.setdiff1d(np.arange(x.size), fixed)
+    if store.fixed is None or not np.array_equal(store.fixed, fixed):
+        store.fixed, store.free = fixed, np.setdiff1d(np.arange(x.size), fixed)
+        store.key = None  # another set of prescribed DOFs: another matrix
+    free = store.free
     is_u = free < nu
     need_K = not store.matches(dt, o, free.size)
     ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor, tangent=need_K)
@@ -261,8 +284,6 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     for part, K_part in zip((is_u, ~is_u), store.columns):
         ref = np.maximum(ref, field_norms(K_part @ dx[part], is_u))
     rel = float(np.max(field_norms(r_free + Kdx, is_u) / np.where(ref > 0, ref, 1.0)))
-    U = x[:nu].reshape(-1, d)
-    gu = s.cells.gradient(U, d)
-    sigma, law_state = linear_stress(s.model.law, state, gu)
-    new = finish_step(s, state, x, predictor, dt, sigma, law_state, gu)
+    sigma, gu = linear_stress(s.cells, state, x[:nu].reshape(-1, d))
+    new = finish_step(s, state, x, predictor, dt, sigma, state.law_state, gu)
     return new, StepReport(1, [(float(r0[0]), float(r0[1]))], (float(ref[0]), float(ref[1])), rel)
