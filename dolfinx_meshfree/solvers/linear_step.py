@@ -38,6 +38,17 @@ from dolfinx_meshfree.errors import InputError, NewtonDivergence
 from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.materials.zoned import Zoned
 from dolfinx_meshfree.solvers.dynamic_model import Model, Options, Setup, State, strong_values
+from dolfinx_meshfree.solvers.newton import (
+    NoConvergence,
+    StepReport,
+    factorise,
+    field_norms,
+    finish_step,
+    physical_scale,
+    predict,
+    restrict,
+)
+from dolfinx_meshfree.solvers.residual import committed_forces, evaluate, step_weights
 
 __all__ = ["LinearCells", "is_linear", "linear_step", "uses_linear"]
 
@@ -137,6 +148,17 @@ class LinearCells:
             self.Q = sp.csr_array(b1["pu"] - b0["pu"])
             self.H = sp.csr_array(b0["pp"])
             self.S = sp.csr_array(b1["pp"] - b0["pp"])
+        # the whole cell residual as one product: [R_u; R_p] = B [u; v; a; p; pdot] + constants
+        # (drained: R_u = B [u; a] + constants)
+        M_res = self.M if self.mode == "dynamic" else sp.csr_array(self.M.shape)
+        if s.coupled:
+            self.B = sp.csr_array(sp.block_array([
+                [self.K_uu, None, M_res, self.K_up, None],
+                [self.K_pu, self.Q, None, self.H, self.S],
+            ], format="csr"))
+        else:
+            self.B = sp.csr_array(sp.block_array([[self.K_uu, M_res]], format="csr"))
+        self.nu = s.nu_dofs
         self.G = _gradient_operator(s.opu)
         self.stress = _stress_operator(s.model.law, sigma0, self.G, d)
         self._tangent: tuple[tuple, dict] | None = None
@@ -146,15 +168,10 @@ class LinearCells:
         if s.options.mode != self.mode:  # extracted for another mode (e.g. a static a_0)
             return self.base(s, state, fields, predictor, coefficients, params_m, tangent)
         U, V, A, P, Pd = fields
-        u = U.ravel()
-        g = np.asarray(params_m.gravity, float)
-        Ru = self.K_uu @ u + self.r_u + self.gravity_u @ g
-        if self.mode == "dynamic":
-            Ru += self.M @ A.ravel()
-        Rp = None
-        if s.coupled:
-            Ru += self.K_up @ P
-            Rp = self.K_pu @ u + self.Q @ V.ravel() + self.S @ Pd + self.H @ P + self.r_p
+        z = [U.ravel(), V.ravel(), A.ravel(), P, Pd] if s.coupled else [U.ravel(), A.ravel()]
+        R = self.B @ np.concatenate(z)
+        Ru = R[: self.nu] + self.r_u + self.gravity_u @ np.asarray(params_m.gravity, float)
+        Rp = R[self.nu :] + self.r_p if s.coupled else None
         blocks = self.blocks(coefficients, s.coupled) if tangent else None
         return Ru, Rp, blocks, None, None
 
@@ -209,7 +226,7 @@ class LinearFactor:
         self.key: tuple | None = None
         self.factor = None
         self.K: sp.csr_array | None = None
-        self.columns: tuple = ()  # K's u and p columns (the residual reference)
+        self._map: tuple | None = None  # (pattern of K, positions of K[free, free] in it)
         self.fixed: npt.NDArray[np.int64] | None = None  # prescribed DOFs, and the free ones
         self.free: npt.NDArray[np.int64] | None = None
 
@@ -220,6 +237,28 @@ class LinearFactor:
         kdt, scheme, mode, n = self.key
         return (abs(dt - kdt) <= 1e-12 * dt and scheme == options.scheme and mode == options.mode
                 and n == nfree)
+
+    def restrict(self, K: sp.csr_array) -> sp.csr_array:
+        """K[free, free] (:func:`~dolfinx_meshfree.solvers.newton.restrict`), by a data map.
+
+        The effective matrices of a run share one sparsity pattern: the positions of the
+        free-free entries in K.data are found once, then every restriction is a gather.
+        """
+        K = sp.csr_array(K)
+        m = self._map
+        if m is not None and m[0].shape == K.indptr.shape and np.array_equal(m[0], K.indptr) \
+                and np.array_equal(m[1], K.indices) and m[2] is self.free:
+            Kf = m[3].copy()
+            Kf.data = K.data[m[4]]
+            return Kf
+        pos = sp.csr_array((np.arange(K.nnz, dtype=np.float64) + 1.0, K.indices, K.indptr),
+                           shape=K.shape)
+        sub = restrict(pos, self.free)
+        sub.sort_indices()
+        take = sub.data.astype(np.int64) - 1
+        Kf = sp.csr_array((K.data[take], sub.indices, sub.indptr), shape=sub.shape)
+        self._map = (K.indptr.copy(), K.indices.copy(), self.free, Kf.copy(), take)
+        return Kf
 
     def destroy(self) -> None:
         """Free the PETSc objects."""
@@ -236,12 +275,6 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     F_f = max(||R_f||, ||K_fu du||, ||K_fp dp||, load scale) (the solve's own residual, which is the step's residual
     at the solution since R is affine, against the forces in play as in Newton's test).
     """
-    from dolfinx_meshfree.solvers.newton import (
-        NoConvergence, StepReport, factorise, field_norms, finish_step, physical_scale, predict,
-        restrict,
-    )
-    from dolfinx_meshfree.solvers.residual import committed_forces, evaluate, step_weights
-
     o = s.options
     t = state.t + dt
     d = s.opu.gdim
@@ -263,10 +296,9 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     if not np.all(np.isfinite(r_free)):
         raise NoConvergence("non-finite residual")
     if need_K:
-        Kf = restrict(ev.K, free)
+        Kf = store.restrict(ev.K)
         store.factor = factorise(store.factor, Kf)
         store.K = Kf
-        store.columns = (sp.csr_array(Kf[:, is_u]), sp.csr_array(Kf[:, ~is_u]))
         store.key = (dt, o.scheme, o.mode, free.size)
     try:
         dx = store.factor.solve(-r_free)
@@ -281,8 +313,8 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     # Newton's reference (newton_step): the forces in play (the change each field's increment
     # makes in each equation), and the loads
     ref = np.maximum(r0, physical_scale(s, t, free, is_u))
-    for part, K_part in zip((is_u, ~is_u), store.columns):
-        ref = np.maximum(ref, field_norms(K_part @ dx[part], is_u))
+    for part in (is_u, ~is_u):
+        ref = np.maximum(ref, field_norms(store.K @ np.where(part, dx, 0.0), is_u))
     rel = float(np.max(field_norms(r_free + Kdx, is_u) / np.where(ref > 0, ref, 1.0)))
     sigma, gu = linear_stress(s.cells, state, x[:nu].reshape(-1, d))
     new = finish_step(s, state, x, predictor, dt, sigma, state.law_state, gu)
