@@ -74,6 +74,7 @@ class Parameters:
     # linear elastic + small strain: one factorisation per step size, one solve per step
     # (solvers.linear_step); newton: Newton iterations as for a nonlinear law
     solver: Literal["auto", "linear", "newton"] = "auto"
+    mass: Literal["consistent", "lumped"] = "consistent"  # lumped: row sum (HRZ for fem-q2)
     rayleigh_alpha: float = 0.0  # Rayleigh C = alpha M + beta K0 [1/s]
     rayleigh_beta: float = 0.0  # [s]
     quad_degree: int = 0  # 0: 2 x the displacement degree
@@ -118,7 +119,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     opt = Options(
         mode="dynamic", rate="small" if p.strain == "small" else p.rate,
         scheme=make_scheme(p.integrator, p.rho_inf, p.beta, p.gamma), newton=p.newton,
-        solver=p.solver,
+        solver=p.solver, mass=p.mass,
         tol_residual=p.tol, tol_increment=p.tol,
         quad_degree=_column.quad_degree(p, method, settings),
         rayleigh=(p.rayleigh_alpha, p.rayleigh_beta), dirichlet=p.dirichlet,

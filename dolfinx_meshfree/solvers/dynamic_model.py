@@ -39,6 +39,7 @@ from dolfinx_meshfree.solvers.boundary import (
     absorbing_matrix,
     boundary_nodes,
 )
+from dolfinx_meshfree.solvers.mass import MASSES, blocked_diagonal, lumped_mass, lumping_rule
 from dolfinx_meshfree.solvers.newmark import Newmark
 from dolfinx_meshfree.solvers.nitsche import NitscheEntry, PressureNitsche, nitsche_terms
 from dolfinx_meshfree.spaces import is_interpolating
@@ -92,6 +93,7 @@ class Options:
     scheme: Newmark = Newmark()
     newton: str = "full"  # full | modified
     solver: str = "auto"  # auto | linear | newton (solvers.linear_step: one solve per step)
+    mass: str = "consistent"  # consistent | lumped (solvers.mass: row sum, HRZ for quadratic FE)
     tol_increment: float = 1e-8
     tol_residual: float = 1e-8
     atol: float = 1e-12
@@ -118,6 +120,10 @@ class Options:
             raise InputError(f"start_steps={self.start_steps}: give 0 (none) or a positive count")
         if self.line_search < 0:
             raise InputError(f"line_search={self.line_search}: give 0 (off) or a positive count")
+        if self.mass not in MASSES:
+            raise InputError(f"mass={self.mass!r}: choose {' or '.join(MASSES)}")
+        if self.mass == "lumped" and self.backend == "dolfinx":
+            raise InputError("mass=lumped needs the custom assembler (assembler=custom)")
         if self.solver not in ("auto", "linear", "newton"):
             raise InputError(f"solver={self.solver!r}: choose auto, linear or newton")
         if self.newton not in ("full", "modified"):
@@ -167,7 +173,7 @@ class Setup:
     opu: Any
     opp: Any
     patterns: dict[str, sp.csr_array]
-    mass: sp.csr_array  # (N_u d)^2 consistent mass
+    mass: sp.csr_array  # (N_u d)^2 mass: consistent, or diagonal with Options.mass = "lumped"
     damping: sp.csr_array | None  # Rayleigh + dashpots
     nitsche_u: list  # [NitscheEntry]
     nitsche_p: list  # [PressureNitsche]
@@ -271,6 +277,11 @@ def setup(
     for i in range(d):
         a[:, i, 0, i, 0] = model.params.rho
     mass = assemble_matrix(opu, opu, a, patterns["uu"])
+    if options.mass == "lumped":  # the inertia then comes from this matrix (residual.evaluate)
+        rule = lumping_rule(model.u_space)
+        mass = blocked_diagonal(
+            lumped_mass(opu, quad.cell, model.params.at_points("rho", nq), rule), d
+        )
     damping = None
     alpha, beta_r = options.rayleigh
     if alpha or beta_r:

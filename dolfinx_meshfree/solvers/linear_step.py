@@ -272,8 +272,9 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
 
     Returns (State, StepReport) like :func:`~dolfinx_meshfree.solvers.newton.newton_step`;
     ``iterations`` = 1 (one solve), ``relative`` = max_f ||(R + K dx)_f|| / F_f with
-    F_f = max(||R_f||, ||K_fu du||, ||K_fp dp||, load scale) (the solve's own residual, which is the step's residual
-    at the solution since R is affine, against the forces in play as in Newton's test).
+    F_f = max(||R_f||, ||K_fu du||, ||K_fp dp||, load scale): the solve's own residual, which
+    is the step's residual at the solution since R is affine, against the forces in play as
+    in Newton's test.
     """
     o = s.options
     t = state.t + dt

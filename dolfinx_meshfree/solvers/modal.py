@@ -1,7 +1,8 @@
 """Linear modal analysis: natural frequencies of a (multi-zone) elastic body on any space.
 
 Solves K phi = omega^2 M phi with K the small-strain elasticity matrix and M the consistent
-mass matrix, both from the one assembler, zone by zone (cell physical groups). Fixed
+mass matrix (or the lumped one of :mod:`dolfinx_meshfree.solvers.mass`), both from the one
+assembler, zone by zone (cell physical groups). Fixed
 boundaries are eliminated for interpolating spaces (FE, RKI, PIM, RPIM, ...) and imposed by a
 boundary penalty beta * int u.v ds (beta = ``penalty_alpha`` E_max / h) for the others; the
 penalty stiffens the constrained modes only slightly for the low modes that matter here.
@@ -23,6 +24,7 @@ from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.meshing import TaggedMesh
 from dolfinx_meshfree.physics.elastic import elasticity_tangent
 from dolfinx_meshfree.quadrature import cell_quadrature, facet_quadrature
+from dolfinx_meshfree.solvers.mass import blocked_diagonal, lumped_mass, lumping_rule
 from dolfinx_meshfree.spaces import FESpace, is_interpolating
 
 __all__ = ["ElasticZone", "Modes", "natural_frequencies", "zone_tangents"]
@@ -83,6 +85,7 @@ def natural_frequencies(
     quad_degree: int = 2,
     technique: str = "auto",
     penalty_alpha: float = 1.0e3,
+    mass: str = "consistent",
 ) -> Modes:
     """The ``n_modes`` lowest natural frequencies [Hz] of the body.
 
@@ -95,6 +98,7 @@ def natural_frequencies(
         quad_degree: Cell quadrature degree.
         technique: ``auto`` (elimination if interpolating, else penalty), ``strong``, ``penalty``.
         penalty_alpha: Penalty factor.
+        mass: ``consistent`` or ``lumped`` (row sum; HRZ for quadratic FE).
     """
     mesh = tm.mesh
     d = mesh.geometry.dim
@@ -103,7 +107,13 @@ def natural_frequencies(
     a_k, a_m = zone_tangents(tm, quad.cell, zones)
     pattern = sparsity(op, op)
     K = assemble_matrix(op, op, a_k, pattern)
-    M = assemble_matrix(op, op, a_m, pattern)
+    if mass == "consistent":
+        M = assemble_matrix(op, op, a_m, pattern)
+    elif mass == "lumped":
+        rho = a_m[:, 0, 0, 0, 0]
+        M = blocked_diagonal(lumped_mass(op, quad.cell, rho, lumping_rule(space)), d)
+    else:
+        raise InputError(f"mass={mass!r}: choose consistent or lumped")
     ndof = K.shape[0]
     if technique == "auto":
         technique = "strong" if is_interpolating(space) else "penalty"

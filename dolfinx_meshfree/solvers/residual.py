@@ -68,7 +68,8 @@ def _cells_custom(
     if s.coupled:
         vals_p, grads_p = s.opp.interpolate(np.stack([P, Pd], axis=1))
         p_q, gp_q, pd_q = vals_p[:, 0], grads_p[:, 0], vals_p[:, 1]
-    accel = vals_u[:, 2 * d :] if o.mode == "dynamic" else None
+    # inertia in the cell integrals (consistent mass); a lumped mass is added by evaluate
+    accel = vals_u[:, 2 * d :] if o.mode == "dynamic" and o.mass == "consistent" else None
     mom = momentum_forms(st, params_m, p=p_q, accel=accel, c_mass=c_mass, finite=o.finite)
     Ru = assemble_vector(s.opu, mom.packed())
     Rp = None
@@ -172,6 +173,10 @@ def evaluate(
     Ru, Rp, blocks, st, gu = cells(
         s, state, (U, V_c, A_c, P, Pd_c), base, (c_mass, c_damp, c_store), params_m, tangent
     )
+    if o.mode == "dynamic" and o.mass == "lumped":  # the diagonal inertia M_l a (solvers.mass)
+        Ru = Ru + s.mass @ A_c.ravel()
+        if tangent:
+            blocks = dict(blocks, uu=blocks["uu"] + c_mass * s.mass)
     Ru, Rp = _averaged_terms(s, Ru, Rp, V, Pd_c, t)
     if not w.trivial:
         if state.forces is None:

@@ -45,6 +45,8 @@ def main(argv: list[str]) -> int:
         "--levels", default="0", help="mesh levels (0 = thesis-like default, 1 = finer)"
     )
     ap.add_argument("--modes", type=int, default=4)
+    ap.add_argument("--mass", default="consistent", choices=("consistent", "lumped"),
+                    help="mass matrix (lumped: row sum, HRZ for fem-q2)")
     ap.add_argument("--out", type=Path, default=Path("results/dam-modes"))
     a = ap.parse_args(argv)
     from dolfinx_meshfree.io.targets import check_study_folder
@@ -75,8 +77,10 @@ def main(argv: list[str]) -> int:
                 t0 = time.perf_counter()
                 qdeg = 2 if m == "fem-q1" else 4
                 f = natural_frequencies(tm, make_space(m, tm.mesh), zones, [("base", (0, 1))],
-                                        n_modes=a.modes, quad_degree=qdeg).frequencies
+                                        n_modes=a.modes, quad_degree=qdeg,
+                                        mass=a.mass).frequencies
                 rows.append({"level": level, "nodes": nodes, "unit_Pa": unit, "method": m,
+                             "mass": a.mass,
                              **{f"f{k + 1}_Hz": float(v) for k, v in enumerate(f)},
                              "time_s": time.perf_counter() - t0})
                 print(f"level {level} ({nodes} nodes) unit {unit:8.2e} Pa {m:7s} "

@@ -80,7 +80,7 @@ def test_linear_cells_reproduce_the_cell_backend(mode):
     coeffs = (3.0e4, 20.0, 15.0)
     want = base(s, state, (U, V, A, P, Pd), pred, coeffs, pm, True)
     got = lin(s, state, (U, V, A, P, Pd), pred, coeffs, pm, True)
-    for a, b in zip(got[:2], want[:2]):
+    for a, b in zip(got[:2], want[:2], strict=True):
         assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
     for k, Kb in want[2].items():
         diff = abs(got[2][k] - Kb).max()
