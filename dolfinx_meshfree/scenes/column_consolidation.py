@@ -109,6 +109,11 @@ class Parameters:
     dt_first: float = spec(1.0e-3, "s", "(0, 1e6]", "first step (<= dt)")
     dt_growth: float = spec(1.1, "-", "[1, 10]", "step growth factor up to dt")
     substeps: int = spec(1, "-", "[1, 1000]", "split every step of the grid in equal steps")
+    adaptive: Literal["off", "on"] = spec(
+        "off", "-", "", "adaptive steps from dt_first by the local error (replaces the grid)")
+    adapt_tol: float = spec(
+        3.0e-3, "-", "(0, 1]", "adaptive: local error per step, relative to the largest |p|, |u|")
+    adapt_max: float = spec(0.0, "s", "0 or (0, 1e6]", "adaptive: largest step (0: none)")
     t_end: float = spec(16.0, "s", "(0, 1e7]", "end time (~3 t_50)")
     error_from: float = spec(
         0.02, "-", "[0, 100]", "terzaghi_error over t >= error_from * t_50")
@@ -204,6 +209,8 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         tol_residual=p.tol, tol_increment=p.tol,
         quad_degree=_column.quad_degree(p, method, settings), stabilization=stab,
         dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha, backend=p.assembler,
+        adapt_tol=p.adapt_tol if p.adaptive == "on" else 0.0, adapt_first=p.dt_first,
+        adapt_max=p.adapt_max if p.adapt_max > 0 else float("inf"),
     )
     depths = np.array([0.1, 0.5, 1.0]) * p.height
     probe = _column.nodes_at(spp, np.stack([np.full(3, p.width / 2), p.height - depths], 1))
@@ -215,7 +222,8 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
 
     with state_series(out, f"column_consolidation_{method}_series.xdmf", tm, su, model.law,
                       spp, p.output_interval, record) as rec:
-        res = simulate(model, opt, time_grid(p), record=rec, desc="consolidation")
+        grid = time_grid(p) if p.adaptive == "off" else np.array([p.t_end])
+        res = simulate(model, opt, grid, record=rec, desc="consolidation")
     t = np.array(res.times)
     p_h = np.array([r[0] for r in res.records])
     u_top = np.array([r[1] for r in res.records])

@@ -168,6 +168,7 @@ class Result:
     timings: dict[str, float]
     relative: list[float] = dataclasses.field(default_factory=list)  # ||R|| / F at acceptance
     halvings: int = 0  # step halvings after a failed Newton step
+    rejected: int | None = None  # adaptive steps: steps redone for their local error
 
     @property
     def newton_iterations(self) -> int:
@@ -181,7 +182,9 @@ class Result:
         relative residual max_f ||R_f|| / F_f (:func:`newton_step`).
         """
         n = len(self.iterations)
+        extra = {} if self.rejected is None else {"rejected_steps": int(self.rejected)}
         return {
+            **extra,
             "newton_iterations": self.newton_iterations,
             "newton_iterations_mean": self.newton_iterations / n if n else 0.0,
             "halvings": int(self.halvings),
@@ -265,8 +268,61 @@ def simulate(
     store = LinearFactor()
     bar = _progress(len(times), options.quiet, desc)
     t_solve = 0.0
+    adaptive = options.adapt_tol > 0
+    dt_next = options.adapt_first
+    scale = np.zeros(2)  # adaptive: the largest |U|, |P| of the run so far
+    rejected = 0
     try:
         for t_target in times:
+            while adaptive and t_target - state.t > 1e-12 * t_target:
+                # adaptive steps: the step's local error against its embedded first-order
+                # estimate (_local_error); a step above adapt_tol is redone shorter
+                dt = min(dt_next, options.adapt_max, t_target - state.t)
+                if t_target - state.t - dt < 0.2 * dt:  # no sliver step before the stop
+                    dt = t_target - state.t
+                starting = len(iterations) < n_start
+                t0 = time.perf_counter()
+                try:
+                    new, report = (linear_step(s_start if starting else s, state, dt, store)
+                                   if linear else
+                                   newton_step(s_start if starting else s, state, dt, scales))
+                except NoConvergence as err:
+                    if dt <= options.adapt_first * 2.0**-options.max_halvings:
+                        raise NewtonDivergence(
+                            f"Newton did not converge at t = {state.t + dt:.6g} s ({err}) with "
+                            f"dt = {dt:.3g} s; lower adapt_first or check the loads"
+                        ) from None
+                    halvings += 1
+                    dt_next = dt / 2
+                    continue
+                finally:
+                    t_solve += time.perf_counter() - t0
+                if starting:
+                    new.rates_prev = None
+                    dt_next = dt  # the step load's start: its jump is not a local error
+                else:
+                    sizes = [np.abs(new.U).max(), np.abs(new.P).max(initial=0.0)]
+                    scale = np.maximum(scale, sizes)
+                    err = _local_error(state, new, dt, scale) / options.adapt_tol
+                    factor = min(2.0, max(0.2, 0.9 / np.sqrt(max(err, 1e-12))))
+                    # a dead band: a step size kept is a factorisation kept (linear_step)
+                    dt_next = dt * (1.0 if 1.0 <= factor < 1.5 else factor)
+                    if err > 1.0:
+                        rejected += 1
+                        continue
+                state = new
+                iterations.append(report.iterations)
+                residuals.append(report.residuals)
+                relative.append(report.relative)
+                out_times.append(state.t)
+                if record:
+                    records.append(record(state, s))
+            if adaptive:
+                state.t = float(t_target)
+                out_times[-1] = state.t
+                if bar is not None:
+                    bar.update(1)
+                continue
             pending = [t_target - state.t]
             depth = [0]
             while pending:
@@ -314,10 +370,28 @@ def simulate(
             bar.close()
     timings = dict(s.timings)
     timings["steps"] = t_solve
+    if adaptive:
+        log.info("adaptive steps: %d accepted, %d rejected", len(iterations), rejected)
     timings["total"] = time.perf_counter() - t_start
     return Result(
-        out_times, records, iterations, residuals, state, s, timings, relative, halvings
+        out_times, records, iterations, residuals, state, s, timings, relative, halvings,
+        rejected if adaptive else None,
     )
+
+
+def _local_error(state: State, new: State, dt: float, scale: Array) -> float:
+    """Local error of a step against its embedded first-order (explicit) estimate.
+
+    e = max_f ||x_{n+1} - x_n - dt xdot_n||_inf / max_run ||x||_inf over f = u, p: the step
+    against the forward-Euler step from the committed rates, O(dt^2 x''/2) -- the error of
+    the first-order member of the pair, so the step size follows dt ~ sqrt(tol / x'') (the
+    second-order solution is kept: local extrapolation, as the Heun-Euler pair).
+    """
+    e = [np.abs(new.U - state.U - dt * state.V).max(initial=0.0)]
+    if new.P.size:
+        e.append(np.abs(new.P - state.P - dt * state.Pd).max())
+    e = np.asarray(e) / np.where(scale[: len(e)] > 0, scale[: len(e)], 1.0)
+    return float(e.max())
 
 
 def _progress(n: int, quiet: bool, desc: str = ""):

@@ -94,6 +94,11 @@ class Options:
     newton: str = "full"  # full | modified
     solver: str = "auto"  # auto | linear | newton (solvers.linear_step: one solve per step)
     mass: str = "consistent"  # consistent | lumped (solvers.mass: row sum, HRZ for quadratic FE)
+    # adaptive steps (quasi-static; dynamic.simulate): local error tolerance (0: off), the
+    # first step and the largest step [s]
+    adapt_tol: float = 0.0
+    adapt_first: float = 1.0e-3
+    adapt_max: float = float("inf")
     tol_increment: float = 1e-8
     tol_residual: float = 1e-8
     atol: float = 1e-12
@@ -124,6 +129,12 @@ class Options:
             raise InputError(f"mass={self.mass!r}: choose {' or '.join(MASSES)}")
         if self.mass == "lumped" and self.backend == "dolfinx":
             raise InputError("mass=lumped needs the custom assembler (assembler=custom)")
+        if self.adapt_tol < 0 or (self.adapt_tol > 0 and not (
+                0 < self.adapt_first <= self.adapt_max and self.mode == "quasi-static")):
+            raise InputError(
+                "adaptive steps: need adapt_tol > 0, 0 < first step <= largest step, and "
+                "mode=quasi-static (u-p consolidation)"
+            )
         if self.solver not in ("auto", "linear", "newton"):
             raise InputError(f"solver={self.solver!r}: choose auto, linear or newton")
         if self.newton not in ("full", "modified"):
