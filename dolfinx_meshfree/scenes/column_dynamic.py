@@ -74,7 +74,8 @@ class Parameters:
     # linear elastic + small strain: one factorisation per step size, one solve per step
     # (solvers.linear_step); newton: Newton iterations as for a nonlinear law
     solver: Literal["auto", "linear", "newton"] = "auto"
-    mass: Literal["consistent", "lumped"] = "consistent"  # lumped: row sum (HRZ for fem-q2)
+    # lumped: row sum (HRZ for quadratic FE); lumped-hrz: HRZ for any space (solvers.mass)
+    mass: Literal["consistent", "lumped", "lumped-hrz"] = "consistent"
     rayleigh_alpha: float = 0.0  # Rayleigh C = alpha M + beta K0 [1/s]
     rayleigh_beta: float = 0.0  # [s]
     quad_degree: int = 0  # 0: 2 x the displacement degree

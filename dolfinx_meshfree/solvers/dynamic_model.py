@@ -93,7 +93,7 @@ class Options:
     scheme: Newmark = Newmark()
     newton: str = "full"  # full | modified
     solver: str = "auto"  # auto | linear | newton (solvers.linear_step: one solve per step)
-    mass: str = "consistent"  # consistent | lumped (solvers.mass: row sum, HRZ for quadratic FE)
+    mass: str = "consistent"  # consistent | lumped | lumped-hrz (solvers.mass)
     # adaptive steps (quasi-static; dynamic.simulate): local error tolerance (0: off), the
     # first step and the largest step [s]
     adapt_tol: float = 0.0
@@ -127,7 +127,7 @@ class Options:
             raise InputError(f"line_search={self.line_search}: give 0 (off) or a positive count")
         if self.mass not in MASSES:
             raise InputError(f"mass={self.mass!r}: choose {' or '.join(MASSES)}")
-        if self.mass == "lumped" and self.backend == "dolfinx":
+        if self.mass != "consistent" and self.backend == "dolfinx":
             raise InputError("mass=lumped needs the custom assembler (assembler=custom)")
         if self.adapt_tol < 0 or (self.adapt_tol > 0 and not (
                 0 < self.adapt_first <= self.adapt_max and self.mode == "quasi-static")):
@@ -288,8 +288,8 @@ def setup(
     for i in range(d):
         a[:, i, 0, i, 0] = model.params.rho
     mass = assemble_matrix(opu, opu, a, patterns["uu"])
-    if options.mass == "lumped":  # the inertia then comes from this matrix (residual.evaluate)
-        rule = lumping_rule(model.u_space)
+    if options.mass != "consistent":  # the inertia then comes from it (residual.evaluate)
+        rule = lumping_rule(model.u_space, options.mass)
         mass = blocked_diagonal(
             lumped_mass(opu, quad.cell, model.params.at_points("rho", nq), rule), d
         )

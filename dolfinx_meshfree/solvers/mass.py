@@ -12,7 +12,9 @@ OpenSees's ``-lMass`` for its elements):
   m_c = int_c rho (positive by construction).
 
 Both keep the total mass of each component (sum_a m_a = int rho). A non-positive lumped mass
-(possible with row sums of shape functions that are not positive) is refused.
+(row sums of shape functions that are not positive: measured on the El Infiernillo section,
+2 of 379 nodes for RKPM and EFGM, 42 for RPIM) is refused; ``mass=lumped-hrz`` applies HRZ
+to any space (positive by construction).
 """
 
 from __future__ import annotations
@@ -28,11 +30,13 @@ from dolfinx_meshfree.errors import InputError
 __all__ = ["MASSES", "blocked_diagonal", "lumped_mass", "lumping_rule"]
 
 Array = npt.NDArray[np.float64]
-MASSES = ("consistent", "lumped")
+MASSES = ("consistent", "lumped", "lumped-hrz")
 
 
-def lumping_rule(space: Any) -> str:
-    """``hrz`` for FE spaces of degree >= 2, ``row-sum`` otherwise (module docstring)."""
+def lumping_rule(space: Any, mass: str = "lumped") -> str:
+    """``hrz`` for ``lumped-hrz`` and FE spaces of degree >= 2, else ``row-sum`` (docstring)."""
+    if mass == "lumped-hrz":
+        return "hrz"
     degree = getattr(space, "degree", None)
     if getattr(space, "V", None) is not None and degree is not None and int(degree) >= 2:
         return "hrz"
@@ -74,7 +78,7 @@ def lumped_mass(op: Any, cell: npt.NDArray[np.integer], rho: Array | float, rule
     if np.any(bad):
         raise InputError(
             f"mass=lumped: {int(np.sum(bad))} of {op.n} lumped masses are not positive "
-            f"({rule}) for this space; use mass=consistent"
+            f"({rule}) for this space; use mass=lumped-hrz or mass=consistent"
         )
     return lumped
 

@@ -24,7 +24,7 @@ from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.meshing import TaggedMesh
 from dolfinx_meshfree.physics.elastic import elasticity_tangent
 from dolfinx_meshfree.quadrature import cell_quadrature, facet_quadrature
-from dolfinx_meshfree.solvers.mass import blocked_diagonal, lumped_mass, lumping_rule
+from dolfinx_meshfree.solvers.mass import MASSES, blocked_diagonal, lumped_mass, lumping_rule
 from dolfinx_meshfree.spaces import FESpace, is_interpolating
 
 __all__ = ["ElasticZone", "Modes", "natural_frequencies", "zone_tangents"]
@@ -98,7 +98,7 @@ def natural_frequencies(
         quad_degree: Cell quadrature degree.
         technique: ``auto`` (elimination if interpolating, else penalty), ``strong``, ``penalty``.
         penalty_alpha: Penalty factor.
-        mass: ``consistent`` or ``lumped`` (row sum; HRZ for quadratic FE).
+        mass: ``consistent``, ``lumped`` (row sum; HRZ for quadratic FE) or ``lumped-hrz``.
     """
     mesh = tm.mesh
     d = mesh.geometry.dim
@@ -109,11 +109,11 @@ def natural_frequencies(
     K = assemble_matrix(op, op, a_k, pattern)
     if mass == "consistent":
         M = assemble_matrix(op, op, a_m, pattern)
-    elif mass == "lumped":
+    elif mass in MASSES:
         rho = a_m[:, 0, 0, 0, 0]
-        M = blocked_diagonal(lumped_mass(op, quad.cell, rho, lumping_rule(space)), d)
+        M = blocked_diagonal(lumped_mass(op, quad.cell, rho, lumping_rule(space, mass)), d)
     else:
-        raise InputError(f"mass={mass!r}: choose consistent or lumped")
+        raise InputError(f"mass={mass!r}: choose one of {', '.join(MASSES)}")
     ndof = K.shape[0]
     if technique == "auto":
         technique = "strong" if is_interpolating(space) else "penalty"

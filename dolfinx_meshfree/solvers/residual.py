@@ -173,7 +173,7 @@ def evaluate(
     Ru, Rp, blocks, st, gu = cells(
         s, state, (U, V_c, A_c, P, Pd_c), base, (c_mass, c_damp, c_store), params_m, tangent
     )
-    if o.mode == "dynamic" and o.mass == "lumped":  # the diagonal inertia M_l a (solvers.mass)
+    if o.mode == "dynamic" and o.mass != "consistent":  # the diagonal inertia M_l a (solvers.mass)
         Ru = Ru + s.mass @ A_c.ravel()
         if tangent:
             blocks = dict(blocks, uu=blocks["uu"] + c_mass * s.mass)

@@ -45,8 +45,9 @@ def main(argv: list[str]) -> int:
         "--levels", default="0", help="mesh levels (0 = thesis-like default, 1 = finer)"
     )
     ap.add_argument("--modes", type=int, default=4)
-    ap.add_argument("--mass", default="consistent", choices=("consistent", "lumped"),
-                    help="mass matrix (lumped: row sum, HRZ for fem-q2)")
+    ap.add_argument("--mass", default="consistent",
+                    choices=("consistent", "lumped", "lumped-hrz"),
+                    help="mass matrix (lumped: row sum, HRZ for fem-q2; lumped-hrz: HRZ)")
     ap.add_argument("--out", type=Path, default=Path("results/dam-modes"))
     a = ap.parse_args(argv)
     from dolfinx_meshfree.io.targets import check_study_folder

@@ -24,12 +24,15 @@ def _column(cell="quadrilateral", size=1.0):
 @pytest.mark.parametrize(
     "method, cell, rule",
     [("fem-q1", "quadrilateral", "row-sum"), ("fem-q2", "quadrilateral", "hrz"),
-     ("fem-p2", "triangle", "hrz"), ("rkpm", "quadrilateral", "row-sum")],
+     ("fem-p2", "triangle", "hrz"), ("rkpm", "quadrilateral", "row-sum"),
+     ("rpim", "quadrilateral", "hrz")],
 )
 def test_lumped_mass_keeps_the_total_and_is_positive(method, cell, rule):
     tm = _column(cell)
     space = make_space(method, tm.mesh)
-    assert lumping_rule(space) == rule
+    assert lumping_rule(space, "lumped-hrz") == "hrz"
+    if rule == "row-sum" or method.startswith("fem"):
+        assert lumping_rule(space) == rule
     quad = cell_quadrature(tm.mesh, 4)
     m = lumped_mass(space.operators(quad), quad.cell, RHO, rule)
     assert m.shape == (space.n,)
