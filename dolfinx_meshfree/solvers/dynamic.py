@@ -239,6 +239,7 @@ def simulate(
     """
     t_start = time.perf_counter()
     s = prepared or setup(model, options)
+    s.load_cache.clear()  # the loads of an earlier run of a prepared set-up are not reused
     if state is None:
         state = initial_state(s)
         if options.mode == "dynamic":

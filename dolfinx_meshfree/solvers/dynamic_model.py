@@ -199,6 +199,8 @@ class Setup:
     cells: Any = None  # cell-integral backend; None: the one assembler (see Options.backend)
     force_scale: float = 0.0  # ||M g||: the body load, a physical scale of R_u [N]
     flux_scale: float = 0.0  # ||gravity Darcy flux||: a physical scale of R_p [m^3/s]
+    # residual.external_loads: the assembled tractions / inflow of the last two times
+    load_cache: dict = field(default_factory=dict)
 
     @property
     def coupled(self) -> bool:

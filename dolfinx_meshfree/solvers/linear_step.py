@@ -219,6 +219,40 @@ def linear_stress(cells: LinearCells, state: State, U: Array) -> tuple[Array, Ar
     return state.sigma + dsig.reshape(-1, 3, 3), gu
 
 
+class _QuadraticFit:
+    """K(s) = A + B s + C s^2, s = 1/dt, through three probes (Lagrange form), on one pattern.
+
+    Every dt-dependence of a linear model's effective matrix is of this form for a fixed scheme
+    (tangent_coefficients: 1/(beta dt^2), gamma/(beta dt), 1/(theta dt); the pressure Nitsche
+    penalty K^/h + h S/(theta dt)), so the fit is exact up to round-off. Probes at s_max,
+    s_max/2, s_max/4: for s in [0, s_max] the Lagrange weights sum in magnitude to <= 5 (no
+    amplification of the probes' round-off beyond that).
+    """
+
+    def __init__(self, s: tuple, mats: list) -> None:
+        n = mats[0].shape[0]
+        lins = []
+        for K in mats:
+            K.sort_indices()
+            rows = np.repeat(np.arange(n), np.diff(K.indptr))
+            lins.append(rows * n + K.indices)
+        union = np.unique(np.concatenate(lins))  # the probes' patterns can differ by zeros
+        self.data = np.zeros((len(mats), union.size))
+        for k, (K, lin) in enumerate(zip(mats, lins, strict=True)):
+            self.data[k, np.searchsorted(union, lin)] = K.data
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(union // n, minlength=n))])
+        self.pattern = (union % n, indptr, (n, n))
+        self.s = np.asarray(s, dtype=np.float64)
+        self.s_max = float(np.max(self.s))
+
+    def __call__(self, s: float) -> sp.csr_array:
+        """K at s = 1/dt."""
+        w = np.array([np.prod([(s - self.s[j]) / (self.s[i] - self.s[j])
+                               for j in range(3) if j != i]) for i in range(3)])
+        indices, indptr, shape = self.pattern
+        return sp.csr_array((w @ self.data, indices.copy(), indptr.copy()), shape=shape)
+
+
 class LinearFactor:
     """The run's factorisation of the effective matrix, kept while (dt, scheme, mode) holds."""
 
@@ -229,6 +263,7 @@ class LinearFactor:
         self._map: tuple | None = None  # (pattern of K, positions of K[free, free] in it)
         self.fixed: npt.NDArray[np.int64] | None = None  # prescribed DOFs, and the free ones
         self.free: npt.NDArray[np.int64] | None = None
+        self.fits: dict = {}  # (scheme, mode, n_free) -> _QuadraticFit of K(1/dt)
 
     def matches(self, dt: float, options: Options, nfree: int) -> bool:
         """True when the stored factorisation is that of this step's matrix."""
@@ -259,6 +294,24 @@ class LinearFactor:
         Kf = sp.csr_array((K.data[take], sub.indices, sub.indptr), shape=sub.shape)
         self._map = (K.indptr.copy(), K.indices.copy(), self.free, Kf.copy(), take)
         return Kf
+
+    def effective(self, dt: float, options: Options, probe) -> sp.csr_array:
+        """K[free, free] of a step dt, from the quadratic fit in 1/dt (:class:`_QuadraticFit`).
+
+        ``probe(dt)`` assembles the effective matrix of a step dt (``evaluate``); it is called
+        three times per scheme and mode, and again only when a step is shorter than the
+        shortest probed one, so a changing step costs a combination of three arrays and a
+        numeric refactorisation.
+        """
+        key = (options.scheme, options.mode, self.free.size)
+        fit = self.fits.get(key)
+        if fit is None or 1.0 / dt > fit.s_max * (1.0 + 1e-9):
+            s_max = 1.0 / dt
+            probes = (s_max, s_max / 2, s_max / 4)
+            fit = self.fits[key] = _QuadraticFit(
+                probes, [self.restrict(probe(1.0 / sv)) for sv in probes]
+            )
+        return fit(1.0 / dt)
 
     def destroy(self) -> None:
         """Free the PETSc objects."""
@@ -292,12 +345,15 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     free = store.free
     is_u = free < nu
     need_K = not store.matches(dt, o, free.size)
-    ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor, tangent=need_K)
+    U, P = x[:nu].reshape(-1, d), x[nu:]
+    ev = evaluate(s, state, U, P, dt, t, predictor, tangent=False)
     r_free = ev.R[free]
     if not np.all(np.isfinite(r_free)):
         raise NoConvergence("non-finite residual")
     if need_K:
-        Kf = store.restrict(ev.K)
+        Kf = store.effective(
+            dt, o, lambda h: evaluate(s, state, U, P, h, t, predictor, tangent=True).K
+        )
         store.factor = factorise(store.factor, Kf)
         store.K = Kf
         store.key = (dt, o.scheme, o.mode, free.size)

@@ -19,7 +19,6 @@ import scipy.sparse as sp
 
 from dolfinx_meshfree._host import MPI, PETSc
 from dolfinx_meshfree.errors import NewtonDivergence
-from dolfinx_meshfree.solvers.boundary import facet_load
 from dolfinx_meshfree.solvers.dynamic_model import Setup, State, strong_values
 from dolfinx_meshfree.solvers.linear import to_petsc
 from dolfinx_meshfree.solvers.newmark import (
@@ -28,7 +27,13 @@ from dolfinx_meshfree.solvers.newmark import (
     gn22_correct,
     gn22_predict,
 )
-from dolfinx_meshfree.solvers.residual import Evaluation, committed_forces, evaluate, step_weights
+from dolfinx_meshfree.solvers.residual import (
+    Evaluation,
+    committed_forces,
+    evaluate,
+    external_loads,
+    step_weights,
+)
 
 __all__ = [
     "Factor", "NoConvergence", "Scales", "StepReport", "factorise", "field_norms", "finish_step",
@@ -190,19 +195,15 @@ def physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.ND
     max(||gravity Darcy flux||, ||inflow(t)||) [m^3/s]. Both are 0 for a problem driven only by
     its initial state or prescribed motion (then the step's own residuals set the scale).
     """
-    d = s.opu.gdim
     m = s.model
-    fu = np.zeros(s.nu_dofs)
-    if m.nodal_loads is not None:
-        fu += np.asarray(m.nodal_loads, float)
-    for fop, fq, bc in s.facet_tr:
-        fu += facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d))
     f = np.zeros(s.nu_dofs + s.np_dofs)
-    f[: s.nu_dofs] = fu
-    for fop, fq, bc in s.facet_fx:
-        f[s.nu_dofs :] += facet_load(
-            fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1)
-        )
+    if m.nodal_loads is not None:
+        f[: s.nu_dofs] += np.asarray(m.nodal_loads, float)
+    f_u, f_p = external_loads(s, t)
+    if f_u is not None:
+        f[: s.nu_dofs] += f_u
+    if f_p is not None:
+        f[s.nu_dofs :] += f_p
     ext = field_norms(f[free], is_u)
     return np.maximum(ext, [s.force_scale, s.flux_scale])
 

@@ -31,7 +31,8 @@ from dolfinx_meshfree.solvers.newmark import (
 from dolfinx_meshfree.solvers.nitsche import nitsche_rhs
 
 __all__ = [
-    "Evaluation", "Weights", "cell_backend", "committed_forces", "evaluate", "step_weights",
+    "Evaluation", "Weights", "cell_backend", "committed_forces", "evaluate", "external_loads",
+    "step_weights",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -241,23 +242,42 @@ def _averaged_terms(
 ) -> tuple[Array, Array | None]:
     """Add the loads at t, the damping C v and the projection stabilisation to the cell terms."""
     m, o = s.model, s.options
-    d = s.opu.gdim
     if m.nodal_loads is not None:
         Ru = Ru - np.asarray(m.nodal_loads, float)
-    for fop, fq, bc in s.facet_tr:
-        Ru = Ru - facet_load(
-            fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d)
-        )
+    f_u, f_p = external_loads(s, t)
+    if f_u is not None:
+        Ru = Ru - f_u
     if s.damping is not None and o.mode != "static":
         Ru = Ru + s.damping @ V.ravel()
     if Rp is not None:
-        for fop, fq, bc in s.facet_fx:
-            Rp = Rp - facet_load(
-                fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1)
-            )
+        if f_p is not None:
+            Rp = Rp - f_p
         if s.stab is not None:
             Rp = Rp + s.stab @ Pd_c
     return Ru, Rp
+
+
+def external_loads(s: Setup, t: float) -> tuple[Array | None, Array | None]:
+    """(tractions on u, inflow on p) assembled at t; None where the model has none.
+
+    The last two times are kept (``Setup.load_cache``): a step evaluates the loads at t_{n+1}
+    and, for the alpha schemes, at t_n, which the previous step evaluated.
+    """
+    cache = s.load_cache
+    if t in cache:
+        return cache[t]
+    d = s.opu.gdim
+    f_u = f_p = None
+    for fop, fq, bc in s.facet_tr:
+        f = facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d))
+        f_u = f if f_u is None else f_u + f
+    for fop, fq, bc in s.facet_fx:
+        f = facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1))
+        f_p = f if f_p is None else f_p + f
+    if len(cache) >= 2:
+        cache.pop(next(iter(cache)))
+    cache[t] = (f_u, f_p)
+    return f_u, f_p
 
 
 def committed_forces(s: Setup, state: State) -> Array:
