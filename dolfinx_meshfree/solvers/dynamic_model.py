@@ -201,6 +201,7 @@ class Setup:
     flux_scale: float = 0.0  # ||gravity Darcy flux||: a physical scale of R_p [m^3/s]
     # residual.external_loads: the assembled tractions / inflow of the last two times
     load_cache: dict = field(default_factory=dict)
+    strong_index: Any = None  # strong_values: (sorted prescribed DOFs, their first positions)
 
     @property
     def coupled(self) -> bool:
@@ -456,5 +457,7 @@ def strong_values(s: Setup, t: float) -> tuple[npt.NDArray[np.int64], Array]:
         vals.append(np.asarray(bc.value(coords, t), float).reshape(len(nodes)))
     if not dofs:
         return np.zeros(0, dtype=np.int64), np.zeros(0)
-    dofs_a, idx = np.unique(np.concatenate(dofs), return_index=True)
+    if s.strong_index is None:  # the prescribed DOFs are those of the set-up: sorted once
+        s.strong_index = np.unique(np.concatenate(dofs), return_index=True)
+    dofs_a, idx = s.strong_index
     return dofs_a, np.concatenate(vals)[idx]
