@@ -42,7 +42,6 @@ from dolfinx_meshfree.solvers.newton import (
     NoConvergence,
     StepReport,
     factorise,
-    field_norms,
     finish_step,
     physical_scale,
     predict,
@@ -264,6 +263,7 @@ class LinearFactor:
         self.fixed: npt.NDArray[np.int64] | None = None  # prescribed DOFs, and the free ones
         self.free: npt.NDArray[np.int64] | None = None
         self.fits: dict = {}  # (scheme, mode, n_free) -> _QuadraticFit of K(1/dt)
+        self.n_free_u = 0
 
     def matches(self, dt: float, options: Options, nfree: int) -> bool:
         """True when the stored factorisation is that of this step's matrix."""
@@ -298,14 +298,17 @@ class LinearFactor:
     def effective(self, dt: float, options: Options, probe) -> sp.csr_array:
         """K[free, free] of a step dt, from the quadratic fit in 1/dt (:class:`_QuadraticFit`).
 
-        ``probe(dt)`` assembles the effective matrix of a step dt (``evaluate``); it is called
-        three times per scheme and mode, and again only when a step is shorter than the
-        shortest probed one, so a changing step costs a combination of three arrays and a
-        numeric refactorisation.
+        ``probe(dt)`` assembles the effective matrix of a step dt (``evaluate``): once for a
+        scheme's first step size, three times at its second, and again only when a step is
+        shorter than the shortest probed one; so a changing step costs a combination of three
+        arrays and a numeric refactorisation.
         """
         key = (options.scheme, options.mode, self.free.size)
         fit = self.fits.get(key)
-        if fit is None or 1.0 / dt > fit.s_max * (1.0 + 1e-9):
+        if fit is None:  # a scheme's first step size: assembled directly (the Rannacher start
+            self.fits[key] = False  # keeps one step size; a second one makes the fit)
+            return self.restrict(probe(dt))
+        if fit is False or 1.0 / dt > fit.s_max * (1.0 + 1e-9):
             s_max = 1.0 / dt
             probes = (s_max, s_max / 2, s_max / 4)
             fit = self.fits[key] = _QuadraticFit(
@@ -341,6 +344,7 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     x[fixed] = vals
     if store.fixed is None or not np.array_equal(store.fixed, fixed):
         store.fixed, store.free = fixed, np.setdiff1d(np.arange(x.size), fixed)
+        store.n_free_u = int(np.searchsorted(store.free, nu))
         store.key = None  # another set of prescribed DOFs: another matrix
     free = store.free
     is_u = free < nu
@@ -365,14 +369,21 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     if not np.all(np.isfinite(dx)):
         raise NoConvergence("non-finite increment")
     x[free] += dx
-    r0 = field_norms(r_free, is_u)
+    k = store.n_free_u  # free DOFs are sorted: the u ones first
+
+    def norms(v):
+        return np.array([np.linalg.norm(v[:k]), np.linalg.norm(v[k:])])
+
+    r0 = norms(r_free)
+    du = dx.copy()
+    du[k:] = 0.0
+    K_du = store.K @ du
     Kdx = store.K @ dx
     # Newton's reference (newton_step): the forces in play (the change each field's increment
-    # makes in each equation), and the loads
-    ref = np.maximum(r0, physical_scale(s, t, free, is_u))
-    for part in (is_u, ~is_u):
-        ref = np.maximum(ref, field_norms(store.K @ np.where(part, dx, 0.0), is_u))
-    rel = float(np.max(field_norms(r_free + Kdx, is_u) / np.where(ref > 0, ref, 1.0)))
+    # makes in each equation: K du, K dp), and the loads
+    ref = np.maximum(np.maximum(r0, physical_scale(s, t, free, is_u)),
+                     np.maximum(norms(K_du), norms(Kdx - K_du)))
+    rel = float(np.max(norms(r_free + Kdx) / np.where(ref > 0, ref, 1.0)))
     sigma, gu = linear_stress(s.cells, state, x[:nu].reshape(-1, d))
     new = finish_step(s, state, x, predictor, dt, sigma, state.law_state, gu)
     return new, StepReport(1, [(float(r0[0]), float(r0[1]))], (float(ref[0]), float(ref[1])), rel)
