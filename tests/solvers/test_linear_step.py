@@ -102,3 +102,37 @@ def test_linear_detection_and_the_solver_key():
         uses_linear(nonlinear, replace(o, solver="linear"))
     with pytest.raises(InputError, match="solver="):
         Options(solver="direct")
+
+
+def test_effective_matrix_fit_in_one_over_dt_is_exact():
+    """K(dt) = A + B/dt + C/dt^2 (Nitsche pressure penalty included): the fit from three
+    probes equals the assembled matrix at a step 50x longer, to round-off."""
+    from dolfinx_meshfree.solvers.boundary import Pressure
+    from dolfinx_meshfree.solvers.dynamic import committed_forces, evaluate, strong_values
+    from dolfinx_meshfree.solvers.linear_step import LinearFactor
+    from dolfinx_meshfree.solvers.newmark import make_scheme
+    from dolfinx_meshfree.solvers.newton import restrict
+
+    model = replace(_column_model(Hooke(30e6, 0.2)),
+                    pressures=[Pressure("top", lambda x, t: np.zeros(len(x)))])
+    o = Options(mode="quasi-static", scheme=make_scheme("generalized-alpha", 0.5),
+                dirichlet="nitsche", rayleigh=(0.2, 1e-3))
+    s = setup(model, o)
+    s = replace(s, cells=LinearCells(s, cell_backend(s)))
+    assert s.nitsche_p and s.damping is not None
+    state = initial_state(s)
+    state.forces = committed_forces(s, state)
+    store = LinearFactor()
+    fixed, _ = strong_values(s, 0.0)
+    store.free = np.setdiff1d(np.arange(s.nu_dofs + s.np_dofs), fixed)
+    pred = {"Ut": state.U, "Vt": None, "Pt": state.P}
+
+    def probe(h):
+        return evaluate(s, state, state.U, state.P, h, h, pred, tangent=True).K
+
+    store.effective(1e-3, o, probe)  # first step size: direct
+    store.effective(2e-3, o, probe)  # second: the fit (probes 2, 4, 8 ms)
+    for dt in (0.1, 3e-3):
+        want = restrict(probe(dt), store.free)
+        got = store.effective(dt, o, probe)
+        assert abs(got - want).max() <= 1e-12 * abs(want).max(), dt
