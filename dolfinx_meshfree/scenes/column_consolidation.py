@@ -38,7 +38,11 @@
 # for the same work; Crank-Nicolson (theta = 1/2) is first order here and rings after the step
 # load when the first step is large (``oscillation``, docs/time-integration.md).
 # ``terzaghi_error`` is max over t >= error_from * t_50 and the three depths of
-# |p - p_T| / p0 (p0 = B P, the undrained pressure).
+# |p - p_T| / p0 (p0 = B P, the undrained pressure). ``adaptive=on`` replaces the grid by
+# steps from ``dt_first`` that follow the local error (``adapt_tol``; about half the steps for
+# the grid's accuracy, docs/time-integration.md). The column is linear elastic in small
+# strain, so ``solver=auto`` factorises once per step size and solves once per step
+# (:mod:`dolfinx_meshfree.solvers.linear_step`; docs/performance.md).
 #
 # **Stability.** Equal-order u/p (the thesis's choice) is not inf-sup stable: in the first,
 # nearly undrained steps P1/P1 (and Q1/Q1, meshfree equal order) oscillate near the drained

@@ -12,7 +12,9 @@
 # This scene illustrates how to:
 # - run the single-phase dynamic model (3.115 without pressure) with Newmark GN22
 #   (beta = 1/4, gamma = 1/2, dt = 0.01 s) on any FE or meshfree space;
-# - measure the period and the wave arrival against the 1D wave solution.
+# - measure the period and the wave arrival against the 1D wave solution;
+# - compare the consistent and the lumped mass (``mass=lumped``: row sum, HRZ for quadratic
+#   elements; docs/performance.md).
 #
 # H = 10 m (width 1 m, 1 m cells), E = 1 MPa, nu = 0.4, rho = 1820 kg/m^3, rigid base, rollers
 # on the sides (oedometric: P-wave speed c = sqrt(M / rho), M = lambda + 2 mu), a step load P
