@@ -264,6 +264,7 @@ class LinearFactor:
         self.free: npt.NDArray[np.int64] | None = None
         self.fits: dict = {}  # (scheme, mode, n_free) -> _QuadraticFit of K(1/dt)
         self.n_free_u = 0
+        self.check: tuple = (0.0, (0.0, 0.0))  # (relative residual, reference) of the solve
 
     def matches(self, dt: float, options: Options, nfree: int) -> bool:
         """True when the stored factorisation is that of this step's matrix."""
@@ -330,7 +331,8 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     ``iterations`` = 1 (one solve), ``relative`` = max_f ||(R + K dx)_f|| / F_f with
     F_f = max(||R_f||, ||K_fu du||, ||K_fp dp||, load scale): the solve's own residual, which
     is the step's residual at the solution since R is affine, against the forces in play as
-    in Newton's test.
+    in Newton's test; measured on the first step of each factorisation (the later solves with
+    it repeat the same triangular factors) and reported for every step it serves.
     """
     o = s.options
     t = state.t + dt
@@ -375,15 +377,18 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
         return np.array([np.linalg.norm(v[:k]), np.linalg.norm(v[k:])])
 
     r0 = norms(r_free)
-    du = dx.copy()
-    du[k:] = 0.0
-    K_du = store.K @ du
-    Kdx = store.K @ dx
-    # Newton's reference (newton_step): the forces in play (the change each field's increment
-    # makes in each equation: K du, K dp), and the loads
-    ref = np.maximum(np.maximum(r0, physical_scale(s, t, free, is_u)),
-                     np.maximum(norms(K_du), norms(Kdx - K_du)))
-    rel = float(np.max(norms(r_free + Kdx) / np.where(ref > 0, ref, 1.0)))
+    if need_K:  # the solve's quality, checked with each new factorisation
+        du = dx.copy()
+        du[k:] = 0.0
+        K_du = store.K @ du
+        Kdx = store.K @ dx
+        # Newton's reference (newton_step): the forces in play (the change each field's
+        # increment makes in each equation: K du, K dp), and the loads
+        ref = np.maximum(np.maximum(r0, physical_scale(s, t, free, is_u)),
+                         np.maximum(norms(K_du), norms(Kdx - K_du)))
+        store.check = (float(np.max(norms(r_free + Kdx) / np.where(ref > 0, ref, 1.0))),
+                       (float(ref[0]), float(ref[1])))
+    rel, ref = store.check
     sigma, gu = linear_stress(s.cells, state, x[:nu].reshape(-1, d))
     new = finish_step(s, state, x, predictor, dt, sigma, state.law_state, gu)
-    return new, StepReport(1, [(float(r0[0]), float(r0[1]))], (float(ref[0]), float(ref[1])), rel)
+    return new, StepReport(1, [(float(r0[0]), float(r0[1]))], ref, rel)
