@@ -28,6 +28,7 @@ error for a nonlinear model), ``newton`` (always Newton).
 from __future__ import annotations
 
 import dataclasses
+import logging
 from typing import Any
 
 import numpy as np
@@ -52,6 +53,7 @@ from dolfinx_meshfree.solvers.residual import committed_forces, evaluate, step_w
 __all__ = ["LinearCells", "is_linear", "linear_step", "uses_linear"]
 
 Array = npt.NDArray[np.float64]
+log = logging.getLogger(__name__)
 
 
 def _law_is_linear(law: Any) -> bool:
@@ -265,6 +267,7 @@ class LinearFactor:
         self.fits: dict = {}  # (scheme, mode, n_free) -> _QuadraticFit of K(1/dt)
         self.n_free_u = 0
         self.check: tuple = (0.0, (0.0, 0.0))  # (relative residual, reference) of the solve
+        self.solver = "petsc"  # Factor's LU: PETSc's own, MUMPS after a failed check
 
     def matches(self, dt: float, options: Options, nfree: int) -> bool:
         """True when the stored factorisation is that of this step's matrix."""
@@ -360,34 +363,43 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
         Kf = store.effective(
             dt, o, lambda h: evaluate(s, state, U, P, h, t, predictor, tangent=True).K
         )
-        store.factor = factorise(store.factor, Kf)
         store.K = Kf
         store.key = (dt, o.scheme, o.mode, free.size)
-    try:
-        dx = store.factor.solve(-r_free)
-    except NewtonDivergence as err:
-        store.destroy()
-        raise NoConvergence(str(err)) from None
-    if not np.all(np.isfinite(dx)):
-        raise NoConvergence("non-finite increment")
-    x[free] += dx
     k = store.n_free_u  # free DOFs are sorted: the u ones first
 
     def norms(v):
         return np.array([np.linalg.norm(v[:k]), np.linalg.norm(v[k:])])
 
     r0 = norms(r_free)
-    if need_K:  # the solve's quality, checked with each new factorisation
-        du = dx.copy()
-        du[k:] = 0.0
+    for solver in (store.solver, "mumps"):  # PETSc's LU, unless the check asks for MUMPS
+        if need_K:
+            store.factor = factorise(store.factor, store.K, solver)
+        try:
+            dx = store.factor.solve(-r_free)
+        except NewtonDivergence as err:
+            if solver == "mumps":
+                store.destroy()
+                raise NoConvergence(str(err)) from None
+            dx = np.full_like(r_free, np.nan)
+        if not need_K:
+            break
+        # the solve's quality, checked with each new factorisation: Newton's reference
+        # (newton_step), the forces in play (the change each field's increment makes in each
+        # equation: K du, K dp) and the loads
+        du = np.where(np.arange(dx.size) < k, dx, 0.0)
         K_du = store.K @ du
         Kdx = store.K @ dx
-        # Newton's reference (newton_step): the forces in play (the change each field's
-        # increment makes in each equation: K du, K dp), and the loads
         ref = np.maximum(np.maximum(r0, physical_scale(s, t, free, is_u)),
                          np.maximum(norms(K_du), norms(Kdx - K_du)))
         store.check = (float(np.max(norms(r_free + Kdx) / np.where(ref > 0, ref, 1.0))),
                        (float(ref[0]), float(ref[1])))
+        if store.check[0] <= 1e-10 or solver == "mumps":  # (NaN fails the test)
+            break
+        store.solver = "mumps"  # for the rest of the run
+        log.info("linear_step: PETSc LU residual %.1e; MUMPS from t = %g", store.check[0], t)
+    if not np.all(np.isfinite(dx)):
+        raise NoConvergence("non-finite increment")
+    x[free] += dx
     rel, ref = store.check
     sigma, gu = linear_stress(s.cells, state, x[:nu].reshape(-1, d))
     new = finish_step(s, state, x, predictor, dt, sigma, state.law_state, gu)

@@ -44,9 +44,17 @@ Array = npt.NDArray[np.float64]
 
 
 class Factor:
-    """LU factorisation (PETSc MUMPS) of the free-free tangent, reusable across iterations."""
+    """LU factorisation of the free-free tangent, reusable across iterations.
 
-    def __init__(self, K: sp.csr_array) -> None:
+    ``solver="mumps"`` (default: pivoting, any matrix) or ``"petsc"`` (PETSc's own sparse LU
+    with reverse Cuthill-McKee ordering and no pivoting: 3-6x faster solves and
+    refactorisations than MUMPS on the consolidation column's 300-1100 DOFs, measured; for
+    matrices whose pivots need no exchange -- the caller checks the solve, see
+    :func:`~dolfinx_meshfree.solvers.linear_step.linear_step`).
+    """
+
+    def __init__(self, K: sp.csr_array, solver: str = "mumps") -> None:
+        self.solver = solver
         K = sp.csr_array(K)
         K.sort_indices()
         self.pattern = (K.shape, K.indptr.copy(), K.indices.copy())
@@ -56,13 +64,20 @@ class Factor:
         self.ksp.setType("preonly")
         pc = self.ksp.getPC()
         pc.setType("lu")
-        pc.setFactorSolverType("mumps")
+        pc.setFactorSolverType(solver)
+        if solver == "petsc":
+            pc.setFactorOrdering("rcm")
         self.x, self.b = self.M.createVecs()
 
     def solve(self, rhs: Array) -> Array:
-        """K^-1 rhs; NewtonDivergence if MUMPS reports a singular tangent."""
+        """K^-1 rhs; NewtonDivergence if the factorisation reports a singular tangent."""
         self.b.array[:] = rhs
-        self.ksp.solve(self.b, self.x)
+        try:
+            self.ksp.solve(self.b, self.x)
+        except PETSc.Error:  # PETSc's own LU: a zero pivot
+            raise NewtonDivergence(
+                "the tangent is singular or needs pivoting (check boundary conditions)"
+            ) from None
         if self.ksp.getConvergedReason() < 0:
             raise NewtonDivergence(
                 "the tangent is singular (check boundary conditions, supports, or dt)"
@@ -93,13 +108,13 @@ class Factor:
         return True
 
 
-def factorise(factor: Factor | None, K: sp.csr_array) -> Factor:
-    """Refactorise ``factor`` with K's values if the pattern is the same, else a new one."""
+def factorise(factor: Factor | None, K: sp.csr_array, solver: str = "mumps") -> Factor:
+    """Refactorise ``factor`` with K's values if the pattern and solver are the same, else new."""
     if factor is not None:
-        if factor.refactor(K):
+        if factor.solver == solver and factor.refactor(K):
             return factor
         factor.destroy()
-    return Factor(K)
+    return Factor(K, solver)
 
 
 def restrict(K: sp.csr_array, free: npt.NDArray[np.int64]) -> sp.csr_array:

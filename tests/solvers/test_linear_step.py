@@ -136,3 +136,20 @@ def test_effective_matrix_fit_in_one_over_dt_is_exact():
         want = restrict(probe(dt), store.free)
         got = store.effective(dt, o, probe)
         assert abs(got - want).max() <= 1e-12 * abs(want).max(), dt
+
+
+def test_petsc_lu_needs_no_pivoting_and_mumps_takes_over():
+    """PETSc's own LU (the linear path's first choice) refuses a matrix that needs pivoting."""
+    import scipy.sparse as sp
+
+    from dolfinx_meshfree.errors import NewtonDivergence
+    from dolfinx_meshfree.solvers.newton import Factor, factorise
+
+    K = sp.csr_array(np.array([[0.0, 2.0], [1.0, 0.0]]))
+    f = Factor(K, "petsc")
+    with pytest.raises(NewtonDivergence):
+        f.solve(np.array([2.0, 1.0]))
+    f = factorise(f, K, "mumps")  # another solver: a new factorisation
+    assert f.solver == "mumps"
+    assert np.allclose(f.solve(np.array([2.0, 1.0])), [1.0, 1.0])
+    f.destroy()
