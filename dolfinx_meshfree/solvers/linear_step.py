@@ -242,16 +242,20 @@ class _QuadraticFit:
         for k, (K, lin) in enumerate(zip(mats, lins, strict=True)):
             self.data[k, np.searchsorted(union, lin)] = K.data
         indptr = np.concatenate([[0], np.cumsum(np.bincount(union // n, minlength=n))])
-        self.pattern = (union % n, indptr, (n, n))
+        self.template = sp.csr_array((np.zeros(union.size), union % n, indptr), shape=(n, n))
+        self.template.has_sorted_indices = True
         self.s = np.asarray(s, dtype=np.float64)
         self.s_max = float(np.max(self.s))
 
     def __call__(self, s: float) -> sp.csr_array:
         """K at s = 1/dt."""
-        w = np.array([np.prod([(s - self.s[j]) / (self.s[i] - self.s[j])
-                               for j in range(3) if j != i]) for i in range(3)])
-        indices, indptr, shape = self.pattern
-        return sp.csr_array((w @ self.data, indices.copy(), indptr.copy()), shape=shape)
+        a, b, c = self.s
+        w = np.array([(s - b) * (s - c) / ((a - b) * (a - c)),
+                      (s - a) * (s - c) / ((b - a) * (b - c)),
+                      (s - a) * (s - b) / ((c - a) * (c - b))])
+        K = self.template.copy()
+        K.data = w @ self.data
+        return K
 
 
 class LinearFactor:

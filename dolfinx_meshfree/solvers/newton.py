@@ -58,6 +58,7 @@ class Factor:
         K = sp.csr_array(K)
         K.sort_indices()
         self.pattern = (K.shape, K.indptr.copy(), K.indices.copy())
+        self._petsc_pattern = None
         self.M = to_petsc(K)
         self.ksp = PETSc.KSP().create(MPI.COMM_SELF)
         self.ksp.setOperators(self.M)
@@ -102,7 +103,9 @@ class Factor:
             np.array_equal(K.indptr, indptr) and np.array_equal(K.indices, indices)
         ):
             return False
-        self.M.setValuesCSR(indptr.astype(PETSc.IntType), indices.astype(PETSc.IntType), K.data)
+        if self._petsc_pattern is None:  # PETSc's index type, converted once
+            self._petsc_pattern = (indptr.astype(PETSc.IntType), indices.astype(PETSc.IntType))
+        self.M.setValuesCSR(*self._petsc_pattern, K.data)
         self.M.assemble()
         self.ksp.setOperators(self.M)
         return True
