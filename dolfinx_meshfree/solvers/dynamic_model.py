@@ -39,6 +39,7 @@ from dolfinx_meshfree.solvers.boundary import (
     absorbing_matrix,
     boundary_nodes,
 )
+from dolfinx_meshfree.solvers.mass import MASSES, blocked_diagonal, lumped_mass, lumping_rule
 from dolfinx_meshfree.solvers.newmark import Newmark
 from dolfinx_meshfree.solvers.nitsche import NitscheEntry, PressureNitsche, nitsche_terms
 from dolfinx_meshfree.spaces import is_interpolating
@@ -91,6 +92,13 @@ class Options:
     rate: str = "small"  # one of stress_update.RATES; "small" = small-strain model
     scheme: Newmark = Newmark()
     newton: str = "full"  # full | modified
+    solver: str = "auto"  # auto | linear | newton (solvers.linear_step: one solve per step)
+    mass: str = "consistent"  # consistent | lumped | lumped-hrz (solvers.mass)
+    # adaptive steps (quasi-static; dynamic.simulate): local error tolerance (0: off), the
+    # first step and the largest step [s]
+    adapt_tol: float = 0.0
+    adapt_first: float = 1.0e-3
+    adapt_max: float = float("inf")
     tol_increment: float = 1e-8
     tol_residual: float = 1e-8
     atol: float = 1e-12
@@ -117,6 +125,18 @@ class Options:
             raise InputError(f"start_steps={self.start_steps}: give 0 (none) or a positive count")
         if self.line_search < 0:
             raise InputError(f"line_search={self.line_search}: give 0 (off) or a positive count")
+        if self.mass not in MASSES:
+            raise InputError(f"mass={self.mass!r}: choose {' or '.join(MASSES)}")
+        if self.mass != "consistent" and self.backend == "dolfinx":
+            raise InputError("mass=lumped needs the custom assembler (assembler=custom)")
+        if self.adapt_tol < 0 or (self.adapt_tol > 0 and not (
+                0 < self.adapt_first <= self.adapt_max and self.mode == "quasi-static")):
+            raise InputError(
+                "adaptive steps: need adapt_tol > 0, 0 < first step <= largest step, and "
+                "mode=quasi-static (u-p consolidation)"
+            )
+        if self.solver not in ("auto", "linear", "newton"):
+            raise InputError(f"solver={self.solver!r}: choose auto, linear or newton")
         if self.newton not in ("full", "modified"):
             raise InputError(f"newton={self.newton!r}: choose full or modified")
         if self.dirichlet not in ("auto", "strong", "nitsche", "penalty"):
@@ -164,7 +184,7 @@ class Setup:
     opu: Any
     opp: Any
     patterns: dict[str, sp.csr_array]
-    mass: sp.csr_array  # (N_u d)^2 consistent mass
+    mass: sp.csr_array  # (N_u d)^2 mass: consistent, or diagonal with Options.mass = "lumped"
     damping: sp.csr_array | None  # Rayleigh + dashpots
     nitsche_u: list  # [NitscheEntry]
     nitsche_p: list  # [PressureNitsche]
@@ -179,6 +199,9 @@ class Setup:
     cells: Any = None  # cell-integral backend; None: the one assembler (see Options.backend)
     force_scale: float = 0.0  # ||M g||: the body load, a physical scale of R_u [N]
     flux_scale: float = 0.0  # ||gravity Darcy flux||: a physical scale of R_p [m^3/s]
+    # residual.external_loads: the assembled tractions / inflow of the last two times
+    load_cache: dict = field(default_factory=dict)
+    strong_index: Any = None  # strong_values: (sorted prescribed DOFs, their first positions)
 
     @property
     def coupled(self) -> bool:
@@ -268,6 +291,11 @@ def setup(
     for i in range(d):
         a[:, i, 0, i, 0] = model.params.rho
     mass = assemble_matrix(opu, opu, a, patterns["uu"])
+    if options.mass != "consistent":  # the inertia then comes from it (residual.evaluate)
+        rule = lumping_rule(model.u_space, options.mass)
+        mass = blocked_diagonal(
+            lumped_mass(opu, quad.cell, model.params.at_points("rho", nq), rule), d
+        )
     damping = None
     alpha, beta_r = options.rayleigh
     if alpha or beta_r:
@@ -429,5 +457,7 @@ def strong_values(s: Setup, t: float) -> tuple[npt.NDArray[np.int64], Array]:
         vals.append(np.asarray(bc.value(coords, t), float).reshape(len(nodes)))
     if not dofs:
         return np.zeros(0, dtype=np.int64), np.zeros(0)
-    dofs_a, idx = np.unique(np.concatenate(dofs), return_index=True)
+    if s.strong_index is None:  # the prescribed DOFs are those of the set-up: sorted once
+        s.strong_index = np.unique(np.concatenate(dofs), return_index=True)
+    dofs_a, idx = s.strong_index
     return dofs_a, np.concatenate(vals)[idx]
