@@ -20,7 +20,7 @@ from pathlib import Path
 
 from dolfinx_meshfree import interrupt
 from dolfinx_meshfree.errors import InputError, MeshfreeError, NewtonDivergence
-from dolfinx_meshfree.parallel import SerialOnlyError, require_serial
+from dolfinx_meshfree.parallel import require_serial
 
 __all__ = ["main"]
 
@@ -64,6 +64,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--json", type=Path, help="write the result JSON object to this file")
     r.add_argument("--overwrite", action="store_true",
                    help="replace the contents of an existing non-empty --out folder")
+    r.add_argument("--petsc", action="append", default=None, metavar="KEY=VALUE",
+                   help="PETSc option of the distributed solve, e.g. --petsc ksp_type=cg "
+                        "--petsc pc_type=gamg (default MUMPS LU); selects the distributed path "
+                        "also on one rank (docs/parallel.md)")
     _verbosity(r)
     s = sub.add_parser("study", help="sweeps and charts: study NAME --help", add_help=False)
     s.add_argument("study")
@@ -148,34 +152,65 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
     return 0
 
 
+def _petsc_options(items: list[str] | None) -> dict[str, str] | None:
+    """``--petsc KEY=VALUE`` items as a dict (None: no --petsc given)."""
+    if items is None:
+        return None
+    options = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip().lstrip("-")
+        if not key or any(ch.isspace() for ch in key):
+            raise InputError(f"--petsc {item!r}: expected KEY=VALUE, e.g. --petsc ksp_type=cg")
+        options[key] = value.strip() if sep else ""
+    return options
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
+    from dolfinx_meshfree._host import MPI
     from dolfinx_meshfree.io.output import write_json_to
     from dolfinx_meshfree.io.targets import ResultSet, check_file_target, check_folder_target
+    from dolfinx_meshfree.parallel import require_distributed, root_first
     from dolfinx_meshfree.params import parse_set_items
     from dolfinx_meshfree.scenes import default_method, prepare_run, run_scene
 
+    comm = MPI.COMM_WORLD
+    root = comm.rank == 0
     overrides = parse_set_items(args.set)
+    petsc = _petsc_options(args.petsc)
     method = args.method or default_method(args.scene, overrides)
-    # 1. every value and input file, 2. every output target: before any computation
+    # 1. every value and input file, 2. the process count, 3. every output target: before
+    # any computation (targets on rank 0 only: it alone writes)
     prepared = prepare_run(args.scene, method, overrides, has_out=args.out is not None)
-    folder = check_folder_target(args.out, args.overwrite) if args.out is not None else None
-    files = {"json": check_file_target(args.json, "--json")} if args.json is not None else {}
-    if folder is not None and files and files["json"].is_relative_to(folder):
-        raise InputError(f"--json {files['json']} lies inside --out {folder}; put it beside")
+    require_distributed(args.scene, method, prepared.params, args.out is not None, petsc)
+
+    def targets() -> tuple[Path | None, dict[str, Path]]:
+        folder = check_folder_target(args.out, args.overwrite) if args.out is not None else None
+        files = {"json": check_file_target(args.json, "--json")} if args.json is not None else {}
+        if folder is not None and files and files["json"].is_relative_to(folder):
+            raise InputError(f"--json {files['json']} lies inside --out {folder}; put it beside")
+        return folder, files
+
+    folder, files = root_first(comm, targets)
     log.info("inputs and output targets checked; running %s with %s", args.scene, method)
-    result_set = ResultSet(folder, files, overwrite=args.overwrite)
+    result_set = root_first(
+        comm, lambda: ResultSet(folder, files, overwrite=args.overwrite), share=False
+    )
     try:
-        result = run_scene(args.scene, method, overrides, result_set.out, prepared)
+        out = result_set.out if root else None  # --out is serial-only (require_distributed)
+        result = run_scene(args.scene, method, overrides, out, prepared, petsc)
         log.info("run finished in %.2f s; committing the results", result["timings"]["total"])
-        _check_finite(result)
-        if files:
-            write_json_to(result_set.file("json"), result)
-        interrupt.check()
-        result_set.commit()
+        _check_finite(result)  # the errors are reduced: every rank decides alike
+        if root:
+            if files:
+                write_json_to(result_set.file("json"), result)
+            interrupt.check()
+            result_set.commit()
     except BaseException:
-        result_set.discard()
+        if root:
+            result_set.discard()
         raise
-    if not args.quiet:
+    if not args.quiet and root:
         errs = result.get("errors") or {}
         summary = ", ".join(f"{k}={v:.4g}%" for k, v in errs.items() if v is not None)
         print(
@@ -247,11 +282,11 @@ def main(argv: list[str] | None = None) -> int:
         _set_verbosity(args)
         if args.command == "list":
             return _cmd_list(args)
+        if args.command == "run":  # refuses by itself the runs that are not distributed
+            return _cmd_run(args)
         require_serial(f"dolfinx-meshfree {args.command}")  # before any work or output
         if args.command == "mesh":
             return _cmd_mesh(args)
-        if args.command == "run":
-            return _cmd_run(args)
         return _cmd_study(args)
     except (interrupt.Interrupted, KeyboardInterrupt) as exc:
         signum = getattr(exc, "signum", None) or interrupt.received() or 2
@@ -268,14 +303,13 @@ def main(argv: list[str] | None = None) -> int:
 
 def _failure(exc: BaseException, verbose: bool) -> int:
     """Exit status and one message for an exception that is not an interruption."""
-    if isinstance(exc, SerialOnlyError):  # one message, from rank 0
+    if isinstance(exc, InputError | MeshfreeError | NewtonDivergence):
+        # under MPI every rank meets these alike (inputs are checked on all ranks, results are
+        # reduced): one message, from rank 0
         from dolfinx_meshfree._host import MPI
 
         if MPI.COMM_WORLD.rank == 0:
             _error(str(exc))
-        return 2
-    if isinstance(exc, InputError | MeshfreeError | NewtonDivergence):
-        _error(str(exc))
         return 2
     if isinstance(exc, OSError):
         _error(f"cannot write or read {exc.filename or 'a file'}: {exc.strerror or exc}; "

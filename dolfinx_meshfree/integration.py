@@ -41,6 +41,7 @@ import scipy.sparse as sp
 
 from dolfinx_meshfree._host import basix, dolfinx
 from dolfinx_meshfree.errors import InputError
+from dolfinx_meshfree.parallel import SerialOnlyError
 from dolfinx_meshfree.quadrature import Quadrature, cell_quadrature, facet_quadrature
 from dolfinx_meshfree.spaces.base import PointOperators, from_csr
 
@@ -332,8 +333,12 @@ def integration_operators(
     degree: int,
     grid_cells: tuple[int, ...] = (),
     vci_exclude: Any = (),
+    distributed: bool = False,
 ) -> tuple[PointOperators, PointOperators, Quadrature]:
     """Test and trial operators of an integration ``technique`` (module docstring).
+
+    ``distributed``: the caller assembles across ranks (only ``gauss`` on the owned cells is
+    parallel in this version; :func:`quadrature.cell_quadrature`).
 
     ``vci_exclude``: facets left out of the VCI boundary integral -- those where the test
     functions are taken to vanish (strongly imposed Dirichlet facets): the constraint is then
@@ -353,8 +358,11 @@ def integration_operators(
             f"integration={technique} is for meshfree spaces; FE and coupled spaces use "
             "integration=gauss (or vci)"
         )
+    if distributed and technique != "gauss":
+        raise SerialOnlyError(f"integration={technique} is serial-only in this version; use "
+                              "integration=gauss or run without mpiexec")
     if technique in ("gauss", "vci"):
-        quad = cell_quadrature(mesh, degree)
+        quad = cell_quadrature(mesh, degree, distributed=distributed)
     elif technique == "grid":
         quad = grid_quadrature(mesh, degree, grid_cells)
     elif technique == "stress-points":

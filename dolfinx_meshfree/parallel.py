@@ -1,36 +1,135 @@
-"""Process-count guard: every path of this version is serial.
+"""Process-count guard: which paths run distributed, and the refusal of all the others.
 
 A distributed run needs each stage to know about the other ranks (the mesh partition, the
-halo of meshfree supports, global DOF numbers, MPI-reduced norms). Until a path does, running
-it with more than one MPI rank must refuse at once: each rank would otherwise solve its own
-partition as if it were the whole domain and return a wrong answer with exit status 0.
+halo of meshfree supports, global DOF numbers, MPI-reduced norms). The static FE path of the
+runs in :data:`DISTRIBUTED_RUNS` does (:mod:`dolfinx_meshfree.distributed`, docs/parallel.md);
+every other path, run with more than one MPI rank, must refuse at once: each rank would
+otherwise solve its own partition as if it were the whole domain and return a wrong answer
+with exit status 0.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 from dolfinx_meshfree.errors import InputError
 
-__all__ = ["SerialOnlyError", "require_serial"]
+__all__ = [
+    "DISTRIBUTED_RUNS",
+    "SerialOnlyError",
+    "distributed_refusal",
+    "require_distributed",
+    "require_serial",
+    "root_first",
+]
+
+#: Scenes whose linear static FE run is distributed, and the methods (with the keys
+#: dirichlet=auto/strong, integration=gauss, and no --out).
+DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
+    "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
+}
+
+_COVERED = (
+    "the distributed runs of this version are "
+    + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_RUNS.items())
+    + " (dirichlet=auto or strong, integration=gauss, --json but no --out)"
+)
 
 
 class SerialOnlyError(InputError):
     """A serial-only path was started on more than one MPI rank (exit status 2)."""
 
 
-def require_serial(what: str, comm=None) -> None:
+def _world(comm: Any) -> Any:
+    if comm is None:
+        from dolfinx_meshfree._host import MPI
+
+        return MPI.COMM_WORLD
+    return comm
+
+
+def require_serial(what: str, comm: Any = None, covered: str = "") -> None:
     """Raise :class:`SerialOnlyError` if ``comm`` (default MPI.COMM_WORLD) has > 1 rank.
 
     Args:
         what: The path that was started (named in the message).
         comm: An mpi4py communicator, e.g. ``mesh.comm``.
+        covered: What does run distributed (appended to the message).
     """
-    if comm is None:
-        from dolfinx_meshfree._host import MPI
-
-        comm = MPI.COMM_WORLD
+    comm = _world(comm)
     if comm.size > 1:
         raise SerialOnlyError(
             f"{what} is serial-only in this version and was started on {comm.size} MPI ranks "
             "(each rank would solve its own partition as the whole domain); run it without "
-            "mpiexec, or with mpiexec -n 1"
+            "mpiexec, or with mpiexec -n 1" + (f"; {covered}" if covered else "")
         )
+
+
+def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str | None:
+    """What keeps a ``run`` from the distributed path (None: it has one).
+
+    Args:
+        scene: Scene name.
+        method: Method name.
+        params: The scene's Parameters (its ``dirichlet`` and ``integration`` keys are read).
+        out: ``--out`` was given (the XDMF / PNG writers are serial-only).
+    """
+    if method not in DISTRIBUTED_RUNS.get(scene, ()):
+        return f"dolfinx-meshfree run {scene} --method {method}"
+    dirichlet = getattr(params, "dirichlet", "auto")
+    if dirichlet not in ("auto", "strong"):
+        return f"dolfinx-meshfree run {scene} with dirichlet={dirichlet}"
+    integration = getattr(params, "integration", "gauss")
+    if integration != "gauss":
+        return f"dolfinx-meshfree run {scene} with integration={integration}"
+    if out:
+        return "dolfinx-meshfree run --out (XDMF / PNG outputs)"
+    return None
+
+
+def require_distributed(
+    scene: str, method: str, params: Any, out: bool, petsc: Any = None, comm: Any = None
+) -> None:
+    """Refuse a ``run`` that needs the distributed path (> 1 rank, or ``--petsc``) and has none.
+
+    Raises:
+        SerialOnlyError: more than one rank and no distributed path.
+        InputError: ``petsc`` options (``--petsc``) for a run without a distributed path.
+    """
+    reason = distributed_refusal(scene, method, params, out)
+    if reason is None:
+        return
+    require_serial(reason, comm, _COVERED)
+    if petsc is not None:
+        raise InputError(
+            f"--petsc sets the options of the distributed solve, which {reason} does not have; "
+            f"drop --petsc ({_COVERED})"
+        )
+
+
+def root_first[T](comm: Any, task: Callable[[], T], share: bool = True) -> T | None:
+    """Run ``task`` on rank 0 only; its InputError or OSError is raised on every rank.
+
+    All ranks leave together: the others learn of rank 0's failure (as an InputError with
+    its message) instead of waiting for it in a later collective.
+
+    Args:
+        comm: The communicator.
+        task: What rank 0 does (checks of output targets, opening them).
+        share: Broadcast the result to every rank; False: the other ranks get None.
+    """
+    if comm.size == 1:
+        return task()
+    result, error = None, None
+    if comm.rank == 0:
+        try:
+            result = task()
+        except (InputError, OSError) as exc:
+            error = str(exc)
+    error = comm.bcast(error, root=0)
+    if error is not None:
+        raise InputError(error)
+    if share:
+        result = comm.bcast(result, root=0)
+    return result

@@ -72,7 +72,10 @@ def geometry_jacobian(
 
 
 def cell_quadrature(
-    mesh: dolfinx.mesh.Mesh, degree: int, cells: npt.NDArray[np.int32] | None = None
+    mesh: dolfinx.mesh.Mesh,
+    degree: int,
+    cells: npt.NDArray[np.int32] | None = None,
+    distributed: bool = False,
 ) -> Quadrature:
     """Gauss points of the owned cells (or of ``cells``), thesis §2.2.2.1 on the "maillage".
 
@@ -80,11 +83,14 @@ def cell_quadrature(
         mesh: Integration mesh (affine triangles or bilinear quadrilaterals, any gdim >= tdim).
         degree: Quadrature degree (basix default scheme), >= 1.
         cells: Local cell indices; default all owned cells.
+        distributed: The caller is parallel-aware (it assembles by global DOF numbers and
+            reduces point sums over ranks, :mod:`dolfinx_meshfree.distributed`); without it a
+            mesh on more than one rank is refused.
     """
     if degree < 1:
         raise InputError(f"quad_degree={degree}: must be an integer >= 1")
-    # every assembly path starts here: the safety net for API users of a distributed mesh
-    require_serial("the custom assembler (quadrature of a distributed mesh)", mesh.comm)
+    if not distributed:  # every assembly path starts here: the net for API users under MPI
+        require_serial("the custom assembler (quadrature of a distributed mesh)", mesh.comm)
     tdim = mesh.topology.dim
     if cells is None:
         cells = np.arange(mesh.topology.index_map(tdim).size_local, dtype=np.int32)

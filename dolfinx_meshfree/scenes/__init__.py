@@ -115,9 +115,14 @@ def scene_mesh(scene: ModuleType, params: Any, mesh_file: str | None):
 
 def run_elastostatic(
     scene: ModuleType, params: Any, method: str, settings: Any, out: Path | None,
-    mesh_file: str | None = None,
+    mesh_file: str | None = None, petsc: dict[str, str] | None = None,
 ):
-    """Mesh, space, solve and errors for a linear elastostatic scene; returns the JSON dict."""
+    """Mesh, space, solve and errors for a linear elastostatic scene; returns the JSON dict.
+
+    On a mesh of more than one rank, or with ``petsc`` options (``--petsc``), the solve is the
+    distributed one (:mod:`dolfinx_meshfree.distributed`); norms, DOF counts, the largest
+    displacement and the timings (the slowest rank) are then reduced over the ranks.
+    """
     from dolfinx_meshfree.metrics import elastic_error_indicators, scalar_error_indicators
     from dolfinx_meshfree.quadrature import cell_quadrature
     from dolfinx_meshfree.solvers.static import solve_elasticity, solve_poisson
@@ -127,6 +132,8 @@ def run_elastostatic(
     t0 = time.perf_counter()
     tm = scene_mesh(scene, params, mesh_file)
     t_mesh = time.perf_counter() - t0
+    comm = tm.mesh.comm
+    distributed = comm.size > 1 or petsc is not None
     t0 = time.perf_counter()
     space = make_space(method, tm.mesh, settings)
     t_space = time.perf_counter() - t0
@@ -140,6 +147,8 @@ def run_elastostatic(
     }
     # optional solver keys of issue 4 (integration, grid_cells, ramp, fe_exclude)
     options.update(scene.solver_options(params, method) if hasattr(scene, "solver_options") else {})
+    if distributed:
+        options["petsc_options"] = dict(petsc or {})
     if scalar:
         sol = solve_poisson(tm, space, dirichlet, tractions, **options)
     else:
@@ -148,18 +157,26 @@ def run_elastostatic(
         import numpy as np
 
         umax = float(np.max(np.abs(sol.coefficients))) if sol.coefficients.size else 0.0
+        if distributed:
+            from dolfinx_meshfree.distributed import allreduce_max
+
+            umax = allreduce_max(umax, comm)
         check_plausible(scene, params, {"metrics": {"max_displacement": umax}})
     errors = None
     if hasattr(scene, "exact_displacement"):
-        quad_err = cell_quadrature(tm.mesh, qdeg + 2)
+        quad_err = cell_quadrature(tm.mesh, qdeg + 2, distributed=distributed)
         op_err = sol.space.operators(quad_err)
         exact_u = lambda x: scene.exact_displacement(x, params)  # noqa: E731
         exact_g = lambda x: scene.exact_gradient(x, params)  # noqa: E731
+        norm_comm = comm if distributed else None
         if scalar:
-            errors = scalar_error_indicators(op_err, quad_err.x, sol.coefficients, exact_u, exact_g)
+            errors = scalar_error_indicators(
+                op_err, quad_err.x, sol.coefficients, exact_u, exact_g, norm_comm
+            )
         else:
             errors = elastic_error_indicators(
-                op_err, quad_err.x, sol.coefficients, exact_u, exact_g, params.E, params.nu
+                op_err, quad_err.x, sol.coefficients, exact_u, exact_g, params.E, params.nu,
+                norm_comm,
             )
     metrics = scene.metrics(params, tm, sol) if hasattr(scene, "metrics") else {}
     if out is not None:
@@ -174,8 +191,14 @@ def run_elastostatic(
         "solve": sol.timings["solve"],
         "total": time.perf_counter() - t_start,
     }
+    dofs = int(sol.coefficients.size)
+    if distributed:
+        from dolfinx_meshfree.distributed import allreduce_max, dof_layout
+
+        dofs = dof_layout(sol.space, sol.coefficients.shape[1]).n_global
+        timings = {k: v if v is None else allreduce_max(v, comm) for k, v in timings.items()}
     return {
-        "dofs": int(sol.coefficients.size),
+        "dofs": dofs,
         "errors": errors,
         "metrics": metrics,
         "timings": timings,
@@ -271,19 +294,25 @@ def check_plausible(scene: ModuleType, params: Any, result: dict) -> None:
 
 def run_scene(
     name: str, method: str, overrides: dict[str, str], out: Path | None,
-    prepared: Prepared | None = None,
+    prepared: Prepared | None = None, petsc: dict[str, str] | None = None,
 ) -> dict:
-    """Run scene ``name`` with ``method`` and ``--set`` overrides; the README.md ``--json`` dict."""
+    """Run scene ``name`` with ``method`` and ``--set`` overrides; the README.md ``--json`` dict.
+
+    ``petsc``: PETSc options of the distributed solve (``--petsc``); it selects the
+    distributed path also on one rank (:data:`dolfinx_meshfree.parallel.DISTRIBUTED_RUNS`).
+    """
     from dolfinx_meshfree import __version__
     from dolfinx_meshfree._host import dolfinx
+    from dolfinx_meshfree.parallel import require_distributed
     from dolfinx_meshfree.params import to_jsonable
     from dolfinx_meshfree.spaces import FE_METHODS
 
     pr = prepared or prepare_run(name, method, overrides, has_out=out is not None)
     scene, params, settings, mesh_file = pr.scene, pr.params, pr.settings, pr.mesh_file
+    require_distributed(name, method, params, out is not None, petsc)  # > 1 rank or --petsc
     runner = getattr(scene, "run", None)
     if runner is None:
-        result = run_elastostatic(scene, params, method, settings, out, mesh_file)
+        result = run_elastostatic(scene, params, method, settings, out, mesh_file, petsc)
     else:
         result = runner(params, method, settings, out)
     check_plausible(scene, params, result)

@@ -152,16 +152,19 @@ def exact_gradient(x, p: Parameters):
 
 
 def metrics(p: Parameters, tm, sol) -> dict[str, float]:
-    """Stress concentration sigma_xx at (0, a) (exact 3 T_x), from the nearest quadrature point."""
-    from dolfinx_meshfree.physics.elastic import plane_strain_stress
+    """Stress concentration sigma_xx at (0, a) (exact 3 T_x), from the nearest quadrature point.
 
-    op = sol.operators
-    _, g = op.interpolate(sol.coefficients)
+    Distributed: each rank's nearest point of its owned cells, the nearest over the ranks.
+    """
+    from dolfinx_meshfree.distributed import nearest_value
+    from dolfinx_meshfree.physics.elastic import plane_strain_stress
     from dolfinx_meshfree.quadrature import cell_quadrature
 
-    q = cell_quadrature(tm.mesh, 1)
+    q = cell_quadrature(tm.mesh, 1, distributed=True)  # reduced below
     op1 = sol.space.operators(q)
     _, g1 = op1.interpolate(sol.coefficients)
-    k = int(np.argmin(np.hypot(q.x[:, 0], q.x[:, 1] - p.hole_radius)))
-    s = plane_strain_stress(g1[k : k + 1], p.E, p.nu)[0]
-    return {"sigma_xx_at_hole_top": float(s[0, 0]), "sigma_xx_exact": 3.0 * p.traction}
+    dist = np.hypot(q.x[:, 0], q.x[:, 1] - p.hole_radius)
+    k = int(np.argmin(dist)) if dist.size else -1
+    s = plane_strain_stress(g1[k : k + 1], p.E, p.nu)[0, 0, 0] if k >= 0 else np.nan
+    sxx = nearest_value(dist[k] if k >= 0 else np.inf, float(s), tm.mesh.comm)
+    return {"sigma_xx_at_hole_top": sxx, "sigma_xx_exact": 3.0 * p.traction}

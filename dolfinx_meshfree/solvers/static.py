@@ -25,7 +25,7 @@ technique (``integration=``) is any of :mod:`dolfinx_meshfree.integration`.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -119,6 +119,7 @@ def solve_linear(
     grid_cells: tuple[int, ...] = (),
     ramp: str = "smooth",
     fe_exclude: bool = False,
+    petsc_options: Mapping[str, str] | None = None,
 ) -> ElasticSolution:
     """Solve -div(D : grad u) = b with the one assembler.
 
@@ -141,6 +142,11 @@ def solve_linear(
         grid_cells: Background-grid cells per direction (``grid``; () = about the node spacing).
         ramp: ``linear`` (1.48) or ``smooth`` (1.52) ramp of the FE couplings.
         fe_exclude: FE couplings: exclude FE nodes from the meshfree neighbourhoods.
+        petsc_options: None: the serial path (scipy, MUMPS on one rank). A mapping (may be
+            empty): the distributed path of :mod:`dolfinx_meshfree.distributed` on the mesh's
+            communicator (FE spaces, strong data, ``gauss`` integration), with these PETSc
+            options (e.g. ``{"ksp_type": "cg", "pc_type": "gamg"}``); the coefficients are
+            then this rank's owned and ghost DOFs.
 
     Returns:
         The solution coefficients (N, c) (nodal values only for interpolating spaces); its
@@ -150,6 +156,9 @@ def solve_linear(
         raise InputError(f"dirichlet={technique!r}: choose one of {', '.join(TECHNIQUES)}")
     if ramp not in ("linear", "smooth"):
         raise InputError(f"ramp={ramp!r}: choose linear or smooth")
+    distributed = petsc_options is not None
+    if distributed:  # before any collective
+        _check_distributed(space, technique, integration)
     mesh = tm.mesh
     d = mesh.geometry.dim
     c = D.shape[0]
@@ -171,7 +180,7 @@ def solve_linear(
     full = [tm.facets(bc.group) for bc in dirichlet if len(bc.components) == c]
     vci_exclude = np.concatenate(full) if strong_like and full else ()
     test_op, op, quad = integration_operators(
-        integration, mesh, space, quad_degree, grid_cells, vci_exclude
+        integration, mesh, space, quad_degree, grid_cells, vci_exclude, distributed
     )
     timings["shape_functions"] = time.perf_counter() - t0
     if integration == "scni":  # boundary terms at the dual cells' boundary points
@@ -231,6 +240,10 @@ def solve_linear(
             )
             K = K + assemble_matrix(fop, fop, a, sparsity(fop, fop))
             b += assemble_vector(fop, f)
+    if distributed:  # the same local K and b, made global by PETSc
+        return _solve_distributed(
+            K, b, space, c, op, strong_dofs, strong_vals, petsc_options, timings, t0
+        )
     if strong_dofs:
         dofs, idx = np.unique(np.concatenate(strong_dofs), return_index=True)
         K, b = apply_dirichlet(K, b, dofs, np.concatenate(strong_vals)[idx])
@@ -239,4 +252,57 @@ def solve_linear(
     x = solve_saddle(K, b) if technique == "lagrange" else solve(K, b)
     timings["solve"] = time.perf_counter() - t0
     x = x[: space.n * c]
+    return ElasticSolution(x.reshape(-1, c), space, op, timings)
+
+
+def _check_distributed(space: Any, technique: str, integration: str) -> None:
+    """Refuse, before any collective, what the distributed path does not cover yet."""
+    from dolfinx_meshfree.parallel import SerialOnlyError
+    from dolfinx_meshfree.spaces import FESpace
+
+    if not isinstance(space, FESpace):
+        what = "a meshfree space"
+    elif technique not in ("auto", "strong"):
+        what = f"dirichlet={technique}"
+    elif integration != "gauss":
+        what = f"integration={integration}"
+    else:
+        return
+    raise SerialOnlyError(
+        f"the distributed static solve (mpiexec -n > 1 or --petsc) covers FE spaces with "
+        f"dirichlet=auto/strong and integration=gauss; {what} is serial-only in this version: "
+        "run it without mpiexec and without --petsc"
+    )
+
+
+def _solve_distributed(
+    K: Any,
+    b: Array,
+    space: Any,
+    c: int,
+    op: PointOperators,
+    strong_dofs: list[np.ndarray],
+    strong_vals: list[np.ndarray],
+    petsc_options: Mapping[str, str],
+    timings: dict[str, float],
+    t0: float,
+) -> ElasticSolution:
+    """Global PETSc system from the local K, b; eliminate, solve (docs/parallel.md)."""
+    from dolfinx_meshfree import distributed as dist
+
+    layout = dist.dof_layout(space, c)
+    if strong_dofs:
+        dofs, idx = np.unique(np.concatenate(strong_dofs), return_index=True)
+        vals = np.concatenate(strong_vals)[idx]
+    else:
+        dofs, vals = np.zeros(0, dtype=np.int64), np.zeros(0)
+    A, bv = dist.global_system(K, b, layout, dofs, vals)
+    try:
+        timings["assembly"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        x = dist.solve_local(A, bv, layout, petsc_options, space.node_coordinates())
+        timings["solve"] = time.perf_counter() - t0
+    finally:
+        A.destroy()
+        bv.destroy()
     return ElasticSolution(x.reshape(-1, c), space, op, timings)
