@@ -1,31 +1,66 @@
-"""Under ``mpiexec -n 2`` every serial-only path refuses at once (exit 2, one message, no file).
+"""Distributed runs: the FE static path equals serial; every serial-only path refuses at once.
 
 A distributed run that solved each partition as the whole domain used to exit 0 with a wrong
-answer (plate-hole: 220 of 406 DOFs, e_u = 108 %). These tests start real MPI jobs (CI has
-2 cores).
+answer (plate-hole: 220 of 406 DOFs, e_u = 108 %). The static FE path of
+``parallel.DISTRIBUTED_RUNS`` is distributed (dolfinx_meshfree/distributed.py): under
+``mpiexec -n 2`` and ``-n 3`` it gives the serial JSON numbers; every other path exits 2 with
+one message and writes nothing. These tests start real MPI jobs (CI has 2 cores).
 """
 
+import json
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from dolfinx_meshfree.parallel import SerialOnlyError, require_serial
 
 MPIEXEC = Path(sys.executable).with_name("mpiexec")
-pytestmark = pytest.mark.skipif(
+ROOT = Path(__file__).resolve().parents[1]
+needs_mpiexec = pytest.mark.skipif(
     not MPIEXEC.exists() and shutil.which("mpiexec") is None, reason="no mpiexec"
 )
 
 
-def _mpi(*args, cwd):
+def _mpi(*args, cwd, n=2):
     exe = str(MPIEXEC) if MPIEXEC.exists() else "mpiexec"
     return subprocess.run(
-        [exe, "-n", "2", sys.executable, *args], capture_output=True, text=True, cwd=cwd,
+        [exe, "-n", str(n), sys.executable, *args], capture_output=True, text=True, cwd=cwd,
         timeout=300,
     )
+
+
+def _serial(*args, cwd):
+    return subprocess.run(
+        [sys.executable, *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
+
+
+@pytest.fixture(scope="module")
+def serial_json(tmp_path_factory):
+    """The serial CLI's JSON of plate-hole with a method, run once per method and module."""
+    results: dict[str, dict] = {}
+
+    def get(method: str) -> dict:
+        if method not in results:
+            cwd = tmp_path_factory.mktemp(f"serial-{method}")
+            r = _serial("-m", "dolfinx_meshfree", "run", "plate-hole", "--method", method,
+                        "-q", "--json", "s.json", cwd=cwd)
+            assert r.returncode == 0, r.stderr
+            results[method] = json.loads((cwd / "s.json").read_text())
+        return results[method]
+
+    return get
+
+
+def _relative_gap(a: dict, b: dict) -> float:
+    """Largest relative difference of the error indicators and metrics of two JSON results."""
+    pairs = [(a["errors"][k], b["errors"][k]) for k in a["errors"]]
+    pairs += [(a["metrics"][k], b["metrics"][k]) for k in a["metrics"]]
+    return max(abs(x - y) / abs(x) for x, y in pairs)
 
 
 class _Comm:
@@ -37,11 +72,15 @@ def test_require_serial_names_the_path_and_the_fix():
         require_serial("assembly of X", _Comm())
 
 
+@needs_mpiexec
 @pytest.mark.mpi
 @pytest.mark.parametrize(
     "command",
     [
         ["run", "plate-hole", "--method", "fem-p1", "--json", "r.json", "--out", "out"],
+        ["run", "plate-hole", "--method", "rkpm", "--json", "r.json"],
+        ["run", "plate-hole", "--set", "dirichlet=nitsche", "--json", "r.json"],
+        ["run", "patch36", "--method", "fem-p1", "--json", "r.json"],
         ["run", "column-consolidation", "--method", "rpim", "--json", "r.json"],
         ["mesh", "plate-hole", "-o", "m.msh"],
         ["study", "convergence", "plate-hole", "--out", "out"],
@@ -54,6 +93,7 @@ def test_cli_refuses_under_mpi(tmp_path, command):
     assert list(tmp_path.iterdir()) == []  # nothing written, not even an empty folder
 
 
+@needs_mpiexec
 @pytest.mark.mpi
 def test_api_refuses_on_a_distributed_mesh(tmp_path):
     """The Python API (no CLI) stops at the quadrature stage every assembly path goes through."""
@@ -70,3 +110,152 @@ def test_api_refuses_on_a_distributed_mesh(tmp_path):
     )
     r = _mpi(str(script), cwd=tmp_path)
     assert r.returncode == 3, (r.stdout, r.stderr)
+
+
+@needs_mpiexec
+@pytest.mark.mpi
+@pytest.mark.parametrize(
+    ("method", "ranks", "extra"),
+    [
+        ("fem-p1", 2, []),
+        ("fem-p2", 2, []),
+        ("fem-p1", 3, []),
+        ("fem-p1", 2, ["--petsc", "ksp_type=cg", "--petsc", "pc_type=gamg",
+                       "--petsc", "ksp_rtol=1e-13"]),
+    ],
+)
+def test_distributed_plate_hole_equals_serial(tmp_path, serial_json, method, ranks, extra):
+    """mpiexec -n 2 / -n 3 give the serial DOF count, errors and metrics to 1e-8 relative."""
+    run = ["-m", "dolfinx_meshfree", "run", "plate-hole", "--method", method, "-q"]
+    r = _mpi(*run, "--json", "p.json", *extra, cwd=tmp_path, n=ranks)
+    assert r.returncode == 0, r.stderr
+    serial = serial_json(method)
+    parallel = json.loads((tmp_path / "p.json").read_text())
+    assert parallel["dofs"] == serial["dofs"]
+    assert _relative_gap(serial, parallel) <= 1e-8, (serial["errors"], parallel["errors"])
+    assert [f.name for f in tmp_path.iterdir()] == ["p.json"]  # rank 0 alone writes
+
+
+_MATRIX_SCRIPT = '''
+import numpy as np
+import ufl
+from dolfinx_meshfree._host import MPI, PETSc, dolfinx
+from dolfinx_meshfree import distributed as dist
+from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
+from dolfinx_meshfree.physics.elastic import elasticity_tangent
+from dolfinx_meshfree.quadrature import cell_quadrature
+from dolfinx_meshfree.spaces.fe import FESpace
+
+E, NU, DEG = 1000.0, 0.3, 2
+m = dolfinx.mesh.create_unit_square(MPI.COMM_WORLD, 6, 5, dolfinx.mesh.CellType.triangle)
+x = m.geometry.x
+x[:, 0] += 0.07 * np.sin(3.0 * x[:, 1]) * x[:, 0]
+V = dolfinx.fem.functionspace(m, ("Lagrange", DEG, (2,)))
+S = FESpace(dolfinx.fem.functionspace(m, ("Lagrange", DEG)))
+dx = ufl.Measure("dx", domain=m, metadata={"quadrature_degree": 2 * DEG})
+u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
+lm, mu = E * NU / ((1 + NU) * (1 - 2 * NU)), E / (2 * (1 + NU))
+eps = lambda w: ufl.sym(ufl.grad(w))
+sig = lambda w: lm * ufl.tr(eps(w)) * ufl.Identity(2) + 2 * mu * eps(w)
+xs = ufl.SpatialCoordinate(m)
+a_form = dolfinx.fem.form(ufl.inner(sig(u), eps(v)) * dx)
+L_form = dolfinx.fem.form(ufl.inner(ufl.as_vector((xs[1], 1.0)), v) * dx)
+m.topology.create_connectivity(1, 2)
+facets = dolfinx.mesh.locate_entities_boundary(m, 1, lambda p: np.isclose(p[0], 0.0))
+dofs = dolfinx.fem.locate_dofs_topological(V, 1, facets)
+g = dolfinx.fem.Function(V)
+g.interpolate(lambda p: np.stack([0.01 + 0.0 * p[0], 0.02 * p[1]]))
+bc = dolfinx.fem.dirichletbc(g, dofs)
+A_ref = dolfinx.fem.petsc.assemble_matrix(a_form, bcs=[bc])
+A_ref.assemble()
+b_ref = dolfinx.fem.petsc.assemble_vector(L_form)
+dolfinx.fem.petsc.apply_lifting(b_ref, [a_form], bcs=[[bc]])
+b_ref.ghostUpdate(addv=PETSc.InsertMode.ADD_VALUES, mode=PETSc.ScatterMode.REVERSE)
+dolfinx.fem.petsc.set_bc(b_ref, [bc])
+
+quad = cell_quadrature(m, 2 * DEG, distributed=True)
+op = S.operators(quad)
+K = assemble_matrix(op, op, elasticity_tangent(quad.size, 2, E, NU))
+f = np.zeros((quad.size, 2, 3))
+f[:, :, 0] = np.stack([quad.x[:, 1], np.ones(quad.size)], axis=1)
+layout = dist.dof_layout(S, 2)
+nodes = dolfinx.fem.locate_dofs_topological(S.V, 1, facets).astype(np.int64)
+bdofs = np.sort(np.concatenate([2 * nodes, 2 * nodes + 1]))
+gvals = g.x.array[bdofs]
+A, b = dist.global_system(K, assemble_vector(op, f), layout, bdofs, gvals)
+A.axpy(-1.0, A_ref)
+b.axpy(-1.0, b_ref)
+gap = (A.norm() / A_ref.norm(), b.norm() / b_ref.norm())
+if MPI.COMM_WORLD.rank == 0:
+    print(f"GAP {gap[0]:.3e} {gap[1]:.3e}")
+'''
+
+
+@needs_mpiexec
+@pytest.mark.mpi
+def test_global_system_equals_dolfinx_under_mpi(tmp_path):
+    """The one assembler's local output, made global, equals dolfinx's own parallel assembly.
+
+    Matrix and right-hand side of P2 plane-strain elasticity on 2 ranks with Dirichlet data
+    on x = 0 (dolfinx: assemble_matrix(bcs), apply_lifting, set_bc) to round-off.
+    """
+    script = tmp_path / "matrix.py"
+    script.write_text(_MATRIX_SCRIPT)
+    r = _mpi(str(script), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    gaps = [float(t) for t in r.stdout.split("GAP")[1].split()]
+    assert max(gaps) <= 1e-12, gaps
+
+
+def test_petsc_path_on_one_rank_equals_serial():
+    """--petsc (the distributed path on one rank) equals the serial path; options are removed."""
+    from dolfinx_meshfree._host import PETSc
+    from dolfinx_meshfree.scenes import run_scene
+
+    serial = run_scene("plate-hole", "fem-p1", {}, None)
+    lu = run_scene("plate-hole", "fem-p1", {}, None, petsc={})
+    cg = run_scene("plate-hole", "fem-p1", {}, None,
+                   petsc={"ksp_type": "cg", "pc_type": "gamg", "ksp_rtol": "1e-13"})
+    assert lu["dofs"] == cg["dofs"] == serial["dofs"] == 406
+    assert _relative_gap(serial, lu) <= 1e-10
+    assert _relative_gap(serial, cg) <= 1e-8
+    assert not PETSc.Options().hasName("dmf_ksp_type")
+
+
+def test_petsc_refused_where_there_is_no_distributed_path(tmp_path):
+    r = _serial("-m", "dolfinx_meshfree", "run", "plate-hole", "--method", "rkpm",
+                "--petsc", "ksp_type=cg", "--json", "r.json", cwd=tmp_path)
+    assert r.returncode == 2 and "--petsc" in r.stderr and "drop --petsc" in r.stderr, r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failed_krylov_solve_names_the_fix():
+    from dolfinx_meshfree.scenes import run_scene
+
+    with pytest.raises(RuntimeError, match="ksp_max_it"):
+        run_scene("plate-hole", "fem-p1", {}, None,
+                  petsc={"ksp_type": "cg", "pc_type": "none", "ksp_max_it": "2",
+                         "ksp_error_if_not_converged": "0"})
+
+
+def test_rigid_body_modes_span_the_kernel():
+    """The near null space of GAMG: K times each rigid-body mode vanishes (free body)."""
+    from dolfinx_meshfree import distributed as dist
+    from dolfinx_meshfree.assembly import assemble_matrix
+    from dolfinx_meshfree.meshing import build, builders
+    from dolfinx_meshfree.physics.elastic import elasticity_tangent
+    from dolfinx_meshfree.quadrature import cell_quadrature
+    from dolfinx_meshfree.spaces import fe_space
+
+    tm = build(builders.rectangle, lx=2.0, ly=1.0, nx=4, ny=3, cell="triangle")
+    space = fe_space(tm.mesh, "fem-p1")
+    quad = cell_quadrature(tm.mesh, 2)
+    op = space.operators(quad)
+    K = assemble_matrix(op, op, elasticity_tangent(quad.size, 2, 1000.0, 0.3))
+    layout = dist.dof_layout(space, 2)
+    ns = dist.rigid_body_modes(space.node_coordinates(), layout)
+    vecs = ns.getVecs()
+    assert len(vecs) == 3
+    for v in vecs:
+        assert np.abs(K @ v.array_r).max() <= 1e-10 * abs(K).max()
+    ns.destroy()
