@@ -197,10 +197,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         comm, lambda: ResultSet(folder, files, overwrite=args.overwrite), share=False
     )
     try:
-        out = result_set.out if root else None  # --out is serial-only (require_distributed)
+        out = result_set.out if root else None  # the staging folder, made by rank 0
+        if comm.size > 1 and folder is not None:  # every rank writes its part (XDMF)
+            out = Path(comm.bcast(str(out) if root else None, root=0))
         result = run_scene(args.scene, method, overrides, out, prepared, petsc)
         log.info("run finished in %.2f s; committing the results", result["timings"]["total"])
         _check_finite(result)  # the errors are reduced: every rank decides alike
+        comm.Barrier()  # every rank's files are closed before rank 0 moves them
         if root:
             if files:
                 write_json_to(result_set.file("json"), result)

@@ -25,7 +25,7 @@ __all__ = [
 ]
 
 #: Scenes whose linear static FE run is distributed, and the methods (with the keys
-#: dirichlet=auto/strong, integration=gauss, and no --out).
+#: dirichlet=auto/strong, integration=gauss).
 DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
     "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
 }
@@ -33,7 +33,7 @@ DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
 _COVERED = (
     "the distributed runs of this version are "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_RUNS.items())
-    + " (dirichlet=auto or strong, integration=gauss, --json but no --out)"
+    + " (dirichlet=auto or strong, integration=gauss)"
 )
 
 
@@ -73,7 +73,8 @@ def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str 
         scene: Scene name.
         method: Method name.
         params: The scene's Parameters (its ``dirichlet`` and ``integration`` keys are read).
-        out: ``--out`` was given (the XDMF / PNG writers are serial-only).
+        out: ``--out`` was given (distributed runs write the XDMF with dolfinx's parallel
+            writer; the PNG chart is drawn in serial runs only).
     """
     if method not in DISTRIBUTED_RUNS.get(scene, ()):
         return f"dolfinx-meshfree run {scene} --method {method}"
@@ -83,8 +84,6 @@ def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str 
     integration = getattr(params, "integration", "gauss")
     if integration != "gauss":
         return f"dolfinx-meshfree run {scene} with integration={integration}"
-    if out:
-        return "dolfinx-meshfree run --out (XDMF / PNG outputs)"
     return None
 
 

@@ -77,8 +77,7 @@ def test_require_serial_names_the_path_and_the_fix():
 @pytest.mark.parametrize(
     "command",
     [
-        ["run", "plate-hole", "--method", "fem-p1", "--json", "r.json", "--out", "out"],
-        ["run", "plate-hole", "--method", "rkpm", "--json", "r.json"],
+        ["run", "plate-hole", "--method", "rkpm", "--json", "r.json", "--out", "out"],
         ["run", "plate-hole", "--set", "dirichlet=nitsche", "--json", "r.json"],
         ["run", "patch36", "--method", "fem-p1", "--json", "r.json"],
         ["run", "column-consolidation", "--method", "rpim", "--json", "r.json"],
@@ -134,6 +133,22 @@ def test_distributed_plate_hole_equals_serial(tmp_path, serial_json, method, ran
     assert parallel["dofs"] == serial["dofs"]
     assert _relative_gap(serial, parallel) <= 1e-8, (serial["errors"], parallel["errors"])
     assert [f.name for f in tmp_path.iterdir()] == ["p.json"]  # rank 0 alone writes
+
+
+@needs_mpiexec
+@pytest.mark.mpi
+def test_distributed_out_writes_the_xdmf_once(tmp_path):
+    """--out under MPI: rank 0 stages and commits, every rank writes its part of the XDMF."""
+    r = _mpi("-m", "dolfinx_meshfree", "run", "plate-hole", "--method", "fem-p1", "-q",
+             "--out", "out", "--json", "r.json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["out", "r.json"]  # no staging left
+    out = tmp_path / "out"
+    assert sorted(f.name for f in out.iterdir()) == ["plate-hole_fem-p1.h5",
+                                                     "plate-hole_fem-p1.xdmf"]
+    xdmf = (out / "plate-hole_fem-p1.xdmf").read_text()
+    assert 'Attribute Name="u"' in xdmf
+    assert json.loads((tmp_path / "r.json").read_text())["dofs"] == 406
 
 
 _MATRIX_SCRIPT = '''

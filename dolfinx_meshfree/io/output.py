@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import logging
 import os
 import tempfile
 from collections.abc import Iterable, Sequence
@@ -170,7 +171,11 @@ def write_elastic_results(
     stem = out / f"{scene}_{method}"
     u1 = nodal_displacement_function(tm, sol)
     write_xdmf(stem.with_suffix(".xdmf"), tm.mesh, u1)
-    if tm.mesh.comm.size > 1:
+    if tm.mesh.comm.size > 1:  # the chart needs the whole mesh on one rank
+        if tm.mesh.comm.rank == 0:
+            logging.getLogger(__name__).warning(
+                "distributed run: %s.png (the chart) is drawn in serial runs only; the XDMF "
+                "holds the field", stem.name)
         return [stem.with_suffix(".xdmf")]
     d = tm.mesh.geometry.dim
     x = tm.mesh.geometry.x[:, :2]
