@@ -151,6 +151,59 @@ def test_distributed_out_writes_the_xdmf_once(tmp_path):
     assert json.loads((tmp_path / "r.json").read_text())["dofs"] == 406
 
 
+_HALO_SCRIPT = '''
+import numpy as np
+from dolfinx_meshfree._host import MPI
+from dolfinx_meshfree.meshfree.halo import halo_index_map, support_halo
+comm = MPI.COMM_WORLD
+rng = np.random.default_rng(7)
+X = rng.random((400, 2)); R = 0.05 + 0.15 * rng.random(400)
+slab = np.minimum((X[:, 0] * comm.size).astype(int), comm.size - 1)
+mine = np.flatnonzero(slab == comm.rank)
+counts = np.bincount(slab, minlength=comm.size)
+gid = np.empty(400, np.int64)
+for r in range(comm.size):
+    gid[slab == r] = counts[:r].sum() + np.arange(counts[r])
+pts = np.random.default_rng(comm.rank).random((300, 2))
+pts[:, 0] = (comm.rank + pts[:, 0]) / comm.size
+halo = support_halo(comm, X[mine], R[mine], pts)
+dist = np.linalg.norm(X[:, None, :] - pts[None], axis=2).min(axis=1)
+want = np.sort(gid[(dist < R) & (slab != comm.rank)])
+ok = np.array_equal(halo.global_index, want)
+ok = ok and np.allclose(X[np.argsort(gid)][halo.global_index], halo.x)
+im = halo_index_map(comm, len(mine), halo)
+ok = ok and im.size_global == 400 and np.array_equal(im.ghosts, halo.global_index)
+ok = comm.allreduce(int(ok), op=MPI.MIN)
+if comm.rank == 0:
+    print("HALO", "ok" if ok else "FAIL", len(want), len(halo.global_index))
+'''
+
+
+@needs_mpiexec
+@pytest.mark.mpi
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_support_halo_equals_brute_force(tmp_path, ranks):
+    """The bounding-box halo holds exactly the other ranks' nodes whose support reaches a point.
+
+    400 nodes with radii in [0.05, 0.2] owned by x-slabs, 300 points per rank in its slab;
+    brute force: every node against every point (the test knows the whole cloud).
+    """
+    script = tmp_path / "halo.py"
+    script.write_text(_HALO_SCRIPT)
+    r = _mpi(str(script), cwd=tmp_path, n=ranks)
+    assert r.returncode == 0, r.stderr
+    assert "HALO ok" in r.stdout, r.stdout
+
+
+def test_box_distance():
+    from dolfinx_meshfree.meshfree.halo import box_distance
+
+    x = np.array([[0.5, 0.5], [2.0, 0.5], [2.0, 3.0]])
+    d = box_distance(x, np.array([0.0, 0.0]), np.array([1.0, 1.0]))
+    assert np.allclose(d, [0.0, 1.0, np.hypot(1.0, 2.0)])
+    assert np.all(np.isinf(box_distance(x, np.array([1.0, 1.0]), np.array([0.0, 0.0]))))
+
+
 _MATRIX_SCRIPT = '''
 import numpy as np
 import ufl
