@@ -28,6 +28,70 @@ from dolfinx_meshfree.io.output import write_json_atomic
 DEFAULT_PETSC = {"ksp_type": "cg", "pc_type": "gamg", "ksp_rtol": "1e-10"}
 
 
+def _stages(tm, space, p, qdeg, options) -> dict[str, tuple[float, float]]:  # noqa: ANN001
+    """(wall of the slowest rank, this rank's CPU) of each stage of the distributed solve.
+
+    The steps of ``solve_linear``'s distributed path, one by one, each between barriers: the
+    two local stages (operators, local assembly) involve no communication, so their CPU
+    time is the work of the rank; the global stages include MPI waits (busy-polled by MPICH).
+    """
+    from dolfinx_meshfree import distributed as dist
+    from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector, sparsity
+    from dolfinx_meshfree.integration import integration_operators
+    from dolfinx_meshfree.materials.hooke import isotropic_tensor, lame_parameters
+    from dolfinx_meshfree.quadrature import facet_quadrature
+    from dolfinx_meshfree.solvers.boundary import boundary_nodes
+
+    comm = tm.mesh.comm
+    out: dict[str, tuple[float, float]] = {}
+    state: dict[str, object] = {}
+
+    def timed(name, fn) -> None:  # noqa: ANN001
+        comm.Barrier()
+        w0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        out[name] = (comm.allreduce(wall, op=MPI.MAX), cpu)
+
+    def operators() -> None:
+        _, state["op"], state["quad"] = integration_operators(
+            "gauss", tm.mesh, space, qdeg, distributed=True)
+
+    def local_assembly() -> None:
+        op, quad = state["op"], state["quad"]
+        C = isotropic_tensor(*lame_parameters(p.E, p.nu))[:2, :2, :2, :2]
+        a = np.zeros((quad.size, 2, 3, 2, 3))
+        a[:, :, 1:, :, 1:] = C
+        state["K"] = assemble_matrix(op, op, a, sparsity(op, op))
+        b = np.zeros(space.n * 2)
+        for tr in plate_hole.problem(p)[1]:
+            fq = facet_quadrature(tm.mesh, tm.facets(tr.group), qdeg + 1)
+            f = np.zeros((fq.size, 2, 3))
+            f[:, :, 0] = tr.value(fq.x, fq.normal, 0.0)
+            b += assemble_vector(space.operators(fq), f)
+        state["b"] = b
+
+    def global_system() -> None:
+        dofs = [boundary_nodes(tm, space, "left") * 2, boundary_nodes(tm, space, "bottom") * 2 + 1]
+        dofs = np.unique(np.concatenate(dofs))
+        state["layout"] = layout = dist.dof_layout(space, 2)
+        state["A"], state["bv"] = dist.global_system(
+            state["K"], state["b"], layout, dofs, np.zeros(len(dofs)))
+
+    def solve() -> None:
+        state["x"] = dist.solve_local(state["A"], state["bv"], state["layout"], options,
+                                      space.node_coordinates())
+
+    from dolfinx_meshfree.scenes import plate_hole
+
+    for name, fn in [("operators", operators), ("local_assembly", local_assembly),
+                     ("global_system", global_system), ("solve", solve)]:
+        timed(name, fn)
+    state["A"].destroy()
+    state["bv"].destroy()
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; rank 0 prints (and writes) the results."""
     from dolfinx_meshfree.scenes import plate_hole
@@ -68,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
             best = wall
         cpu_best = min(cpu_best, cpu)
     dofs = space.V.dofmap.index_map.size_global * 2
+    stages = _stages(tm, space, p, qdeg, options)
+    stage_cpu = comm.gather({k: v[1] for k, v in stages.items()}, root=0)
     rss = comm.gather(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, root=0)
     cpus = comm.gather(cpu_best, root=0)
     owned = comm.gather(space.V.dofmap.index_map.size_local * 2, root=0)
@@ -78,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
             "assembly_plus_solve": best["assembly"] + best["solve"],
             "cpu_per_rank": cpus, "max_rss_mb_per_rank": rss,
             "max_rss_mb_per_rank_after_mesh": rss_mesh, "owned_dofs_per_rank": owned,
+            "stage_wall": {k: v[0] for k, v in stages.items()}, "stage_cpu_per_rank": stage_cpu,
         }
         print(f"{comm.size} rank(s), {dofs} DOFs ({a.method}), owned per rank {owned}")
         print(f"  mesh (gmsh on rank 0 + partition) {t_mesh:.2f} s")
@@ -85,6 +152,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {s:16s} {v:8.3f} s (slowest rank)")
         print(f"  assembly + solve {result['assembly_plus_solve']:.3f} s")
         print(f"  CPU per rank (one pass) {', '.join(f'{c:.2f}' for c in cpus)} s")
+        print("  stages one by one (wall of the slowest rank; CPU per rank):")
+        for k, v in stages.items():
+            cpus_k = ", ".join(f"{c[k]:.2f}" for c in stage_cpu)
+            print(f"    {k:16s} {v[0]:8.3f} s; CPU {cpus_k} s")
         print(f"  peak RSS per rank {', '.join(f'{r:.0f}' for r in rss)} MB (after the mesh: "
               f"{', '.join(f'{r:.0f}' for r in rss_mesh)} MB)")
         if a.json:
