@@ -233,6 +233,7 @@ def solve(A: PETSc.Mat, b: PETSc.Vec, options: Mapping[str, str] | None = None) 
 
     Raises:
         RuntimeError: the factorisation or the Krylov iteration failed (PETSc's reason given).
+        InputError: an option of ``options`` was not used by the solver (misspelt).
     """
     ksp = PETSc.KSP().create(A.getComm())
     keys = _set_options(ksp, dict(options or {}))
@@ -258,6 +259,14 @@ def solve(A: PETSc.Mat, b: PETSc.Vec, options: Mapping[str, str] | None = None) 
                 f"{pc.getType()}): a direct solve means a singular system (check the boundary "
                 "conditions); a Krylov solve did not converge (raise --petsc ksp_max_it or "
                 "change pc_type)"
+            )
+        unused = [k[len(OPTIONS_PREFIX):] for k in keys if not PETSc.Options().used(k)]
+        if unused:  # a misspelt key must not pass silently
+            x.destroy()
+            raise InputError(
+                f"--petsc {', '.join(unused)}: not used by the solver ({ksp.getType()}/"
+                f"{pc.getType()}); check the spelling (PETSc option names without the leading "
+                "'-', e.g. ksp_type=cg, pc_type=gamg, ksp_rtol=1e-10)"
             )
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT_VALUES, mode=PETSc.ScatterMode.FORWARD)
         return x

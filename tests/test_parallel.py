@@ -297,6 +297,14 @@ def test_petsc_refused_where_there_is_no_distributed_path(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_misspelt_petsc_option_is_an_error():
+    from dolfinx_meshfree.errors import InputError
+    from dolfinx_meshfree.scenes import run_scene
+
+    with pytest.raises(InputError, match="ksp_tpye"):
+        run_scene("plate-hole", "fem-p1", {}, None, petsc={"ksp_tpye": "cg"})
+
+
 def test_failed_krylov_solve_names_the_fix():
     from dolfinx_meshfree.scenes import run_scene
 
