@@ -49,6 +49,7 @@ __all__ = [
     "nearest_value",
     "petsc_matrix",
     "petsc_vector",
+    "probe_values",
     "rigid_body_modes",
     "global_system",
     "solve",
@@ -350,3 +351,42 @@ def nearest_value(distance: float, value: Any, comm: MPI.Comm) -> Any:
     pairs = comm.allgather((float(distance), value))
     best = min(range(len(pairs)), key=lambda r: (pairs[r][0], r))
     return pairs[best][1]
+
+
+def probe_values(mesh: Any, space: Any, coefficients: Array, x: Array) -> Array:
+    """Field values (n, c) at physical points ``x`` (n, gdim), from the ranks that hold them.
+
+    Each point is evaluated in an owned cell of the lowest rank whose owned cells contain it
+    and the values are summed over the ranks (the others contribute zero), so every rank
+    returns the same array; on one rank this is ``space.operators(located_quadrature(x))``.
+
+    Raises:
+        InputError: a point lies outside the mesh (decided on every rank alike).
+    """
+    from dolfinx_meshfree.integration import located_quadrature
+
+    comm = mesh.comm
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    tdim = mesh.topology.dim
+    owned = np.arange(mesh.topology.index_map(tdim).size_local, dtype=np.int32)
+    p3 = np.c_[x, np.zeros((len(x), 3 - x.shape[1]))]
+    tree = dolfinx.geometry.bb_tree(mesh, tdim, entities=owned)
+    hit = dolfinx.geometry.compute_colliding_cells(
+        mesh, dolfinx.geometry.compute_collisions_points(tree, p3), p3
+    )
+    found = np.diff(hit.offsets) > 0
+    first = np.where(found, comm.rank, comm.size).astype(np.int32)
+    comm.Allreduce(MPI.IN_PLACE, first, op=MPI.MIN)
+    if np.any(first == comm.size):
+        raise InputError(f"points {x[first == comm.size]} are outside the mesh")
+    c = np.asarray(coefficients).reshape(space.n, -1).shape[1]
+    values = np.zeros((len(x), c))
+    mine = first == comm.rank
+    if mine.any():
+        u, _ = space.operators(located_quadrature(mesh, x[mine])).interpolate(
+            np.asarray(coefficients).reshape(space.n, c)
+        )
+        values[mine] = u
+    if comm.size > 1:
+        comm.Allreduce(MPI.IN_PLACE, values, op=MPI.SUM)
+    return values

@@ -27,6 +27,7 @@ __all__ = [
 #: Scenes whose linear static FE run is distributed, and the methods (with the keys
 #: dirichlet=auto/strong, integration=gauss).
 DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
+    "cantilever": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
     "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
 }
 

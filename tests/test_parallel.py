@@ -41,17 +41,17 @@ def _serial(*args, cwd):
 
 @pytest.fixture(scope="module")
 def serial_json(tmp_path_factory):
-    """The serial CLI's JSON of plate-hole with a method, run once per method and module."""
-    results: dict[str, dict] = {}
+    """The serial CLI's JSON of a scene with a method, run once per pair and module."""
+    results: dict[tuple[str, str], dict] = {}
 
-    def get(method: str) -> dict:
-        if method not in results:
-            cwd = tmp_path_factory.mktemp(f"serial-{method}")
-            r = _serial("-m", "dolfinx_meshfree", "run", "plate-hole", "--method", method,
+    def get(method: str, scene: str = "plate-hole") -> dict:
+        if (scene, method) not in results:
+            cwd = tmp_path_factory.mktemp(f"serial-{scene}-{method}")
+            r = _serial("-m", "dolfinx_meshfree", "run", scene, "--method", method,
                         "-q", "--json", "s.json", cwd=cwd)
             assert r.returncode == 0, r.stderr
-            results[method] = json.loads((cwd / "s.json").read_text())
-        return results[method]
+            results[scene, method] = json.loads((cwd / "s.json").read_text())
+        return results[scene, method]
 
     return get
 
@@ -59,7 +59,7 @@ def serial_json(tmp_path_factory):
 def _relative_gap(a: dict, b: dict) -> float:
     """Largest relative difference of the error indicators and metrics of two JSON results."""
     pairs = [(a["errors"][k], b["errors"][k]) for k in a["errors"]]
-    pairs += [(a["metrics"][k], b["metrics"][k]) for k in a["metrics"]]
+    pairs += [(a["metrics"][k], b["metrics"][k]) for k in a["metrics"] if a["metrics"][k]]
     return max(abs(x - y) / abs(x) for x, y in pairs)
 
 
@@ -80,6 +80,7 @@ def test_require_serial_names_the_path_and_the_fix():
         ["run", "plate-hole", "--method", "rkpm", "--json", "r.json", "--out", "out"],
         ["run", "plate-hole", "--set", "dirichlet=nitsche", "--json", "r.json"],
         ["run", "patch36", "--method", "fem-p1", "--json", "r.json"],
+        ["run", "cantilever", "--method", "efgm", "--json", "r.json"],
         ["run", "column-consolidation", "--method", "rpim", "--json", "r.json"],
         ["mesh", "plate-hole", "-o", "m.msh"],
         ["study", "convergence", "plate-hole", "--out", "out"],
@@ -114,21 +115,22 @@ def test_api_refuses_on_a_distributed_mesh(tmp_path):
 @needs_mpiexec
 @pytest.mark.mpi
 @pytest.mark.parametrize(
-    ("method", "ranks", "extra"),
+    ("scene", "method", "ranks", "extra"),
     [
-        ("fem-p1", 2, []),
-        ("fem-p2", 2, []),
-        ("fem-p1", 3, []),
-        ("fem-p1", 2, ["--petsc", "ksp_type=cg", "--petsc", "pc_type=gamg",
-                       "--petsc", "ksp_rtol=1e-13"]),
+        ("plate-hole", "fem-p1", 2, []),
+        ("plate-hole", "fem-p2", 2, []),
+        ("plate-hole", "fem-p1", 3, []),
+        ("plate-hole", "fem-p1", 2, ["--petsc", "ksp_type=cg", "--petsc", "pc_type=gamg",
+                                     "--petsc", "ksp_rtol=1e-13"]),
+        ("cantilever", "fem-p1", 2, []),
     ],
 )
-def test_distributed_plate_hole_equals_serial(tmp_path, serial_json, method, ranks, extra):
+def test_distributed_run_equals_serial(tmp_path, serial_json, scene, method, ranks, extra):
     """mpiexec -n 2 / -n 3 give the serial DOF count, errors and metrics to 1e-8 relative."""
-    run = ["-m", "dolfinx_meshfree", "run", "plate-hole", "--method", method, "-q"]
+    run = ["-m", "dolfinx_meshfree", "run", scene, "--method", method, "-q"]
     r = _mpi(*run, "--json", "p.json", *extra, cwd=tmp_path, n=ranks)
     assert r.returncode == 0, r.stderr
-    serial = serial_json(method)
+    serial = serial_json(method, scene)
     parallel = json.loads((tmp_path / "p.json").read_text())
     assert parallel["dofs"] == serial["dofs"]
     assert _relative_gap(serial, parallel) <= 1e-8, (serial["errors"], parallel["errors"])

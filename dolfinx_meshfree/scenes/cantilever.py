@@ -158,10 +158,9 @@ def solver_options(p: Parameters, method: str) -> dict:
 
 def metrics(p: Parameters, tm, sol) -> dict[str, float]:
     """Tip deflection u_y(L, 0) [m], its closed form, and the relative error [%]."""
-    from dolfinx_meshfree.integration import located_quadrature
+    from dolfinx_meshfree.distributed import probe_values
 
-    q = located_quadrature(tm.mesh, np.array([[p.length, 0.0]]))
-    u, _ = sol.space.operators(q).interpolate(sol.coefficients)
+    u = probe_values(tm.mesh, sol.space, sol.coefficients, np.array([[p.length, 0.0]]))
     exact = tip_deflection_exact(p)
     tip = float(u[0, 1])
     return {
