@@ -336,6 +336,11 @@ def _internal(exc: BaseException, verbose: bool) -> int:
         traceback.print_exception(exc)
     _error(f"internal error {type(exc).__name__}: {exc} (a bug: rerun with --verbose for the "
            "traceback and report it; nothing was committed)")
+    from dolfinx_meshfree._host import MPI
+
+    if MPI.COMM_WORLD.size > 1:  # the other ranks may wait in a collective: end them all
+        sys.stderr.flush()
+        MPI.COMM_WORLD.Abort(1)
     return 1
 
 

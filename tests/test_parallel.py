@@ -153,6 +153,29 @@ def test_distributed_out_writes_the_xdmf_once(tmp_path):
     assert json.loads((tmp_path / "r.json").read_text())["dofs"] == 406
 
 
+@needs_mpiexec
+@pytest.mark.mpi
+def test_internal_error_on_one_rank_ends_the_job(tmp_path):
+    """A bug on one rank while the others wait in a collective: message, abort, no hang."""
+    script = tmp_path / "bug.py"
+    script.write_text(
+        "import sys\n"
+        "import dolfinx_meshfree.scenes as scenes\n"
+        "from dolfinx_meshfree import cli\n"
+        "from dolfinx_meshfree._host import MPI\n"
+        "def run_scene(*args, **kwargs):\n"
+        "    if MPI.COMM_WORLD.rank == 1:\n"
+        "        raise RuntimeError('boom on rank 1')\n"
+        "    MPI.COMM_WORLD.barrier()  # rank 0 waits for rank 1 forever without the abort\n"
+        "scenes.run_scene = run_scene\n"
+        "sys.exit(cli.main(['run', 'plate-hole', '--json', 'r.json']))\n"
+    )
+    r = _mpi(str(script), cwd=tmp_path)
+    assert r.returncode != 0 and "internal error RuntimeError: boom on rank 1" in r.stderr
+    assert not (tmp_path / "r.json").exists()  # no result (the abort may leave rank 0's
+    # hidden staging file and a stale lock, which the next run into r.json removes)
+
+
 _HALO_SCRIPT = '''
 import numpy as np
 from dolfinx_meshfree._host import MPI
