@@ -25,7 +25,7 @@ __all__ = [
 ]
 
 #: Scenes whose linear static FE run is distributed, and the methods (with the keys
-#: dirichlet=auto/strong, integration=gauss).
+#: dirichlet=auto/strong/nitsche/penalty, integration=gauss).
 DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
     "cantilever": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
     "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
@@ -34,7 +34,7 @@ DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
 _COVERED = (
     "the distributed runs of this version are "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_RUNS.items())
-    + " (dirichlet=auto or strong, integration=gauss)"
+    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss)"
 )
 
 
@@ -80,7 +80,7 @@ def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str 
     if method not in DISTRIBUTED_RUNS.get(scene, ()):
         return f"dolfinx-meshfree run {scene} --method {method}"
     dirichlet = getattr(params, "dirichlet", "auto")
-    if dirichlet not in ("auto", "strong"):
+    if dirichlet not in ("auto", "strong", "nitsche", "penalty"):
         return f"dolfinx-meshfree run {scene} with dirichlet={dirichlet}"
     integration = getattr(params, "integration", "gauss")
     if integration != "gauss":

@@ -42,16 +42,17 @@ def _serial(*args, cwd):
 @pytest.fixture(scope="module")
 def serial_json(tmp_path_factory):
     """The serial CLI's JSON of a scene with a method, run once per pair and module."""
-    results: dict[tuple[str, str], dict] = {}
+    results: dict[tuple[str, ...], dict] = {}
 
-    def get(method: str, scene: str = "plate-hole") -> dict:
-        if (scene, method) not in results:
+    def get(method: str, scene: str = "plate-hole", sets: tuple[str, ...] = ()) -> dict:
+        key = (scene, method, *sets)
+        if key not in results:
             cwd = tmp_path_factory.mktemp(f"serial-{scene}-{method}")
-            r = _serial("-m", "dolfinx_meshfree", "run", scene, "--method", method,
+            r = _serial("-m", "dolfinx_meshfree", "run", scene, "--method", method, *sets,
                         "-q", "--json", "s.json", cwd=cwd)
             assert r.returncode == 0, r.stderr
-            results[scene, method] = json.loads((cwd / "s.json").read_text())
-        return results[scene, method]
+            results[key] = json.loads((cwd / "s.json").read_text())
+        return results[key]
 
     return get
 
@@ -78,7 +79,7 @@ def test_require_serial_names_the_path_and_the_fix():
     "command",
     [
         ["run", "plate-hole", "--method", "rkpm", "--json", "r.json", "--out", "out"],
-        ["run", "plate-hole", "--set", "dirichlet=nitsche", "--json", "r.json"],
+        ["run", "plate-hole", "--set", "dirichlet=lagrange", "--json", "r.json"],
         ["run", "patch36", "--method", "fem-p1", "--json", "r.json"],
         ["run", "cantilever", "--method", "efgm", "--json", "r.json"],
         ["run", "column-consolidation", "--method", "rpim", "--json", "r.json"],
@@ -112,25 +113,28 @@ def test_api_refuses_on_a_distributed_mesh(tmp_path):
     assert r.returncode == 3, (r.stdout, r.stderr)
 
 
+CG_GAMG = ("--petsc", "ksp_type=cg", "--petsc", "pc_type=gamg", "--petsc", "ksp_rtol=1e-13")
+
+
 @needs_mpiexec
 @pytest.mark.mpi
 @pytest.mark.parametrize(
-    ("scene", "method", "ranks", "extra"),
+    ("scene", "method", "ranks", "sets", "extra"),
     [
-        ("plate-hole", "fem-p1", 2, []),
-        ("plate-hole", "fem-p2", 2, []),
-        ("plate-hole", "fem-p1", 3, []),
-        ("plate-hole", "fem-p1", 2, ["--petsc", "ksp_type=cg", "--petsc", "pc_type=gamg",
-                                     "--petsc", "ksp_rtol=1e-13"]),
-        ("cantilever", "fem-p1", 2, []),
+        ("plate-hole", "fem-p1", 2, (), ()),
+        ("plate-hole", "fem-p2", 2, (), ()),
+        ("plate-hole", "fem-p1", 3, (), ()),
+        ("plate-hole", "fem-p1", 2, (), CG_GAMG),
+        ("plate-hole", "fem-p1", 2, ("--set", "dirichlet=nitsche"), ()),
+        ("cantilever", "fem-p1", 2, (), ()),
     ],
 )
-def test_distributed_run_equals_serial(tmp_path, serial_json, scene, method, ranks, extra):
+def test_distributed_run_equals_serial(tmp_path, serial_json, scene, method, ranks, sets, extra):
     """mpiexec -n 2 / -n 3 give the serial DOF count, errors and metrics to 1e-8 relative."""
-    run = ["-m", "dolfinx_meshfree", "run", scene, "--method", method, "-q"]
+    run = ["-m", "dolfinx_meshfree", "run", scene, "--method", method, *sets, "-q"]
     r = _mpi(*run, "--json", "p.json", *extra, cwd=tmp_path, n=ranks)
     assert r.returncode == 0, r.stderr
-    serial = serial_json(method, scene)
+    serial = serial_json(method, scene, sets)
     parallel = json.loads((tmp_path / "p.json").read_text())
     assert parallel["dofs"] == serial["dofs"]
     assert _relative_gap(serial, parallel) <= 1e-8, (serial["errors"], parallel["errors"])

@@ -144,7 +144,8 @@ def solve_linear(
         fe_exclude: FE couplings: exclude FE nodes from the meshfree neighbourhoods.
         petsc_options: None: the serial path (scipy, MUMPS on one rank). A mapping (may be
             empty): the distributed path of :mod:`dolfinx_meshfree.distributed` on the mesh's
-            communicator (FE spaces, strong data, ``gauss`` integration), with these PETSc
+            communicator (FE spaces, strong / Nitsche / penalty data, ``gauss`` integration),
+            with these PETSc
             options (e.g. ``{"ksp_type": "cg", "pc_type": "gamg"}``); the coefficients are
             then this rank's owned and ghost DOFs.
 
@@ -231,6 +232,9 @@ def solve_linear(
     else:
         ncells = mesh.topology.index_map(mesh.topology.dim).size_local
         h = (quad.w.sum() / ncells) ** (1.0 / d)
+        if distributed:  # the mean cell size of the whole mesh, as in serial
+            area = mesh.comm.allreduce(float(quad.w.sum()))
+            h = (area / mesh.topology.index_map(mesh.topology.dim).size_global) ** (1.0 / d)
         beta = nitsche_alpha * stiffness / h
         for bc in dirichlet:
             fq = boundary_rule(tm.facets(bc.group))
@@ -262,7 +266,7 @@ def _check_distributed(space: Any, technique: str, integration: str) -> None:
 
     if not isinstance(space, FESpace):
         what = "a meshfree space"
-    elif technique not in ("auto", "strong"):
+    elif technique not in ("auto", "strong", "nitsche", "penalty"):
         what = f"dirichlet={technique}"
     elif integration != "gauss":
         what = f"integration={integration}"
@@ -270,7 +274,8 @@ def _check_distributed(space: Any, technique: str, integration: str) -> None:
         return
     raise SerialOnlyError(
         f"the distributed static solve (mpiexec -n > 1 or --petsc) covers FE spaces with "
-        f"dirichlet=auto/strong and integration=gauss; {what} is serial-only in this version: "
+        f"dirichlet=auto/strong/nitsche/penalty and integration=gauss; {what} is serial-only "
+        "in this version: "
         "run it without mpiexec and without --petsc"
     )
 
