@@ -12,7 +12,9 @@
 # This scene illustrates how to:
 # - run the single-phase dynamic model (3.115 without pressure) with Newmark GN22
 #   (beta = 1/4, gamma = 1/2, dt = 0.01 s) on any FE or meshfree space;
-# - measure the period and the wave arrival against the 1D wave solution.
+# - measure the period and the wave arrival against the 1D wave solution;
+# - compare the consistent and the lumped mass (``mass=lumped``: row sum, HRZ for quadratic
+#   elements; docs/performance.md).
 #
 # H = 10 m (width 1 m, 1 m cells), E = 1 MPa, nu = 0.4, rho = 1820 kg/m^3, rigid base, rollers
 # on the sides (oedometric: P-wave speed c = sqrt(M / rho), M = lambda + 2 mu), a step load P
@@ -71,6 +73,11 @@ class Parameters:
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"  # stress rate when strain=finite
     newton: Literal["full", "modified"] = "full"
+    # linear elastic + small strain: one factorisation per step size, one solve per step
+    # (solvers.linear_step); newton: Newton iterations as for a nonlinear law
+    solver: Literal["auto", "linear", "newton"] = "auto"
+    # lumped: row sum (HRZ for quadratic FE); lumped-hrz: HRZ for any space (solvers.mass)
+    mass: Literal["consistent", "lumped", "lumped-hrz"] = "consistent"
     rayleigh_alpha: float = 0.0  # Rayleigh C = alpha M + beta K0 [1/s]
     rayleigh_beta: float = 0.0  # [s]
     quad_degree: int = 0  # 0: 2 x the displacement degree
@@ -115,6 +122,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     opt = Options(
         mode="dynamic", rate="small" if p.strain == "small" else p.rate,
         scheme=make_scheme(p.integrator, p.rho_inf, p.beta, p.gamma), newton=p.newton,
+        solver=p.solver, mass=p.mass,
         tol_residual=p.tol, tol_increment=p.tol,
         quad_degree=_column.quad_degree(p, method, settings),
         rayleigh=(p.rayleigh_alpha, p.rayleigh_beta), dirichlet=p.dirichlet,

@@ -38,7 +38,10 @@ from dolfinx_meshfree.solvers.newmark import (
 )
 from dolfinx_meshfree.solvers.nitsche import nitsche_rhs
 
-__all__ = ["Evaluation", "Weights", "committed_forces", "evaluate", "step_weights"]
+__all__ = [
+    "Evaluation", "Weights", "cell_backend", "committed_forces", "evaluate", "external_loads",
+    "step_weights",
+]
 
 Array = npt.NDArray[np.float64]
 
@@ -86,7 +89,8 @@ def _cells_custom(
         gv = s.opu.gradient(V)
         p_q, gp_q = s.opp.interpolate(P)
         pd_q = s.opp.value(Pd)
-    accel = s.opu.value(A) if o.mode == "dynamic" else None
+    # inertia in the cell integrals (consistent mass); a lumped mass is added by evaluate
+    accel = s.opu.value(A) if o.mode == "dynamic" and o.mass == "consistent" else None
     f_u, mom_tangent = momentum_packed(
         st, params_m, p=p_q, accel=accel, c_mass=c_mass, finite=o.finite
     )
@@ -111,6 +115,11 @@ def _cells_custom(
             return out
 
     return Ru, Rp, blocks, st, gu
+
+
+def cell_backend(s: Setup):
+    """The cell-integral callable of a run: ``Setup.cells``, or the one assembler."""
+    return _cells_custom if s.cells is None else s.cells
 
 
 @dataclass(frozen=True)
@@ -188,10 +197,18 @@ def evaluate(
         Pd_c = (w.r * Pd + (1.0 - w.r) * state.Pd) / w.p
         c_store = w.r * co.storage / w.p if o.mode != "static" else 0.0
         base.update(Pdn=state.Pd / w.p)
-    cells = _cells_custom if s.cells is None else s.cells
+    cells = cell_backend(s)
     Ru, Rp, blocks, st, gu = cells(
         s, state, (U, V_c, A_c, P, Pd_c), base, (c_mass, c_damp, c_store), params_m, tangent
     )
+    if o.mode == "dynamic" and o.mass != "consistent":  # the diagonal inertia M_l a (solvers.mass)
+        Ru = Ru + s.mass @ A_c.ravel()
+        if tangent:  # the cell blocks may be assembled on demand: add M_l when they are
+            cell_blocks = blocks
+
+            def blocks() -> dict[str, sp.csr_array]:
+                b = cell_blocks() if callable(cell_blocks) else cell_blocks
+                return dict(b, uu=b["uu"] + c_mass * s.mass)
     Ru, Rp = _averaged_terms(s, Ru, Rp, V, Pd_c, t)
     if not w.trivial:
         if state.forces is None:
@@ -268,23 +285,42 @@ def _averaged_terms(
 ) -> tuple[Array, Array | None]:
     """Add the loads at t, the damping C v and the projection stabilisation to the cell terms."""
     m, o = s.model, s.options
-    d = s.opu.gdim
     if m.nodal_loads is not None:
         Ru = Ru - np.asarray(m.nodal_loads, float)
-    for fop, fq, bc in s.facet_tr:
-        Ru = Ru - facet_load(
-            fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d)
-        )
+    f_u, f_p = external_loads(s, t)
+    if f_u is not None:
+        Ru = Ru - f_u
     if s.damping is not None and o.mode != "static":
         Ru = Ru + s.damping @ V.ravel()
     if Rp is not None:
-        for fop, fq, bc in s.facet_fx:
-            Rp = Rp - facet_load(
-                fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1)
-            )
+        if f_p is not None:
+            Rp = Rp - f_p
         if s.stab is not None:
             Rp = Rp + s.stab @ Pd_c
     return Ru, Rp
+
+
+def external_loads(s: Setup, t: float) -> tuple[Array | None, Array | None]:
+    """(tractions on u, inflow on p) assembled at t; None where the model has none.
+
+    The last two times are kept (``Setup.load_cache``): a step evaluates the loads at t_{n+1}
+    and, for the alpha schemes, at t_n, which the previous step evaluated.
+    """
+    cache = s.load_cache
+    if t in cache:
+        return cache[t]
+    d = s.opu.gdim
+    f_u = f_p = None
+    for fop, fq, bc in s.facet_tr:
+        f = facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d))
+        f_u = f if f_u is None else f_u + f
+    for fop, fq, bc in s.facet_fx:
+        f = facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1))
+        f_p = f if f_p is None else f_p + f
+    if len(cache) >= 2:
+        cache.pop(next(iter(cache)))
+    cache[t] = (f_u, f_p)
+    return f_u, f_p
 
 
 def committed_forces(s: Setup, state: State) -> Array:
@@ -301,7 +337,7 @@ def committed_forces(s: Setup, state: State) -> Array:
     V = state.V if o.mode == "dynamic" else z
     Pd = np.zeros_like(P) if s.coupled else None
     base = {"Ut": U, "Pt": P, "An": z, "Vt": V, "Pdn": Pd}
-    cells = _cells_custom if s.cells is None else s.cells
+    cells = cell_backend(s)
     Ru, Rp, _, _, _ = cells(
         s, state, (U, V, z, P, Pd), base, (0.0, 0.0, 0.0), _momentum_params(s, state.t), False
     )
