@@ -264,6 +264,7 @@ def test_tangents_are_assembled_only_to_be_factorised(monkeypatch):
         return tangent(*args, **kw)
 
     monkeypatch.setattr(residual, "_tangent", counted)
-    r = simulate(model, Options(mode="dynamic", quiet=True), 0.005 * np.arange(1, 6))
+    o = Options(mode="dynamic", solver="newton", quiet=True)  # the Newton path, not the linear
+    r = simulate(model, o, 0.005 * np.arange(1, 6))
     assert r.newton_iterations > 0
     assert len(calls) == r.newton_iterations

@@ -18,7 +18,7 @@ overwritten by the next evaluation).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,8 +39,8 @@ from dolfinx_meshfree.solvers.newmark import (
 from dolfinx_meshfree.solvers.nitsche import nitsche_rhs
 
 __all__ = [
-    "Evaluation", "Weights", "cell_backend", "committed_forces", "evaluate", "external_loads",
-    "step_weights",
+    "Blocks", "Evaluation", "Weights", "cell_backend", "committed_forces", "evaluate",
+    "external_loads", "step_weights",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -103,9 +103,9 @@ def _cells_custom(
         )
         Rp = assemble_vector(s.opp, f_p)
     blocks = None
-    if tangent:  # assembled when the Newton asks for it (Evaluation.K), from these forms
+    if tangent:  # assembled when first read (Evaluation.K), from these pointwise tangents
 
-        def blocks() -> dict[str, sp.csr_array]:
+        def assemble() -> dict[str, sp.csr_array]:
             pat = s.patterns
             out = {"uu": assemble_matrix(s.opu, s.opu, mom_tangent("u"), pat["uu"])}
             if s.coupled:
@@ -114,7 +114,35 @@ def _cells_custom(
                 out["pp"] = assemble_matrix(s.opp, s.opp, mass_tangent("p"), pat["pp"])
             return out
 
+        blocks = Blocks(assemble)
     return Ru, Rp, blocks, st, gu
+
+
+class Blocks(Mapping):
+    """Tangent blocks ``{"uu", "up", "pu", "pp"}`` assembled on first access.
+
+    A read-only mapping, so a caller uses it like the dict of blocks a cell backend returns;
+    ``build()`` (the assembly) runs once, when the first block is read.
+    """
+
+    def __init__(self, build: Callable[[], dict[str, sp.csr_array]]) -> None:
+        self._build: Callable[[], dict[str, sp.csr_array]] | None = build
+        self._blocks: dict[str, sp.csr_array] | None = None
+
+    def _get(self) -> dict[str, sp.csr_array]:
+        if self._blocks is None:
+            self._blocks = self._build()
+            self._build = None  # the pointwise tangents are released with it
+        return self._blocks
+
+    def __getitem__(self, key: str) -> sp.csr_array:
+        return self._get()[key]
+
+    def __iter__(self):  # noqa: ANN204
+        return iter(self._get())
+
+    def __len__(self) -> int:
+        return len(self._get())
 
 
 def cell_backend(s: Setup):
@@ -204,11 +232,7 @@ def evaluate(
     if o.mode == "dynamic" and o.mass != "consistent":  # the diagonal inertia M_l a (solvers.mass)
         Ru = Ru + s.mass @ A_c.ravel()
         if tangent:  # the cell blocks may be assembled on demand: add M_l when they are
-            cell_blocks = blocks
-
-            def blocks() -> dict[str, sp.csr_array]:
-                b = cell_blocks() if callable(cell_blocks) else cell_blocks
-                return dict(b, uu=b["uu"] + c_mass * s.mass)
+            blocks = Blocks(lambda b=blocks: dict(b, uu=b["uu"] + c_mass * s.mass))
     Ru, Rp = _averaged_terms(s, Ru, Rp, V, Pd_c, t)
     if not w.trivial:
         if state.forces is None:
@@ -238,7 +262,7 @@ def evaluate(
         return Evaluation(R, None, st, gu)
 
     def assemble_tangent() -> sp.csr_array:
-        return _tangent(s, blocks() if callable(blocks) else blocks, co, w, c_store, rate_p)
+        return _tangent(s, blocks, co, w, c_store, rate_p)
 
     return Evaluation(R, assemble_tangent, st, gu)
 
