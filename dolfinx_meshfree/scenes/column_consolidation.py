@@ -38,7 +38,11 @@
 # for the same work; Crank-Nicolson (theta = 1/2) is first order here and rings after the step
 # load when the first step is large (``oscillation``, docs/time-integration.md).
 # ``terzaghi_error`` is max over t >= error_from * t_50 and the three depths of
-# |p - p_T| / p0 (p0 = B P, the undrained pressure).
+# |p - p_T| / p0 (p0 = B P, the undrained pressure). ``adaptive=on`` replaces the grid by
+# steps from ``dt_first`` that follow the local error (``adapt_tol``; about half the steps for
+# the grid's accuracy, docs/time-integration.md). The column is linear elastic in small
+# strain, so ``solver=auto`` factorises once per step size and solves once per step
+# (:mod:`dolfinx_meshfree.solvers.linear_step`; docs/performance.md).
 #
 # **Stability.** Equal-order u/p (the thesis's choice) is not inf-sup stable: in the first,
 # nearly undrained steps P1/P1 (and Q1/Q1, meshfree equal order) oscillate near the drained
@@ -96,6 +100,9 @@ class Parameters:
     strain: Literal["small", "finite"] = "small"
     rate: str = "jaumann"  # stress rate when strain=finite
     newton: Literal["full", "modified"] = "full"
+    # linear elastic + small strain: one factorisation per step size, one solve per step
+    # (solvers.linear_step); newton: Newton iterations as for a nonlinear law
+    solver: Literal["auto", "linear", "newton"] = "auto"
     # time scheme (docs/time-integration.md): generalised-alpha with rho_inf = 0.5 (second order,
     # no ringing after the step load); thesis: integrator=newmark, theta=1 (first order)
     integrator: Literal["newmark", "generalized-alpha", "hht"] = "generalized-alpha"
@@ -106,6 +113,11 @@ class Parameters:
     dt_first: float = spec(1.0e-3, "s", "(0, 1e6]", "first step (<= dt)")
     dt_growth: float = spec(1.1, "-", "[1, 10]", "step growth factor up to dt")
     substeps: int = spec(1, "-", "[1, 1000]", "split every step of the grid in equal steps")
+    adaptive: Literal["off", "on"] = spec(
+        "off", "-", "", "adaptive steps from dt_first by the local error (replaces the grid)")
+    adapt_tol: float = spec(
+        3.0e-3, "-", "(0, 1]", "adaptive: local error per step, relative to the largest |p|, |u|")
+    adapt_max: float = spec(0.0, "s", "0 or (0, 1e6]", "adaptive: largest step (0: none)")
     t_end: float = spec(16.0, "s", "(0, 1e7]", "end time (~3 t_50)")
     error_from: float = spec(
         0.02, "-", "[0, 100]", "terzaghi_error over t >= error_from * t_50")
@@ -197,9 +209,12 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     opt = Options(
         mode="quasi-static", rate="small" if p.strain == "small" else p.rate,
         scheme=make_scheme(p.integrator, p.rho_inf, theta=p.theta), newton=p.newton,
+        solver=p.solver,
         tol_residual=p.tol, tol_increment=p.tol,
         quad_degree=_column.quad_degree(p, method, settings), stabilization=stab,
         dirichlet=p.dirichlet, nitsche_alpha=p.nitsche_alpha, backend=p.assembler,
+        adapt_tol=p.adapt_tol if p.adaptive == "on" else 0.0, adapt_first=p.dt_first,
+        adapt_max=p.adapt_max if p.adapt_max > 0 else float("inf"),
     )
     depths = np.array([0.1, 0.5, 1.0]) * p.height
     probe = _column.nodes_at(spp, np.stack([np.full(3, p.width / 2), p.height - depths], 1))
@@ -211,7 +226,8 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
 
     with state_series(out, f"column_consolidation_{method}_series.xdmf", tm, su, model.law,
                       spp, p.output_interval, record) as rec:
-        res = simulate(model, opt, time_grid(p), record=rec, desc="consolidation")
+        grid = time_grid(p) if p.adaptive == "off" else np.array([p.t_end])
+        res = simulate(model, opt, grid, record=rec, desc="consolidation")
     t = np.array(res.times)
     p_h = np.array([r[0] for r in res.records])
     u_top = np.array([r[1] for r in res.records])

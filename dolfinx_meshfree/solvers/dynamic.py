@@ -122,6 +122,12 @@ from dolfinx_meshfree.solvers.dynamic_model import (  # noqa: F401 (re-exported)
     setup,
     strong_values,
 )
+from dolfinx_meshfree.solvers.linear_step import (
+    LinearCells,
+    LinearFactor,
+    linear_step,
+    uses_linear,
+)
 from dolfinx_meshfree.solvers.newmark import Newmark
 from dolfinx_meshfree.solvers.newton import (  # noqa: F401 (re-exported)
     Factor,
@@ -134,6 +140,7 @@ from dolfinx_meshfree.solvers.newton import (  # noqa: F401 (re-exported)
 )
 from dolfinx_meshfree.solvers.residual import (  # noqa: F401 (re-exported)
     Evaluation,
+    cell_backend,
     committed_forces,
     evaluate,
 )
@@ -161,7 +168,8 @@ class Result:
     timings: dict[str, float]
     relative: list[float] = dataclasses.field(default_factory=list)  # ||R|| / F at acceptance
     halvings: int = 0  # step halvings after a failed Newton step
-    redecided: int = 0  # law points re-decided after convergence (StepReport.redecided)
+    rejected: int | None = None  # adaptive steps: steps redone for their local error
+    redecided: int = 0  # law points re-decided within the steps (StepReport.redecided)
 
     @property
     def newton_iterations(self) -> int:
@@ -175,7 +183,9 @@ class Result:
         relative residual max_f ||R_f|| / F_f (:func:`newton_step`).
         """
         n = len(self.iterations)
+        extra = {} if self.rejected is None else {"rejected_steps": int(self.rejected)}
         return {
+            **extra,
             "newton_iterations": self.newton_iterations,
             "newton_iterations_mean": self.newton_iterations / n if n else 0.0,
             "halvings": int(self.halvings),
@@ -231,10 +241,16 @@ def simulate(
     """
     t_start = time.perf_counter()
     s = prepared or setup(model, options)
+    s.load_cache.clear()  # the loads of an earlier run of a prepared set-up are not reused
     if state is None:
         state = initial_state(s)
         if options.mode == "dynamic":
             state.A = _initial_acceleration(s, state)
+    linear = uses_linear(model, options)
+    if linear:  # constant cell matrices (after a_0, which the backend itself computed)
+        t0 = time.perf_counter()
+        s = dataclasses.replace(s, cells=LinearCells(s, cell_backend(s)))
+        s.timings = dict(s.timings, linear_setup=time.perf_counter() - t0)
     times = np.asarray(times, dtype=float)
     if times.size and (times[0] <= state.t or np.any(np.diff(times) <= 0)):
         raise InputError("simulate: times must increase and start after the initial time")
@@ -252,10 +268,65 @@ def simulate(
     out_times, iterations, residuals, relative = [state.t], [], [], []
     halvings = redecided = 0
     scales = Scales()
+    store = LinearFactor()
     bar = _progress(len(times), options.quiet, desc)
     t_solve = 0.0
+    adaptive = options.adapt_tol > 0
+    dt_next = options.adapt_first
+    scale = np.zeros(2)  # adaptive: the largest |U|, |P| of the run so far
+    rejected = 0
     try:
         for t_target in times:
+            while adaptive and t_target - state.t > 1e-12 * t_target:
+                # adaptive steps: the step's local error against its embedded first-order
+                # estimate (_local_error); a step above adapt_tol is redone shorter
+                dt = min(dt_next, options.adapt_max, t_target - state.t)
+                if t_target - state.t - dt < 0.2 * dt:  # no sliver step before the stop
+                    dt = t_target - state.t
+                starting = len(iterations) < n_start
+                t0 = time.perf_counter()
+                try:
+                    new, report = (linear_step(s_start if starting else s, state, dt, store)
+                                   if linear else
+                                   newton_step(s_start if starting else s, state, dt, scales))
+                except NoConvergence as err:
+                    if dt <= options.adapt_first * 2.0**-options.max_halvings:
+                        raise NewtonDivergence(
+                            f"Newton did not converge at t = {state.t + dt:.6g} s ({err}) with "
+                            f"dt = {dt:.3g} s; lower adapt_first or check the loads"
+                        ) from None
+                    halvings += 1
+                    dt_next = dt / 2
+                    continue
+                finally:
+                    t_solve += time.perf_counter() - t0
+                if starting:
+                    new.rates_prev = None
+                    dt_next = dt  # the step load's start: its jump is not a local error
+                else:
+                    sizes = [np.abs(new.U).max(), np.abs(new.P).max(initial=0.0)]
+                    scale = np.maximum(scale, sizes)
+                    err = _local_error(state, new, dt, scale) / options.adapt_tol
+                    factor = min(2.0, max(0.2, 0.9 / np.sqrt(max(err, 1e-12))))
+                    # a dead band: a step size kept is a factorisation kept (linear_step)
+                    dt_next = dt * (1.0 if 1.0 <= factor < 1.5 else factor)
+                    if err > 1.0:
+                        rejected += 1
+                        continue
+                state = new
+                iterations.append(report.iterations)
+                residuals.append(report.residuals)
+                relative.append(report.relative)
+                redecided += report.redecided
+                out_times.append(state.t)
+                if record:
+                    records.append(record(state, s))
+            if adaptive:
+                state.t = float(t_target)
+                out_times[-1] = state.t
+                if bar is not None:
+                    bar.update(1)
+                continue
             pending = [t_target - state.t]
             depth = [0]
             while pending:
@@ -264,7 +335,11 @@ def simulate(
                 t0 = time.perf_counter()
                 starting = len(iterations) < n_start
                 try:
-                    new, report = newton_step(s_start if starting else s, state, dt, scales)
+                    s_step = s_start if starting else s
+                    if linear:
+                        new, report = linear_step(s_step, state, dt, store)
+                    else:
+                        new, report = newton_step(s_step, state, dt, scales)
                     if starting:
                         new.rates_prev = None  # the start's rates: not smooth (step load)
                 except NoConvergence as err:
@@ -295,15 +370,33 @@ def simulate(
                 bar.update(1)
     finally:
         scales.destroy()
+        store.destroy()
         if bar is not None:
             bar.close()
     timings = dict(s.timings)
     timings["steps"] = t_solve
+    if adaptive:
+        log.info("adaptive steps: %d accepted, %d rejected", len(iterations), rejected)
     timings["total"] = time.perf_counter() - t_start
     return Result(
         out_times, records, iterations, residuals, state, s, timings, relative, halvings,
-        redecided,
+        rejected if adaptive else None, redecided,
     )
+
+
+def _local_error(state: State, new: State, dt: float, scale: Array) -> float:
+    """Local error of a step against its embedded first-order (explicit) estimate.
+
+    e = max_f ||x_{n+1} - x_n - dt xdot_n||_inf / max_run ||x||_inf over f = u, p: the step
+    against the forward-Euler step from the committed rates, O(dt^2 x''/2) -- the error of
+    the first-order member of the pair, so the step size follows dt ~ sqrt(tol / x'') (the
+    second-order solution is kept: local extrapolation, as the Heun-Euler pair).
+    """
+    e = [np.abs(new.U - state.U - dt * state.V).max(initial=0.0)]
+    if new.P.size:
+        e.append(np.abs(new.P - state.P - dt * state.Pd).max())
+    e = np.asarray(e) / np.where(scale[: len(e)] > 0, scale[: len(e)], 1.0)
+    return float(e.max())
 
 
 def _progress(n: int, quiet: bool, desc: str = ""):

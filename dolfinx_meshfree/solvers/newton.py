@@ -20,7 +20,6 @@ import scipy.sparse as sp
 
 from dolfinx_meshfree._host import MPI, PETSc
 from dolfinx_meshfree.errors import NewtonDivergence
-from dolfinx_meshfree.solvers.boundary import facet_load
 from dolfinx_meshfree.solvers.dynamic_model import Setup, State, strong_values
 from dolfinx_meshfree.solvers.linear import to_petsc
 from dolfinx_meshfree.solvers.newmark import (
@@ -29,10 +28,17 @@ from dolfinx_meshfree.solvers.newmark import (
     gn22_correct,
     gn22_predict,
 )
-from dolfinx_meshfree.solvers.residual import Evaluation, committed_forces, evaluate, step_weights
+from dolfinx_meshfree.solvers.residual import (
+    Evaluation,
+    committed_forces,
+    evaluate,
+    external_loads,
+    step_weights,
+)
 
 __all__ = [
-    "Factor", "NoConvergence", "Scales", "StepReport", "line_search", "newton_step", "restrict",
+    "Factor", "NoConvergence", "Scales", "StepReport", "factorise", "field_norms", "finish_step",
+    "line_search", "newton_step", "physical_scale", "predict", "restrict",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -51,25 +57,41 @@ FREEZE_AFTER = 8
 
 
 class Factor:
-    """LU factorisation (PETSc MUMPS) of the free-free tangent, reusable across iterations."""
+    """LU factorisation of the free-free tangent, reusable across iterations.
 
-    def __init__(self, K: sp.csr_array) -> None:
+    ``solver="mumps"`` (default: pivoting, any matrix) or ``"petsc"`` (PETSc's own sparse LU
+    with reverse Cuthill-McKee ordering and no pivoting: 3-6x faster solves and
+    refactorisations than MUMPS on the consolidation column's 300-1100 DOFs, measured; for
+    matrices whose pivots need no exchange -- the caller checks the solve, see
+    :func:`~dolfinx_meshfree.solvers.linear_step.linear_step`).
+    """
+
+    def __init__(self, K: sp.csr_array, solver: str = "mumps") -> None:
+        self.solver = solver
         K = sp.csr_array(K)
         K.sort_indices()
         self.pattern = (K.shape, K.indptr.copy(), K.indices.copy())
+        self._petsc_pattern = None
         self.M = to_petsc(K)
         self.ksp = PETSc.KSP().create(MPI.COMM_SELF)
         self.ksp.setOperators(self.M)
         self.ksp.setType("preonly")
         pc = self.ksp.getPC()
         pc.setType("lu")
-        pc.setFactorSolverType("mumps")
+        pc.setFactorSolverType(solver)
+        if solver == "petsc":
+            pc.setFactorOrdering("rcm")
         self.x, self.b = self.M.createVecs()
 
     def solve(self, rhs: Array) -> Array:
-        """K^-1 rhs; NewtonDivergence if MUMPS reports a singular tangent."""
+        """K^-1 rhs; NewtonDivergence if the factorisation reports a singular tangent."""
         self.b.array[:] = rhs
-        self.ksp.solve(self.b, self.x)
+        try:
+            self.ksp.solve(self.b, self.x)
+        except PETSc.Error:  # PETSc's own LU: a zero pivot
+            raise NewtonDivergence(
+                "the tangent is singular or needs pivoting (check boundary conditions)"
+            ) from None
         if self.ksp.getConvergedReason() < 0:
             raise NewtonDivergence(
                 "the tangent is singular (check boundary conditions, supports, or dt)"
@@ -94,19 +116,21 @@ class Factor:
             np.array_equal(K.indptr, indptr) and np.array_equal(K.indices, indices)
         ):
             return False
-        self.M.setValuesCSR(indptr.astype(PETSc.IntType), indices.astype(PETSc.IntType), K.data)
+        if self._petsc_pattern is None:  # PETSc's index type, converted once
+            self._petsc_pattern = (indptr.astype(PETSc.IntType), indices.astype(PETSc.IntType))
+        self.M.setValuesCSR(*self._petsc_pattern, K.data)
         self.M.assemble()
         self.ksp.setOperators(self.M)
         return True
 
 
-def _factorise(factor: Factor | None, K: sp.csr_array) -> Factor:
-    """Refactorise ``factor`` with K's values if the pattern is the same, else a new one."""
+def factorise(factor: Factor | None, K: sp.csr_array, solver: str = "mumps") -> Factor:
+    """Refactorise ``factor`` with K's values if the pattern and solver are the same, else new."""
     if factor is not None:
-        if factor.refactor(K):
+        if factor.solver == solver and factor.refactor(K):
             return factor
         factor.destroy()
-    return Factor(K)
+    return Factor(K, solver)
 
 
 def restrict(K: sp.csr_array, free: npt.NDArray[np.int64]) -> sp.csr_array:
@@ -123,6 +147,31 @@ class Scales:
 
     def __init__(self) -> None:
         self.factor: Factor | None = None
+        self._free_block: tuple | None = None  # (indptr, indices, free, positions, sub-CSR)
+
+    def restrict(self, K: sp.csr_array, free: npt.NDArray[np.int64]) -> sp.csr_array:
+        """:func:`restrict`, as one gather of K.data when K has the structure of the last call.
+
+        The tangents of a run share their sparsity structure (one
+        :class:`~dolfinx_meshfree.assembly.MatrixPlan` per block, the same constant matrices
+        added), so the positions of the free-free entries are found once (by restricting a
+        matrix holding the entry numbers) and reused; any other structure is restricted anew.
+        """
+        K = sp.csr_array(K)
+        fb = self._free_block
+        if not (
+            fb is not None and np.array_equal(fb[2], free) and np.array_equal(fb[0], K.indptr)
+            and np.array_equal(fb[1], K.indices)
+        ):
+            numbers = sp.csr_array(
+                (np.arange(1.0, K.nnz + 1.0), K.indices, K.indptr), shape=K.shape
+            )
+            sub = restrict(numbers, free)
+            positions = sub.data.astype(np.int64) - 1
+            fb = self._free_block = (K.indptr.copy(), K.indices.copy(), free.copy(), positions,
+                                     (sub.indices, sub.indptr, sub.shape))
+        indices, indptr, shape = fb[4]
+        return sp.csr_array((K.data[fb[3]], indices.copy(), indptr.copy()), shape=shape)
 
     def destroy(self) -> None:
         """Free the factorisation (a new one is built on the next need)."""
@@ -131,7 +180,7 @@ class Scales:
             self.factor = None
 
 
-def _norms(v_free: Array, is_u: npt.NDArray[np.bool_]) -> Array:
+def field_norms(v_free: Array, is_u: npt.NDArray[np.bool_]) -> Array:
     """Euclidean norms of the u and p parts of a free-DOF vector."""
     return np.array([np.linalg.norm(v_free[is_u]), np.linalg.norm(v_free[~is_u])])
 
@@ -152,8 +201,10 @@ def line_search(
     taken. This breaks the two-cycles of piecewise-smooth laws (a point switching between
     loading and unloading from one iterate to the next, e.g. the Hujeux mechanisms under
     cyclic load: measured on the El Infiernillo run, docs/infiernillo.md), which a plain
-    Newton iteration repeats until max_iterations. Every trial is a full evaluation (with the
-    tangent when ``newton=full``): it is the next iterate if accepted.
+    Newton iteration repeats until max_iterations. Every trial is a full evaluation of the
+    residual and the stress update; its tangent (``newton=full``) is assembled only if the
+    Newton step then factorises it (:class:`~dolfinx_meshfree.solvers.residual.Evaluation`),
+    so rejected trials and the converged iterate cost no matrix assembly.
     """
     o = s.options
     nu, d = s.nu_dofs, s.opu.gdim
@@ -165,7 +216,7 @@ def line_search(
         xt = x.copy()
         xt[free] += step * dx
         ev = evaluate(s, state, xt[:nu].reshape(-1, d), xt[nu:], dt, t, predictor, need_K)
-        rt = _norms(ev.R[free], is_u)
+        rt = field_norms(ev.R[free], is_u)
         m = _merit(rt, r0) if np.all(np.isfinite(rt)) else np.inf
         if best is None or m < best[0]:
             best = (m, xt, ev)
@@ -197,7 +248,7 @@ class StepReport:
     redecided: int = 0
 
 
-def _physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.NDArray[np.bool_]
+def physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.NDArray[np.bool_]
                     ) -> Array:
     """(F_u, F_p): the step's external load on the free DOFs and the body-load scales.
 
@@ -205,20 +256,16 @@ def _physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.N
     max(||gravity Darcy flux||, ||inflow(t)||) [m^3/s]. Both are 0 for a problem driven only by
     its initial state or prescribed motion (then the step's own residuals set the scale).
     """
-    d = s.opu.gdim
     m = s.model
-    fu = np.zeros(s.nu_dofs)
-    if m.nodal_loads is not None:
-        fu += np.asarray(m.nodal_loads, float)
-    for fop, fq, bc in s.facet_tr:
-        fu += facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d))
     f = np.zeros(s.nu_dofs + s.np_dofs)
-    f[: s.nu_dofs] = fu
-    for fop, fq, bc in s.facet_fx:
-        f[s.nu_dofs :] += facet_load(
-            fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1)
-        )
-    ext = _norms(f[free], is_u)
+    if m.nodal_loads is not None:
+        f[: s.nu_dofs] += np.asarray(m.nodal_loads, float)
+    f_u, f_p = external_loads(s, t)
+    if f_u is not None:
+        f[: s.nu_dofs] += f_u
+    if f_p is not None:
+        f[s.nu_dofs :] += f_p
+    ext = field_norms(f[free], is_u)
     return np.maximum(ext, [s.force_scale, s.flux_scale])
 
 
@@ -231,7 +278,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
     * residual (3.152): ||R_f|| <= tol_residual * F_f with the reference
       F_f = max(||R_f^0||, ||(K dx^0)_f||, physical scale) -- the step's first residual, the
       size of the change its first increment makes in the equation, and the load / body-force
-      scale of :func:`_physical_scale`: the internal forces of the step balance these, so
+      scale of :func:`physical_scale`: the internal forces of the step balance these, so
       the test measures the out-of-balance against the forces in play, never against an
       earlier step;
     * increment (3.151): ||dx_f|| <= tol_increment * max(||x_{n+1} - x_n||_f,
@@ -255,22 +302,14 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
     nu = s.nu_dofs
     if not step_weights(o).trivial and state.forces is None:
         state = dataclasses.replace(state, forces=committed_forces(s, state))
-    state = _shift_rates(s, state, dt)
-    if o.mode == "dynamic":
-        Ut, Vt = gn22_predict(state.U, state.V, state.A, dt)
-    elif o.mode == "quasi-static":
-        Ut, Vt = gn11_predict(state.U, state.V, dt), None
-    else:
-        Ut, Vt = state.U.copy(), None
-    Pt = gn11_predict(state.P, state.Pd, dt)
-    predictor = {"Ut": Ut, "Vt": Vt, "Pt": Pt}
-    x = np.concatenate([Ut.ravel(), Pt])
+    state, predictor = predict(s, state, dt)
+    x = np.concatenate([predictor["Ut"].ravel(), predictor["Pt"]])
     fixed, vals = strong_values(s, t)
     x[fixed] = vals
     free = np.setdiff1d(np.arange(x.size), fixed)
     is_u = free < nu
     x_n = np.concatenate([state.U.ravel(), state.P])
-    phys = _physical_scale(s, t, free, is_u)
+    phys = physical_scale(s, t, free, is_u)
     factor = None  # this step's factorisation (scales.factor, refactorised in place)
     history: list[tuple[float, float]] = []
     r0 = ref = dx0 = dx_norm = None
@@ -290,7 +329,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
         limit = o.max_iterations  # Newton solves allowed (each decision pass gets a budget)
         while True:
             need_K = o.newton == "full" or factor is None
-            r = _norms(ev.R[free], is_u)
+            r = field_norms(ev.R[free], is_u)
             if not np.all(np.isfinite(r)):
                 raise NoConvergence(f"non-finite residual at iteration {it}")
             history.append((float(r[0]), float(r[1])))
@@ -304,7 +343,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                 # residual at round-off (the increments carry no information), or both tests
                 converged = np.all(r <= o.atol * ref)
                 if not converged:
-                    step_change = _norms((x - x_n)[free], is_u)
+                    step_change = field_norms((x - x_n)[free], is_u)
                     kappa = min(np.linalg.norm(ref) / max(np.linalg.norm(r0), 1e-300),
                                 1.0 / o.atol)
                     inc_ref = np.maximum(step_change, dx0 * kappa)
@@ -343,8 +382,8 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                     f"{tail}; tol_residual = {o.tol_residual:g})"
                 )
             if need_K:
-                Kf = restrict(ev.K, free)
-                factor = scales.factor = _factorise(scales.factor, Kf)
+                Kf = scales.restrict(ev.K, free)
+                factor = scales.factor = factorise(scales.factor, Kf)
             try:
                 dx = factor.solve(-ev.R[free])
             except NewtonDivergence as err:  # singular at this iterate: halve the step
@@ -357,13 +396,45 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                 # change the first increment makes in each equation (a field whose own residual
                 # starts at zero, e.g. the mass equation under a mechanical load)
                 for part in (is_u, ~is_u):
-                    ref = np.maximum(ref, _norms(Kf[:, part] @ dx[part], is_u))
-                dx0 = _norms(dx, is_u)
+                    ref = np.maximum(ref, field_norms(Kf[:, part] @ dx[part], is_u))
+                dx0 = field_norms(dx, is_u)
             x, ev = line_search(s, state, x, dx, free, is_u, r, ref, dt, t, predictor)
-            dx_norm = _norms(dx, is_u)  # the full Newton correction, also after backtracking
+            dx_norm = field_norms(dx, is_u)  # the full Newton correction, also after backtracking
             it += 1
     except (np.linalg.LinAlgError, FloatingPointError) as err:
         raise NoConvergence(str(err)) from err
+    new = finish_step(s, state, x, predictor, dt, ev.stress.sigma, ev.stress.state, ev.grad_u)
+    if history and len(history) == 1:
+        rel = float(np.max(np.asarray(history[0]) / np.where(ref > 0, ref, 1.0)))
+    return new, StepReport(it, history, (float(ref[0]), float(ref[1])), rel, redecided)
+
+
+def predict(s: Setup, state: State, dt: float) -> tuple[State, dict]:
+    """The committed state with its rates shifted to dt, and the step's predictors.
+
+    GN22 (dynamic) or GN11 (quasi-static) predictors of u, and GN11 of p:
+    {"Ut", "Vt" (None but in dynamic mode), "Pt"}.
+    """
+    o = s.options
+    state = _shift_rates(s, state, dt)
+    if o.mode == "dynamic":
+        Ut, Vt = gn22_predict(state.U, state.V, state.A, dt)
+    elif o.mode == "quasi-static":
+        Ut, Vt = gn11_predict(state.U, state.V, dt), None
+    else:
+        Ut, Vt = state.U.copy(), None
+    Pt = gn11_predict(state.P, state.Pd, dt)
+    return state, {"Ut": Ut, "Vt": Vt, "Pt": Pt}
+
+
+def finish_step(
+    s: Setup, state: State, x: Array, predictor: dict, dt: float, sigma: Array,
+    law_state: dict, grad_u: Array,
+) -> State:
+    """The accepted state at t_n + dt: the unknowns x, the corrected rates, the point arrays."""
+    o = s.options
+    nu, d = s.nu_dofs, s.opu.gdim
+    Ut, Vt, Pt = predictor["Ut"], predictor["Vt"], predictor["Pt"]
     U, P = x[:nu].reshape(-1, d), x[nu:]
     if o.mode == "dynamic":
         V, A = gn22_correct(U, Ut, Vt, state.A, dt, o.scheme)
@@ -372,11 +443,8 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
     else:
         V, A = state.V, state.A
     Pd = gn11_correct(P, Pt, state.Pd, dt, o.scheme) if s.coupled else state.Pd
-    new = State(t, U, V, A, P, Pd, ev.stress.sigma, ev.stress.state, ev.grad_u, None, dt,
-                (state.V, state.Pd))
-    if history and len(history) == 1:
-        rel = float(np.max(np.asarray(history[0]) / np.where(ref > 0, ref, 1.0)))
-    return new, StepReport(it, history, (float(ref[0]), float(ref[1])), rel, redecided)
+    return State(state.t + dt, U, V, A, P, Pd, sigma, law_state, grad_u, None, dt,
+                 (state.V, state.Pd))
 
 
 def _shift_rates(s: Setup, state: State, dt: float) -> State:

@@ -6,11 +6,19 @@ the one assembler or a backend of :mod:`dolfinx_meshfree.solvers.dynamic_fem`), 
 damping and projection stabilisation, and the Nitsche / penalty terms of
 :mod:`dolfinx_meshfree.solvers.nitsche`, composed at the alpha points of the time scheme
 (:class:`Weights`; the scheme's paragraph in :mod:`dolfinx_meshfree.solvers.dynamic`).
+
+Only what the forms read is interpolated (Grad u always; a in dynamic mode; Grad v, p,
+Grad p and pdot when coupled), by the compiled gathers of
+:class:`~dolfinx_meshfree.spaces.base.PointOperators`. The tangent of an evaluation is
+assembled when :attr:`Evaluation.K` is first read, from the pointwise tangents it kept
+(one-assembler backend; the dolfinx backend assembles at once, its quadrature functions are
+overwritten by the next evaluation).
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,7 +27,7 @@ import numpy.typing as npt
 import scipy.sparse as sp
 
 from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
-from dolfinx_meshfree.physics.biot import BiotParameters, mass_forms, momentum_forms
+from dolfinx_meshfree.physics.biot import BiotParameters, mass_packed, momentum_packed
 from dolfinx_meshfree.physics.stress_update import update_stress
 from dolfinx_meshfree.solvers.boundary import facet_load
 from dolfinx_meshfree.solvers.dynamic_model import Options, Setup, State
@@ -30,19 +38,35 @@ from dolfinx_meshfree.solvers.newmark import (
 )
 from dolfinx_meshfree.solvers.nitsche import nitsche_rhs
 
-__all__ = ["Evaluation", "Weights", "committed_forces", "evaluate", "step_weights"]
+__all__ = [
+    "Blocks", "Evaluation", "Weights", "cell_backend", "committed_forces", "evaluate",
+    "external_loads", "step_weights",
+]
 
 Array = npt.NDArray[np.float64]
 
 
 @dataclass
 class Evaluation:
-    """Residual, tangent and the pointwise stress update at one iterate."""
+    """Residual, tangent and the pointwise stress update at one iterate.
+
+    ``tangent`` is the tangent matrix itself or, from :func:`evaluate`, a function that
+    assembles it from the pointwise tangents the evaluation kept: :attr:`K` calls it on first
+    access, so a Newton that discards an iterate (a rejected line-search trial, the converged
+    iterate) never assembles it. None if the evaluation was made without a tangent.
+    """
 
     R: Array
-    K: sp.csr_array | None
+    tangent: Callable[[], sp.csr_array] | sp.csr_array | None
     stress: Any
     grad_u: Array  # (nq, d, d) at the iterate
+
+    @property
+    def K(self) -> sp.csr_array | None:
+        """The tangent at the iterate (assembled once, on first access)."""
+        if callable(self.tangent):
+            self.tangent = self.tangent()  # the pointwise tangents are released with it
+        return self.tangent
 
 
 def _cells_custom(
@@ -55,35 +79,75 @@ def _cells_custom(
     c_storage) of the time scheme.
     """
     m, o = s.model, s.options
-    d = s.opu.gdim
     U, V, A, P, Pd = fields
     c_mass, c_damp, c_store = coefficients
-    # one interpolation for u, v and a: values (nq, 3d), gradients (nq, 3d, d)
-    vals_u, grads_u = s.opu.interpolate(np.concatenate([U, V, A], axis=1))
-    gu, gv = grads_u[:, :d], grads_u[:, d : 2 * d]
+    # only what the forms read: Grad u; a (inertia); Grad v, p, Grad p, pdot (mass balance)
+    gu = s.opu.gradient(U)
     st = update_stress(state.grad_u, gu, state.sigma, state.law_state, m.law, o.rate)
-    p_q = gp_q = pd_q = None
+    p_q = gp_q = pd_q = gv = None
     if s.coupled:
-        vals_p, grads_p = s.opp.interpolate(np.stack([P, Pd], axis=1))
-        p_q, gp_q, pd_q = vals_p[:, 0], grads_p[:, 0], vals_p[:, 1]
-    accel = vals_u[:, 2 * d :] if o.mode == "dynamic" else None
-    mom = momentum_forms(st, params_m, p=p_q, accel=accel, c_mass=c_mass, finite=o.finite)
-    Ru = assemble_vector(s.opu, mom.packed())
+        gv = s.opu.gradient(V)
+        p_q, gp_q = s.opp.interpolate(P)
+        pd_q = s.opp.value(Pd)
+    # inertia in the cell integrals (consistent mass); a lumped mass is added by evaluate
+    accel = s.opu.value(A) if o.mode == "dynamic" and o.mass == "consistent" else None
+    f_u, mom_tangent = momentum_packed(
+        st, params_m, p=p_q, accel=accel, c_mass=c_mass, finite=o.finite
+    )
+    Ru = assemble_vector(s.opu, f_u)
     Rp = None
     if s.coupled:
-        mass = mass_forms(
+        f_p, mass_tangent = mass_packed(
             gu, gv, p_q, pd_q, gp_q, m.params, c_damping=c_damp, c_storage=c_store,
             finite=o.finite,
         )
-        Rp = assemble_vector(s.opp, mass.packed())
+        Rp = assemble_vector(s.opp, f_p)
     blocks = None
-    if tangent:
-        blocks = {"uu": assemble_matrix(s.opu, s.opu, mom.packed_tangent("u"), s.patterns["uu"])}
-        if s.coupled:
-            blocks["up"] = assemble_matrix(s.opu, s.opp, mom.packed_tangent("p"), s.patterns["up"])
-            blocks["pu"] = assemble_matrix(s.opp, s.opu, mass.packed_tangent("u"), s.patterns["pu"])
-            blocks["pp"] = assemble_matrix(s.opp, s.opp, mass.packed_tangent("p"), s.patterns["pp"])
+    if tangent:  # assembled when first read (Evaluation.K), from these pointwise tangents
+
+        def assemble() -> dict[str, sp.csr_array]:
+            pat = s.patterns
+            out = {"uu": assemble_matrix(s.opu, s.opu, mom_tangent("u"), pat["uu"])}
+            if s.coupled:
+                out["up"] = assemble_matrix(s.opu, s.opp, mom_tangent("p"), pat["up"])
+                out["pu"] = assemble_matrix(s.opp, s.opu, mass_tangent("u"), pat["pu"])
+                out["pp"] = assemble_matrix(s.opp, s.opp, mass_tangent("p"), pat["pp"])
+            return out
+
+        blocks = Blocks(assemble)
     return Ru, Rp, blocks, st, gu
+
+
+class Blocks(Mapping):
+    """Tangent blocks ``{"uu", "up", "pu", "pp"}`` assembled on first access.
+
+    A read-only mapping, so a caller uses it like the dict of blocks a cell backend returns;
+    ``build()`` (the assembly) runs once, when the first block is read.
+    """
+
+    def __init__(self, build: Callable[[], dict[str, sp.csr_array]]) -> None:
+        self._build: Callable[[], dict[str, sp.csr_array]] | None = build
+        self._blocks: dict[str, sp.csr_array] | None = None
+
+    def _get(self) -> dict[str, sp.csr_array]:
+        if self._blocks is None:
+            self._blocks = self._build()
+            self._build = None  # the pointwise tangents are released with it
+        return self._blocks
+
+    def __getitem__(self, key: str) -> sp.csr_array:
+        return self._get()[key]
+
+    def __iter__(self):  # noqa: ANN204
+        return iter(self._get())
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+
+def cell_backend(s: Setup):
+    """The cell-integral callable of a run: ``Setup.cells``, or the one assembler."""
+    return _cells_custom if s.cells is None else s.cells
 
 
 @dataclass(frozen=True)
@@ -161,10 +225,14 @@ def evaluate(
         Pd_c = (w.r * Pd + (1.0 - w.r) * state.Pd) / w.p
         c_store = w.r * co.storage / w.p if o.mode != "static" else 0.0
         base.update(Pdn=state.Pd / w.p)
-    cells = _cells_custom if s.cells is None else s.cells
+    cells = cell_backend(s)
     Ru, Rp, blocks, st, gu = cells(
         s, state, (U, V_c, A_c, P, Pd_c), base, (c_mass, c_damp, c_store), params_m, tangent
     )
+    if o.mode == "dynamic" and o.mass != "consistent":  # the diagonal inertia M_l a (solvers.mass)
+        Ru = Ru + s.mass @ A_c.ravel()
+        if tangent:  # the cell blocks may be assembled on demand: add M_l when they are
+            blocks = Blocks(lambda b=blocks: dict(b, uu=b["uu"] + c_mass * s.mass))
     Ru, Rp = _averaged_terms(s, Ru, Rp, V, Pd_c, t)
     if not w.trivial:
         if state.forces is None:
@@ -190,29 +258,41 @@ def evaluate(
             if w.p < 1.0:
                 Rp += (1.0 - w.p) * (Kb @ state.P - e.rhs(state.t, beta_p))
         R = np.concatenate([Ru, Rp])
-    K = None
-    if tangent:
-        Kuu = blocks["uu"]
-        if s.damping is not None and o.mode != "static":
-            Kuu = Kuu + (co.damping if o.mode == "dynamic" else co.storage) * s.damping
-        for entry in s.nitsche_u:
-            Kuu = Kuu + entry.matrix
-        Kuu = w.u * Kuu
-        if s.coupled:
-            Kpp = blocks["pp"]
-            if s.stab is not None:
-                Kpp = Kpp + c_store * s.stab
-            for e in s.nitsche_p:
-                Kpp = Kpp + e.matrix(e.beta(rate_p))
-            Kpp = w.p * Kpp
-            K = sp.csr_array(
-                sp.block_array(
-                    [[Kuu, w.u * blocks["up"]], [w.p * blocks["pu"], Kpp]], format="csr"
-                )
+    if not tangent:
+        return Evaluation(R, None, st, gu)
+
+    def assemble_tangent() -> sp.csr_array:
+        return _tangent(s, blocks, co, w, c_store, rate_p)
+
+    return Evaluation(R, assemble_tangent, st, gu)
+
+
+def _tangent(
+    s: Setup, blocks: dict, co: Any, w: Weights, c_store: float, rate_p: float
+) -> sp.csr_array:
+    """The block tangent of :func:`evaluate` from the cell blocks and the constant matrices."""
+    o = s.options
+    Kuu = blocks["uu"]
+    if s.damping is not None and o.mode != "static":
+        Kuu = Kuu + (co.damping if o.mode == "dynamic" else co.storage) * s.damping
+    for entry in s.nitsche_u:
+        Kuu = Kuu + entry.matrix
+    Kuu = w.u * Kuu
+    if s.coupled:
+        Kpp = blocks["pp"]
+        if s.stab is not None:
+            Kpp = Kpp + c_store * s.stab
+        for e in s.nitsche_p:
+            Kpp = Kpp + e.matrix(e.beta(rate_p))
+        Kpp = w.p * Kpp
+        K = sp.csr_array(
+            sp.block_array(
+                [[Kuu, w.u * blocks["up"]], [w.p * blocks["pu"], Kpp]], format="csr"
             )
-        else:
-            K = sp.csr_array(Kuu)
-    return Evaluation(R, K, st, gu)
+        )
+    else:
+        K = sp.csr_array(Kuu)
+    return K
 
 
 def _momentum_params(s: Setup, t: float) -> BiotParameters:
@@ -229,23 +309,42 @@ def _averaged_terms(
 ) -> tuple[Array, Array | None]:
     """Add the loads at t, the damping C v and the projection stabilisation to the cell terms."""
     m, o = s.model, s.options
-    d = s.opu.gdim
     if m.nodal_loads is not None:
         Ru = Ru - np.asarray(m.nodal_loads, float)
-    for fop, fq, bc in s.facet_tr:
-        Ru = Ru - facet_load(
-            fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d)
-        )
+    f_u, f_p = external_loads(s, t)
+    if f_u is not None:
+        Ru = Ru - f_u
     if s.damping is not None and o.mode != "static":
         Ru = Ru + s.damping @ V.ravel()
     if Rp is not None:
-        for fop, fq, bc in s.facet_fx:
-            Rp = Rp - facet_load(
-                fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1)
-            )
+        if f_p is not None:
+            Rp = Rp - f_p
         if s.stab is not None:
             Rp = Rp + s.stab @ Pd_c
     return Ru, Rp
+
+
+def external_loads(s: Setup, t: float) -> tuple[Array | None, Array | None]:
+    """(tractions on u, inflow on p) assembled at t; None where the model has none.
+
+    The last two times are kept (``Setup.load_cache``): a step evaluates the loads at t_{n+1}
+    and, for the alpha schemes, at t_n, which the previous step evaluated.
+    """
+    cache = s.load_cache
+    if t in cache:
+        return cache[t]
+    d = s.opu.gdim
+    f_u = f_p = None
+    for fop, fq, bc in s.facet_tr:
+        f = facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(fq.size, d))
+        f_u = f if f_u is None else f_u + f
+    for fop, fq, bc in s.facet_fx:
+        f = facet_load(fop, np.asarray(bc.value(fq.x, fq.normal, t), float).reshape(-1, 1))
+        f_p = f if f_p is None else f_p + f
+    if len(cache) >= 2:
+        cache.pop(next(iter(cache)))
+    cache[t] = (f_u, f_p)
+    return f_u, f_p
 
 
 def committed_forces(s: Setup, state: State) -> Array:
@@ -262,7 +361,7 @@ def committed_forces(s: Setup, state: State) -> Array:
     V = state.V if o.mode == "dynamic" else z
     Pd = np.zeros_like(P) if s.coupled else None
     base = {"Ut": U, "Pt": P, "An": z, "Vt": V, "Pdn": Pd}
-    cells = _cells_custom if s.cells is None else s.cells
+    cells = cell_backend(s)
     Ru, Rp, _, _, _ = cells(
         s, state, (U, V, z, P, Pd), base, (0.0, 0.0, 0.0), _momentum_params(s, state.t), False
     )
