@@ -134,6 +134,10 @@ COMMON: dict[str, Spec] = {
                  choices=("small", "jaumann", "hughes-winget", "green-naghdi", "ul-plain",
                           "tl-incremental")),
     "newton": Spec("-", "", "full or modified Newton"),
+    "solver": Spec("-", "", "linear models: one factorisation per step size (auto, linear) "
+                            "or Newton iterations (solvers.linear_step)"),
+    "mass": Spec("-", "", "mass matrix: consistent, lumped (row sum; HRZ for quadratic FE) or "
+                          "lumped-hrz (HRZ for any space; solvers.mass)"),
     "integrator": Spec("-", "", "time scheme: thesis Newmark/GN11, generalised-alpha or HHT "
                        "(docs/time-integration.md)"),
     "rho_inf": Spec("-", "[0, 1]", "spectral radius at infinite frequency (generalized-alpha "
