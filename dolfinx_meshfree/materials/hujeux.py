@@ -189,8 +189,9 @@ class Hujeux:
             act there; ``max_substeps`` is shared).
         freeze: implicit, within a global step (:meth:`freeze_step`): ``"all"`` replays
             every recorded decision (active sets included: a smooth map, exact tangent) or
-            ``"memory"`` the sub-step counts, reversals and returns to monotonic only (the
-            active set found again at each update: a continuous, piecewise smooth map).
+            ``"memory"`` (the default) the sub-step counts, reversals and returns to monotonic
+            only (the active set found again at each update: a continuous, piecewise smooth
+            map; measured on the dam the more robust of the two, docs/infiernillo.md).
     """
 
     k: float
@@ -226,7 +227,7 @@ class Hujeux:
     backend: str = "numba"
     init_pc: str = "error"
     integration: str = "explicit"
-    freeze: str = "all"
+    freeze: str = "memory"
 
     def __post_init__(self) -> None:
         _validate(self)

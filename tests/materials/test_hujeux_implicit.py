@@ -206,7 +206,7 @@ def test_decisions_replayed_within_a_global_step():
     reversal to the next step (ACT stays 1) and stays a smooth function of d_eps (D == FD of
     the replayed map), the same in the pure-Python twin. A new step decides anew.
     """
-    law = _law()
+    law = _law(freeze="all")
     sig = np.diag([-60e3, -60e3, -100e3])[None].astype(float)
     st = law.initial_state(sig)["hujeux"]
     shear = np.zeros((1, 3, 3))
@@ -315,7 +315,7 @@ def test_check_step_redecides_inconsistent_points():
     anew at the unloading increment (the reversal, as deciding without a record), which later
     updates replay without a flag.
     """
-    law = _law()
+    law = _law(freeze="all")
     sig = np.diag([-60e3, -60e3, -100e3])[None].astype(float)
     st = law.initial_state(sig)["hujeux"]
     shear = np.zeros((1, 3, 3))
