@@ -54,6 +54,16 @@ same decisions) before that one update is decided anew (flagged B_FAIL, the reco
 The driver chooses when to freeze and re-decides the flagged points (``Hujeux.begin_step``,
 ``freeze_step``, ``check_step``; docs/hujeux.md §7.1).
 
+Lagged reversals (P[REVLAG] = 1, ``Hujeux(reversal="lagged")``): no reversal is decided
+within an update. A mechanism plastic before that ends a (sub-)step elastic only leaves the
+active set (elastic unloading, ACT = PENDING); the predictor's reversals are not applied. At
+the end of the update, after its stress and tangent, every PENDING mechanism is reversed at
+the end stress (:func:`lagged_reversals`), so the cyclic memory is a function of the
+committed state only and, within a global step, the update is a function of d_eps with only
+active-set changes (continuous; no reversal jumps). The cost: the reversal point is one
+step's elastic unloading late (first order in the step; measured in
+``tests/materials/test_hujeux_implicit.py``).
+
 Accuracy sub-steps (code_aster ``hujdp``): the increment is split into n equal backward-Euler
 sub-steps, n = ceil(ratio / SUBTOL_IMPLICIT), ratio the largest trial change of |p| / |p|,
 |p| / (d |p_c|) and each plane's q / (sin phi |p_k| F_k) (:func:`accuracy_substeps`);
@@ -100,7 +110,7 @@ jit, jit_inline, jit_alloc = _E.jit, _E.jit_inline, _E.jit_alloc
 K_, G_, N_, BETA, D_, B_, SPHI, SPSI = _E.K_, _E.G_, _E.N_, _E.BETA, _E.D_, _E.B_, _E.SPHI, _E.SPSI
 PCO, PREF, AMON, ACYC, CMON, CCYC = _E.PCO, _E.PREF, _E.AMON, _E.ACYC, _E.CMON, _E.CCYC
 RDCYC, RHYS, RMOB, XM, DILA = _E.RDCYC, _E.RHYS, _E.RMOB, _E.XM, _E.DILA
-PTRAC, XKIMIN = _E.PTRAC, _E.XKIMIN
+PTRAC, XKIMIN, REVLAG = _E.PTRAC, _E.XKIMIN, _E.REVLAG
 MAXSUB = _E.MAXSUB
 RM, R4, RC, R4C, EVP, MODE, MODE4 = _E.RM, _E.R4, _E.RC, _E.R4C, _E.EVP, _E.MODE, _E.MODE4
 XIR, NR, X4R, S4, ACT, HASP, XIP, NPV, RCP = (
@@ -112,6 +122,7 @@ mechanism = _E.mechanism
 mono_value = _E.mono_value
 iso_reversed = _E.iso_reversed
 NEUTRAL = _E.NEUTRAL
+PENDING = _E.PENDING
 reverse = _E.reverse
 restore_memory = _E.restore_memory
 tension = _E.tension
@@ -717,7 +728,9 @@ def _finish(P, sig6, st, Y, m, idx, mt, tidx, R, J, dY, piv, SC, WI, dse6, T, ch
     """Tangent chain and write-back of a converged backward-Euler step (J factorised at Y).
 
     WI[3, NM + k]: 2 marks a neutral isotropic mechanism (ACT = NEUTRAL), 3 a reversal left to
-    the next step (ACT = 1); the active mechanisms get ACT = 1, the others 0.
+    the next step (ACT = 1), 4 a lagged reversal (ACT = PENDING, made at the end of the update:
+    :func:`lagged_reversals`); a mechanism already PENDING from an earlier sub-step of the
+    update stays so; the active mechanisms get ACT = 1, the others 0.
     """
     # the tangent from the converged, factorised J (rows scaled 1/|p_ref|, sigma columns
     # per |p_ref|): J dY = -dR/d d_eps d(d_eps) - dR/dZ_n dZ_n, with dR_sigma/d d_eps =
@@ -752,7 +765,15 @@ def _finish(P, sig6, st, Y, m, idx, mt, tidx, R, J, dY, piv, SC, WI, dse6, T, ch
     st[EVP] = Y[6]
     drift = 0.0
     for k in range(4):
-        st[ACT + k] = NEUTRAL if WI[3, NM + k] == 2 else (1.0 if WI[3, NM + k] == 3 else 0.0)
+        w = WI[3, NM + k]
+        if w == 2:
+            st[ACT + k] = NEUTRAL
+        elif w == 3:
+            st[ACT + k] = 1.0
+        elif w == 4 or st[ACT + k] < -0.5:
+            st[ACT + k] = PENDING
+        else:
+            st[ACT + k] = 0.0
     for a in range(m):
         k = idx[a]
         st[current_radius_slot(st, k)] = Y[7 + a]
@@ -792,6 +813,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
     """
     Y, R, dY, sn6, Ytr, dse6 = WS[0], WS[1], WS[2], WS[3], WS[4], WS[5]
     idx, tidx, cand, Wf = WI[0], WI[1], WI[2], WI[3]
+    lag = 1 if P[REVLAG] > 0.5 else 0
     Yw, Wr, Wl = WS[7], WS[8], WS[9]
     warm = False
     for a in range(6):
@@ -849,7 +871,8 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
         if use:
             revk = dec[D_REV + k] == s1
         else:
-            revk = pred and st[ACT + k] > 0.25 and _reversed_by(st, ste, k)
+            # lagged: no reversal within the update (the predictor only gives the start)
+            revk = pred and lag == 0 and st[ACT + k] > 0.25 and _reversed_by(st, ste, k)
         if revk:
             reverse(P, st, k, sn_t, pcn)
             if s1 == 1:  # the memory pinned at sigma_n: recorded, or replayed as recorded
@@ -1015,6 +1038,9 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                     if k == 3 and not _iso_reversed_at(P, st, sn_t, pcn, Y, WT[12]):
                         # neutral (e.g. undrained and elastic): neither plastic nor reversed
                         WI[3, NM + 3] = 2
+                        continue
+                    if lag:  # lagged: elastic unloading now, the reversal at the update's end
+                        WI[3, NM + k] = 4
                         continue
                     if use:  # decisions replayed: the reversal is left to the next step
                         WI[3, NM + k] = 3
@@ -1242,6 +1268,8 @@ def replay_step(P, sig6, st, de6, T, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT
         if st[ACT + k] > 0.25 and not (mask >> k) & 1 and WI[3, NM + k] == 0:
             if k == 3 and not _iso_reversed_at(P, st, sn_t, pcn, Y, WT[12]):
                 WI[3, NM + 3] = 2  # neutral
+            elif P[REVLAG] > 0.5:
+                WI[3, NM + k] = 4  # lagged: reversed at the update's end, not a decision here
             else:
                 WI[3, NM + k] = 3  # left to the next step
                 bad |= B_REV
@@ -1451,6 +1479,25 @@ def _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q,
 
 
 @jit
+def lagged_reversals(P, sig, st):
+    """Lagged reversals: every PENDING mechanism reversed at the update's end stress sig (§5).
+
+    ``Hujeux(reversal="lagged")`` (P[REVLAG] = 1): within an update a plastic mechanism that
+    unloads only leaves the active set (ACT = PENDING, :func:`_finish`); its cyclic surface
+    is opened here, after the stress of the update is computed, at that end stress (the next
+    step's start stress before its rotation). The stress and tangent of the update do not
+    depend on it, so the global residual of a step has no reversal jumps, and the memory is a
+    function of the committed state only; the reversal point is one step's elastic unloading
+    past the "now" policy's (first order in dt). sig (3, 3) tensor.
+    """
+    pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
+    for k in range(4):
+        if st[ACT + k] < -0.5:
+            reverse(P, st, k, sig, pc)
+            st[ACT + k] = 0.0
+
+
+@jit
 def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv, MV, DPS, SC,
                  Q, V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
                  DE, DS, dec, frz, decw, mem, memw):  # fmt: skip
@@ -1533,6 +1580,8 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
     for a in range(6):
         sig[V_I[a], V_J[a]] = s6[a]
         sig[V_J[a], V_I[a]] = s6[a]
+    if P[REVLAG] > 0.5:
+        lagged_reversals(P, sig, st)
     if tension(P, sig, st):
         for a in range(6):
             s6[a] = sig[V_I[a], V_J[a]]

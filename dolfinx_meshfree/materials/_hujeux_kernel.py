@@ -61,7 +61,8 @@ AMON, ACYC, CMON, CCYC, RDELA = 10, 11, 12, 13, 14
 RIELA, RDCYC, RICYC, RHYS, RMOB = 15, 16, 17, 18, 19
 XM, DILA, PTRAC, XKIMIN, SUBTOL, MAXSUB, DRIFTTOL = 20, 21, 22, 23, 24, 25, 26
 SUBFLOOR = 27  # floor of the sub-step control's pressure scale, fraction of |p_ref|
-NP = 28
+REVLAG = 28  # implicit integration only: 1 lagged reversals (decided at commit), 0 within the step
+NP = 29
 
 # state indices
 RM = 0  # 0..2 monotonic deviatoric radii r_k
@@ -77,6 +78,7 @@ X4R = 25  # isotropic reversal point |p_R| / (d |p_c|)
 S4 = 26  # isotropic cyclic direction (-1 unloading, +1 reloading)
 ACT = 27  # 27..30 activity flags: 1 plastic in the last sub-step, NEUTRAL, 0 elastic
 NEUTRAL = 0.5  # isotropic: plastic before, neither plastic nor reversed since (not in tangent)
+PENDING = -1.0  # lagged reversals (implicit): plastic before, unloaded in this update (< -0.5)
 HASP = 31  # 31..33 previous cyclic surface stored (double memory)
 XIP = 34  # 34..39 previous xi_R
 NPV = 40  # 40..45 previous n_R

@@ -192,6 +192,14 @@ class Hujeux:
             ``"memory"`` (the default) the sub-step counts, reversals and returns to monotonic
             only (the active set found again at each update: a continuous, piecewise smooth
             map; measured on the dam the more robust of the two, docs/infiernillo.md).
+        reversal: implicit: when a plastic mechanism that unloads opens its cyclic surface
+            (§5). ``"now"`` (the default): in the update where it unloads, pinned at that
+            update's start stress (a decision of the iterate's increment: the global residual
+            jumps where it changes). ``"lagged"``: within an update it only leaves the active
+            set (elastic unloading); the surface is opened at the update's end stress, after
+            its stress and tangent are computed, so the memory is a function of the committed
+            state and the residual of a step has no reversal jumps (the reversal point is off
+            by one step's elastic unloading; docs/hujeux.md §7.1).
     """
 
     k: float
@@ -228,6 +236,7 @@ class Hujeux:
     init_pc: str = "error"
     integration: str = "explicit"
     freeze: str = "memory"
+    reversal: str = "now"
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -311,6 +320,7 @@ class Hujeux:
         P[_K.SUBTOL], P[_K.MAXSUB], P[_K.DRIFTTOL] = (
             self.substep_tol, self.max_substeps, self.drift_tol)  # fmt: skip
         P[_K.SUBFLOOR] = self.substep_floor
+        P[_K.REVLAG] = 1.0 if self.reversal == "lagged" else 0.0
         return P
 
     def initial_state(self, sigma0: Array) -> dict[str, Array]:
@@ -636,6 +646,8 @@ def _validate(law: Hujeux) -> None:
         bad(f"integration = {law.integration!r}: use 'implicit' or 'explicit'.")
     if law.freeze not in ("all", "memory"):
         bad(f"freeze = {law.freeze!r}: use 'all' or 'memory'.")
+    if law.reversal not in ("now", "lagged"):
+        bad(f"reversal = {law.reversal!r}: use 'now' or 'lagged'.")
     if law.init_pc not in ("error", "harden"):
         bad(f"init_pc = {law.init_pc!r}: use 'error' or 'harden'.")
 

@@ -362,3 +362,94 @@ def test_freeze_memory_finds_the_active_set_again():
     assert rep[0, KI.MODE + 2] == 0.0 and rep[0, KI.ACT + 2] == 1.0  # left to the next step
     counts = law.check_step(out)
     assert counts["reversal"] == 1 and counts["negative_multiplier"] == 0, counts
+
+
+def _shear_path(law, n, gmax=2e-3):
+    """Simple shear (plane xy) at p' = 100 kPa: load to gmax, unload to -gmax, reload to gmax,
+    n steps per gmax; returns the shear stress after each step."""
+    P = law.packed
+    sig = np.diag([-100e3] * 3)[None].astype(float)
+    st = law.initial_state(sig)["hujeux"]
+    tau = []
+    for d in [gmax / n] * n + [-gmax / n] * (2 * n) + [gmax / n] * (2 * n):
+        de = np.zeros((1, 3, 3))
+        de[0, 0, 1] = de[0, 1, 0] = 0.5 * d
+        sig, st, _, _ = KI.update_points(P, sig, st, de, 1)
+        tau.append(sig[0, 0, 1])
+    return np.array(tau)
+
+
+def _loaded_then_unloaded(law, n=10, dg=1e-4):
+    """(sig, st) after n plastic simple-shear steps, and the unloading increment -dg."""
+    sig = np.diag([-100e3] * 3)[None].astype(float)
+    st = law.initial_state(sig)["hujeux"]
+    de = np.zeros((1, 3, 3))
+    de[0, 0, 1] = de[0, 1, 0] = 0.5 * dg
+    for _ in range(n):
+        sig, st, _, _ = KI.update_points(law.packed, sig, st, de, 1)
+    assert st[0, KI.ACT + 2] == 1.0 and st[0, KI.MODE + 2] == 0.0  # plastic, monotonic
+    return sig, st, -de
+
+
+def test_lagged_reversal_is_made_at_the_end_of_the_unloading_step():
+    """reversal='lagged': the unloading update is elastic (no memory change within it) and the
+    cyclic surface opens at its end stress; 'now' opens it at its start stress."""
+    now, lag = _law(), _law(reversal="lagged")
+    sig, st, de = _loaded_then_unloaded(now)
+    s_now, st_now, _, _ = KI.update_points(now.packed, sig, st, de, 1)
+    s_lag, st_lag, _, _ = KI.update_points(lag.packed, sig, st, de, 1)
+    # elastic unloading: the stress of the same step with the mechanism not plastic before
+    st_el = st.copy()
+    st_el[0, KI.ACT + 2] = 0.0
+    s_el = KI.update_points(now.packed, sig, st_el, de, 1)[0]
+    assert np.allclose(s_lag, s_el, rtol=0, atol=1e-9 * abs(sig).max())
+    assert abs(s_now[0, 0, 1] - s_lag[0, 0, 1]) > 1e-3 * abs(sig[0, 0, 1])  # 'now' is plastic
+    # both end the step on a cyclic surface of plane xy, pinned at different stresses
+    assert st_now[0, KI.MODE + 2] == 1.0 and st_lag[0, KI.MODE + 2] == 1.0
+    assert st_lag[0, KI.ACT + 2] == 0.0  # the PENDING mark was consumed
+    pc = now.pco * np.exp(-now.beta * st[0, KI.EVP])  # the lagged step is elastic: same p_c
+    for s_pin, st_out, law in ((sig[0], st_now, now), (s_lag[0], st_lag, lag)):
+        ref = st.copy()[0]
+        KI.reverse(law.packed, ref, 2, np.ascontiguousarray(s_pin), pc)
+        xi = slice(KI.XIR + 4, KI.XIR + 6)
+        assert np.allclose(st_out[0, xi], ref[xi], rtol=0, atol=1e-9), (st_out[0, xi] - ref[xi])
+    assert abs(st_now[0, KI.XIR + 5] - st_lag[0, KI.XIR + 5]) > 1e-3  # the shear coordinate
+
+
+def test_lagged_reversal_converges_to_now_at_first_order():
+    """Load-unload-reload in simple shear: the lagged path's gap to the 'now' path is first
+    order in the step (measured: max |d tau| / max |tau| 0.13, 0.067, 0.033 at 40, 80, 160
+    steps per 2e-3)."""
+    now, lag = _law(), _law(reversal="lagged")
+    gap = []
+    for n in (40, 160):
+        a, b = _shear_path(now, n), _shear_path(lag, n)
+        gap.append(np.abs(a - b).max() / np.abs(a).max())
+    assert gap[1] < 0.05, gap
+    assert 0.15 < gap[1] / gap[0] < 0.35, gap  # ~ 1/4 for 4x smaller steps
+
+
+def test_lagged_tangent_matches_finite_differences():
+    """reversal='lagged': D == central FD, also in the steps that open a cyclic surface (made
+    after the stress, which does not depend on it), and numba == twin."""
+    lag = _law(reversal="lagged")
+    P = lag.packed
+    reversing = 0
+    for sig, st, de in _history(lag, 40, 1e-5, 0, unload_every=5):
+        st1, D, its = KI.update_points(P, sig, st, de, 1)[1:]
+        if st1[0, KI.NSUB] != 1 or its[0] <= 0:
+            continue
+        Dfd = _fd(P, sig, st, de, 1e-10)
+        assert np.abs(D[0] - Dfd).max() / np.abs(Dfd).max() < FD_TOL
+        reversing += not np.array_equal(st1[0, KI.XIR : KI.S4], st[0, KI.XIR : KI.S4])
+    assert reversing >= 10, reversing  # measured: 37 of 40 steps reverse a mechanism
+    hist = _history(lag, 12, 2e-5, 3, unload_every=4)
+    sig = np.concatenate([h[0] for h in hist])
+    st = np.concatenate([h[1] for h in hist])
+    de = np.concatenate([h[2] for h in hist])
+    fast = lag.update(sig, {"hujeux": st}, de)
+    slow = replace(lag, backend="reference").update(sig, {"hujeux": st}, de)
+    assert np.abs(fast[0] - slow[0]).max() <= 1e-9 * np.abs(slow[0]).max()
+    assert np.allclose(fast[2]["hujeux"], slow[2]["hujeux"], rtol=1e-9, atol=1e-12)
+    with pytest.raises(InputError, match="reversal"):
+        _law(reversal="later")

@@ -85,6 +85,7 @@ class Parameters:
     stiffness_unit: float = 100.0e6  # Pa per Table 4.1 unit (study dam-modes)
     hujeux_tangent: Literal["continuum", "elastic"] = "continuum"  # Hujeux tangent operator
     law_integration: Literal["explicit", "implicit"] = "explicit"  # Hujeux: sub-steps | Euler
+    hujeux_reversal: Literal["now", "lagged"] = "now"  # implicit: reversal in the step | at commit
     rate: Literal[
         "small", "jaumann", "hughes-winget", "green-naghdi", "ul-plain", "tl-incremental"
     ] = "jaumann"  # the thesis's rate; both run the 20 s record with the line search
@@ -229,7 +230,8 @@ def zone_laws(p: Parameters) -> dict[str, Any]:
 
             name = Path(data[z]["hujeux"]).stem
             law = load_hujeux_params(hujeux_data_path(name), init_pc="harden",
-                                     tangent=p.hujeux_tangent, integration=p.law_integration)
+                                     tangent=p.hujeux_tangent, integration=p.law_integration,
+                                     reversal=p.hujeux_reversal)
             f = p.stiffness_unit / 1.0e6  # the toml files hold the 1 MPa reading
             laws[z] = dataclasses.replace(law, k=law.k * f, g=law.g * f)
     return laws

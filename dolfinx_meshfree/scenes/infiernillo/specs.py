@@ -39,6 +39,9 @@ SPECS: dict[str, dict[str, Any]] = {
     "hujeux_tangent": {"meaning": "Hujeux tangent operator"},
     "law_integration": {"meaning": "Hujeux integration: explicit sub-steps or implicit "
                         "backward Euler with its algorithmic tangent (docs/hujeux.md)"},
+    "hujeux_reversal": {"meaning": "implicit Hujeux: cyclic reversal decided within the step "
+                        "(now) or at its end from the committed state (lagged, docs/hujeux.md "
+                        "§7.1)"},
     "rate": {"meaning": "stress rate (small: small strain)"},
     "drainage": {"meaning": "drained, or coupled u-p with per-zone permeability"},
     "base": {"meaning": "rigid base, or compliant Lysmer-Kuhlemeyer rock base"},
