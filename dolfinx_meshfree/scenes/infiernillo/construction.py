@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import scipy.sparse.linalg as spla
 
 from dolfinx_meshfree.materials.hooke import isotropic_tensor
 from dolfinx_meshfree.scenes.infiernillo.case import (
@@ -70,8 +71,6 @@ def construct(
     from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector, matrix_plan
     from dolfinx_meshfree.quadrature import facet_quadrature
     from dolfinx_meshfree.solvers.boundary import boundary_nodes, facet_load
-    from dolfinx_meshfree.solvers.linear import solve as linear_solve
-    from dolfinx_meshfree.solvers.newton import restrict
 
     nq, d = quad.size, 2
     Kref, Gref, n, pref = _elastic_parameters(laws, zq)
@@ -112,7 +111,7 @@ def construct(
             f[:, :, 0] = rho_col * gvec[None, :] * (layer == k)[:, None]
             F = assemble_vector(op, f)
         du = np.zeros(op.n * d)
-        du[free] = linear_solve(restrict(Kmat, free), F[free])
+        du[free] = spla.spsolve(Kmat[free][:, free].tocsc(), F[free])
         _, gu = op.interpolate(du.reshape(-1, d))
         eps = np.zeros((nq, 3, 3))
         eps[:, :d, :d] = 0.5 * (gu + np.swapaxes(gu, 1, 2))
