@@ -7,12 +7,9 @@ them without an import circle.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any
 
 from dolfinx_meshfree.errors import InputError
-
-if TYPE_CHECKING:
-    from dolfinx_meshfree.materials.hujeux import Hujeux
 
 __all__ = ["HUJEUX_KEYS", "validate_hujeux"]
 
@@ -23,8 +20,12 @@ HUJEUX_KEYS = (
     "xkimin",
 )  # fmt: skip
 
-def validate_hujeux(law: Hujeux) -> None:
-    """Check values and sign conventions; raise InputError naming the value and the fix."""
+def validate_hujeux(law: Any) -> None:
+    """Check a :class:`~dolfinx_meshfree.materials.hujeux.Hujeux`'s values and signs.
+
+    Raises:
+        InputError: naming the value and the fix.
+    """
 
     def bad(msg: str) -> None:
         raise InputError(f"Hujeux parameters: {msg}")
