@@ -31,10 +31,26 @@ class Interrupted(BaseException):
         self.signum = signum
 
 
+def _in_finalizer(frame: Any) -> bool:
+    """Whether ``frame`` runs inside a finalizer (``weakref.finalize``, ``__del__``).
+
+    Python prints an exception raised there as "Exception ignored in ..." with a traceback
+    and drops it; the signal stays recorded and :func:`check` raises it at the next step.
+    """
+    while frame is not None:
+        code = frame.f_code
+        if code.co_name == "__del__" or (
+            code.co_name == "__call__" and code.co_filename.endswith("weakref.py")
+        ):
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _handler(signum: int, frame: Any) -> None:
     first = not _received
     _received.append(signum)
-    if first:  # raise once; a second signal while cleaning up is only recorded
+    if first and not _in_finalizer(frame):  # raise once; later signals are only recorded
         raise Interrupted(signum)
 
 

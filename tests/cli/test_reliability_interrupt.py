@@ -45,3 +45,38 @@ def test_signal_ends_run_cleanly(tmp_path, sig, status, method, delay):
     assert "Traceback" not in err and "PETSC ERROR" not in err
     assert err.strip().splitlines()[-1].endswith(f"interrupted ({sig.name}); no result written")
     assert list(tmp_path.iterdir()) == []  # no result, no staging folder, no lock, no temp JSON
+
+
+def test_signal_inside_a_finalizer_is_raised_at_the_next_check():
+    """A signal landing in a weakref finalizer would be printed as "Exception ignored" with a
+    traceback and lost; the handler records it there and check() raises it afterwards."""
+    import sys as _sys
+    import weakref
+
+    from dolfinx_meshfree import interrupt
+
+    class Owner:
+        pass
+
+    raised = []
+
+    def finalizer():
+        try:
+            interrupt._handler(signal.SIGINT, _sys._getframe())
+        except interrupt.Interrupted:
+            raised.append(True)
+
+    interrupt.install()
+    try:
+        obj = Owner()
+        weakref.finalize(obj, finalizer)
+        del obj
+        assert raised == [] and interrupt.received() == signal.SIGINT
+        with pytest.raises(interrupt.Interrupted):
+            interrupt.check()
+        with pytest.raises(interrupt.Interrupted):  # outside a finalizer it raises at once
+            interrupt.restore()
+            interrupt.install()
+            interrupt._handler(signal.SIGINT, _sys._getframe())
+    finally:
+        interrupt.restore()
