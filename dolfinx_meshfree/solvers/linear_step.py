@@ -38,17 +38,17 @@ import scipy.sparse as sp
 from dolfinx_meshfree.errors import InputError, NewtonDivergence
 from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.materials.zoned import Zoned
-from dolfinx_meshfree.solvers.dynamic_model import Model, Options, Setup, State, strong_values
+from dolfinx_meshfree.solvers.dynamic_model import Model, Options, Setup, State
 from dolfinx_meshfree.solvers.newton import (
     NoConvergence,
     StepReport,
     factorise,
     finish_step,
     physical_scale,
-    predict,
     restrict,
+    start_step,
 )
-from dolfinx_meshfree.solvers.residual import committed_forces, evaluate, step_weights
+from dolfinx_meshfree.solvers.residual import evaluate
 
 __all__ = ["LinearCells", "is_linear", "linear_step", "uses_linear"]
 
@@ -345,12 +345,7 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     t = state.t + dt
     d = s.opu.gdim
     nu = s.nu_dofs
-    if not step_weights(o).trivial and state.forces is None:
-        state = dataclasses.replace(state, forces=committed_forces(s, state))
-    state, predictor = predict(s, state, dt)
-    x = np.concatenate([predictor["Ut"].ravel(), predictor["Pt"]])
-    fixed, vals = strong_values(s, t)
-    x[fixed] = vals
+    state, predictor, x, fixed = start_step(s, state, dt)
     if store.fixed is None or not np.array_equal(store.fixed, fixed):
         store.fixed, store.free = fixed, np.setdiff1d(np.arange(x.size), fixed)
         store.n_free_u = int(np.searchsorted(store.free, nu))

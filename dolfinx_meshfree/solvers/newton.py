@@ -38,7 +38,7 @@ from dolfinx_meshfree.solvers.residual import (
 
 __all__ = [
     "Factor", "NoConvergence", "Scales", "StepReport", "factorise", "field_norms", "finish_step",
-    "line_search", "newton_step", "physical_scale", "predict", "restrict",
+    "line_search", "newton_step", "physical_scale", "predict", "restrict", "start_step",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -248,6 +248,23 @@ class StepReport:
     redecided: int = 0
 
 
+def start_step(s: Setup, state: State, dt: float
+               ) -> tuple[State, dict, Array, npt.NDArray[np.int64]]:
+    """Opening of a step of either solver (Newton, linear): committed forces, predictor, data.
+
+    Returns the state (with its committed forces when the scheme weights them), the
+    predictor fields, the predicted unknowns x = (U, P) with the strong data of t + dt
+    written in, and the prescribed DOFs.
+    """
+    if not step_weights(s.options).trivial and state.forces is None:
+        state = dataclasses.replace(state, forces=committed_forces(s, state))
+    state, predictor = predict(s, state, dt)
+    x = np.concatenate([predictor["Ut"].ravel(), predictor["Pt"]])
+    fixed, vals = strong_values(s, state.t + dt)
+    x[fixed] = vals
+    return state, predictor, x, fixed
+
+
 def physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.NDArray[np.bool_]
                     ) -> Array:
     """(F_u, F_p): the step's external load on the free DOFs and the body-load scales.
@@ -300,12 +317,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
     t = state.t + dt
     d = s.opu.gdim
     nu = s.nu_dofs
-    if not step_weights(o).trivial and state.forces is None:
-        state = dataclasses.replace(state, forces=committed_forces(s, state))
-    state, predictor = predict(s, state, dt)
-    x = np.concatenate([predictor["Ut"].ravel(), predictor["Pt"]])
-    fixed, vals = strong_values(s, t)
-    x[fixed] = vals
+    state, predictor, x, fixed = start_step(s, state, dt)
     free = np.setdiff1d(np.arange(x.size), fixed)
     is_u = free < nu
     x_n = np.concatenate([state.U.ravel(), state.P])
