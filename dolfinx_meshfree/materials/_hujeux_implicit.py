@@ -597,6 +597,88 @@ def assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V
     return True
 
 
+PIV_MODE = NY - 1  # piv[PIV_MODE] = -1: J holds the condensed factors (factor_local)
+CONDENSE_TOL = 1e-4  # smallest |pivot| / |row| of the condensed elimination, else full LU
+
+
+@jit
+def factor_local(J, n, m, mt, piv):
+    """Factorise the local Jacobian of :func:`assemble` (in place); False on a zero pivot.
+
+    Without traction mechanisms (mt = 0) the radius and yield rows of mechanism a involve
+    only x = (sigma, eps_v^p) and their own (r_a, dlambda_a):
+    D_a x + p_a r_a + q_a dlambda_a and E_a x + s_a r_a. Eliminating (r_a, dlambda_a) on
+    those two pivots leaves the 7 x 7 Schur complement S = A - sum_a (u_a E_a + v_a D_a),
+    u_a = (B_a - C_a p_a / q_a) / s_a, v_a = C_a / q_a (A, B_a, C_a: the x rows' blocks),
+    LU-factorised with partial pivoting: ~1/3 of the flops of the full LU (n = 15 with
+    four mechanisms). u_a, v_a overwrite B_a, C_a; S's factors overwrite A; the mechanism
+    rows stay (:func:`solve_local` needs them). When a pivot is small against its row
+    (CONDENSE_TOL), or with traction mechanisms, the full LU with partial pivoting instead.
+    Both solve the same system: the roots and tangents agree to round-off.
+    """
+    if mt == 0 and m > 0:
+        ok = True
+        for a in range(m):
+            ra = 7 + a
+            la = 7 + m + a
+            rmax = abs(J[ra, ra])
+            lmax = 0.0
+            for c in range(7):
+                rmax = max(rmax, abs(J[ra, c]))
+                lmax = max(lmax, abs(J[la, c]))
+            if not (abs(J[ra, la]) > CONDENSE_TOL * rmax and abs(J[la, ra]) > CONDENSE_TOL * lmax):
+                ok = False
+                break
+        if ok:
+            for a in range(m):
+                ra = 7 + a
+                la = 7 + m + a
+                p = J[ra, ra]
+                q = J[ra, la]
+                s = J[la, ra]
+                for b in range(7):
+                    v = J[b, la] / q
+                    u = (J[b, ra] - v * p) / s
+                    J[b, ra] = u
+                    J[b, la] = v
+                    for c in range(7):
+                        J[b, c] -= u * J[la, c] + v * J[ra, c]
+            if not lu_factor(J, 7, piv):
+                return False
+            piv[PIV_MODE] = -1
+            return True
+    piv[PIV_MODE] = 0  # full LU (when n = NY, lu_factor's own pivot index, >= 0)
+    return lu_factor(J, n, piv)
+
+
+@jit
+def solve_local(J, piv, n, m, b, x):
+    """Solve with the factors of :func:`factor_local`; b (the right-hand side) is overwritten."""
+    if piv[PIV_MODE] >= 0:
+        lu_solve(J, piv, n, b, x)
+        return
+    # x rows: S x = b_x - sum_a (u_a b_la + v_a b_ra); then each mechanism's (r_a, dlambda_a)
+    for a in range(m):
+        ra = 7 + a
+        la = 7 + m + a
+        bl = b[la]
+        br = b[ra]
+        for c in range(7):
+            b[c] -= J[c, ra] * bl + J[c, la] * br
+    lu_solve(J, piv, 7, b, x)
+    for a in range(m):
+        ra = 7 + a
+        la = 7 + m + a
+        el = b[la]
+        dr = b[ra]
+        for c in range(7):
+            el -= J[la, c] * x[c]
+            dr -= J[ra, c] * x[c]
+        r = el / J[la, ra]
+        x[ra] = r
+        x[la] = (dr - J[ra, ra] * r) / J[ra, la]
+
+
 @jit
 def _merit(R, n):
     e2 = 0.0
@@ -625,14 +707,14 @@ def newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, S
         if not math.isfinite(err):
             return -1
         e2 = _merit(R, n)
-        if not lu_factor(J, n, piv):
+        if not factor_local(J, n, m, mt, piv):
             return -1
         if err <= RTOL:
             return it + 1
         for a in range(n):
             Ys[a] = Y[a]
             R[a] = -R[a]
-        lu_solve(J, piv, n, R, dY)
+        solve_local(J, piv, n, m, R, dY)
         step = 1.0
         accepted = False
         for _ls in range(8):
@@ -753,7 +835,7 @@ def _finish(P, sig6, st, Y, m, idx, mt, tidx, R, J, dY, piv, SC, WI, dse6, T, ch
             R[6] = T[6, c]
             for a in range(m):
                 R[7 + a] = T[7 + current_radius_slot(st, idx[a]), c] * SC[idx[a], S_W]
-            lu_solve(J, piv, n, R, dY)
+            solve_local(J, piv, n, m, R, dY)
             for a in range(6):
                 T[a, c] = dY[a] * abs(P[PREF])
             T[6, c] = dY[6]
