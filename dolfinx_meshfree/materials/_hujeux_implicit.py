@@ -484,8 +484,22 @@ def assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V
 
     Rows and stress unknowns are in Pa scaled by 1/|p_ref|. V (4, 6) scratch.
     Returns False if an active mechanism cannot be evaluated (its plane is in tension).
+    :func:`residual` then :func:`jacobian` (the line search evaluates only the first).
     """
-    n = 7 + 2 * m + mt
+    if not residual(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, MV, DPS, SC, Q, V):
+        return False
+    jacobian(P, st, Y, m, idx, mt, tidx, J, MV, DPS, SC, V)
+    return True
+
+
+@jit
+def residual(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, MV, DPS, SC, Q, V):
+    """Residual R of the local system at Y (the rows of :func:`assemble`).
+
+    Leaves what :func:`jacobian` needs at Y: the mechanisms in MV, DPS, SC (and SC[., S_W]),
+    the stress in V[0], C(p) : (d_eps - plastic strain) in V[2]. Returns False as
+    :func:`assemble`.
+    """
     sc = 1.0 / abs(P[PREF])
     s6 = V[0]
     for a in range(6):
@@ -510,12 +524,53 @@ def assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V
             E[b] -= dlam * MV[tidx[t], V_PS, b]
     CE = V[2]
     c6(K, G, E, CE, 0)
+    # stress rows
+    for a in range(6):
+        R[a] = (s6[a] - sn6[a] - CE[a]) * sc
+    # eps_v^p row
+    R[6] = Y[6] - evpn
+    for a in range(m):
+        ka = idx[a]
+        dlam = Y[7 + m + a]
+        trp = MV[ka, V_PS, 0] + MV[ka, V_PS, 1] + MV[ka, V_PS, 2]
+        R[6] -= dlam * trp
+    # radius and yield rows
+    for a in range(m):
+        ka = idx[a]
+        dlam = Y[7 + m + a]
+        rr = 7 + a
+        h = SC[ka, S_H]
+        dr = Y[7 + a] - st[current_radius_slot(st, ka)]
+        if h > HMIN:
+            # (r - r_n) / h - dlambda: in units of dlambda, and nearly linear in r where
+            # r - r_n - dlambda h is not (h ~ (1-r)^2 / a is 1e4 on a fresh cyclic surface,
+            # and the Newton steps of that form overshoot r = 1)
+            # row scale 2 G_ref / |p_ref|: a multiplier error of the stress rows' tolerance
+            cs = 2.0 * P[G_] * sc
+            w = cs / h
+            R[rr] = dr * w - cs * dlam
+        else:
+            w = 1.0
+            R[rr] = dr - dlam * h
+        SC[ka, S_W] = w  # d R_r / d r_n = -w (the chained tangent)
+        R[7 + m + a] = SC[ka, S_F] * sc
+    for t in range(mt):
+        R[7 + 2 * m + t] = SC[tidx[t], S_F] * sc
+    return True
+
+
+@jit
+def jacobian(P, st, Y, m, idx, mt, tidx, J, MV, DPS, SC, V):
+    """Jacobian J of the local system at Y from what :func:`residual` left at Y."""
+    n = 7 + 2 * m + mt
+    sc = 1.0 / abs(P[PREF])
+    K, G, dlnc = moduli6(P, V[0])
+    CE = V[2]
     for r in range(n):
         for c in range(n):
             J[r, c] = 0.0
     # stress rows
     for a in range(6):
-        R[a] = (s6[a] - sn6[a] - CE[a]) * sc
         J[a, a] = 1.0
         for c in range(3):
             J[a, c] -= dlnc * CE[a] / 3.0
@@ -541,13 +596,11 @@ def assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V
         for b in range(6):
             J[b, 7 + 2 * m + t] = tmp[b] * sc
     # eps_v^p row
-    R[6] = Y[6] - evpn
     J[6, 6] = 1.0
     for a in range(m):
         ka = idx[a]
         dlam = Y[7 + m + a]
         trp = MV[ka, V_PS, 0] + MV[ka, V_PS, 1] + MV[ka, V_PS, 2]
-        R[6] -= dlam * trp
         J[6, 7 + m + a] = -trp
         for c in range(6):
             J[6, c] -= dlam * (DPS[ka, 0, c] + DPS[ka, 1, c] + DPS[ka, 2, c]) / sc
@@ -559,15 +612,10 @@ def assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V
         dlam = Y[7 + m + a]
         rr = 7 + a
         h = SC[ka, S_H]
-        dr = Y[7 + a] - st[current_radius_slot(st, ka)]
         if h > HMIN:
-            # (r - r_n) / h - dlambda: in units of dlambda, and nearly linear in r where
-            # r - r_n - dlambda h is not (h ~ (1-r)^2 / a is 1e4 on a fresh cyclic surface,
-            # and the Newton steps of that form overshoot r = 1)
-            # row scale 2 G_ref / |p_ref|: a multiplier error of the stress rows' tolerance
             cs = 2.0 * P[G_] * sc
-            w = cs / h
-            R[rr] = dr * w - cs * dlam
+            w = SC[ka, S_W]
+            dr = Y[7 + a] - st[current_radius_slot(st, ka)]
             g = dr * w / h
             for c in range(6):
                 J[rr, c] = -g * MV[ka, V_HS, c] / sc
@@ -575,26 +623,20 @@ def assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V
             J[rr, 7 + a] = w - g * SC[ka, S_HR]
             J[rr, 7 + m + a] = -cs
         else:
-            w = 1.0
-            R[rr] = dr - dlam * h
             for c in range(6):
                 J[rr, c] = -dlam * MV[ka, V_HS, c] / sc
             J[rr, 6] = -dlam * SC[ka, S_HE]
             J[rr, 7 + a] = 1.0 - dlam * SC[ka, S_HR]
             J[rr, 7 + m + a] = -h
-        SC[ka, S_W] = w  # d R_r / d r_n = -w (the chained tangent)
         rf = 7 + m + a
-        R[rf] = SC[ka, S_F] * sc
         for c in range(6):
             J[rf, c] = MV[ka, V_FS, c]
         J[rf, 6] = SC[ka, S_FE] * sc
         J[rf, 7 + a] = SC[ka, S_FR] * sc
     for t in range(mt):
         rt = 7 + 2 * m + t
-        R[rt] = SC[tidx[t], S_F] * sc
         for c in range(6):
             J[rt, c] = MV[tidx[t], V_FS, c]
-    return True
 
 
 PIV_MODE = NY - 1  # piv[PIV_MODE] = -1: J holds the condensed factors (factor_local)
@@ -724,9 +766,11 @@ def newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, S
                 Y[a] = Ys[a] + step * dY[a]
             for a in range(m):  # radii stay below 1 (the hardening vanishes there)
                 Y[7 + a] = min(Y[7 + a], 1.0 - 1e-12)
-            if assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V):
+            if residual(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, MV, DPS, SC, Q, V):
                 if _merit(R, n) < e2:
                     accepted = True
+                    # the Jacobian only at the accepted point (from the same evaluation)
+                    jacobian(P, st, Y, m, idx, mt, tidx, J, MV, DPS, SC, V)
                     break
             step *= 0.5
         if not accepted:  # no decrease along the Newton direction: take the full step
