@@ -640,7 +640,7 @@ def jacobian(P, st, Y, m, idx, mt, tidx, J, MV, DPS, SC, V):
 
 
 PIV_MODE = NY - 1  # piv[PIV_MODE] = -1: J holds the condensed factors (factor_local)
-CONDENSE_TOL = 1e-4  # smallest |pivot| / |row| of the condensed elimination, else full LU
+CONDENSE_TOL = 1e-6  # smallest |pivot| / |row| of the condensed elimination, else full LU
 
 
 @jit
