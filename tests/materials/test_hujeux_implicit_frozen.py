@@ -1,0 +1,123 @@
+"""Implicit Hujeux kernel against frozen outputs: speed work must not change the results.
+
+``data/hujeux_implicit_frozen.npz`` holds inputs and outputs of ``update_points_dec`` as
+computed by the kernel before its performance work (commit 31f5f4e): the bench batch
+(``bench/materials.py``: 5 pre-load increments, then one at 1e-5), a replay of its decisions
+at a perturbed increment (a global Newton iterate), random histories with unloading at 5e-5
+and 2e-4 ("now" reversals) and at 5e-5 with lagged reversals. The converged stress, state,
+tangent D, start sensitivity DS must agree to round-off (the local Newton converges to
+1e-11; the tolerances below leave 10x margin over the differences measured between the two
+linear solvers) and the decisions (sub-step counts, reversals, returns to monotonic, active
+sets, reversal memory) exactly. Regenerate (only for an intended change of results) with
+``python tests/materials/test_hujeux_implicit_frozen.py``.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dolfinx_meshfree.materials import _hujeux_implicit as KI
+from dolfinx_meshfree.materials.hujeux import (
+    hujeux_data_path,
+    load_hujeux_params,
+    reference_implicit_kernel,
+)
+
+DATA = Path(__file__).with_name("data") / "hujeux_implicit_frozen.npz"
+CASES = ("bench", "bench_replay", "hist5e-05", "hist0.0002", "lag5e-05")
+NPTS = 24
+
+
+def _inc(rng, size, nq):
+    B = rng.normal(size=(nq, 3, 3))
+    B = 0.5 * (B + np.swapaxes(B, 1, 2))
+    B[:, 2, 2] -= 1.0
+    return size * B
+
+
+def _inputs(kernel):
+    """Inputs (name -> P, sig, st, de, frz) built with ``kernel`` (histories evolve with it)."""
+    law = load_hujeux_params(hujeux_data_path("hostun"))
+    P = law.packed.copy()
+    rng = np.random.default_rng(0)
+    nq = 2000  # the bench batch; NPTS of its points are kept
+    sig = np.tile(np.diag([-60e3, -60e3, -100e3]), (nq, 1, 1))
+    state = law.initial_state(sig)
+    for _ in range(5):
+        sig, _, state = law.update(sig, state, _inc(rng, 1e-5, nq))
+    de = _inc(rng, 1e-5, nq)
+    out = {"bench": (P, sig[:NPTS], state["hujeux"][:NPTS], de[:NPTS], 0)}
+    out["bench_replay"] = (P, sig[:NPTS], state["hujeux"][:NPTS], de[:NPTS] * (1 + 1e-3), 1)
+    for name, size, seed, lag in (
+        ("hist5e-05", 5e-5, 2, 0.0),
+        ("hist0.0002", 2e-4, 3, 0.0),
+        ("lag5e-05", 5e-5, 12, 1.0),
+    ):
+        Pc = P.copy()
+        Pc[KI.REVLAG] = lag
+        r = np.random.default_rng(seed)
+        s = np.tile(np.diag([-60e3, -60e3, -100e3]).astype(float), (10, 1, 1))
+        t = law.initial_state(s)["hujeux"]
+        S, T, D = [], [], []
+        prev = _inc(r, size, 10)
+        for i in range(30):  # every 4th increment reverses the last one
+            d = -prev if i % 4 == 3 else _inc(r, size, 10)
+            S.append(s), T.append(t), D.append(d)
+            s, t, _, _ = kernel.update_points(Pc, s, t, d, 1)
+            prev = d
+        pick = slice(0, 300, 300 // NPTS)
+        out[name] = (Pc, np.concatenate(S)[pick], np.concatenate(T)[pick],
+                     np.concatenate(D)[pick], 0)  # fmt: skip
+    return out
+
+
+def _run(kernel, P, sig, st, de, frz, dec, mem):
+    dec, mem = dec.copy(), mem.copy()
+    s, t, D, DS, _its = kernel.update_points_dec(P, sig, st, de, 1, dec, frz, mem)
+    return s, t, D, DS, dec, mem
+
+
+def _generate(kernel=KI):
+    data = {}
+    for name, (P, sig, st, de, frz) in _inputs(kernel).items():
+        if frz:  # the record of the deciding update of the same start state
+            dec, mem = data["bench_dec"], data["bench_mem"]
+        else:
+            dec, mem = np.zeros((len(sig), KI.ND), np.int64), np.zeros((len(sig), KI.NMEM))
+        out = _run(kernel, P, sig, st, de, frz, dec, mem)
+        data.update({f"{name}_P": P, f"{name}_sig_n": sig, f"{name}_st_n": st,
+                     f"{name}_de": de, f"{name}_frz": np.array(frz),
+                     f"{name}_dec_in": dec, f"{name}_mem_in": mem})  # fmt: skip
+        for key, v in zip(("sig", "st", "D", "DS", "dec", "mem"), out):
+            data[f"{name}_{key}"] = v
+    DATA.parent.mkdir(exist_ok=True)
+    np.savez_compressed(DATA, **data)
+
+
+def _check(kernel, name, d, tol_t=1e-10):
+    g = lambda k: d[f"{name}_{k}"]  # noqa: E731
+    s, t, D, DS, dec, mem = _run(kernel, g("P"), g("sig_n"), g("st_n"), g("de"), int(g("frz")),
+                                 g("dec_in"), g("mem_in"))  # fmt: skip
+    assert np.array_equal(dec, g("dec")), f"{name}: decisions changed"
+    assert np.array_equal(mem, g("mem")), f"{name}: reversal memory changed"
+    assert np.abs(s - g("sig")).max() <= 1e-12 * np.abs(g("sig")).max()
+    cols = [c for c in range(t.shape[1]) if c != KI.DRIFT]  # DRIFT: |f| left, round-off
+    assert np.allclose(t[:, cols], g("st")[:, cols], rtol=1e-10, atol=1e-14), name
+    for X, key in ((D, "D"), (DS, "DS")):
+        ref = g(key)
+        scale = np.abs(ref).reshape(len(ref), -1).max(axis=1)[:, None, None, None, None]
+        assert np.max(np.abs(X - ref) / scale) <= tol_t, f"{name}: {key}"
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_numba_kernel_matches_frozen_outputs(name):
+    _check(KI, name, np.load(DATA))
+
+
+def test_reference_twin_matches_frozen_outputs():
+    _check(reference_implicit_kernel(), "bench", np.load(DATA))
+
+
+if __name__ == "__main__":
+    _generate()
