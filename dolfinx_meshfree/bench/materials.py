@@ -11,8 +11,9 @@ time, so other jobs on shared cores distort it less), after a JIT warm-up call:
   with more than one), share of points plastic after the update;
 * the implicit integration (``integration="implicit"``: backward Euler, algorithmic
   tangent) on the same pre-loaded batch at ``--increment``: updates/s, its ratio to the
-  explicit kernel's in the same run, local Newton iterations per update (mean, max), share
-  of points that needed the fallback (sub-steps or the explicit kernel);
+  explicit kernel's in the same run, local Newton iterations per update (mean, max,
+  histogram), share of points that needed the fallback (sub-steps or the explicit kernel);
+  the same on a partly elastic batch (half the points fresh, with 1/100 of the increment);
 * the cost of one ``Hujeux.update`` call on a 330-point batch (a dam zone) and on an empty
   batch (the fixed per-call cost: wrapper + numba dispatch);
 * Drucker-Prager (vectorised numpy closed-form return) on the same number of points.
@@ -85,25 +86,57 @@ def _hujeux_case(law, nq: int, size: float, repeat: int, seed: int = 0) -> dict:
     }
 
 
-def _implicit_case(law, sig, state, d_eps, repeat: int, explicit_rate: float) -> dict:
-    """The implicit kernel on the explicit case's batch: rate, ratio, Newton iterations."""
+ITERATION_BINS = (1, 3, 5, 9, 17, 33)  # histogram of local Newton iterations per update
+
+
+def _implicit_stats(law_i, sig, st_n, d_eps, repeat: int) -> dict:
+    """Rate, local Newton iterations (mean, max, histogram), fallbacks of one batch."""
     from dolfinx_meshfree.materials import _hujeux_implicit as KI
 
-    law_i = replace(law, integration="implicit")
     nq = len(sig)
-    law_i.update(sig[:10], {"hujeux": state["hujeux"][:10]}, d_eps[:10])  # JIT warm-up
-    t = _time(lambda: law_i.update(sig, state, d_eps), repeat)
-    _, st, _, its = KI.update_points(law_i.packed, sig, state["hujeux"], d_eps, 1)
+    t = _time(lambda: law_i.update(sig, {"hujeux": st_n}, d_eps), repeat)
+    _, st, _, its = KI.update_points(law_i.packed, sig, st_n, d_eps, 1)
+    its = np.abs(its)
     nsub = st[:, KI.NSUB]
+    edges = [*ITERATION_BINS, max(int(its.max()) + 1, ITERATION_BINS[-1] + 1)]
+    hist = np.histogram(its, bins=edges)[0]
+    labels = [f"{a}-{b - 1}" if b - 1 > a else f"{a}" for a, b in zip(edges[:-1], edges[1:])]
+    labels[-1] = f">={ITERATION_BINS[-1]}"
     return {
-        "increment_updates_per_s": nq / t,
-        "ratio_to_explicit": nq / t / explicit_rate,
-        "ratio_to_target": nq / t / TARGET,
-        "mean_newton_iterations": float(np.abs(its).mean()),
-        "max_newton_iterations": int(np.abs(its).max()),
+        "updates_per_s": nq / t,
+        "mean_newton_iterations": float(its.mean()),
+        "max_newton_iterations": int(its.max()),
+        "newton_iteration_histogram": dict(zip(labels, (hist / nq).tolist())),
         "substepped_fraction": float(np.mean((nsub > 1) & (nsub < 1000))),
         "explicit_fallback_fraction": float(np.mean(nsub >= 1000)),
         "plastic_fraction": float(np.mean((st[:, KI.ACT : KI.ACT + 4] > 0.75).any(axis=1))),
+    }
+
+
+def _implicit_case(law, sig, state, d_eps, repeat: int, explicit_rate: float) -> dict:
+    """The implicit kernel on the explicit case's batch, and on a partly elastic batch.
+
+    Partly elastic (as the dam, where most points unload or stay inside their surfaces in a
+    step): every other point of the batch starts afresh (initial state at the pre-load's
+    start stress) with its increment scaled by 1e-2, the others are the plastic batch.
+    """
+    law_i = replace(law, integration="implicit")
+    nq = len(sig)
+    law_i.update(sig[:10], {"hujeux": state["hujeux"][:10]}, d_eps[:10])  # JIT warm-up
+    main = _implicit_stats(law_i, sig, state["hujeux"], d_eps, repeat)
+    sig_m, st_m, de_m = sig.copy(), state["hujeux"].copy(), d_eps.copy()
+    fresh = np.tile(np.diag([-60e3, -60e3, -100e3]), (nq, 1, 1))[::2]
+    sig_m[::2] = fresh
+    st_m[::2] = law_i.initial_state(fresh)["hujeux"]
+    de_m[::2] *= 1e-2
+    mixed = _implicit_stats(law_i, sig_m, st_m, de_m, repeat)
+    rate = main.pop("updates_per_s")
+    return {
+        "increment_updates_per_s": rate,
+        "ratio_to_explicit": rate / explicit_rate,
+        "ratio_to_target": rate / TARGET,
+        **main,
+        "partly_elastic": mixed,
     }
 
 
@@ -202,6 +235,16 @@ def main(argv: list[str]) -> int:
         f"sub-stepped {implicit['substepped_fraction']:.1%}, explicit fallback "
         f"{implicit['explicit_fallback_fraction']:.1%}, plastic {implicit['plastic_fraction']:.0%}"
     )
+    mixed = implicit["partly_elastic"]
+    print(
+        f"implicit, partly elastic batch: {mixed['updates_per_s']:.3g} updates/s "
+        f"(/ 2e5 {mixed['updates_per_s'] / TARGET:.2f}), Newton iterations/update "
+        f"{mixed['mean_newton_iterations']:.1f} (max {mixed['max_newton_iterations']}), "
+        f"plastic {mixed['plastic_fraction']:.0%}"
+    )
+    for label, batch in (("plastic", implicit), ("partly elastic", mixed)):
+        hist = "  ".join(f"{k}: {v:.1%}" for k, v in batch["newton_iteration_histogram"].items())
+        print(f"  local Newton iterations per update ({label}): {hist}")
     print(
         f"one Hujeux.update call: {n_call} points {t_call * 1e6:.0f} us "
         f"({t_call / n_call * 1e6:.2f} us/point), empty batch (fixed cost) {t_empty * 1e6:.1f} us"

@@ -16,5 +16,10 @@ def test_bench_runs_and_writes_json(tmp_path, capsys):
     assert data["hujeux_call_us"] > data["hujeux_call_fixed_us"] > 0
     imp = data["hujeux_implicit"]  # the implicit integration on the same batch
     assert imp["increment_updates_per_s"] > 0 and imp["mean_newton_iterations"] >= 1
+    assert abs(sum(imp["newton_iteration_histogram"].values()) - 1.0) < 1e-9
+    mixed = imp["partly_elastic"]  # half the points fresh with 1/100 of the increment
+    assert mixed["updates_per_s"] > 0
+    assert mixed["mean_newton_iterations"] < imp["mean_newton_iterations"]
+    assert abs(sum(mixed["newton_iteration_histogram"].values()) - 1.0) < 1e-9
     text = capsys.readouterr().out
     assert "continuum" in text and "elastic" in text and "/ 2e5" in text
