@@ -207,6 +207,28 @@ def test_compliant_base_short_run_is_sane(tm, drained):
     assert 0.2 < rel / ref < 2.0
 
 
+# ## The dam: mass=lumped
+
+
+def test_lumped_mass_short_run_close_to_consistent(tm, drained):
+    """mass=lumped (row sum for Q1, solvers.mass): the dam's frequencies move by < 2 %
+    (docs/performance.md), so 0.4 s of shaking stays close to the consistent-mass run, but it
+    is a different run (the mass matrix is diagonal)."""
+    r = S.run_method(S.Parameters(duration=0.4, mass="lumped"), "fem-q1", _settings("fem-q1"),
+                     None, tm)
+    assert r["metrics"]["finite"]
+    h, ref = r["history"], drained["history"]
+    gap = np.abs(h["cc_ux"] - ref["cc_ux"]).max() / np.abs(ref["cc_ux"]).max()
+    assert 1e-6 < gap < 0.2, gap
+
+
+def test_lumped_mass_refused_where_row_sums_are_not_positive(tm):
+    """RPIM's row sums are <= 0 at 42 of the dam's 379 nodes: refused, HRZ named as the fix."""
+    with pytest.raises(InputError, match="lumped-hrz"):
+        S.run_method(S.Parameters(duration=0.04, mass="lumped"), "rpim", _settings("rpim"),
+                     None, tm)
+
+
 # ## Bad input: one message, exit 2, no result file
 
 
@@ -219,6 +241,7 @@ def test_compliant_base_short_run_is_sane(tm, drained):
         ["drainage=coupled", "fluid_compressibility=nan"],
         ["base=compliant", "rock_vp=1000"],
         ["record_scale=-1"],
+        ["mass=diagonal"],
         ["drainage=coupled", "reservoir=true", "reservoir_level=200"],
     ],
 )

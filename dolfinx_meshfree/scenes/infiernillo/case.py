@@ -108,6 +108,7 @@ class Parameters:
     newton: Literal["full", "modified"] = "full"  # thesis: modified (L10467); it diverges here
     integrator: Literal["newmark", "generalized-alpha", "hht"] = "newmark"  # see docs/ (time)
     rho_inf: float = 1.0  # generalized-alpha: 0..1, hht: 0.5..1 (ignored by newmark)
+    mass: Literal["consistent", "lumped", "lumped-hrz"] = "consistent"  # solvers.mass
     tol: float = 1.0e-2  # relative Newton tolerance (increments; residuals against ||M g||, the
     # loads and the step's own first residual: solvers.newton.newton_step), loose until the implicit
     # Hujeux law lands: it is above the floor the explicitly sub-stepped Hujeux update leaves (its

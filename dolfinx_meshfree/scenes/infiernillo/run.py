@@ -207,6 +207,7 @@ def seismic_problem(p: Parameters, d: Discretisation, sigma0: Array, law: Any,
         scheme=make_scheme(p.integrator, p.rho_inf),
         max_iterations=p.max_iterations, line_search=p.line_search,
         quad_degree=d.qdeg, dirichlet="strong", rayleigh=tuple(p.rayleigh),
+        mass=p.mass,
         base_acceleration=None if compliant else ab, stabilization=d.stabilization,
     )
     nq, z = d.quad.size, np.zeros((space.n, 2))

@@ -65,6 +65,8 @@ SPECS: dict[str, dict[str, Any]] = {
     "rayleigh": {"range": "[0, 1e3]", "length": 2,
                  "meaning": "Rayleigh alpha [1/s], beta [s] (2 % at 2 and 6 Hz)"},
     "newton": {"meaning": "full or modified Newton"},
+    "mass": {"meaning": "mass matrix: consistent, lumped (row sum; HRZ for quadratic FE) "
+                     "or lumped-hrz (docs/performance.md)"},
     "tol": {"range": "(0, 1)", "meaning": "relative Newton tolerance"},
     "max_iterations": {"range": "[1, 1000]", "meaning": "Newton iterations before halving"},
     "line_search": {"range": "[0, 50]", "meaning": "backtracking halvings (0: off)"},
