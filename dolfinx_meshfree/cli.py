@@ -169,7 +169,12 @@ def _petsc_options(items: list[str] | None) -> dict[str, str] | None:
 def _cmd_run(args: argparse.Namespace) -> int:
     from dolfinx_meshfree._host import MPI
     from dolfinx_meshfree.io.output import write_json_to
-    from dolfinx_meshfree.io.targets import ResultSet, check_file_target, check_folder_target
+    from dolfinx_meshfree.io.targets import (
+        ResultSet,
+        check_file_target,
+        check_folder_target,
+        discard_paths,
+    )
     from dolfinx_meshfree.parallel import require_distributed, root_first
     from dolfinx_meshfree.params import parse_set_items
     from dolfinx_meshfree.scenes import default_method, prepare_run, run_scene
@@ -196,6 +201,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result_set = root_first(
         comm, lambda: ResultSet(folder, files, overwrite=args.overwrite), share=False
     )
+    # every rank knows rank 0's staging paths: a rank that fails alone aborts the job, rank 0
+    # included, before rank 0 could discard them
+    staged = comm.bcast(result_set.staged_paths() if root else None, root=0) if comm.size > 1 \
+        else []
     try:
         out = result_set.out if root else None  # the staging folder, made by rank 0
         if comm.size > 1 and folder is not None:  # every rank writes its part (XDMF)
@@ -212,6 +221,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except BaseException:
         if root:
             result_set.discard()
+        else:
+            discard_paths(staged)
         raise
     if not args.quiet and root:
         errs = result.get("errors") or {}

@@ -172,12 +172,13 @@ def test_internal_error_on_one_rank_ends_the_job(tmp_path):
         "        raise RuntimeError('boom on rank 1')\n"
         "    MPI.COMM_WORLD.barrier()  # rank 0 waits for rank 1 forever without the abort\n"
         "scenes.run_scene = run_scene\n"
-        "sys.exit(cli.main(['run', 'plate-hole', '--json', 'r.json']))\n"
+        "sys.exit(cli.main(['run', 'plate-hole', '--json', 'r.json', '--out', 'out']))\n"
     )
     r = _mpi(str(script), cwd=tmp_path)
     assert r.returncode != 0 and "internal error RuntimeError: boom on rank 1" in r.stderr
-    assert not (tmp_path / "r.json").exists()  # no result (the abort may leave rank 0's
-    # hidden staging file and a stale lock, which the next run into r.json removes)
+    # no result, and rank 0's hidden staging file and lock are gone: rank 1 removed them
+    # before aborting the job
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["bug.py"]
 
 
 _HALO_SCRIPT = '''

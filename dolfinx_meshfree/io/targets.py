@@ -269,6 +269,15 @@ class ResultSet:
                         os.replace(aside / entry.name, target)
             raise
 
+    def staged_paths(self) -> list[str]:
+        """The staging folder, staged files and locks: what :meth:`discard` removes.
+
+        Under MPI rank 0 alone owns the result set; the other ranks get these paths so that a
+        rank failing on its own (then aborting the job, rank 0 included) can clean up.
+        """
+        paths = [self.staging] if self.staging is not None else []
+        return [str(p) for p in [*paths, *self._staged_files.values(), *self._locks]]
+
     def discard(self) -> None:
         """Remove the staging folder and the locks (targets stay as they were)."""
         if self.staging is not None:
@@ -281,6 +290,16 @@ class ResultSet:
             with contextlib.suppress(OSError):
                 lock.unlink()
         self._locks = []
+
+
+def discard_paths(paths: list[str]) -> None:
+    """Remove what :meth:`ResultSet.staged_paths` listed (another rank's result set)."""
+    for p in map(Path, paths):
+        if p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            with contextlib.suppress(OSError):
+                p.unlink()
 
 
 @contextlib.contextmanager
