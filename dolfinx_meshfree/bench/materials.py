@@ -100,13 +100,14 @@ def _implicit_stats(law_i, sig, st_n, d_eps, repeat: int) -> dict:
     nsub = st[:, KI.NSUB]
     edges = [*ITERATION_BINS, max(int(its.max()) + 1, ITERATION_BINS[-1] + 1)]
     hist = np.histogram(its, bins=edges)[0]
-    labels = [f"{a}-{b - 1}" if b - 1 > a else f"{a}" for a, b in zip(edges[:-1], edges[1:])]
+    bins = zip(edges[:-1], edges[1:], strict=True)
+    labels = [f"{a}-{b - 1}" if b - 1 > a else f"{a}" for a, b in bins]
     labels[-1] = f">={ITERATION_BINS[-1]}"
     return {
         "updates_per_s": nq / t,
         "mean_newton_iterations": float(its.mean()),
         "max_newton_iterations": int(its.max()),
-        "newton_iteration_histogram": dict(zip(labels, (hist / nq).tolist())),
+        "newton_iteration_histogram": dict(zip(labels, (hist / nq).tolist(), strict=True)),
         "substepped_fraction": float(np.mean((nsub > 1) & (nsub < 1000))),
         "explicit_fallback_fraction": float(np.mean(nsub >= 1000)),
         "plastic_fraction": float(np.mean((st[:, KI.ACT : KI.ACT + 4] > 0.75).any(axis=1))),

@@ -88,6 +88,17 @@ explicit sub-step count + 1000; measured: 0.00 % of the bench batch at 1e-5, 4 %
 batch at p' = 3-5 kPa with 1e-4 increments). ``DRIFT`` holds the largest |f|/scale left at
 the converged state.
 
+Performance (bench batch, 1e-5 increments, all points plastic; measured with perf and
+``bench/materials.py``): the time is the local Newton's (10.9 iterations per update, 1.8
+solves: active-set changes; the explicit predictor ~9 %). The mechanism rows are condensed
+out of each factorisation (:func:`factor_local`: a 7 x 7 Schur LU instead of the 15 x 15 one)
+and the line search evaluates only the residual (:func:`residual`), the Jacobian where a
+step is accepted: 1.35-1.45x the earlier kernel's rate in one process, same iterates,
+decisions and results to round-off (``tests/materials/test_hujeux_implicit_frozen.py``).
+The iteration count sets the rest: a 1e-3 start converges in 4 iterations to RTOL, and the
+start and active-set path decide which root and set the loop finds (a step limit on the
+radii changed 1-5 % of the points' decisions), so fewer iterations change results.
+
 Same jit / pure-Python twin pattern as ``_hujeux_kernel.py``: loaded under a name ending in
 ``_py`` it runs as plain Python (with the explicit kernel's pure-Python twin).
 """
@@ -732,6 +743,8 @@ def _merit(R, n):
 @jit
 def newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, SC, Q, V, Ys):
     """Local Newton on the system of :func:`assemble`; J is left factorised at the solution.
+
+    J holds the factors of :func:`factor_local` (solve with :func:`solve_local`).
 
     Unknowns in Y: stresses in Pa (the Jacobian's stress columns are per Pa scaled by
     |p_ref|: J[:, 0:6] is d R / d (sigma / |p_ref|)). Backtracking on |R|^2 (halvings; the

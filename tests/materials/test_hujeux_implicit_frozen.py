@@ -89,7 +89,7 @@ def _generate(kernel=KI):
         data.update({f"{name}_P": P, f"{name}_sig_n": sig, f"{name}_st_n": st,
                      f"{name}_de": de, f"{name}_frz": np.array(frz),
                      f"{name}_dec_in": dec, f"{name}_mem_in": mem})  # fmt: skip
-        for key, v in zip(("sig", "st", "D", "DS", "dec", "mem"), out):
+        for key, v in zip(("sig", "st", "D", "DS", "dec", "mem"), out, strict=True):
             data[f"{name}_{key}"] = v
     DATA.parent.mkdir(exist_ok=True)
     np.savez_compressed(DATA, **data)
