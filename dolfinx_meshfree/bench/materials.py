@@ -13,7 +13,7 @@ time, so other jobs on shared cores distort it less), after a JIT warm-up call:
   tangent) on the same pre-loaded batch at ``--increment``: updates/s, its ratio to the
   explicit kernel's in the same run, local Newton iterations per update (mean, max,
   histogram), share of points that needed the fallback (sub-steps or the explicit kernel);
-  the same on a partly elastic batch (half the points fresh, with 1/100 of the increment);
+  the same on a partly elastic batch (half the points unloaded, 1/10 of the increment);
 * the cost of one ``Hujeux.update`` call on a 330-point batch (a dam zone) and on an empty
   batch (the fixed per-call cost: wrapper + numba dispatch);
 * Drucker-Prager (vectorised numpy closed-form return) on the same number of points.
@@ -95,7 +95,9 @@ def _implicit_stats(law_i, sig, st_n, d_eps, repeat: int) -> dict:
 
     nq = len(sig)
     t = _time(lambda: law_i.update(sig, {"hujeux": st_n}, d_eps), repeat)
-    _, st, _, its = KI.update_points(law_i.packed, sig, st_n, d_eps, 1)
+    dec = np.zeros((nq, KI.ND), dtype=np.int64)
+    mem = np.zeros((nq, KI.NMEM))
+    _, st, _, _, its = KI.update_points_dec(law_i.packed, sig, st_n, d_eps, 1, dec, 0, mem)
     its = np.abs(its)
     nsub = st[:, KI.NSUB]
     edges = [*ITERATION_BINS, max(int(its.max()) + 1, ITERATION_BINS[-1] + 1)]
@@ -111,25 +113,31 @@ def _implicit_stats(law_i, sig, st_n, d_eps, repeat: int) -> dict:
         "substepped_fraction": float(np.mean((nsub > 1) & (nsub < 1000))),
         "explicit_fallback_fraction": float(np.mean(nsub >= 1000)),
         "plastic_fraction": float(np.mean((st[:, KI.ACT : KI.ACT + 4] > 0.75).any(axis=1))),
+        # one backward-Euler step whose active set is empty: no plastic solve in the update
+        "elastic_step_fraction": float(np.mean((nsub == 1) & (dec[:, KI.D_ACT] == 0))),
     }
 
 
 def _implicit_case(law, sig, state, d_eps, repeat: int, explicit_rate: float) -> dict:
     """The implicit kernel on the explicit case's batch, and on a partly elastic batch.
 
-    Partly elastic (as the dam, where most points unload or stay inside their surfaces in a
-    step): every other point of the batch starts afresh (initial state at the pre-load's
-    start stress) with its increment scaled by 1e-2, the others are the plastic batch.
+    Partly elastic (as the dam, where many points unload or stay inside their surfaces in a
+    step): every other point is unloaded (the initial state of the pre-load's start stress,
+    then an isotropic -60 kPa, activity flags cleared) with 1/10 of its increment (~93 % of
+    those stay elastic), the others are the plastic batch. The
+    ``plastic_fraction`` counts activity flags (a mechanism plastic before that ends the step
+    elastic keeps its flag), ``elastic_step_fraction`` the updates with no plastic solve.
     """
     law_i = replace(law, integration="implicit")
-    nq = len(sig)
     law_i.update(sig[:10], {"hujeux": state["hujeux"][:10]}, d_eps[:10])  # JIT warm-up
     main = _implicit_stats(law_i, sig, state["hujeux"], d_eps, repeat)
     sig_m, st_m, de_m = sig.copy(), state["hujeux"].copy(), d_eps.copy()
-    fresh = np.tile(np.diag([-60e3, -60e3, -100e3]), (nq, 1, 1))[::2]
-    sig_m[::2] = fresh
-    st_m[::2] = law_i.initial_state(fresh)["hujeux"]
-    de_m[::2] *= 1e-2
+    start = np.tile(np.diag([-60e3, -60e3, -100e3]), (len(sig[::2]), 1, 1))
+    inside = law_i.initial_state(start)["hujeux"]
+    inside[:, 27:31] = 0.0  # activity flags: elastic since
+    sig_m[::2] = -60e3 * np.eye(3)  # unloaded to isotropic: inside every surface
+    st_m[::2] = inside
+    de_m[::2] *= 0.1
     mixed = _implicit_stats(law_i, sig_m, st_m, de_m, repeat)
     rate = main.pop("updates_per_s")
     return {
@@ -241,7 +249,8 @@ def main(argv: list[str]) -> int:
         f"implicit, partly elastic batch: {mixed['updates_per_s']:.3g} updates/s "
         f"(/ 2e5 {mixed['updates_per_s'] / TARGET:.2f}), Newton iterations/update "
         f"{mixed['mean_newton_iterations']:.1f} (max {mixed['max_newton_iterations']}), "
-        f"plastic {mixed['plastic_fraction']:.0%}"
+        f"elastic steps {mixed['elastic_step_fraction']:.0%} (plain batch "
+        f"{implicit['elastic_step_fraction']:.0%})"
     )
     for label, batch in (("plastic", implicit), ("partly elastic", mixed)):
         hist = "  ".join(f"{k}: {v:.1%}" for k, v in batch["newton_iteration_histogram"].items())

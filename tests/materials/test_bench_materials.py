@@ -19,6 +19,7 @@ def test_bench_runs_and_writes_json(tmp_path, capsys):
     assert abs(sum(imp["newton_iteration_histogram"].values()) - 1.0) < 1e-9
     mixed = imp["partly_elastic"]  # half the points fresh with 1/100 of the increment
     assert mixed["updates_per_s"] > 0
+    assert mixed["elastic_step_fraction"] > imp["elastic_step_fraction"]
     assert mixed["mean_newton_iterations"] < imp["mean_newton_iterations"]
     assert abs(sum(mixed["newton_iteration_histogram"].values()) - 1.0) < 1e-9
     text = capsys.readouterr().out

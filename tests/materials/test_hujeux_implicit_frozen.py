@@ -119,5 +119,53 @@ def test_reference_twin_matches_frozen_outputs():
     _check(reference_implicit_kernel(), "bench", np.load(DATA))
 
 
+def test_condensed_local_solve_matches_dense_solve():
+    """factor_local / solve_local (condensed or full LU) solve the assembled local system.
+
+    Jacobians of :func:`assemble` at the bench batch's start states with 1-4 active
+    mechanisms (and a traction mechanism: the full LU); the backward error of the solution.
+    """
+    law = load_hujeux_params(hujeux_data_path("hostun"))
+    P = law.packed
+    d = np.load(DATA)
+    sig, st, de = d["bench_sig_n"], d["bench_st_n"], d["bench_de"]
+    rng = np.random.default_rng(5)
+    NY, NM = KI.NY, KI.NM
+    R, J, dY = np.zeros(NY), np.zeros((NY, NY)), np.zeros(NY)
+    MV, DPS, SC = np.zeros((NM, 5, 6)), np.zeros((NM, 6, 6)), np.zeros((NM, 9))
+    Q, V, piv = np.zeros((3, 5)), np.zeros((4, 6)), np.zeros(NY, dtype=np.int64)
+    modes = set()
+    for q in range(len(sig)):
+        s6 = np.array([sig[q][KI.V_I[a], KI.V_J[a]] for a in range(6)])
+        de6 = np.array([de[q][KI.V_I[a], KI.V_J[a]] for a in range(6)])
+        for m, mt in ((1, 0), (2, 0), (3, 0), (4, 0), (2, 1)):
+            idx = np.zeros(NY, dtype=np.int64)
+            idx[:m] = rng.permutation(4)[:m]
+            tidx = np.zeros(NY, dtype=np.int64)
+            tidx[:mt] = 4 + rng.integers(3)
+            Y = np.zeros(NY)
+            Y[:6] = s6 + 2e3 * rng.normal(size=6)
+            Y[6] = st[q, KI.EVP]
+            for a in range(m):
+                Y[7 + a] = st[q, KI.current_radius_slot(st[q], idx[a])] + 1e-3
+                Y[7 + m + a] = 1e-6 * rng.random()
+            args = (P, st[q], s6, st[q, KI.EVP], de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V)
+            if not KI.assemble(*args):
+                continue
+            n = 7 + 2 * m + mt
+            A = J[:n, :n].copy()
+            b = rng.normal(size=n)
+            assert KI.factor_local(J, n, m, mt, piv)
+            modes.add(int(piv[KI.PIV_MODE]))
+            rhs = np.zeros(NY)
+            rhs[:n] = b
+            KI.solve_local(J, piv, n, m, rhs, dY)
+            # backward error (the dense solve's is ~1e-16; J's condition number reaches 1e7)
+            x = dY[:n]
+            err = np.abs(A @ x - b).max() / (np.abs(A).max() * np.abs(x).max() + np.abs(b).max())
+            assert err <= 1e-12, (q, m, mt, err)
+    assert modes == {-1, 0}  # both the condensed solve and the full LU were exercised
+
+
 if __name__ == "__main__":
     _generate()
