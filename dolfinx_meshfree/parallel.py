@@ -16,6 +16,7 @@ from typing import Any
 from dolfinx_meshfree.errors import InputError
 
 __all__ = [
+    "DISTRIBUTED_DYNAMIC_RUNS",
     "DISTRIBUTED_RUNS",
     "SerialOnlyError",
     "distributed_refusal",
@@ -31,11 +32,38 @@ DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
     "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
 }
 
+#: Scenes whose time-dependent u-p run (solvers.dynamic with the distributed algebra of
+#: solvers.algebra) is distributed, and the methods (keys: see :func:`_dynamic_refusal`).
+DISTRIBUTED_DYNAMIC_RUNS: dict[str, tuple[str, ...]] = {
+    "column-consolidation": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
+}
+
 _COVERED = (
     "the distributed runs of this version are "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_RUNS.items())
-    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss)"
+    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss); "
+    + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_DYNAMIC_RUNS.items())
+    + " (FE p_method, dirichlet=auto or strong, assembler=custom, no --out)"
 )
+
+
+def _dynamic_refusal(scene: str, method: str, params: Any, out: bool) -> str | None:
+    """What keeps a u-p run of :data:`DISTRIBUTED_DYNAMIC_RUNS` from the distributed path."""
+    methods = DISTRIBUTED_DYNAMIC_RUNS[scene]
+    if method not in methods:
+        return f"dolfinx-meshfree run {scene} --method {method}"
+    p_method = getattr(params, "p_method", "") or method
+    if p_method not in methods:
+        return f"dolfinx-meshfree run {scene} with p_method={p_method}"
+    dirichlet = getattr(params, "dirichlet", "auto")
+    if dirichlet not in ("auto", "strong"):
+        return f"dolfinx-meshfree run {scene} with dirichlet={dirichlet}"
+    assembler = getattr(params, "assembler", "custom")
+    if assembler != "custom":
+        return f"dolfinx-meshfree run {scene} with assembler={assembler}"
+    if out:  # the charts and the ParaView series are drawn by serial runs only
+        return f"dolfinx-meshfree run {scene} with --out"
+    return None
 
 
 class SerialOnlyError(InputError):
@@ -77,6 +105,8 @@ def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str 
         out: ``--out`` was given (distributed runs write the XDMF with dolfinx's parallel
             writer; the PNG chart is drawn in serial runs only).
     """
+    if scene in DISTRIBUTED_DYNAMIC_RUNS:
+        return _dynamic_refusal(scene, method, params, out)
     if method not in DISTRIBUTED_RUNS.get(scene, ()):
         return f"dolfinx-meshfree run {scene} --method {method}"
     dirichlet = getattr(params, "dirichlet", "auto")
@@ -98,6 +128,11 @@ def require_distributed(
         InputError: ``petsc`` options (``--petsc``) for a run without a distributed path.
     """
     reason = distributed_refusal(scene, method, params, out)
+    if reason is None and petsc is not None and scene in DISTRIBUTED_DYNAMIC_RUNS:
+        raise InputError(
+            f"--petsc: the distributed u-p driver of {scene} solves by MUMPS and reads no "
+            "PETSc options; drop --petsc (mpiexec -n N alone runs it distributed)"
+        )
     if reason is None:
         return
     require_serial(reason, comm, _COVERED)

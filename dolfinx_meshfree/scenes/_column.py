@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from dolfinx_meshfree._host import MPI
 from dolfinx_meshfree.meshing import build, builders
 from dolfinx_meshfree.solvers.boundary import Displacement, Traction
 from dolfinx_meshfree.solvers.time_curves import Constant, Ramp
@@ -100,3 +101,73 @@ def save(fig, out: Path, name: str) -> None:
     fig.tight_layout()
     fig.savefig(Path(out) / name, dpi=120)
     plt.close(fig)
+
+
+# -- probes on a distributed mesh (one rank: the serial arrays unchanged) ----------------------
+
+
+def _n_owned(space: Any) -> int:
+    """Nodes of ``space`` this rank owns (FE: its index map; one rank: all)."""
+    V = getattr(space, "V", None)
+    return space.n if V is None else V.dofmap.index_map.size_local
+
+
+def probe_nodes(space: Any, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The node nearest to each point: (local index, -1 on the other ranks; its coordinates).
+
+    One rank: :func:`nodes_at` and the nodes' coordinates. More ranks: the nearest owned
+    node of every rank, the closest one (ties: the lowest rank) kept by its owner; every
+    rank gets the coordinates.
+    """
+    X = space.node_coordinates()
+    comm = space.V.mesh.comm if getattr(space, "V", None) is not None else None
+    if comm is None or comm.size == 1:
+        idx = nodes_at(space, points)
+        return idx, X[idx]
+    own = X[: _n_owned(space)]
+    dist = np.linalg.norm(own[None, :, :] - points[:, None, :], axis=2)
+    best = dist.argmin(axis=1) if len(own) else np.zeros(len(points), dtype=int)
+    mine = [(float(dist[k, best[k]]) if len(own) else np.inf) for k in range(len(points))]
+    every = comm.allgather(mine)
+    winner = np.array([min(range(comm.size), key=lambda r: (every[r][k], r))
+                       for k in range(len(points))])
+    idx = np.where(winner == comm.rank, best, -1)
+    coords = np.where((idx >= 0)[:, None], own[best] if len(own) else 0.0, 0.0)
+    return idx, comm.allreduce(coords, op=MPI.SUM)
+
+
+def owned_nodes(space: Any, mask: np.ndarray) -> np.ndarray:
+    """Indices of the nodes where ``mask`` holds among those this rank owns."""
+    return np.flatnonzero(mask[: _n_owned(space)])
+
+
+def take(values: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """values[idx], zero where idx = -1 (a probe another rank owns)."""
+    return np.where(idx >= 0, values[idx], 0.0)
+
+
+def sum_ranks(values: np.ndarray, comm: Any) -> np.ndarray:
+    """Sum over the ranks of probe histories with zeros off the owner (one rank: as is)."""
+    if comm.size == 1:
+        return values
+    return comm.allreduce(np.ascontiguousarray(values, dtype=float), op=MPI.SUM)
+
+
+def gather_columns(y: np.ndarray, hist: np.ndarray, comm: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Every rank's line nodes (heights y, histories (nt, n)), from the top down.
+
+    One rank: as is (the caller sorted them).
+    """
+    if comm.size == 1:
+        return y, hist
+    parts = comm.allgather((np.asarray(y), np.asarray(hist).reshape(len(hist), -1)))
+    ys = np.concatenate([a for a, _ in parts])
+    hs = np.concatenate([b for _, b in parts], axis=1)
+    order = np.argsort(-ys, kind="stable")
+    return ys[order], hs[:, order]
+
+
+def global_count(space: Any) -> int:
+    """Nodes of ``space`` over all ranks."""
+    V = getattr(space, "V", None)
+    return space.n if V is None else V.dofmap.index_map.size_global

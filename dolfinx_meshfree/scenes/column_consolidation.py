@@ -58,6 +58,7 @@ from typing import Literal
 
 import numpy as np
 
+from dolfinx_meshfree._host import MPI
 from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.params import spec
@@ -216,43 +217,52 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         adapt_tol=p.adapt_tol if p.adaptive == "on" else 0.0, adapt_first=p.dt_first,
         adapt_max=p.adapt_max if p.adapt_max > 0 else float("inf"),
     )
+    comm = tm.mesh.comm  # more than one rank: each probe and line node on its owner
     depths = np.array([0.1, 0.5, 1.0]) * p.height
-    probe = _column.nodes_at(spp, np.stack([np.full(3, p.width / 2), p.height - depths], 1))
-    top = _column.nodes_at(su, np.array([[p.width / 2, p.height]]))[0]
+    probe, probe_x = _column.probe_nodes(
+        spp, np.stack([np.full(3, p.width / 2), p.height - depths], 1)
+    )
+    top, _ = _column.probe_nodes(su, np.array([[p.width / 2, p.height]]))
+    X = spp.node_coordinates()
+    line = _column.owned_nodes(spp, np.isclose(X[:, 0], probe_x[0, 0]))
+    line = line[np.argsort(-X[line, 1])]  # centre line, from the top down
     Np, Nu = spp.nodal_matrix(), su.nodal_matrix()
 
     def record(state, s):
-        return (Np @ state.P)[probe], (Nu @ state.U)[top, 1], Np @ state.P
+        pn = Np @ state.P
+        return _column.take(pn, probe), _column.take((Nu @ state.U)[:, 1], top)[0], pn[line]
 
     with state_series(out, f"column_consolidation_{method}_series.xdmf", tm, su, model.law,
                       spp, p.output_interval, record) as rec:
         grid = time_grid(p) if p.adaptive == "off" else np.array([p.t_end])
         res = simulate(model, opt, grid, record=rec, desc="consolidation")
     t = np.array(res.times)
-    p_h = np.array([r[0] for r in res.records])
-    u_top = np.array([r[1] for r in res.records])
+    p_h = _column.sum_ranks(np.array([r[0] for r in res.records]), comm)
+    u_top = _column.sum_ranks(np.array([r[1] for r in res.records]), comm)
     M = p.E * (1 - p.nu) / ((1 + p.nu) * (1 - 2 * p.nu))
     cv = cf.consolidation_coefficient(K, M, p.n0, p.beta_w)
     p0 = cf.terzaghi_initial_pressure(P, M, p.n0, p.beta_w)
     t50 = 0.197 * p.height**2 / cv
-    z_nodes = p.height - spp.node_coordinates()[probe, 1]
+    z_nodes = p.height - probe_x[:, 1]
     window = (t > 0) & (t >= p.error_from * t50)  # t = 0: the state before the load
     exact = np.stack([cf.terzaghi_pressure(z, t[window], p.height, cv, p0) for z in z_nodes], 1)
     err = float(np.abs(p_h[window] - exact).max() / p0) if window.any() else None
-    X = spp.node_coordinates()
-    line = np.flatnonzero(np.isclose(X[:, 0], X[probe[0], 0]))
-    line = line[np.argsort(-X[line, 1])]  # centre line, from the top down
-    line_hist = np.array([r[2][line] for r in res.records])
+    line_y, line_hist = _column.gather_columns(
+        X[line, 1], np.array([r[2] for r in res.records]), comm
+    )
     if out is not None:
-        _charts(out, p, method, t, p_h, u_top, z_nodes, res, spp, cv, p0)
+        _charts(out, p, method, t, p_h, u_top, z_nodes, res, (line_y, line_hist), cv, p0)
     timings = {
         "mesh": t_mesh, "neighbors": None,
         "shape_functions": t_space + res.timings["shape_functions"],
         "assembly": res.timings["assembly_setup"], "solve": res.timings["steps"],
         "total": time.perf_counter() - t_all,
     }
+    if comm.size > 1:  # the slowest rank
+        timings = {k: v if v is None else comm.allreduce(v, op=MPI.MAX)
+                   for k, v in timings.items()}
     result = {
-        "dofs": int(2 * su.n + spp.n),
+        "dofs": int(2 * _column.global_count(su) + _column.global_count(spp)),
         "errors": None,
         "metrics": {
             "terzaghi_error": err,
@@ -264,13 +274,16 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     }
     history = {"t": t, "p": p_h, "u_top": u_top, "depths": z_nodes, "p0": p0, "t50": t50,
                "residuals": res.residuals, "iterations": res.iterations,
-               "line_depth": p.height - X[line, 1], "line_p": res.records[-1][2][line],
+               "line_depth": p.height - line_y, "line_p": line_hist[-1],
                "state": res.state}
     return result, history
 
 
-def _charts(out, p, method, t, p_h, u_top, z_nodes, res, spp, cv, p0) -> None:
-    """Pressure histories and isochrones against Terzaghi; top displacement history."""
+def _charts(out, p, method, t, p_h, u_top, z_nodes, res, line, cv, p0) -> None:
+    """Pressure histories and isochrones against Terzaghi; top displacement history.
+
+    ``line``: (heights, histories (nt, n)) of the pressure nodes on the centre line.
+    """
     fig, ax = _column.figure(out)
     tt = np.linspace(t[1], t[-1], 300)
     for k, z in enumerate(z_nodes):
@@ -283,13 +296,11 @@ def _charts(out, p, method, t, p_h, u_top, z_nodes, res, spp, cv, p0) -> None:
     ax.legend(fontsize=7)
     _column.save(fig, out, f"consolidation_history_{method}_{p.strain}.png")
     fig, ax = _column.figure(out)
-    X = spp.node_coordinates()
-    col = np.flatnonzero(np.isclose(X[:, 0], X[np.argmin(np.abs(X[:, 0] - p.width / 2)), 0]))
-    col = col[np.argsort(X[col, 1])]
+    line_y, line_hist = line
     zz = np.linspace(0, p.height, 200)
     for tk in (0.05, 0.2, 0.5, 1.0, 2.0):
         i = int(np.argmin(np.abs(np.array(res.times) - tk * 0.197 * p.height**2 / cv)))
-        line = ax.plot(res.records[i][2][col] / p0, p.height - X[col, 1], "o", ms=3,
+        line = ax.plot(line_hist[i] / p0, p.height - line_y, "o", ms=3,
                        label=f"t = {res.times[i]:.2f} s")[0]
         ax.plot(cf.terzaghi_pressure(zz, res.times[i], p.height, cv, p0) / p0, zz, "-",
                 color=line.get_color(), lw=1)

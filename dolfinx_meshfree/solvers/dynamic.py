@@ -112,6 +112,7 @@ import numpy as np
 import numpy.typing as npt
 
 from dolfinx_meshfree.errors import InputError, NewtonDivergence
+from dolfinx_meshfree.solvers.algebra import algebra
 from dolfinx_meshfree.solvers.dynamic_model import (  # noqa: F401 (re-exported)
     MODES,
     Model,
@@ -197,17 +198,18 @@ class Result:
 def _initial_acceleration(s: Setup, state: State) -> Array:
     """a_0 = -M^-1 R(u_0, p_0, t = 0) on the free DOFs, zero on prescribed ones (3.20)."""
     nu = s.nu_dofs
+    la = algebra(s)  # serial, or distributed (the residual of every rank's points)
     o = dataclasses.replace(s.options, mode="static")
     s0 = dataclasses.replace(s, options=o, damping=None)
     ev = evaluate(s0, state, state.U, state.P, 1.0, 0.0, {}, tangent=False)
     Ru = ev.R[:nu]
     if s.damping is not None:
-        Ru = Ru + s.damping @ state.V.ravel()
+        Ru = Ru + la.accumulate(s.damping @ state.V.ravel())
     fixed, _ = strong_values(s, 0.0)
-    free = np.setdiff1d(np.arange(nu), fixed[fixed < nu])
+    free = la.free_dofs(fixed[fixed < nu], nu)
     A = np.zeros(nu)
-    if np.any(Ru[free]):
-        f = Factor(restrict(s.mass, free))
+    if la.any_rank(np.any(Ru[free])):
+        f = la.factor(restrict(s.mass, free), free)
         try:
             A[free] = f.solve(-Ru[free])
         finally:
@@ -304,9 +306,11 @@ def simulate(
                     new.rates_prev = None
                     dt_next = dt  # the step load's start: its jump is not a local error
                 else:
-                    sizes = [np.abs(new.U).max(), np.abs(new.P).max(initial=0.0)]
+                    la = algebra(s)  # the largest values over every rank
+                    sizes = [la.max(np.abs(new.U).max(initial=0.0)),
+                             la.max(np.abs(new.P).max(initial=0.0))]
                     scale = np.maximum(scale, sizes)
-                    err = _local_error(state, new, dt, scale) / options.adapt_tol
+                    err = la.max(_local_error(state, new, dt, scale)) / options.adapt_tol
                     factor = min(2.0, max(0.2, 0.9 / np.sqrt(max(err, 1e-12))))
                     # a dead band: a step size kept is a factorisation kept (linear_step)
                     dt_next = dt * (1.0 if 1.0 <= factor < 1.5 else factor)

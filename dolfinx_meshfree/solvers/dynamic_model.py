@@ -39,13 +39,15 @@ from dolfinx_meshfree.solvers.boundary import (
     absorbing_matrix,
     boundary_nodes,
 )
+from dolfinx_meshfree.solvers.algebra import algebra as algebra_of
 from dolfinx_meshfree.solvers.mass import MASSES, blocked_diagonal, lumped_mass, lumping_rule
 from dolfinx_meshfree.solvers.newmark import Newmark
 from dolfinx_meshfree.solvers.nitsche import NitscheEntry, PressureNitsche, nitsche_terms
 from dolfinx_meshfree.spaces import is_interpolating
 
 __all__ = [
-    "MODES", "Model", "Options", "Setup", "State", "initial_state", "setup", "strong_values",
+    "MODES", "Model", "Options", "Setup", "State", "check_distributed", "distributed_algebra",
+    "initial_state", "setup", "strong_values",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -115,6 +117,9 @@ class Options:
     stab_factor: float = 1.0
     backend: str = "custom"  # custom (the one assembler) | dolfinx (UFL cell integrals, FE)
     quiet: bool = False
+    # the distributed linear algebra (solvers.algebra) also on one rank; on a mesh of more
+    # than one rank it is always used
+    distributed: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -202,6 +207,8 @@ class Setup:
     # residual.external_loads: the assembled tractions / inflow of the last two times
     load_cache: dict = field(default_factory=dict)
     strong_index: Any = None  # strong_values: (sorted prescribed DOFs, their first positions)
+    # vectors, norms and factorisations (solvers.algebra): None is the serial algebra
+    algebra: Any = None
 
     @property
     def coupled(self) -> bool:
@@ -269,8 +276,11 @@ def setup(
         raise InputError("mode=static is drained only; use mode=quasi-static for u-p")
     if operators is not None and quad is None:
         raise InputError("setup: operators are given without their quadrature (pass quad)")
+    distributed = options.distributed or mesh.comm.size > 1
+    if distributed:  # before any collective: what the distributed algebra does not cover
+        check_distributed(model, options)
     if quad is None:
-        quad = cell_quadrature(mesh, options.quad_degree)
+        quad = cell_quadrature(mesh, options.quad_degree, distributed=distributed)
     model.params.check_points(
         quad.size, f"cell_quadrature(mesh, quad_degree={options.quad_degree}) has"
     )
@@ -283,6 +293,7 @@ def setup(
             raise InputError("setup: the operators do not belong to the model's spaces")
     timings = {"shape_functions": time.perf_counter() - t0}
     t0 = time.perf_counter()
+    la = distributed_algebra(model) if distributed else None
     patterns = {"uu": matrix_plan(opu, opu)}
     if opp is not None:
         patterns.update(
@@ -388,17 +399,18 @@ def setup(
         model=model, options=options, quad=quad, opu=opu, opp=opp, patterns=patterns,
         mass=mass, damping=damping, nitsche_u=nitsche_u, nitsche_p=nitsche_p,
         strong_u=strong_u, strong_p=strong_p, facet_tr=facet_tr, facet_fx=facet_fx, stab=stab,
-        nu_dofs=opu.n * d, np_dofs=0 if opp is None else opp.n, timings=timings,
+        nu_dofs=opu.n * d, np_dofs=0 if opp is None else opp.n, timings=timings, algebra=la,
     )
     g = np.asarray(model.params.gravity, float)
-    s.force_scale = float(np.linalg.norm(mass @ np.tile(g, opu.n))) if np.any(g) else 0.0
+    norm = algebra_of(s).assembled_norm  # over the whole problem (serial: np.linalg.norm)
+    s.force_scale = norm(mass @ np.tile(g, opu.n), "u") if np.any(g) else 0.0
     if opp is not None and np.any(g):  # the Darcy flux gravity drives: int K^ rho_w g . grad q
         prm = model.params
         kr = np.broadcast_to(np.asarray(prm.mobility, float) * np.asarray(prm.rho_w, float),
                              (nq,))
         f1 = (kr[:, None] * g[None, :])[:, None, :]  # (nq, 1, d): the grad-q integrand
         f = np.concatenate([np.zeros((nq, 1, 1)), f1], axis=2)
-        s.flux_scale = float(np.linalg.norm(assemble_vector(opp, f)))
+        s.flux_scale = norm(assemble_vector(opp, f), "p")
     if options.backend == "dolfinx":
         from dolfinx_meshfree.solvers.dynamic_fem import DolfinxCells
 
@@ -408,6 +420,55 @@ def setup(
             raise InputError(f"{err} (got {type(model.u_space).__name__})") from None
     timings["assembly_setup"] = time.perf_counter() - t0
     return s
+
+
+def check_distributed(model: Model, options: Options) -> None:
+    """Refuse (SerialOnlyError, exit 2, on every rank alike) what the distributed driver lacks.
+
+    Covered: FE spaces for u and p (dolfinx index maps), strong Dirichlet data, the one
+    assembler, a law without discrete per-step decisions (its state lives at the points of
+    this rank's cells; the decisions of ``check_step`` would be counted per rank), the
+    consistent mass, tractions, inflow, dashpots, Rayleigh damping, the projection
+    stabilisation, a base acceleration. docs/parallel.md.
+    """
+    from dolfinx_meshfree.parallel import SerialOnlyError
+    from dolfinx_meshfree.spaces import FESpace
+
+    problems = []
+    for name, space in (("u", model.u_space), ("p", model.p_space)):
+        if space is not None and not isinstance(space, FESpace):
+            problems.append(f"a meshfree {name} space ({type(space).__name__})")
+    technique = options.dirichlet
+    if technique == "auto":
+        technique = "strong"  # FE spaces interpolate (the others are refused above)
+    if technique != "strong" and (model.displacements or model.pressures):
+        problems.append(f"dirichlet={options.dirichlet}")
+    if options.backend != "custom":
+        problems.append(f"backend={options.backend}")
+    if options.mass != "consistent":
+        problems.append(f"mass={options.mass}")
+    law = model.law
+    if any(getattr(law, k, None) is not None for k in ("check_step", "freeze_step",
+                                                         "begin_step")):
+        problems.append(f"the law {type(law).__name__} (per-step decisions)")
+    if model.nodal_loads is not None:
+        problems.append("nodal loads")
+    if problems:
+        raise SerialOnlyError(
+            "the distributed u-p driver (mpiexec -n > 1) does not cover "
+            + ", ".join(problems) + " in this version; run it without mpiexec "
+            "(docs/parallel.md lists what runs distributed)"
+        )
+
+
+def distributed_algebra(model: Model) -> Any:
+    """The :class:`~dolfinx_meshfree.solvers.algebra.DistributedAlgebra` of the model's spaces."""
+    from dolfinx_meshfree.distributed import dof_layout
+    from dolfinx_meshfree.solvers.algebra import DistributedAlgebra
+
+    d = model.tm.mesh.geometry.dim
+    layout_p = None if model.p_space is None else dof_layout(model.p_space, 1)
+    return DistributedAlgebra(dof_layout(model.u_space, d), layout_p)
 
 
 def _elastic_tensor(model: Model, nq: int) -> Array:

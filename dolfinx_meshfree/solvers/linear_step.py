@@ -38,11 +38,11 @@ import scipy.sparse as sp
 from dolfinx_meshfree.errors import InputError, NewtonDivergence
 from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.materials.zoned import Zoned
+from dolfinx_meshfree.solvers.algebra import algebra
 from dolfinx_meshfree.solvers.dynamic_model import Model, Options, Setup, State
 from dolfinx_meshfree.solvers.newton import (
     NoConvergence,
     StepReport,
-    factorise,
     finish_step,
     physical_scale,
     restrict,
@@ -346,8 +346,9 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     d = s.opu.gdim
     nu = s.nu_dofs
     state, predictor, x, fixed = start_step(s, state, dt)
-    if store.fixed is None or not np.array_equal(store.fixed, fixed):
-        store.fixed, store.free = fixed, np.setdiff1d(np.arange(x.size), fixed)
+    la = algebra(s)  # serial, or distributed: norms, solves and decisions over all ranks
+    if store.fixed is None or not la.all_ranks(np.array_equal(store.fixed, fixed)):
+        store.fixed, store.free = fixed, la.free_dofs(fixed, x.size)
         store.n_free_u = int(np.searchsorted(store.free, nu))
         store.key = None  # another set of prescribed DOFs: another matrix
     free = store.free
@@ -356,7 +357,7 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     U, P = x[:nu].reshape(-1, d), x[nu:]
     ev = evaluate(s, state, U, P, dt, t, predictor, tangent=False)
     r_free = ev.R[free]
-    if not np.all(np.isfinite(r_free)):
+    if not la.all_finite(r_free):
         raise NoConvergence("non-finite residual")
     if need_K:
         Kf = store.effective(
@@ -367,12 +368,14 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
     k = store.n_free_u  # free DOFs are sorted: the u ones first
 
     def norms(v):
+        if la.distributed:  # the owned entries of every rank
+            return la.field_norms(v, is_u, free)
         return np.array([np.linalg.norm(v[:k]), np.linalg.norm(v[k:])])
 
     r0 = norms(r_free)
     for solver in (store.solver, "mumps"):  # PETSc's LU, unless the check asks for MUMPS
         if need_K:
-            store.factor = factorise(store.factor, store.K, solver)
+            store.factor = la.factorise(store.factor, store.K, solver, free)
         try:
             dx = store.factor.solve(-r_free)
         except NewtonDivergence as err:
@@ -386,8 +389,7 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
         # (newton_step), the forces in play (the change each field's increment makes in each
         # equation: K du, K dp) and the loads
         du = np.where(np.arange(dx.size) < k, dx, 0.0)
-        K_du = store.K @ du
-        Kdx = store.K @ dx
+        K_du, Kdx = la.products(store.K, store.factor, (du, dx))
         ref = np.maximum(np.maximum(r0, physical_scale(s, t, free, is_u)),
                          np.maximum(norms(K_du), norms(Kdx - K_du)))
         store.check = (float(np.max(norms(r_free + Kdx) / np.where(ref > 0, ref, 1.0))),
@@ -396,7 +398,7 @@ def linear_step(s: Setup, state: State, dt: float, store: LinearFactor):
             break
         store.solver = "mumps"  # for the rest of the run
         log.info("linear_step: PETSc LU residual %.1e; MUMPS from t = %g", store.check[0], t)
-    if not np.all(np.isfinite(dx)):
+    if not la.all_finite(dx):
         raise NoConvergence("non-finite increment")
     x[free] += dx
     rel, ref = store.check

@@ -20,6 +20,7 @@ import scipy.sparse as sp
 
 from dolfinx_meshfree._host import MPI, PETSc
 from dolfinx_meshfree.errors import NewtonDivergence
+from dolfinx_meshfree.solvers.algebra import algebra
 from dolfinx_meshfree.solvers.dynamic_model import Setup, State, strong_values
 from dolfinx_meshfree.solvers.linear import to_petsc
 from dolfinx_meshfree.solvers.newmark import (
@@ -208,6 +209,7 @@ def line_search(
     """
     o = s.options
     nu, d = s.nu_dofs, s.opu.gdim
+    la = algebra(s)
     need_K = o.newton == "full"
     m0 = _merit(r, r0)
     best = None
@@ -216,7 +218,7 @@ def line_search(
         xt = x.copy()
         xt[free] += step * dx
         ev = evaluate(s, state, xt[:nu].reshape(-1, d), xt[nu:], dt, t, predictor, need_K)
-        rt = field_norms(ev.R[free], is_u)
+        rt = la.field_norms(ev.R[free], is_u, free)
         m = _merit(rt, r0) if np.all(np.isfinite(rt)) else np.inf
         if best is None or m < best[0]:
             best = (m, xt, ev)
@@ -282,7 +284,8 @@ def physical_scale(s: Setup, t: float, free: npt.NDArray[np.int64], is_u: npt.ND
         f[: s.nu_dofs] += f_u
     if f_p is not None:
         f[s.nu_dofs :] += f_p
-    ext = field_norms(f[free], is_u)
+    la = algebra(s)
+    ext = la.field_norms(la.accumulate(f)[free], is_u, free)
     return np.maximum(ext, [s.force_scale, s.flux_scale])
 
 
@@ -318,7 +321,8 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
     d = s.opu.gdim
     nu = s.nu_dofs
     state, predictor, x, fixed = start_step(s, state, dt)
-    free = np.setdiff1d(np.arange(x.size), fixed)
+    la = algebra(s)  # serial, or distributed: norms, solves and decisions over all ranks
+    free = la.free_dofs(fixed, x.size)
     is_u = free < nu
     x_n = np.concatenate([state.U.ravel(), state.P])
     phys = physical_scale(s, t, free, is_u)
@@ -341,7 +345,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
         limit = o.max_iterations  # Newton solves allowed (each decision pass gets a budget)
         while True:
             need_K = o.newton == "full" or factor is None
-            r = field_norms(ev.R[free], is_u)
+            r = la.field_norms(ev.R[free], is_u, free)
             if not np.all(np.isfinite(r)):
                 raise NoConvergence(f"non-finite residual at iteration {it}")
             history.append((float(r[0]), float(r[1])))
@@ -355,7 +359,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                 # residual at round-off (the increments carry no information), or both tests
                 converged = np.all(r <= o.atol * ref)
                 if not converged:
-                    step_change = field_norms((x - x_n)[free], is_u)
+                    step_change = la.field_norms((x - x_n)[free], is_u, free)
                     kappa = min(np.linalg.norm(ref) / max(np.linalg.norm(r0), 1e-300),
                                 1.0 / o.atol)
                     inc_ref = np.maximum(step_change, dx0 * kappa)
@@ -395,23 +399,23 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                 )
             if need_K:
                 Kf = scales.restrict(ev.K, free)
-                factor = scales.factor = factorise(scales.factor, Kf)
+                factor = scales.factor = la.factorise(scales.factor, Kf, "mumps", free)
             try:
                 dx = factor.solve(-ev.R[free])
             except NewtonDivergence as err:  # singular at this iterate: halve the step
                 scales.destroy()
                 raise NoConvergence(str(err)) from None
-            if not np.all(np.isfinite(dx)):
+            if not la.all_finite(dx):
                 raise NoConvergence("non-finite Newton increment")
             if it == 0:
                 # residual references (3.152): the first residual, or the size of the linear
                 # change the first increment makes in each equation (a field whose own residual
                 # starts at zero, e.g. the mass equation under a mechanical load)
-                for part in (is_u, ~is_u):
-                    ref = np.maximum(ref, field_norms(Kf[:, part] @ dx[part], is_u))
-                dx0 = field_norms(dx, is_u)
+                for prod in la.column_products(Kf, factor, dx, (is_u, ~is_u)):
+                    ref = np.maximum(ref, la.field_norms(prod, is_u, free))
+                dx0 = la.field_norms(dx, is_u, free)
             x, ev = line_search(s, state, x, dx, free, is_u, r, ref, dt, t, predictor)
-            dx_norm = field_norms(dx, is_u)  # the full Newton correction, also after backtracking
+            dx_norm = la.field_norms(dx, is_u, free)  # the full Newton correction, also after backtracking
             it += 1
     except (np.linalg.LinAlgError, FloatingPointError) as err:
         raise NoConvergence(str(err)) from err

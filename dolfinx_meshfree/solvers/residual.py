@@ -29,6 +29,7 @@ import scipy.sparse as sp
 from dolfinx_meshfree.assembly import assemble_matrix, assemble_vector
 from dolfinx_meshfree.physics.biot import BiotParameters, mass_packed, momentum_packed
 from dolfinx_meshfree.physics.stress_update import update_stress
+from dolfinx_meshfree.solvers.algebra import algebra
 from dolfinx_meshfree.solvers.boundary import facet_load
 from dolfinx_meshfree.solvers.dynamic_model import Options, Setup, State
 from dolfinx_meshfree.solvers.newmark import (
@@ -258,6 +259,8 @@ def evaluate(
             if w.p < 1.0:
                 Rp += (1.0 - w.p) * (Kb @ state.P - e.rhs(state.t, beta_p))
         R = np.concatenate([Ru, Rp])
+    # every term above sums over this rank's points: the whole residual (serial: R itself)
+    R = algebra(s).accumulate(R)
     if not tangent:
         return Evaluation(R, None, st, gu)
 
