@@ -36,6 +36,7 @@ DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
 #: solvers.algebra) is distributed, and the methods (keys: see :func:`_dynamic_refusal`).
 DISTRIBUTED_DYNAMIC_RUNS: dict[str, tuple[str, ...]] = {
     "column-consolidation": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
+    "column-dynamic": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
 }
 
 _COVERED = (
@@ -43,7 +44,7 @@ _COVERED = (
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_RUNS.items())
     + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss); "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_DYNAMIC_RUNS.items())
-    + " (FE p_method, dirichlet=auto or strong, assembler=custom, no --out)"
+    + " (FE p_method, dirichlet=auto or strong, mass=consistent, assembler=custom, no --out)"
 )
 
 
@@ -58,6 +59,9 @@ def _dynamic_refusal(scene: str, method: str, params: Any, out: bool) -> str | N
     dirichlet = getattr(params, "dirichlet", "auto")
     if dirichlet not in ("auto", "strong"):
         return f"dolfinx-meshfree run {scene} with dirichlet={dirichlet}"
+    mass = getattr(params, "mass", "consistent")
+    if mass != "consistent":
+        return f"dolfinx-meshfree run {scene} with mass={mass}"
     assembler = getattr(params, "assembler", "custom")
     if assembler != "custom":
         return f"dolfinx-meshfree run {scene} with assembler={assembler}"

@@ -36,6 +36,7 @@ from typing import Literal
 
 import numpy as np
 
+from dolfinx_meshfree._host import MPI
 from dolfinx_meshfree.materials.hooke import Hooke
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.scenes import _column
@@ -129,15 +130,23 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         nitsche_alpha=p.nitsche_alpha, backend=p.assembler,
     )
     X = su.node_coordinates()
-    top = np.flatnonzero(np.isclose(X[:, 1], p.height))
+    comm = tm.mesh.comm  # more than one rank: sums and counts over the owned nodes / points
+    top = _column.owned_nodes(su, np.isclose(X[:, 1], p.height))
     Nu = su.nodal_matrix()
     mid = None
+    y_mid = None
 
     def record(state, s):
-        nonlocal mid
+        nonlocal mid, y_mid
         if mid is None:
             y = s.quad.x[:, 1]
-            mid = np.flatnonzero(np.isclose(y, y[np.argmin(np.abs(y - p.height / 2))]))
+            y_mid = _nearest_height(y, p.height / 2, comm)
+            mid = np.flatnonzero(np.isclose(y, y_mid))
+            if comm.size == 1:  # the height of the first such point (as before)
+                y_mid = float(y[mid[0]])
+        if comm.size > 1:  # (sum, count) per rank, reduced after the run
+            return ((Nu @ state.U)[top, 1].sum(), top.size,
+                    state.sigma[mid, 1, 1].sum(), mid.size)
         return (Nu @ state.U)[top, 1].mean(), state.sigma[mid, 1, 1].mean()
 
     n = int(round(p.t_end / p.dt))
@@ -145,15 +154,18 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
                       interval=p.output_interval, record=record) as rec:
         res = simulate(model, opt, p.dt * np.arange(1, n + 1), record=rec, desc="P wave")
     t = np.array(res.times)
-    u_top = np.array([r[0] for r in res.records])
-    s_mid = np.array([r[1] for r in res.records])
+    if comm.size > 1:
+        sums = _column.sum_ranks(np.array(res.records, dtype=float), comm)
+        u_top, s_mid = sums[:, 0] / sums[:, 1], sums[:, 2] / sums[:, 3]
+    else:
+        u_top = np.array([r[0] for r in res.records])
+        s_mid = np.array([r[1] for r in res.records])
     c = wave_speed(p)
     M = p.rho * c**2
     u_static = -P * p.height / M
     T = 4 * p.height / c
     tz = _crossings(t, u_top - u_static)
     period_error = float(abs(2 * np.mean(np.diff(tz[:3])) / T - 1)) if tz.size >= 3 else None
-    y_mid = res.setup.quad.x[mid[0], 1]
     t_arr = (p.height - y_mid) / c
     ta = _crossings(t, np.abs(s_mid) - 0.5 * P)
     arrival_error = float(abs(ta[0] / t_arr - 1)) if ta.size else None
@@ -172,8 +184,11 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
         "assembly": res.timings["assembly_setup"], "solve": res.timings["steps"],
         "total": time.perf_counter() - t_all,
     }
+    if comm.size > 1:  # the slowest rank
+        timings = {k: v if v is None else comm.allreduce(v, op=MPI.MAX)
+                   for k, v in timings.items()}
     result = {
-        "dofs": int(2 * su.n),
+        "dofs": int(2 * _column.global_count(su)),
         "errors": None,
         "metrics": {
             "period_error": period_error,
@@ -186,6 +201,20 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     history = {"t": t, "u_top": u_top, "sigma_mid": s_mid, "residuals": res.residuals,
                "iterations": res.iterations, "state": res.state}
     return result, history
+
+
+def _nearest_height(y: np.ndarray, target: float, comm) -> float:
+    """The point height nearest to ``target`` (first in point order; over all ranks).
+
+    Several ranks: the smallest distance, ties to the lowest rank, then its first point.
+    """
+    k = int(np.argmin(np.abs(y - target))) if y.size else -1
+    if comm.size == 1:
+        return float(y[k])
+    mine = (float(abs(y[k] - target)) if k >= 0 else np.inf, float(y[k]) if k >= 0 else 0.0)
+    every = comm.allgather(mine)
+    best = min(range(comm.size), key=lambda r: (every[r][0], r))
+    return every[best][1]
 
 
 def support_sweep(out, methods=("rpim", "efgm", "rkpm"), supports=(1.2, 2.0, 3.0, 4.0),
