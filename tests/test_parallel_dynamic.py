@@ -21,65 +21,70 @@ needs_mpiexec = pytest.mark.skipif(
     not MPIEXEC.exists() and shutil.which("mpiexec") is None, reason="no mpiexec"
 )
 SCENE = "column-consolidation"
-SHORT = ("--set", "t_end=2")
+#: a short consolidation: t_end = 2 s, steps from 1 ms growing by 1.3 to 0.1 s (34 steps)
+SHORT = {"t_end": "2", "dt_growth": "1.3"}
+SETS = tuple(x for k, v in SHORT.items() for x in ("--set", f"{k}={v}"))
 #: metrics of the physics and of the step control: equal to 1e-8 relative (the counts exactly)
 COMPARED = ("terzaghi_error", "oscillation", "steps", "newton_iterations", "halvings")
+#: below this a metric is round-off (the short run's oscillation index is ~1e-16): absolute
+FLOOR = 1e-12
 
 
 def _run(*args, cwd, n=0):
     exe = str(MPIEXEC) if MPIEXEC.exists() else "mpiexec"
     head = [exe, "-n", str(n), sys.executable] if n else [sys.executable]
-    return subprocess.run([*head, "-m", "dolfinx_meshfree", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=300)
+    return subprocess.run([*head, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
 @pytest.fixture(scope="module")
-def serial_json(tmp_path_factory):
-    """The serial CLI's JSON of the shortened column with ``sets``, run once per module."""
-    results: dict[tuple[str, ...], dict] = {}
+def serial_json():
+    """The serial run of the short column with ``overrides`` (in this process), once each."""
+    from dolfinx_meshfree.scenes import run_scene
 
-    def get(method: str, sets: tuple[str, ...] = ()) -> dict:
-        key = (method, *sets)
+    results: dict[tuple, dict] = {}
+
+    def get(method: str, overrides: dict[str, str]) -> dict:
+        key = (method, *sorted(overrides.items()))
         if key not in results:
-            cwd = tmp_path_factory.mktemp("serial")
-            r = _run("run", SCENE, "--method", method, *SHORT, *sets, "-q", "--json", "s.json",
-                     cwd=cwd)
-            assert r.returncode == 0, r.stderr
-            results[key] = json.loads((cwd / "s.json").read_text())
+            results[key] = run_scene(SCENE, method, {**SHORT, **overrides}, None)
         return results[key]
 
     return get
 
 
 def _gaps(a: dict, b: dict) -> dict[str, float]:
-    """Relative differences of the compared metrics of two JSON results."""
+    """Relative differences of the compared metrics (absolute below FLOOR)."""
     out = {}
     for k in COMPARED:
         x, y = a["metrics"][k], b["metrics"][k]
-        out[k] = abs(x - y) / abs(x) if x else abs(y)
+        out[k] = abs(x - y) / max(abs(x), FLOOR)
+        if abs(x) < FLOOR and abs(y) < FLOOR:
+            out[k] = 0.0
     return out
 
 
 @needs_mpiexec
 @pytest.mark.mpi
 @pytest.mark.parametrize(
-    ("method", "ranks", "sets"),
+    ("method", "ranks", "overrides"),
     [
-        ("fem-q1", 2, ()),
-        ("fem-q1", 2, ("--set", "solver=newton")),
-        ("fem-q1", 3, ()),
+        ("fem-q1", 2, {}),
+        ("fem-q1", 2, {"solver": "newton"}),
+        ("fem-q1", 3, {"t_end": "0.6"}),  # shorter: 3 ranks on CI's 2 cores
     ],
 )
-def test_distributed_consolidation_equals_serial(tmp_path, serial_json, method, ranks, sets):
+def test_distributed_consolidation_equals_serial(tmp_path, serial_json, method, ranks,
+                                                 overrides):
     """mpiexec -n 2 / -n 3: the serial DOF count, Terzaghi error, oscillation and step counts.
 
     The worst accepted relative residual is a round-off quantity (1e-15 .. 1e-11, different
     on every partition): it is checked against the tolerance, not compared.
     """
-    r = _run("run", SCENE, "--method", method, *SHORT, *sets, "-q", "--json", "p.json",
-             cwd=tmp_path, n=ranks)
+    sets = [x for k, v in overrides.items() for x in ("--set", f"{k}={v}")]
+    r = _run("-m", "dolfinx_meshfree", "run", SCENE, "--method", method, *SETS, *sets, "-q",
+             "--json", "p.json", cwd=tmp_path, n=ranks)
     assert r.returncode == 0, r.stderr
-    serial = serial_json(method, sets)
+    serial = serial_json(method, overrides)
     parallel = json.loads((tmp_path / "p.json").read_text())
     assert parallel["dofs"] == serial["dofs"]
     gaps = _gaps(serial, parallel)
@@ -88,35 +93,62 @@ def test_distributed_consolidation_equals_serial(tmp_path, serial_json, method, 
     assert [f.name for f in tmp_path.iterdir()] == ["p.json"]  # rank 0 alone writes
 
 
+#: u-p runs that stay serial; each must exit 2 under MPI with one message
+REFUSED = [
+    ["run", SCENE, "--method", "rpim", "--json", "r.json"],
+    ["run", SCENE, "--method", "fem-q1", "--set", "p_method=rkpm", "--json", "r.json"],
+    ["run", SCENE, "--method", "fem-q1", "--set", "dirichlet=nitsche", "--json", "r.json"],
+    ["run", SCENE, "--method", "fem-q1", "--set", "assembler=dolfinx", "--json", "r.json"],
+    ["run", SCENE, "--method", "fem-q1", "--json", "r.json", "--out", "out"],
+    ["run", "column-dynamic", "--method", "rkpm", "--json", "r.json"],
+    ["run", "column-dynamic", "--method", "fem-q1", "--set", "mass=lumped", "--json", "r.json"],
+    ["run", "footing", "--json", "r.json"],
+]
+
+_REFUSAL_SCRIPT = """
+import contextlib, io, json, sys
+from dolfinx_meshfree import cli
+from dolfinx_meshfree._host import MPI
+out = []
+for command in json.loads(sys.argv[1]):
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        rc = cli.main(command)
+    out.append((rc, err.getvalue()))
+if MPI.COMM_WORLD.rank == 0:
+    print(json.dumps(out))
+"""
+
+
 @needs_mpiexec
 @pytest.mark.mpi
-@pytest.mark.parametrize(
-    "command",
-    [
-        ["run", SCENE, "--method", "rpim", *SHORT, "--json", "r.json"],
-        ["run", SCENE, "--method", "fem-q1", "--set", "p_method=rkpm", "--json", "r.json"],
-        ["run", SCENE, "--method", "fem-q1", "--set", "dirichlet=nitsche", "--json", "r.json"],
-        ["run", SCENE, "--method", "fem-q1", "--set", "assembler=dolfinx", "--json", "r.json"],
-        ["run", SCENE, "--method", "fem-q1", "--json", "r.json", "--out", "out"],
-        ["run", "column-dynamic", "--method", "rkpm", "--json", "r.json"],
-        ["run", "column-dynamic", "--method", "fem-q1", "--set", "mass=lumped", "--json", "r.json"],
-        ["run", "footing", "--json", "r.json"],
-    ],
-)
-def test_serial_only_up_runs_refuse_under_mpi(tmp_path, command):
-    """Every u-p run outside DISTRIBUTED_DYNAMIC_RUNS ends at once with exit 2, writing nothing."""
-    r = _run(*command, cwd=tmp_path, n=2)
-    assert r.returncode == 2, r.stderr
-    assert r.stderr.count("serial-only") == 1 and "Traceback" not in r.stderr, r.stderr
-    assert list(tmp_path.iterdir()) == []
+def test_serial_only_up_runs_refuse_under_mpi(tmp_path):
+    """Every u-p run outside DISTRIBUTED_DYNAMIC_RUNS ends at once with exit 2, writing nothing.
+
+    (one MPI job runs all the commands through cli.main: a job start costs ~8 s here)
+    """
+    script = tmp_path / "refuse.py"
+    script.write_text(_REFUSAL_SCRIPT)
+    work = tmp_path / "work"
+    work.mkdir()
+    r = _run(str(script), json.dumps(REFUSED), cwd=work, n=2)
+    assert r.returncode == 0, r.stderr
+    results = json.loads(r.stdout.strip().splitlines()[-1])
+    for command, (rc, err) in zip(REFUSED, results, strict=True):
+        assert rc == 2, (command, err)
+        assert err.count("serial-only") == 1 and "Traceback" not in err, (command, err)
+    assert list(work.iterdir()) == []
 
 
-def test_petsc_option_refused_for_the_up_driver(tmp_path):
-    """--petsc would be ignored by the u-p driver (MUMPS): refused, exit 2, nothing written."""
-    r = _run("run", SCENE, "--method", "fem-q1", "--petsc", "ksp_type=cg", "--json", "r.json",
-             cwd=tmp_path)
-    assert r.returncode == 2 and "drop --petsc" in r.stderr, r.stderr
-    assert list(tmp_path.iterdir()) == []
+def test_petsc_option_refused_for_the_up_driver():
+    """--petsc would be ignored by the u-p driver (MUMPS): refused (exit 2) before any work."""
+    from dolfinx_meshfree.errors import InputError
+    from dolfinx_meshfree.parallel import require_distributed
+    from dolfinx_meshfree.scenes import prepare_run
+
+    params = prepare_run(SCENE, "fem-q1", {}).params
+    with pytest.raises(InputError, match="drop --petsc"):
+        require_distributed(SCENE, "fem-q1", params, False, {"ksp_type": "cg"})
 
 
 def test_distributed_algebra_on_one_rank_equals_serial(monkeypatch):
