@@ -30,6 +30,7 @@ from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.physics.biot import BiotParameters
 from dolfinx_meshfree.physics.stress_update import RATES, update_stress
 from dolfinx_meshfree.quadrature import cell_quadrature, facet_quadrature
+from dolfinx_meshfree.solvers.algebra import algebra as algebra_of
 from dolfinx_meshfree.solvers.boundary import (
     Absorbing,
     Displacement,
@@ -39,7 +40,6 @@ from dolfinx_meshfree.solvers.boundary import (
     absorbing_matrix,
     boundary_nodes,
 )
-from dolfinx_meshfree.solvers.algebra import algebra as algebra_of
 from dolfinx_meshfree.solvers.mass import MASSES, blocked_diagonal, lumped_mass, lumping_rule
 from dolfinx_meshfree.solvers.newmark import Newmark
 from dolfinx_meshfree.solvers.nitsche import NitscheEntry, PressureNitsche, nitsche_terms

@@ -415,7 +415,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                     ref = np.maximum(ref, la.field_norms(prod, is_u, free))
                 dx0 = la.field_norms(dx, is_u, free)
             x, ev = line_search(s, state, x, dx, free, is_u, r, ref, dt, t, predictor)
-            dx_norm = la.field_norms(dx, is_u, free)  # the full Newton correction, also after backtracking
+            dx_norm = la.field_norms(dx, is_u, free)  # the full correction, also after backtracking
             it += 1
     except (np.linalg.LinAlgError, FloatingPointError) as err:
         raise NoConvergence(str(err)) from err
