@@ -52,10 +52,10 @@ def serial_json():
     return get
 
 
-def _gaps(a: dict, b: dict) -> dict[str, float]:
+def _gaps(a: dict, b: dict, keys: tuple[str, ...] = COMPARED) -> dict[str, float]:
     """Relative differences of the compared metrics (absolute below FLOOR)."""
     out = {}
-    for k in COMPARED:
+    for k in keys:
         x, y = a["metrics"][k], b["metrics"][k]
         out[k] = abs(x - y) / max(abs(x), FLOOR)
         if abs(x) < FLOOR and abs(y) < FLOOR:
@@ -91,6 +91,26 @@ def test_distributed_consolidation_equals_serial(tmp_path, serial_json, method, 
     assert max(gaps.values()) <= 1e-8, (gaps, serial["metrics"], parallel["metrics"])
     assert parallel["metrics"]["worst_relative_residual"] <= 1e-8
     assert [f.name for f in tmp_path.iterdir()] == ["p.json"]  # rank 0 alone writes
+
+
+@needs_mpiexec
+@pytest.mark.mpi
+def test_distributed_column_dynamic_equals_serial(tmp_path):
+    """The P wave (Newmark GN22, initial acceleration from equilibrium) on 2 ranks = serial.
+
+    150 steps of 0.01 s (the first period and the arrival at mid-height).
+    """
+    from dolfinx_meshfree.scenes import run_scene
+
+    r = _run("-m", "dolfinx_meshfree", "run", "column-dynamic", "--method", "fem-q1", "--set",
+             "t_end=1.5", "-q", "--json", "p.json", cwd=tmp_path, n=2)
+    assert r.returncode == 0, r.stderr
+    serial = run_scene("column-dynamic", "fem-q1", {"t_end": "1.5"}, None)
+    parallel = json.loads((tmp_path / "p.json").read_text())
+    assert parallel["dofs"] == serial["dofs"] == 44
+    keys = ("period_error", "arrival_error", "steps", "newton_iterations", "halvings")
+    gaps = _gaps(serial, parallel, keys)
+    assert max(gaps.values()) <= 1e-8, (gaps, serial["metrics"], parallel["metrics"])
 
 
 #: u-p runs that stay serial; each must exit 2 under MPI with one message

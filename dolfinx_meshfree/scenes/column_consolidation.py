@@ -279,10 +279,10 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     return result, history
 
 
-def _charts(out, p, method, t, p_h, u_top, z_nodes, res, line, cv, p0) -> None:
+def _charts(out, p, method, t, p_h, u_top, z_nodes, res, centre, cv, p0) -> None:
     """Pressure histories and isochrones against Terzaghi; top displacement history.
 
-    ``line``: (heights, histories (nt, n)) of the pressure nodes on the centre line.
+    ``centre``: (heights, histories (nt, n)) of the pressure nodes on the centre line.
     """
     fig, ax = _column.figure(out)
     tt = np.linspace(t[1], t[-1], 300)
@@ -296,7 +296,7 @@ def _charts(out, p, method, t, p_h, u_top, z_nodes, res, line, cv, p0) -> None:
     ax.legend(fontsize=7)
     _column.save(fig, out, f"consolidation_history_{method}_{p.strain}.png")
     fig, ax = _column.figure(out)
-    line_y, line_hist = line
+    line_y, line_hist = centre
     zz = np.linspace(0, p.height, 200)
     for tk in (0.05, 0.2, 0.5, 1.0, 2.0):
         i = int(np.argmin(np.abs(np.array(res.times) - tk * 0.197 * p.height**2 / cv)))
