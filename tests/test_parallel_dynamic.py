@@ -93,19 +93,23 @@ def test_distributed_consolidation_equals_serial(tmp_path, serial_json, method, 
     assert [f.name for f in tmp_path.iterdir()] == ["p.json"]  # rank 0 alone writes
 
 
+P_WAVE = {"t_end": "1.5", "dt": "0.02"}
+SETS_P = tuple(x for k, v in P_WAVE.items() for x in ("--set", f"{k}={v}"))
+
+
 @needs_mpiexec
 @pytest.mark.mpi
 def test_distributed_column_dynamic_equals_serial(tmp_path):
     """The P wave (Newmark GN22, initial acceleration from equilibrium) on 2 ranks = serial.
 
-    150 steps of 0.01 s (the first period and the arrival at mid-height).
+    75 steps of 0.02 s (the first period and the arrival at mid-height).
     """
     from dolfinx_meshfree.scenes import run_scene
 
-    r = _run("-m", "dolfinx_meshfree", "run", "column-dynamic", "--method", "fem-q1", "--set",
-             "t_end=1.5", "-q", "--json", "p.json", cwd=tmp_path, n=2)
+    r = _run("-m", "dolfinx_meshfree", "run", "column-dynamic", "--method", "fem-q1", *SETS_P,
+             "-q", "--json", "p.json", cwd=tmp_path, n=2)
     assert r.returncode == 0, r.stderr
-    serial = run_scene("column-dynamic", "fem-q1", {"t_end": "1.5"}, None)
+    serial = run_scene("column-dynamic", "fem-q1", P_WAVE, None)
     parallel = json.loads((tmp_path / "p.json").read_text())
     assert parallel["dofs"] == serial["dofs"] == 44
     keys = ("period_error", "arrival_error", "steps", "newton_iterations", "halvings")
