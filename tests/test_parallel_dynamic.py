@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 MPIEXEC = Path(sys.executable).with_name("mpiexec")
@@ -115,6 +116,56 @@ def test_distributed_column_dynamic_equals_serial(tmp_path):
     keys = ("period_error", "arrival_error", "steps", "newton_iterations", "halvings")
     gaps = _gaps(serial, parallel, keys)
     assert max(gaps.values()) <= 1e-8, (gaps, serial["metrics"], parallel["metrics"])
+
+
+_PLASTIC_SCRIPT = """
+import json
+import numpy as np
+from dolfinx_meshfree._host import MPI
+from dolfinx_meshfree.materials.drucker_prager import DruckerPrager
+from dolfinx_meshfree.physics.biot import BiotParameters
+from dolfinx_meshfree.meshing import build, builders
+from dolfinx_meshfree.scenes import _column
+from dolfinx_meshfree.solvers.dynamic import Model, Options, simulate
+from dolfinx_meshfree.spaces import make_space
+
+tm = build(builders.column, height=4.0, width=2.0, mesh_size=0.5, cell="quadrilateral")
+su = make_space("fem-q1", tm.mesh, None)
+law = DruckerPrager(E=30e6, nu=0.3, phi=10.0, c=1e3)
+model = Model(tm, su, law, BiotParameters(rho=2000.0, gravity=(0.0, -9.81)),
+              displacements=_column.oedometric_supports(),
+              tractions=[_column.surface_load(400e3, ramp=1.0)])
+opt = Options(mode="static", newton="full", quad_degree=2, quiet=True)
+top, _ = _column.probe_nodes(su, np.array([[1.0, 4.0]]))
+res = simulate(model, opt, np.linspace(0.1, 1.0, 10),
+               record=lambda st, s: _column.take(st.U[:, 1], top)[0])
+u = _column.sum_ranks(np.array(res.records), tm.mesh.comm)
+if MPI.COMM_WORLD.rank == 0:
+    print("RESULT", json.dumps({"u": u.tolist(), "it": res.iterations}))
+"""
+
+
+@needs_mpiexec
+@pytest.mark.mpi
+def test_plastic_column_on_two_ranks_equals_serial(tmp_path, capsys):
+    """A nonlinear law's state on the rank of its points: Drucker-Prager, Newton, 2 ranks.
+
+    Drained column (gravity, oedometric supports) under a surface load ramped to 400 kPa in
+    10 steps, yielding (settlement increments 4.7 mm per 40 kPa against 4.0 mm elastic):
+    the top settlement history and the Newton iterations equal the serial run's.
+    """
+    script = tmp_path / "plastic.py"
+    script.write_text(_PLASTIC_SCRIPT)
+    r = _run(str(script), cwd=tmp_path, n=2)
+    assert r.returncode == 0, r.stderr
+    parallel = json.loads(r.stdout.split("RESULT")[1])
+    exec(compile(_PLASTIC_SCRIPT, "plastic", "exec"), {})  # serial, in this process
+    serial = json.loads(capsys.readouterr().out.split("RESULT")[1])
+    assert parallel["it"] == serial["it"]
+    assert max(abs(a - b) / abs(a) for a, b in zip(serial["u"][1:], parallel["u"][1:],
+                                                   strict=True)) <= 1e-10
+    steps = -np.diff(serial["u"][1:])
+    assert steps.min() > 4.5e-3  # plastic: the elastic oedometric increment is 4.0 mm
 
 
 #: u-p runs that stay serial; each must exit 2 under MPI with one message
