@@ -185,7 +185,11 @@ class DistributedFactor:
         return self.la.forward(full)[nb.free]
 
     def solve(self, rhs: Array) -> Array:
-        """K^-1 rhs (free-DOF vectors, ghosts consistent); NewtonDivergence if singular."""
+        """K^-1 rhs (free-DOF vectors, ghosts consistent); NewtonDivergence if singular.
+
+        A non-finite entry on any rank makes the whole solution NaN on every rank, so the
+        caller's local finiteness test decides alike everywhere.
+        """
         self.b.array[:] = rhs[self.numbering.owned]
         try:
             self.ksp.solve(self.b, self.x)
@@ -197,7 +201,10 @@ class DistributedFactor:
             raise NewtonDivergence(
                 "the tangent is singular (check boundary conditions, supports, or dt)"
             )
-        return self._local(self.x.array)
+        x = self._local(self.x.array)
+        if not self.la.all_finite(x):
+            x[:] = np.nan
+        return x
 
     def multiply(self, v: Array) -> Array:
         """K v for a free-DOF vector v (ghosts consistent)."""

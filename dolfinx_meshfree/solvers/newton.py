@@ -405,7 +405,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
             except NewtonDivergence as err:  # singular at this iterate: halve the step
                 scales.destroy()
                 raise NoConvergence(str(err)) from None
-            if not la.all_finite(dx):
+            if not np.all(np.isfinite(dx)):
                 raise NoConvergence("non-finite Newton increment")
             if it == 0:
                 # residual references (3.152): the first residual, or the size of the linear
