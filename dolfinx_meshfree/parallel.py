@@ -33,6 +33,17 @@ DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
     "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
 }
 
+_COVERED = (
+    "the distributed runs of this version are "
+    + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_RUNS.items())
+    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss)"
+)
+
+
+class SerialOnlyError(InputError):
+    """A serial-only path was started on more than one MPI rank (exit status 2)."""
+
+
 #: Scenes whose time-dependent u-p run (solvers.dynamic with the distributed algebra of
 #: solvers.algebra) is distributed, and the methods (keys: see :func:`_dynamic_refusal`).
 DISTRIBUTED_DYNAMIC_RUNS: dict[str, tuple[str, ...]] = {
@@ -40,10 +51,9 @@ DISTRIBUTED_DYNAMIC_RUNS: dict[str, tuple[str, ...]] = {
     "column-dynamic": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
 }
 
-_COVERED = (
-    "the distributed runs of this version are "
-    + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_RUNS.items())
-    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss); "
+#: what runs distributed, named by a refusal: the static runs and the u-p runs
+_COVERED_ALL = (
+    _COVERED + "; "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_DYNAMIC_RUNS.items())
     + " (FE p_method, dirichlet=auto or strong, mass=consistent, assembler=custom, no --out)"
 )
@@ -69,10 +79,6 @@ def _dynamic_refusal(scene: str, method: str, params: Any, out: bool) -> str | N
     if out:  # the charts and the ParaView series are drawn by serial runs only
         return f"dolfinx-meshfree run {scene} with --out"
     return None
-
-
-class SerialOnlyError(InputError):
-    """A serial-only path was started on more than one MPI rank (exit status 2)."""
 
 
 def _world(comm: Any) -> Any:
@@ -110,7 +116,7 @@ def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str 
         out: ``--out`` was given (distributed runs write the XDMF with dolfinx's parallel
             writer; the PNG chart is drawn in serial runs only).
     """
-    if scene in DISTRIBUTED_DYNAMIC_RUNS:
+    if scene in DISTRIBUTED_DYNAMIC_RUNS:  # the u-p driver's own keys
         return _dynamic_refusal(scene, method, params, out)
     if method not in DISTRIBUTED_RUNS.get(scene, ()):
         return f"dolfinx-meshfree run {scene} --method {method}"
@@ -133,14 +139,9 @@ def require_distributed(
         InputError: ``petsc`` options (``--petsc``) for a run without a distributed path.
     """
     reason = distributed_refusal(scene, method, params, out)
-    if reason is None and petsc is not None and scene in DISTRIBUTED_DYNAMIC_RUNS:
-        raise InputError(
-            f"--petsc: the distributed u-p driver of {scene} solves by MUMPS and reads no "
-            "PETSc options; drop --petsc (mpiexec -n N alone runs it distributed)"
-        )
     if reason is None:
         return
-    require_serial(reason, comm, _COVERED)
+    require_serial(reason, comm, _COVERED_ALL)
     if petsc is not None:
         raise InputError(
             f"--petsc sets the options of the distributed solve, which {reason} does not have; "

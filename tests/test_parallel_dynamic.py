@@ -218,12 +218,10 @@ def test_serial_only_up_runs_refuse_under_mpi(tmp_path):
 def test_petsc_option_refused_for_the_up_driver():
     """--petsc would be ignored by the u-p driver (MUMPS): refused (exit 2) before any work."""
     from dolfinx_meshfree.errors import InputError
-    from dolfinx_meshfree.parallel import require_distributed
-    from dolfinx_meshfree.scenes import prepare_run
+    from dolfinx_meshfree.scenes import run_scene
 
-    params = prepare_run(SCENE, "fem-q1", {}).params
     with pytest.raises(InputError, match="drop --petsc"):
-        require_distributed(SCENE, "fem-q1", params, False, {"ksp_type": "cg"})
+        run_scene(SCENE, "fem-q1", {}, None, petsc={"ksp_type": "cg"})
 
 
 def test_distributed_algebra_on_one_rank_equals_serial(monkeypatch):

@@ -314,6 +314,12 @@ def run_scene(
     if runner is None:
         result = run_elastostatic(scene, params, method, settings, out, mesh_file, petsc)
     else:
+        if petsc is not None:  # a scene's own driver (the u-p runs) reads no PETSc options
+            raise InputError(
+                f"--petsc: the run of {name} solves by its own driver (MUMPS when distributed) "
+                "and reads no PETSc options; drop --petsc (mpiexec -n N alone runs it "
+                "distributed where docs/parallel.md says so)"
+            )
         result = runner(params, method, settings, out)
     check_plausible(scene, params, result)
     parameters = to_jsonable(params)
