@@ -94,7 +94,9 @@ The driver is split by role: :mod:`~dolfinx_meshfree.solvers.dynamic_model` (wha
 and the once-per-run set-up), :mod:`~dolfinx_meshfree.solvers.residual` (residual and tangent
 of an iterate), :mod:`~dolfinx_meshfree.solvers.newton` (the Newton step, line search,
 factorisation) and this module (the time loop :func:`simulate`, step halving, the initial
-acceleration); the public names of all four are importable from here.
+acceleration); the public names of all four are importable from here. Vectors, norms and
+factorisations go through :mod:`~dolfinx_meshfree.solvers.algebra` (serial, or distributed
+on a mesh of several MPI ranks: docs/parallel.md).
 """
 
 from __future__ import annotations
