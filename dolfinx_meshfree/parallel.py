@@ -55,7 +55,8 @@ DISTRIBUTED_DYNAMIC_RUNS: dict[str, tuple[str, ...]] = {
 _COVERED_ALL = (
     _COVERED + "; "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_DYNAMIC_RUNS.items())
-    + " (FE p_method, dirichlet=auto or strong, mass=consistent, assembler=custom, no --out)"
+    + " (FE p_method, dirichlet=auto or strong, mass=consistent, assembler=custom, "
+    "output_interval=0; --out: the charts)"
 )
 
 
@@ -76,8 +77,8 @@ def _dynamic_refusal(scene: str, method: str, params: Any, out: bool) -> str | N
     assembler = getattr(params, "assembler", "custom")
     if assembler != "custom":
         return f"dolfinx-meshfree run {scene} with assembler={assembler}"
-    if out:  # the charts and the ParaView series are drawn by serial runs only
-        return f"dolfinx-meshfree run {scene} with --out"
+    if getattr(params, "output_interval", 0.0) > 0:  # the ParaView series: serial runs only
+        return f"dolfinx-meshfree run {scene} with output_interval={params.output_interval}"
     return None
 
 

@@ -250,7 +250,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     line_y, line_hist = _column.gather_columns(
         X[line, 1], np.array([r[2] for r in res.records]), comm
     )
-    if out is not None:
+    if out is not None and comm.rank == 0:  # from the gathered histories: rank 0 draws
         _charts(out, p, method, t, p_h, u_top, z_nodes, res, (line_y, line_hist), cv, p0)
     timings = {
         "mesh": t_mesh, "neighbors": None,

@@ -169,7 +169,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     t_arr = (p.height - y_mid) / c
     ta = _crossings(t, np.abs(s_mid) - 0.5 * P)
     arrival_error = float(abs(ta[0] / t_arr - 1)) if ta.size else None
-    if out is not None:
+    if out is not None and comm.rank == 0:  # from the reduced histories: rank 0 draws
         fig, ax = _column.figure(out)
         ax.plot(t, -u_top * 1e3, label=f"{method}, {p.strain} strain")
         ax.axhline(-u_static * 1e3, color="k", lw=0.5, ls=":", label="static P H / M")
