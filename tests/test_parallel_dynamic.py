@@ -71,7 +71,7 @@ def _gaps(a: dict, b: dict, keys: tuple[str, ...] = COMPARED) -> dict[str, float
     [
         ("fem-q1", 2, {}),
         ("fem-q1", 2, {"solver": "newton"}),
-        ("fem-q1", 3, {"t_end": "0.6"}),  # shorter: 3 ranks on CI's 2 cores
+        ("fem-q1", 3, {"t_end": "0.6", "dt_first": "0.01"}),  # 10 steps: 3 ranks, 2 cores
     ],
 )
 def test_distributed_consolidation_equals_serial(tmp_path, serial_json, method, ranks,
