@@ -55,7 +55,7 @@ DISTRIBUTED_DYNAMIC_RUNS: dict[str, tuple[str, ...]] = {
 _COVERED_ALL = (
     _COVERED + "; "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_DYNAMIC_RUNS.items())
-    + " (FE p_method, dirichlet=auto or strong, mass=consistent, assembler=custom, "
+    + " (FE p_method, dirichlet=auto or strong, assembler=custom, "
     "output_interval=0; --out: the charts)"
 )
 
@@ -71,9 +71,6 @@ def _dynamic_refusal(scene: str, method: str, params: Any, out: bool) -> str | N
     dirichlet = getattr(params, "dirichlet", "auto")
     if dirichlet not in ("auto", "strong"):
         return f"dolfinx-meshfree run {scene} with dirichlet={dirichlet}"
-    mass = getattr(params, "mass", "consistent")
-    if mass != "consistent":
-        return f"dolfinx-meshfree run {scene} with mass={mass}"
     assembler = getattr(params, "assembler", "custom")
     if assembler != "custom":
         return f"dolfinx-meshfree run {scene} with assembler={assembler}"

@@ -100,22 +100,25 @@ SETS_P = tuple(x for k, v in P_WAVE.items() for x in ("--set", f"{k}={v}"))
 
 @needs_mpiexec
 @pytest.mark.mpi
-def test_distributed_column_dynamic_equals_serial(tmp_path):
+@pytest.mark.parametrize("mass", ["consistent", "lumped"])
+def test_distributed_column_dynamic_equals_serial(tmp_path, mass):
     """The P wave (Newmark GN22, initial acceleration from equilibrium) on 2 ranks = serial.
 
-    75 steps of 0.02 s (the first period and the arrival at mid-height). With --out, rank 0
-    draws the serial run's chart from the reduced histories.
+    75 steps of 0.02 s (the first period and the arrival at mid-height), consistent or
+    row-sum lumped mass (summed over the ranks like any matrix). With --out, rank 0 draws
+    the serial run's chart from the reduced histories.
     """
     from dolfinx_meshfree.scenes import run_scene
 
     r = _run("-m", "dolfinx_meshfree", "run", "column-dynamic", "--method", "fem-q1", *SETS_P,
-             "-q", "--json", "p.json", "--out", "out", cwd=tmp_path, n=2)
+             "--set", f"mass={mass}", "-q", "--json", "p.json", "--out", "out", cwd=tmp_path,
+             n=2)
     assert r.returncode == 0, r.stderr
     assert sorted(f.name for f in tmp_path.iterdir()) == ["out", "p.json"]  # no staging left
     assert [f.name for f in (tmp_path / "out").iterdir()] == [
         "column_dynamic_fem-q1_small_0.2kPa.png"
     ]
-    serial = run_scene("column-dynamic", "fem-q1", P_WAVE, None)
+    serial = run_scene("column-dynamic", "fem-q1", {**P_WAVE, "mass": mass}, None)
     parallel = json.loads((tmp_path / "p.json").read_text())
     assert parallel["dofs"] == serial["dofs"] == 44
     keys = ("period_error", "arrival_error", "steps", "newton_iterations", "halvings")
@@ -181,7 +184,7 @@ REFUSED = [
     ["run", SCENE, "--method", "fem-q1", "--set", "assembler=dolfinx", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "output_interval=1", "--out", "out"],
     ["run", "column-dynamic", "--method", "rkpm", "--json", "r.json"],
-    ["run", "column-dynamic", "--method", "fem-q1", "--set", "mass=lumped", "--json", "r.json"],
+    ["run", "simple-shear", "--json", "r.json"],
     ["run", "footing", "--json", "r.json"],
 ]
 

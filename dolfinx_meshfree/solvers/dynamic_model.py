@@ -428,8 +428,8 @@ def check_distributed(model: Model, options: Options) -> None:
     Covered: FE spaces for u and p (dolfinx index maps), strong Dirichlet data, the one
     assembler, a law without discrete per-step decisions (its state lives at the points of
     this rank's cells; the decisions of ``check_step`` would be counted per rank), the
-    consistent mass, tractions, inflow, dashpots, Rayleigh damping, the projection
-    stabilisation, a base acceleration. docs/parallel.md.
+    consistent and the lumped masses (cell-local sums), tractions, inflow, dashpots, Rayleigh
+    damping, the projection stabilisation, a base acceleration. docs/parallel.md.
     """
     from dolfinx_meshfree.parallel import SerialOnlyError
     from dolfinx_meshfree.spaces import FESpace
@@ -445,8 +445,6 @@ def check_distributed(model: Model, options: Options) -> None:
         problems.append(f"dirichlet={options.dirichlet}")
     if options.backend != "custom":
         problems.append(f"backend={options.backend}")
-    if options.mass != "consistent":
-        problems.append(f"mass={options.mass}")
     law = model.law
     if any(getattr(law, k, None) is not None for k in ("check_step", "freeze_step",
                                                          "begin_step")):
