@@ -2,11 +2,11 @@
 
 A distributed run needs each stage to know about the other ranks (the mesh partition, the
 halo of meshfree supports, global DOF numbers, MPI-reduced norms). The static FE path of the
-runs in :data:`DISTRIBUTED_RUNS` does (:mod:`dolfinx_meshfree.distributed`, docs/parallel.md),
-and so does the time-dependent u-p driver of the runs in :data:`DISTRIBUTED_DYNAMIC_RUNS`
-(:mod:`dolfinx_meshfree.solvers.algebra`); every other path, run with more than one MPI
-rank, must refuse at once: each rank would otherwise solve its own partition as if it were
-the whole domain and return a wrong answer with exit status 0.
+runs in :data:`DISTRIBUTED_RUNS` does (:mod:`dolfinx_meshfree.distributed`, docs/parallel.md);
+every other path, run with more than one MPI rank, must refuse at once: each rank would
+otherwise solve its own partition as if it were the whole domain and return a wrong answer
+with exit status 0. (The time-dependent u-p runs of :data:`DISTRIBUTED_DYNAMIC_RUNS` are
+distributed too: :mod:`dolfinx_meshfree.solvers.algebra`.)
 """
 
 from __future__ import annotations
