@@ -175,10 +175,11 @@ def test_internal_error_on_one_rank_ends_the_job(tmp_path):
         "sys.exit(cli.main(['run', 'plate-hole', '--json', 'r.json', '--out', 'out']))\n"
     )
     r = _mpi(str(script), cwd=tmp_path)
-    assert r.returncode != 0 and "internal error RuntimeError: boom on rank 1" in r.stderr
+    assert r.returncode != 0 and "internal error RuntimeError: boom on rank 1" in r.stderr, (
+        r.returncode, r.stderr)
     # no result, and rank 0's hidden staging file and lock are gone: rank 1 removed them
     # before aborting the job
-    assert sorted(f.name for f in tmp_path.iterdir()) == ["bug.py"]
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["bug.py"], r.stderr
 
 
 _HALO_SCRIPT = '''
