@@ -182,7 +182,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # 1. every value and input file, 2. the process count, 3. every output target: before
     # any computation (targets on rank 0 only: it alone writes)
     prepared = prepare_run(args.scene, method, overrides, has_out=args.out is not None)
-    require_distributed(args.scene, method, prepared.params, args.out is not None, petsc)
+    require_distributed(args.scene, method, prepared.params, args.out is not None, petsc,
+                        settings=prepared.settings)
 
     def targets() -> tuple[Path | None, dict[str, Path]]:
         folder = check_folder_target(args.out, args.overwrite) if args.out is not None else None

@@ -102,18 +102,24 @@ class DofLayout:
 
 
 def dof_layout(space: Any, c: int) -> DofLayout:
-    """The :class:`DofLayout` of a field with ``c`` components on a FE ``space``.
+    """The :class:`DofLayout` of a field with ``c`` components on ``space``.
+
+    FE: the dofmap's index map; a distributed meshfree space: its nodes' index map (owned
+    nodes, then the halo as ghosts).
 
     Raises:
-        InputError: ``space`` has no dolfinx index map (meshfree spaces are serial-only).
+        InputError: ``space`` has no index map (a serial meshfree or coupled space).
     """
     V = getattr(space, "V", None)
-    if V is None:
+    if V is not None:
+        return DofLayout(V.dofmap.index_map, c)
+    index_map = getattr(space, "index_map", None)  # distributed meshfree space: owned + halo
+    if index_map is None:
         raise InputError(
-            f"{type(space).__name__} has no dolfinx index map: only FE spaces run distributed "
-            "in this version; use an FE --method or run without mpiexec"
+            f"{type(space).__name__} has no dolfinx index map: it is serial-only in this "
+            "version; run without mpiexec"
         )
-    return DofLayout(V.dofmap.index_map, c)
+    return DofLayout(index_map, c)
 
 
 def petsc_matrix(K: sp.csr_array, layout: DofLayout) -> PETSc.Mat:
@@ -382,7 +388,12 @@ def probe_values(mesh: Any, space: Any, coefficients: Array, x: Array) -> Array:
     c = np.asarray(coefficients).reshape(space.n, -1).shape[1]
     values = np.zeros((len(x), c))
     mine = first == comm.rank
-    if mine.any():
+    if getattr(space, "index_map", None) is not None:  # meshfree: operators are collective
+        from dolfinx_meshfree.integration import point_quadrature
+
+        q = point_quadrature(x[mine], np.ones(int(mine.sum())))
+        values[mine] = space.operators(q).value(np.asarray(coefficients).reshape(space.n, c))
+    elif mine.any():
         u, _ = space.operators(located_quadrature(mesh, x[mine])).interpolate(
             np.asarray(coefficients).reshape(space.n, c)
         )

@@ -24,17 +24,19 @@ __all__ = [
     "root_first",
 ]
 
-#: Scenes whose linear static FE run is distributed, and the methods (with the keys
-#: dirichlet=auto/strong/nitsche/penalty, integration=gauss).
+#: Scenes whose linear static run is distributed, and the methods (with the keys
+#: dirichlet=auto/strong/nitsche/penalty, integration=gauss; meshfree: the mesh vertices as
+#: nodes, radial supports from the cloud, spaces/meshfree_space.py).
 DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
-    "cantilever": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
-    "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
+    "cantilever": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
+    "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
 }
 
 _COVERED = (
     "the distributed runs of this version are "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_RUNS.items())
-    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss)"
+    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss; meshfree: radial "
+    "supports, neighbor_mode=radius, no auto_enlarge or singular_weights)"
 )
 
 
@@ -67,7 +69,9 @@ def require_serial(what: str, comm: Any = None, covered: str = "") -> None:
         )
 
 
-def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str | None:
+def distributed_refusal(
+    scene: str, method: str, params: Any, out: bool, settings: Any = None
+) -> str | None:
     """What keeps a ``run`` from the distributed path (None: it has one).
 
     Args:
@@ -76,6 +80,8 @@ def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str 
         params: The scene's Parameters (its ``dirichlet`` and ``integration`` keys are read).
         out: ``--out`` was given (distributed runs write the XDMF with dolfinx's parallel
             writer; the PNG chart is drawn in serial runs only).
+        settings: The run's MeshfreeSettings (meshfree methods: keys whose supports depend on
+            more than the cloud are serial-only, ``meshfree_space.distributed_settings_refusal``).
     """
     if method not in DISTRIBUTED_RUNS.get(scene, ()):
         return f"dolfinx-meshfree run {scene} --method {method}"
@@ -85,11 +91,18 @@ def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str 
     integration = getattr(params, "integration", "gauss")
     if integration != "gauss":
         return f"dolfinx-meshfree run {scene} with integration={integration}"
+    if settings is not None and not method.startswith("fem-"):
+        from dolfinx_meshfree.spaces.meshfree_space import distributed_settings_refusal
+
+        key = distributed_settings_refusal(settings)
+        if key is not None:
+            return f"dolfinx-meshfree run {scene} --method {method} with {key}"
     return None
 
 
 def require_distributed(
-    scene: str, method: str, params: Any, out: bool, petsc: Any = None, comm: Any = None
+    scene: str, method: str, params: Any, out: bool, petsc: Any = None, comm: Any = None,
+    settings: Any = None,
 ) -> None:
     """Refuse a ``run`` that needs the distributed path (> 1 rank, or ``--petsc``) and has none.
 
@@ -97,7 +110,7 @@ def require_distributed(
         SerialOnlyError: more than one rank and no distributed path.
         InputError: ``petsc`` options (``--petsc``) for a run without a distributed path.
     """
-    reason = distributed_refusal(scene, method, params, out)
+    reason = distributed_refusal(scene, method, params, out, settings)
     if reason is None:
         return
     require_serial(reason, comm, _COVERED)

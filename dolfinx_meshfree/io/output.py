@@ -147,6 +147,16 @@ def nodal_displacement_function(tm: Any, sol: Any) -> Any:
         uh = dolfinx.fem.Function(Vh)
         uh.x.array[:] = sol.coefficients.ravel()
         u1.interpolate(uh)
+    elif getattr(sol.space, "index_map", None) is not None:
+        # distributed meshfree: u(x_I) = sum_J phi_J(x_I) d_J at the owned P1 dofs (vertices
+        # of owned cells: every J is owned or in the halo), then the ghosts from their owners
+        from dolfinx_meshfree.integration import point_quadrature
+
+        n1 = V1.dofmap.index_map.size_local
+        xs = V1.tabulate_dof_coordinates()[:n1, :d]
+        u = sol.space.operators(point_quadrature(xs, np.ones(n1))).value(sol.coefficients)
+        u1.x.array[: n1 * d] = u.ravel()
+        u1.x.scatter_forward()
     else:
         from dolfinx_meshfree.meshfree import shape_functions
 

@@ -135,7 +135,7 @@ def run_elastostatic(
     comm = tm.mesh.comm
     distributed = comm.size > 1 or petsc is not None
     t0 = time.perf_counter()
-    space = make_space(method, tm.mesh, settings)
+    space = make_space(method, tm.mesh, settings, distributed=distributed)
     t_space = time.perf_counter() - t0
     dirichlet, tractions = scene.problem(params)
     # meshfree: 2 x basis order + 2 (the linear patch tests pass to round-off with it)
@@ -309,7 +309,8 @@ def run_scene(
 
     pr = prepared or prepare_run(name, method, overrides, has_out=out is not None)
     scene, params, settings, mesh_file = pr.scene, pr.params, pr.settings, pr.mesh_file
-    require_distributed(name, method, params, out is not None, petsc)  # > 1 rank or --petsc
+    # > 1 rank or --petsc
+    require_distributed(name, method, params, out is not None, petsc, settings=settings)
     runner = getattr(scene, "run", None)
     if runner is None:
         result = run_elastostatic(scene, params, method, settings, out, mesh_file, petsc)

@@ -143,10 +143,33 @@ def boundary_nodes(tm: Any, space: Any, group: str) -> npt.NDArray[np.int64]:
     facets = tm.facets(group)
     if isinstance(space, FESpace):
         return dolfinx.fem.locate_dofs_topological(space.V, fdim, facets).astype(np.int64)
+    if getattr(space, "index_map", None) is not None:
+        return _distributed_boundary_nodes(mesh, space, facets)
     X = space.node_coordinates()
     if _is_geometry_cloud(mesh, X):
         return np.unique(dolfinx.mesh.entities_to_geometry(mesh, fdim, facets)).astype(np.int64)
     return nodes_on_facets(mesh, facets, X)
+
+
+def _distributed_boundary_nodes(
+    mesh: Any, space: Any, facets: npt.NDArray[np.int32]
+) -> npt.NDArray[np.int64]:
+    """Local nodes of a distributed meshfree space on the facets of this rank (collective).
+
+    The geometry nodes of the local facets, in the space's local numbering; a node owned by a
+    rank that does not hold one of its facets (its cells touch the group at that node only)
+    is flagged to its owner by a reverse scatter of the index map, so every owner finds all
+    its constrained nodes, as ``locate_dofs_topological`` does for FE.
+    """
+    fdim = mesh.topology.dim - 1
+    geo = np.unique(dolfinx.mesh.entities_to_geometry(mesh, fdim, facets))
+    found = space.geometry_nodes[geo] if geo.size else np.zeros(0, np.int64)
+    flags = dolfinx.la.vector(space.index_map, 1, dtype=np.float64)
+    flags.array[:] = 0.0
+    flags.array[found] = 1.0
+    flags.scatter_reverse(dolfinx.la.InsertMode.add)
+    owned = np.flatnonzero(flags.array[: space.index_map.size_local] > 0)
+    return np.union1d(found, owned).astype(np.int64)
 
 
 def _is_geometry_cloud(mesh: Any, X: Array) -> bool:

@@ -144,7 +144,8 @@ def solve_linear(
         fe_exclude: FE couplings: exclude FE nodes from the meshfree neighbourhoods.
         petsc_options: None: the serial path (scipy, MUMPS on one rank). A mapping (may be
             empty): the distributed path of :mod:`dolfinx_meshfree.distributed` on the mesh's
-            communicator (FE spaces, strong / Nitsche / penalty data, ``gauss`` integration),
+            communicator (FE spaces and distributed meshfree spaces, strong / Nitsche /
+            penalty data, ``gauss`` integration),
             with these PETSc
             options (e.g. ``{"ksp_type": "cg", "pc_type": "gamg"}``); the coefficients are
             then this rank's owned and ghost DOFs.
@@ -264,8 +265,8 @@ def _check_distributed(space: Any, technique: str, integration: str) -> None:
     from dolfinx_meshfree.parallel import SerialOnlyError
     from dolfinx_meshfree.spaces import FESpace
 
-    if not isinstance(space, FESpace):
-        what = "a meshfree space"
+    if not isinstance(space, FESpace) and getattr(space, "index_map", None) is None:
+        what = "a serial meshfree or coupled space (no index map)"
     elif technique not in ("auto", "strong", "nitsche", "penalty"):
         what = f"dirichlet={technique}"
     elif integration != "gauss":
@@ -273,10 +274,9 @@ def _check_distributed(space: Any, technique: str, integration: str) -> None:
     else:
         return
     raise SerialOnlyError(
-        f"the distributed static solve (mpiexec -n > 1 or --petsc) covers FE spaces with "
-        f"dirichlet=auto/strong/nitsche/penalty and integration=gauss; {what} is serial-only "
-        "in this version: "
-        "run it without mpiexec and without --petsc"
+        f"the distributed static solve (mpiexec -n > 1 or --petsc) covers FE and distributed "
+        f"meshfree spaces with dirichlet=auto/strong/nitsche/penalty and integration=gauss; "
+        f"{what} is serial-only in this version: run it without mpiexec and without --petsc"
     )
 
 

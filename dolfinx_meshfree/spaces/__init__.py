@@ -60,7 +60,10 @@ def mesh_nodes(mesh: Any) -> np.ndarray:
     return mesh.geometry.x[:, : mesh.geometry.dim].copy()
 
 
-def make_space(method: str, mesh: Any, settings: Any = None, nodes: np.ndarray | None = None):
+def make_space(
+    method: str, mesh: Any, settings: Any = None, nodes: np.ndarray | None = None,
+    distributed: bool = False,
+):
     """The scalar space of ``method`` on ``mesh`` (FE) or on ``nodes`` (meshfree, default vertices).
 
     Args:
@@ -69,6 +72,10 @@ def make_space(method: str, mesh: Any, settings: Any = None, nodes: np.ndarray |
         settings: :class:`~dolfinx_meshfree.meshfree.MeshfreeSettings` (meshfree only); its
             ``method`` is replaced by ``method``.
         nodes: Meshfree node cloud (N, gdim); default the mesh's geometry nodes.
+        distributed: Meshfree: this rank's part of the space on the geometry nodes of a
+            distributed mesh (owned nodes + halo, :func:`~dolfinx_meshfree.spaces.
+            meshfree_space.distributed_meshfree_space`; collective). FE spaces are
+            distributed by dolfinx in any case.
     """
     if method in FE_METHODS:
         return fe_space(mesh, method)
@@ -82,6 +89,15 @@ def make_space(method: str, mesh: Any, settings: Any = None, nodes: np.ndarray |
     if settings is None:  # RBF methods need an RBF kernel: the thesis's Wendland C2
         settings = MeshfreeSettings(kernel=RBF_DEFAULT_KERNEL.get(method, "spline2"))
     settings = replace(settings, method=method)
+    if distributed:
+        if nodes is not None:
+            from dolfinx_meshfree.parallel import SerialOnlyError
+
+            raise SerialOnlyError("a distributed meshfree space on a user node cloud is "
+                                  "serial-only in this version (the mesh vertices are)")
+        from dolfinx_meshfree.spaces.meshfree_space import distributed_meshfree_space
+
+        return distributed_meshfree_space(mesh, settings)
     return meshfree_space(mesh_nodes(mesh) if nodes is None else nodes, settings)
 
 
