@@ -78,10 +78,20 @@ def test_require_serial_names_the_path_and_the_fix():
 @pytest.mark.parametrize(
     "command",
     [
-        ["run", "plate-hole", "--method", "rkpm", "--json", "r.json", "--out", "out"],
+        ["run", "plate-hole", "--method", "sph", "--json", "r.json", "--out", "out"],
         ["run", "plate-hole", "--set", "dirichlet=lagrange", "--json", "r.json"],
+        ["run", "plate-hole", "--method", "rkpm", "--set", "dirichlet=lagrange", "--json",
+         "r.json"],
+        ["run", "plate-hole", "--method", "rkpm", "--set", "neighbor_mode=nearest", "--json",
+         "r.json"],
+        ["run", "plate-hole", "--method", "efgm", "--set", "auto_enlarge=true", "--json",
+         "r.json"],
+        ["run", "cantilever", "--method", "rpim", "--set", "support_shape=rectangular",
+         "--json", "r.json"],
         ["run", "patch36", "--method", "fem-p1", "--json", "r.json"],
-        ["run", "cantilever", "--method", "efgm", "--json", "r.json"],
+        ["run", "patch36", "--method", "efgm", "--json", "r.json"],
+        ["run", "cantilever", "--method", "efgm", "--set", "integration=vci", "--json",
+         "r.json"],
         ["run", "column-consolidation", "--method", "rpim", "--json", "r.json"],
         ["mesh", "plate-hole", "-o", "m.msh"],
         ["study", "convergence", "plate-hole", "--out", "out"],
@@ -127,6 +137,12 @@ CG_GAMG = ("--petsc", "ksp_type=cg", "--petsc", "pc_type=gamg", "--petsc", "ksp_
         ("plate-hole", "fem-p1", 2, (), CG_GAMG),
         ("plate-hole", "fem-p1", 2, ("--set", "dirichlet=nitsche"), ()),
         ("cantilever", "fem-p1", 2, (), ()),
+        # meshfree: EFGM / RKPM by Nitsche (auto), RPIM strong (interpolating)
+        ("plate-hole", "efgm", 2, (), ()),
+        ("plate-hole", "rkpm", 2, (), ()),
+        ("plate-hole", "rpim", 2, (), ()),
+        ("plate-hole", "rpim", 3, (), ()),
+        ("cantilever", "rkpm", 2, (), ()),
     ],
 )
 def test_distributed_run_equals_serial(tmp_path, serial_json, scene, method, ranks, sets, extra):
@@ -320,10 +336,122 @@ def test_petsc_path_on_one_rank_equals_serial():
 
 
 def test_petsc_refused_where_there_is_no_distributed_path(tmp_path):
-    r = _serial("-m", "dolfinx_meshfree", "run", "plate-hole", "--method", "rkpm",
+    r = _serial("-m", "dolfinx_meshfree", "run", "plate-hole", "--method", "sph",
                 "--petsc", "ksp_type=cg", "--json", "r.json", cwd=tmp_path)
     assert r.returncode == 2 and "--petsc" in r.stderr and "drop --petsc" in r.stderr, r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_meshfree_petsc_path_on_one_rank_equals_serial():
+    """The distributed meshfree space on one rank (--petsc) gives the serial answer."""
+    from dolfinx_meshfree.scenes import run_scene
+
+    serial = run_scene("plate-hole", "rkpm", {}, None)
+    lu = run_scene("plate-hole", "rkpm", {}, None, petsc={})
+    assert lu["dofs"] == serial["dofs"] == 406
+    assert _relative_gap(serial, lu) <= 1e-10
+
+
+def test_polygon_distance():
+    from dolfinx_meshfree.meshfree.halo import polygon_distance
+
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    x = np.array([[0.5, 0.5], [2.0, 0.5], [2.0, 3.0], [0.5, -0.25]])
+    d = polygon_distance(x, np.repeat(square[None], 4, axis=0))
+    assert np.allclose(d, [0.0, 1.0, np.hypot(1.0, 2.0), 0.25])
+    clockwise = square[::-1]
+    assert polygon_distance(x[:1], clockwise[None])[0] == 0.0
+
+
+_SPACE_SCRIPT = r'''
+import sys
+import numpy as np
+from dolfinx_meshfree._host import MPI, dolfinx
+from dolfinx_meshfree.integration import _cells_vertices
+from dolfinx_meshfree.meshfree import MeshfreeSettings, shape_functions
+from dolfinx_meshfree.meshfree.halo import node_spacing, polygon_distance
+from dolfinx_meshfree.meshfree.neighbors import node_spacing as serial_spacing
+from dolfinx_meshfree.quadrature import cell_quadrature
+from dolfinx_meshfree.solvers.boundary import _distributed_boundary_nodes
+from dolfinx_meshfree.spaces.meshfree_space import distributed_meshfree_space
+
+comm = MPI.COMM_WORLD
+cell = getattr(dolfinx.mesh.CellType, sys.argv[1])
+m = dolfinx.mesh.create_unit_square(comm, 9, 7, cell)
+x = m.geometry.x
+x[:, 0] += 0.04 * np.sin(5.0 * x[:, 1]) * x[:, 0] * (1 - x[:, 0])  # variable spacing
+n = m.geometry.index_map().size_local
+own = x[:n, :2]
+allx = np.vstack(comm.allgather(own))  # rank-contiguous global numbering (the test only)
+off = comm.exscan(n) or 0
+checks = {}
+c = node_spacing(comm, own, 3, x[n:, :2])
+checks["spacing"] = np.allclose(c, serial_spacing(allx, 3)[off:off + n], rtol=0, atol=1e-15)
+s = MeshfreeSettings(method=sys.argv[2], support=2.3,
+                     kernel="wendland-c2" if sys.argv[2] == "rpim" else "spline2")
+space = distributed_meshfree_space(m, s)
+R = 2.3 * serial_spacing(allx, 3)
+dm, xg = _cells_vertices(m)
+cells = xg[dm][:, :, :2]
+gap = np.array([polygon_distance(np.repeat(p[None], len(cells), 0), cells).min() for p in allx])
+reach = np.flatnonzero(gap < R)  # brute force: every node against every owned cell
+checks["halo"] = np.array_equal(np.asarray(space.index_map.ghosts),
+                                reach[(reach < off) | (reach >= off + n)])
+q = cell_quadrature(m, 4, distributed=True)
+op = space.operators(q)
+ref = shape_functions(allx, q.x, s)  # the serial shape functions on the whole cloud
+gid = space.index_map.local_to_global(np.arange(space.n, dtype=np.int32))
+err = 0.0
+for mine, full in zip((op.phi, *op.dphi), (ref.phi, *ref.dphi)):
+    dense = np.zeros((q.size, len(allx)))
+    dense[:, gid] = mine.toarray()
+    err = max(err, np.abs(dense - full.toarray()).max() / np.abs(full.toarray()).max())
+checks["shape"] = err < 1e-12
+m.topology.create_connectivity(1, 2)
+facets = dolfinx.mesh.locate_entities_boundary(m, 1, lambda p: np.isclose(p[0], 0.0))
+nodes = _distributed_boundary_nodes(m, space, facets)
+owned = nodes[nodes < n]
+checks["boundary"] = np.array_equal(owned, np.flatnonzero(np.isclose(own[:, 0], 0.0)))
+# completion: only rank 0 holds the facets; their other owners must find their nodes too
+every = dolfinx.mesh.exterior_facet_indices(m.topology)
+part = every if comm.rank == 0 else every[:0]
+geo = np.unique(dolfinx.mesh.entities_to_geometry(m, 1, part))
+ends = comm.bcast(x[geo, :2] if comm.rank == 0 else None, root=0)
+nodes = _distributed_boundary_nodes(m, space, part)
+hit = np.flatnonzero(np.isclose(np.linalg.norm(own[:, None] - ends[None], axis=2), 0).any(1))
+checks["completion"] = np.array_equal(nodes[nodes < n], hit)
+remote = comm.allreduce(int(hit.size) if comm.rank else 0)
+bad = [k for k, v in checks.items() if not comm.allreduce(int(v), op=MPI.MIN)]
+ghosts = comm.allreduce(space.index_map.num_ghosts)
+if comm.rank == 0:
+    print("SPACE", "ok" if not bad else "FAIL " + " ".join(bad), f"{err:.1e}", ghosts, remote)
+'''
+
+
+@needs_mpiexec
+@pytest.mark.mpi
+@pytest.mark.parametrize(
+    ("cell", "method", "ranks"),
+    [("triangle", "rkpm", 3), ("quadrilateral", "efgm", 2), ("triangle", "rpim", 2)],
+)
+def test_distributed_meshfree_space_equals_serial(tmp_path, cell, method, ranks):
+    """Supports, halo, shape functions and boundary nodes of the distributed space.
+
+    A perturbed 9 x 7 grid (variable supports): c_I equals the serial k-th-neighbour
+    distance; the halo holds exactly the other ranks' nodes whose support reaches an owned
+    cell (brute force); phi and grad phi at the owned cells' quadrature points equal the
+    serial ones on the whole cloud; boundary nodes are found by their owners, also when only
+    another rank holds the facets (on 3 ranks the triangle mesh has such nodes).
+    """
+    script = tmp_path / "space.py"
+    script.write_text(_SPACE_SCRIPT)
+    exe = str(MPIEXEC) if MPIEXEC.exists() else "mpiexec"
+    r = subprocess.run([exe, "-n", str(ranks), sys.executable, str(script), cell, method],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "SPACE ok" in r.stdout, r.stdout
+    if ranks == 3:
+        assert int(r.stdout.split()[-1]) > 0  # the completion was exercised
 
 
 def test_misspelt_petsc_option_is_an_error():
