@@ -49,6 +49,7 @@ __all__ = [
     "INTEGRATIONS",
     "boundary_quadrature",
     "cell_areas",
+    "cell_vertices",
     "grid_quadrature",
     "integration_operators",
     "located_quadrature",
@@ -103,7 +104,7 @@ def located_quadrature(mesh: Any, x: Array) -> Quadrature:
     return Quadrature(x=x, w=np.ones(len(x)), cell=cells, X=X[:, : mesh.topology.dim], degree=0)
 
 
-def _cells_vertices(mesh: Any) -> tuple[npt.NDArray[np.int64], Array]:
+def cell_vertices(mesh: Any) -> tuple[npt.NDArray[np.int64], Array]:
     """Geometry-node indices (nc, k) of the owned cells in cyclic order, and coordinates."""
     tdim = mesh.topology.dim
     nc = mesh.topology.index_map(tdim).size_local
@@ -117,7 +118,7 @@ def _cells_vertices(mesh: Any) -> tuple[npt.NDArray[np.int64], Array]:
 
 def cell_areas(mesh: Any) -> Array:
     """Areas of the owned cells (shoelace on the cyclic vertex order)."""
-    dm, xg = _cells_vertices(mesh)
+    dm, xg = cell_vertices(mesh)
     v = xg[dm]
     x, y = v[..., 0], v[..., 1]
     return 0.5 * np.abs(np.sum(x * np.roll(y, -1, 1) - np.roll(x, -1, 1) * y, axis=1))
@@ -157,7 +158,7 @@ def grid_quadrature(mesh: Any, degree: int, cells: tuple[int, ...] = ()) -> Quad
 
 def stress_point_quadrature(mesh: Any) -> Quadrature:
     """Nodes + cell centres, weights A/12 per vertex and 3A/4 (tri) or 2A/3 (quad) per centre."""
-    dm, xg = _cells_vertices(mesh)
+    dm, xg = cell_vertices(mesh)
     area = cell_areas(mesh)
     k = dm.shape[1]
     vertex_w = np.bincount(dm.ravel(), weights=np.repeat(area / 12.0, k), minlength=len(xg))
@@ -215,7 +216,7 @@ def _median_dual_segments(
         x (ns, 2), weights (ns,) [m], outward normals (ns, 2), owner node (ns,), dual-cell
         areas (N,).
     """
-    dm, xg = _cells_vertices(mesh)
+    dm, xg = cell_vertices(mesh)
     v = xg[dm]  # (nc, k, 2)
     nc, k, _ = v.shape
     c = v.mean(axis=1)  # centroid (vertex average: the centroid for triangles, centre for quads)

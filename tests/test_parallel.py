@@ -367,7 +367,7 @@ _SPACE_SCRIPT = r'''
 import sys
 import numpy as np
 from dolfinx_meshfree._host import MPI, dolfinx
-from dolfinx_meshfree.integration import _cells_vertices
+from dolfinx_meshfree.integration import cell_vertices
 from dolfinx_meshfree.meshfree import MeshfreeSettings, shape_functions
 from dolfinx_meshfree.meshfree.halo import node_spacing, polygon_distance
 from dolfinx_meshfree.meshfree.neighbors import node_spacing as serial_spacing
@@ -391,7 +391,7 @@ s = MeshfreeSettings(method=sys.argv[2], support=2.3,
                      kernel="wendland-c2" if sys.argv[2] == "rpim" else "spline2")
 space = distributed_meshfree_space(m, s)
 R = 2.3 * serial_spacing(allx, 3)
-dm, xg = _cells_vertices(m)
+dm, xg = cell_vertices(m)
 cells = xg[dm][:, :, :2]
 gap = np.array([polygon_distance(np.repeat(p[None], len(cells), 0), cells).min() for p in allx])
 reach = np.flatnonzero(gap < R)  # brute force: every node against every owned cell

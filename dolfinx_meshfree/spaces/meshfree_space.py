@@ -134,7 +134,7 @@ def distributed_meshfree_space(mesh: Any, settings: MeshfreeSettings) -> Meshfre
         SerialOnlyError: settings whose supports depend on more than the cloud (see
             :func:`distributed_settings_refusal`), or a curved (higher-order) mesh.
     """
-    from dolfinx_meshfree.integration import _cells_vertices
+    from dolfinx_meshfree.integration import cell_vertices
     from dolfinx_meshfree.meshfree import halo as mf_halo
     from dolfinx_meshfree.parallel import SerialOnlyError
 
@@ -157,7 +157,7 @@ def distributed_meshfree_space(mesh: Any, settings: MeshfreeSettings) -> Meshfre
     else:
         c = mf_halo.node_spacing(comm, owned, settings.support_k, xg[n_owned:])
         r_owned = settings.support * c
-    dm, _ = _cells_vertices(mesh)
+    dm, _ = cell_vertices(mesh)
     halo = mf_halo.cell_halo(comm, owned, r_owned, xg[dm])
     im = mf_halo.halo_index_map(comm, n_owned, halo)
     nodes = np.vstack([owned, halo.x])
