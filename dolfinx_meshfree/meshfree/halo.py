@@ -141,7 +141,7 @@ def support_halo(comm: MPI.Comm, x: Array, radius: Array, points: Array) -> Halo
 def polygon_distance(x: Array, polygons: Array) -> Array:
     """Distance of points x (n, 2) to convex polygons (n, k, 2), vertices in cyclic order.
 
-    Pairwise: point i against polygon i; 0 inside. Outside: the smallest distance to an edge; inside
+    Pairwise: point i against polygon i. Outside: the smallest distance to an edge; inside
     (on the same side of every edge): 0, whatever the orientation of the vertex order.
     """
     a = polygons
