@@ -47,6 +47,7 @@ __all__ = [
     "dof_layout",
     "local_solution",
     "nearest_value",
+    "node_sums",
     "petsc_matrix",
     "petsc_vector",
     "probe_values",
@@ -340,6 +341,22 @@ def solve_local(
     finally:
         if nullspace is not None:
             nullspace.destroy()
+
+
+def node_sums(index_map: Any, values: Array) -> Array:
+    """Per-node columns (n_local, k) summed over the ranks that hold each node.
+
+    Each rank's rows are its partial sums (over its own points); the ghosts' parts are added
+    into their owners (reverse scatter) and the totals sent back (forward scatter), so every
+    rank returns the whole-domain sum of each of its local nodes (owned and ghost).
+    """
+    values = np.asarray(values, dtype=np.float64)
+    n, k = values.shape
+    v = dolfinx.la.vector(index_map, k, dtype=np.float64)
+    v.array[:] = values.ravel()
+    v.scatter_reverse(dolfinx.la.InsertMode.add)
+    v.scatter_forward()
+    return v.array.reshape(n, k).copy()
 
 
 def allreduce_sum(values: Array, comm: MPI.Comm) -> Array:

@@ -33,6 +33,7 @@ the other techniques are for meshfree spaces.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -302,25 +303,40 @@ def boundary_quadrature(mesh: Any, degree: int, exclude: Any = ()) -> Quadrature
     return facet_quadrature(mesh, facets, degree)
 
 
-def vci_correct(op: PointOperators, boundary: PointOperators, normal: Array) -> PointOperators:
+def vci_correct(
+    op: PointOperators,
+    boundary: PointOperators,
+    normal: Array,
+    reduce: Callable[[Array], Array] | None = None,
+) -> PointOperators:
     """Linear VCI: test gradients + xi_I on supp(phi_I) so that sum_q w grad phi_I = oint phi_I n.
 
     xi_Ik = (oint phi_I n_k - sum_q w_q d_k phi_I(x_q)) / sum_{q in supp I} w_q.
+
+    ``reduce`` (distributed runs): sums per-node columns (n, k) over the ranks (owners and
+    ghosts alike, :func:`dolfinx_meshfree.distributed.node_sums`): the three integrals of
+    node I are sums over the points of its support, which may lie on several ranks.
     """
     d = op.gdim
     mask = op.index >= 0
     idx = op.index[mask]
     wq = np.broadcast_to(op.w[:, None], mask.shape)[mask]
-    cover = np.bincount(idx, weights=wq, minlength=op.n)
     bmask = boundary.index >= 0
     bidx = boundary.index[bmask]
+    sums = [np.bincount(idx, weights=wq, minlength=op.n)]
+    for k in range(d):  # d <= 3
+        sums.append(np.bincount(
+            idx, weights=(op.values[..., 1 + k] * op.w[:, None])[mask], minlength=op.n
+        ))
+        bterm = (boundary.values[..., 0] * (boundary.w * normal[:, k])[:, None])[bmask]
+        sums.append(np.bincount(bidx, weights=bterm, minlength=op.n))
+    sums = np.stack(sums, axis=1)
+    if reduce is not None:
+        sums = reduce(sums)
+    cover = sums[:, 0]
     values = op.values.copy()
     for k in range(d):  # d <= 3
-        domain = np.bincount(
-            idx, weights=(op.values[..., 1 + k] * op.w[:, None])[mask], minlength=op.n
-        )
-        bterm = (boundary.values[..., 0] * (boundary.w * normal[:, k])[:, None])[bmask]
-        surface = np.bincount(bidx, weights=bterm, minlength=op.n)
+        domain, surface = sums[:, 1 + 2 * k], sums[:, 2 + 2 * k]
         with np.errstate(invalid="ignore", divide="ignore"):
             xi = np.where(cover > 0, (surface - domain) / cover, 0.0)
         values[..., 1 + k][mask] += xi[idx]
@@ -338,8 +354,9 @@ def integration_operators(
 ) -> tuple[PointOperators, PointOperators, Quadrature]:
     """Test and trial operators of an integration ``technique`` (module docstring).
 
-    ``distributed``: the caller assembles across ranks (only ``gauss`` on the owned cells is
-    parallel in this version; :func:`quadrature.cell_quadrature`).
+    ``distributed``: the caller assembles across ranks (``gauss`` and ``vci`` on the owned
+    cells are parallel in this version; :func:`quadrature.cell_quadrature`; VCI's per-node
+    integrals are summed over the ranks).
 
     ``vci_exclude``: facets left out of the VCI boundary integral -- those where the test
     functions are taken to vanish (strongly imposed Dirichlet facets): the constraint is then
@@ -359,9 +376,9 @@ def integration_operators(
             f"integration={technique} is for meshfree spaces; FE and coupled spaces use "
             "integration=gauss (or vci)"
         )
-    if distributed and technique != "gauss":
+    if distributed and technique not in ("gauss", "vci"):
         raise SerialOnlyError(f"integration={technique} is serial-only in this version; use "
-                              "integration=gauss or run without mpiexec")
+                              "integration=gauss or vci, or run without mpiexec")
     if technique in ("gauss", "vci"):
         quad = cell_quadrature(mesh, degree, distributed=distributed)
     elif technique == "grid":
@@ -381,8 +398,14 @@ def integration_operators(
     op = space.operators(quad)
     if technique == "vci":
         bq = boundary_quadrature(mesh, degree + 1, vci_exclude)
-        if bq.size == 0:  # every facet strongly constrained: sum_q w grad phi_I = 0
+        reduce = None
+        if distributed:  # per-node sums over the ranks; a rank may have no boundary point
+            from dolfinx_meshfree.distributed import dof_layout, node_sums
+
+            index_map = dof_layout(space, 1).index_map
+            reduce = lambda v: node_sums(index_map, v)  # noqa: E731
+        elif bq.size == 0:  # every facet strongly constrained: sum_q w grad phi_I = 0
             bq = point_quadrature(quad.x[:1], np.zeros(1))
             bq = dataclasses.replace(bq, normal=np.zeros((1, quad.x.shape[1])))
-        return vci_correct(op, space.operators(bq), bq.normal), op, quad
+        return vci_correct(op, space.operators(bq), bq.normal, reduce), op, quad
     return op, op, quad

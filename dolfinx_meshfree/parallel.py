@@ -25,17 +25,18 @@ __all__ = [
 ]
 
 #: Scenes whose linear static run is distributed, and the methods (with the keys
-#: dirichlet=auto/strong/nitsche/penalty, integration=gauss; meshfree: the mesh vertices as
-#: nodes, radial supports from the cloud, spaces/meshfree_space.py).
+#: dirichlet=auto/strong/nitsche/penalty, integration=gauss or vci; meshfree: the mesh
+#: vertices as nodes, radial supports from the cloud, spaces/meshfree_space.py).
 DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
     "cantilever": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
     "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
+    "patch36": ("efgm", "rkpm", "rpim"),
 }
 
 _COVERED = (
     "the distributed runs of this version are "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_RUNS.items())
-    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss; meshfree: radial "
+    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss or vci; meshfree: radial "
     "supports, neighbor_mode=radius, no auto_enlarge or singular_weights)"
 )
 
@@ -89,7 +90,7 @@ def distributed_refusal(
     if dirichlet not in ("auto", "strong", "nitsche", "penalty"):
         return f"dolfinx-meshfree run {scene} with dirichlet={dirichlet}"
     integration = getattr(params, "integration", "gauss")
-    if integration != "gauss":
+    if integration not in ("gauss", "vci", "auto"):  # auto: gauss (scenes._patch)
         return f"dolfinx-meshfree run {scene} with integration={integration}"
     if settings is not None and not method.startswith("fem-"):
         from dolfinx_meshfree.spaces.meshfree_space import distributed_settings_refusal

@@ -89,8 +89,8 @@ def test_require_serial_names_the_path_and_the_fix():
         ["run", "cantilever", "--method", "rpim", "--set", "support_shape=rectangular",
          "--json", "r.json"],
         ["run", "patch36", "--method", "fem-p1", "--json", "r.json"],
-        ["run", "patch36", "--method", "efgm", "--json", "r.json"],
-        ["run", "cantilever", "--method", "efgm", "--set", "integration=vci", "--json",
+        ["run", "patch36", "--method", "efgm", "--set", "integration=scni", "--json", "r.json"],
+        ["run", "cantilever", "--method", "efgm", "--set", "integration=nodal", "--json",
          "r.json"],
         ["run", "column-consolidation", "--method", "rpim", "--json", "r.json"],
         ["mesh", "plate-hole", "-o", "m.msh"],
@@ -143,6 +143,7 @@ CG_GAMG = ("--petsc", "ksp_type=cg", "--petsc", "pc_type=gamg", "--petsc", "ksp_
         ("plate-hole", "rpim", 2, (), ()),
         ("plate-hole", "rpim", 3, (), ()),
         ("cantilever", "rkpm", 2, (), ()),
+        ("plate-hole", "rkpm", 2, ("--set", "integration=vci"), ()),
     ],
 )
 def test_distributed_run_equals_serial(tmp_path, serial_json, scene, method, ranks, sets, extra):
@@ -155,6 +156,29 @@ def test_distributed_run_equals_serial(tmp_path, serial_json, scene, method, ran
     assert parallel["dofs"] == serial["dofs"]
     assert _relative_gap(serial, parallel) <= 1e-8, (serial["errors"], parallel["errors"])
     assert [f.name for f in tmp_path.iterdir()] == ["p.json"]  # rank 0 alone writes
+
+
+PATCH_VCI = ("--set", "layout=irregular", "--set", "integration=vci", "--set",
+             "dirichlet=nitsche")
+
+
+@needs_mpiexec
+@pytest.mark.mpi
+def test_distributed_vci_passes_the_patch_test(tmp_path, serial_json):
+    """patch36 irregular, EFGM, VCI + Nitsche on 2 ranks: the patch test passes as in serial.
+
+    Its errors are round-off (~1e-13 %), so they are compared with a floor, not relatively;
+    the test can fail: without VCI's per-node sums over the ranks (or with plain Gauss
+    integration) the errors are ~0.08 %.
+    """
+    r = _mpi("-m", "dolfinx_meshfree", "run", "patch36", "--method", "efgm", *PATCH_VCI, "-q",
+             "--json", "p.json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    serial = serial_json("efgm", "patch36", PATCH_VCI)
+    parallel = json.loads((tmp_path / "p.json").read_text())
+    assert parallel["dofs"] == serial["dofs"] == 72
+    assert max(serial["errors"].values()) < 1e-10
+    assert max(parallel["errors"].values()) < 1e-10, parallel["errors"]
 
 
 @needs_mpiexec

@@ -145,7 +145,7 @@ def solve_linear(
         petsc_options: None: the serial path (scipy, MUMPS on one rank). A mapping (may be
             empty): the distributed path of :mod:`dolfinx_meshfree.distributed` on the mesh's
             communicator (FE spaces and distributed meshfree spaces, strong / Nitsche /
-            penalty data, ``gauss`` integration),
+            penalty data, ``gauss`` or ``vci`` integration),
             with these PETSc
             options (e.g. ``{"ksp_type": "cg", "pc_type": "gamg"}``); the coefficients are
             then this rank's owned and ghost DOFs.
@@ -269,13 +269,14 @@ def _check_distributed(space: Any, technique: str, integration: str) -> None:
         what = "a serial meshfree or coupled space (no index map)"
     elif technique not in ("auto", "strong", "nitsche", "penalty"):
         what = f"dirichlet={technique}"
-    elif integration != "gauss":
+    elif integration not in ("gauss", "vci"):
         what = f"integration={integration}"
     else:
         return
     raise SerialOnlyError(
         f"the distributed static solve (mpiexec -n > 1 or --petsc) covers FE and distributed "
-        f"meshfree spaces with dirichlet=auto/strong/nitsche/penalty and integration=gauss; "
+        f"meshfree spaces with dirichlet=auto/strong/nitsche/penalty and integration=gauss "
+        f"or vci; "
         f"{what} is serial-only in this version: run it without mpiexec and without --petsc"
     )
 
