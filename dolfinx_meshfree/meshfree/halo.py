@@ -182,9 +182,13 @@ def cell_halo(comm: MPI.Comm, x: Array, radius: Array, cells: Array) -> Halo:
         return _sorted_halo(hx, hr, hg, ho, np.zeros(0, np.int64))
     centre = cells.mean(axis=1)
     ball = np.linalg.norm(cells - centre[:, None, :], axis=2).max(axis=1)
-    candidates = cKDTree(centre).query_ball_point(hx, hr + ball.max())
-    node = np.repeat(np.arange(len(hx)), [len(c) for c in candidates])
-    cell = np.fromiter((c for cs in candidates for c in cs), dtype=np.int64, count=node.size)
+    # candidate (node, cell) pairs: centres within the largest radius + cell ball (superset)
+    pairs = cKDTree(hx).sparse_distance_matrix(
+        cKDTree(centre), float(hr.max() + ball.max()), output_type="ndarray"
+    )
+    node, cell = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+    near = pairs["v"] < hr[node] + ball[cell]
+    node, cell = node[near], cell[near]
     if d == 2:
         gap = polygon_distance(hx[node], cells[cell])
     else:
