@@ -478,6 +478,54 @@ def test_distributed_meshfree_space_equals_serial(tmp_path, cell, method, ranks)
         assert int(r.stdout.split()[-1]) > 0  # the completion was exercised
 
 
+_NODAL_SCRIPT = r'''
+import numpy as np
+from dolfinx_meshfree._host import MPI
+from dolfinx_meshfree.io.output import nodal_displacement_function
+from dolfinx_meshfree.meshfree import MeshfreeSettings
+from dolfinx_meshfree.scenes import plate_hole
+from dolfinx_meshfree.solvers.static import solve_elasticity
+from dolfinx_meshfree.spaces import make_space
+
+comm = MPI.COMM_WORLD
+p = plate_hole.Parameters()
+tm = plate_hole.mesh(p)
+distributed = comm.size > 1
+space = make_space("rkpm", tm.mesh, MeshfreeSettings(method="rkpm"), distributed=distributed)
+dirichlet, tractions = plate_hole.problem(p)
+sol = solve_elasticity(tm, space, p.E, p.nu, dirichlet, tractions, quad_degree=4,
+                       petsc_options={} if distributed else None)
+u1 = nodal_displacement_function(tm, sol)  # u(x_I) = sum_J phi_J(x_I) d_J at the vertices
+V1 = u1.function_space
+n1 = V1.dofmap.index_map.size_local
+rows = np.c_[V1.tabulate_dof_coordinates()[:n1, :2], u1.x.array.reshape(-1, 2)[:n1]]
+parts = comm.gather(rows, root=0)
+if comm.rank == 0:
+    rows = np.vstack(parts)
+    key = np.round(rows[:, :2], 9) + 0.0  # + 0.0: -0.0 -> 0.0
+    np.save(f"u{comm.size}.npy", rows[np.lexsort((key[:, 1], key[:, 0]))])
+'''
+
+
+@needs_mpiexec
+@pytest.mark.mpi
+def test_distributed_meshfree_nodal_values_equal_serial(tmp_path):
+    """u(x_I) = sum_J phi_J(x_I) d_J at the vertices (the --out field) on 2 ranks = serial.
+
+    RKPM coefficients are not nodal values: each owned vertex needs its halo's
+    coefficients; the ghosts come from their owners (forward scatter).
+    """
+    script = tmp_path / "nodal.py"
+    script.write_text(_NODAL_SCRIPT)
+    assert _serial(str(script), cwd=tmp_path).returncode == 0
+    r = _mpi(str(script), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    serial, parallel = np.load(tmp_path / "u1.npy"), np.load(tmp_path / "u2.npy")
+    assert serial.shape == parallel.shape == (203, 4)
+    assert np.allclose(serial[:, :2], parallel[:, :2], rtol=0, atol=1e-12)
+    assert np.abs(serial[:, 2:] - parallel[:, 2:]).max() <= 1e-10 * np.abs(serial[:, 2:]).max()
+
+
 def test_misspelt_petsc_option_is_an_error():
     from dolfinx_meshfree.errors import InputError
     from dolfinx_meshfree.scenes import run_scene
