@@ -1,8 +1,9 @@
 """Process-count guard: which paths run distributed, and the refusal of all the others.
 
 A distributed run needs each stage to know about the other ranks (the mesh partition, the
-halo of meshfree supports, global DOF numbers, MPI-reduced norms). The static FE path of the
-runs in :data:`DISTRIBUTED_RUNS` does (:mod:`dolfinx_meshfree.distributed`, docs/parallel.md);
+halo of meshfree supports, global DOF numbers, MPI-reduced norms). The static FE and
+meshfree paths of the runs in :data:`DISTRIBUTED_RUNS` do (:mod:`dolfinx_meshfree.distributed`,
+:mod:`dolfinx_meshfree.meshfree.halo`, docs/parallel.md);
 every other path, run with more than one MPI rank, must refuse at once: each rank would
 otherwise solve its own partition as if it were the whole domain and return a wrong answer
 with exit status 0.
