@@ -80,18 +80,10 @@ def test_require_serial_names_the_path_and_the_fix():
     [
         ["run", "plate-hole", "--method", "sph", "--json", "r.json", "--out", "out"],
         ["run", "plate-hole", "--set", "dirichlet=lagrange", "--json", "r.json"],
-        ["run", "plate-hole", "--method", "rkpm", "--set", "dirichlet=lagrange", "--json",
-         "r.json"],
         ["run", "plate-hole", "--method", "rkpm", "--set", "neighbor_mode=nearest", "--json",
          "r.json"],
-        ["run", "plate-hole", "--method", "efgm", "--set", "auto_enlarge=true", "--json",
-         "r.json"],
-        ["run", "cantilever", "--method", "rpim", "--set", "support_shape=rectangular",
-         "--json", "r.json"],
         ["run", "patch36", "--method", "fem-p1", "--json", "r.json"],
         ["run", "patch36", "--method", "efgm", "--set", "integration=scni", "--json", "r.json"],
-        ["run", "cantilever", "--method", "efgm", "--set", "integration=nodal", "--json",
-         "r.json"],
         ["run", "column-consolidation", "--method", "rpim", "--json", "r.json"],
         ["mesh", "plate-hole", "-o", "m.msh"],
         ["study", "convergence", "plate-hole", "--out", "out"],
@@ -102,6 +94,63 @@ def test_cli_refuses_under_mpi(tmp_path, command):
     assert r.returncode == 2, r.stderr
     assert r.stderr.count("serial-only") == 1 and "Traceback" not in r.stderr, r.stderr
     assert list(tmp_path.iterdir()) == []  # nothing written, not even an empty folder
+
+
+@pytest.mark.parametrize(
+    ("scene", "method", "overrides", "named"),
+    [
+        ("plate-hole", "rkpm", {"dirichlet": "lagrange"}, "dirichlet=lagrange"),
+        ("plate-hole", "efgm", {"auto_enlarge": "true"}, "auto_enlarge=true"),
+        ("cantilever", "rpim", {"support_shape": "rectangular"}, "support_shape=rectangular"),
+        ("plate-hole", "efgm", {"singular_weights": "laouar"}, "singular_weights=laouar"),
+        ("cantilever", "efgm", {"integration": "nodal"}, "integration=nodal"),
+        ("plate-hole", "rkpm", {"neighbor_mode": "nearest"}, "neighbor_mode=nearest"),
+        ("plate-hole", "sph", {}, "--method sph"),
+        ("patch36", "fem-p1", {}, "--method fem-p1"),
+    ],
+)
+def test_distributed_refusal_names_the_key(scene, method, overrides, named):
+    """What the distributed path does not cover is named (the CLI then exits 2 under MPI)."""
+    from dolfinx_meshfree.parallel import distributed_refusal
+    from dolfinx_meshfree.scenes import prepare_run
+
+    pr = prepare_run(scene, method, overrides)
+    reason = distributed_refusal(scene, method, pr.params, False, pr.settings)
+    assert reason is not None and named in reason
+    pr = prepare_run(scene, "rkpm" if scene != "patch36" else "efgm", {})
+    assert distributed_refusal(scene, pr.method, pr.params, False, pr.settings) is None
+
+
+_SINGULAR_SCRIPT = '''
+import numpy as np
+from dolfinx_meshfree._host import MPI, dolfinx
+from dolfinx_meshfree.errors import SingularMomentError
+from dolfinx_meshfree.integration import point_quadrature
+from dolfinx_meshfree.meshfree import MeshfreeSettings
+from dolfinx_meshfree.spaces import make_space
+
+comm = MPI.COMM_WORLD
+m = dolfinx.mesh.create_unit_square(comm, 6, 6, dolfinx.mesh.CellType.triangle)
+space = make_space("rkpm", m, MeshfreeSettings(method="rkpm"), distributed=True)
+# rank 1 asks for a point out of every support; rank 0's points are fine
+x = np.array([[5.0, 5.0]]) if comm.rank == 1 else np.array([[0.5, 0.5]])
+try:
+    space.operators(point_quadrature(x, np.ones(1)))
+    print("RANK", comm.rank, "no error", flush=True)
+except SingularMomentError as exc:
+    print("RANK", comm.rank, "raised", "[5." in str(exc), flush=True)
+'''
+
+
+@needs_mpiexec
+@pytest.mark.mpi
+def test_singular_point_on_one_rank_is_raised_on_all(tmp_path):
+    """A singular moment matrix on one rank: every rank raises it (none waits in a collective)."""
+    script = tmp_path / "singular.py"
+    script.write_text(_SINGULAR_SCRIPT)
+    r = _mpi(str(script), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert sorted(r.stdout.split("\n")[:2]) == ["RANK 0 raised True", "RANK 1 raised True"]
 
 
 @needs_mpiexec
