@@ -449,21 +449,32 @@ from dolfinx_meshfree.solvers.boundary import _distributed_boundary_nodes
 from dolfinx_meshfree.spaces.meshfree_space import distributed_meshfree_space
 
 comm = MPI.COMM_WORLD
-cell = getattr(dolfinx.mesh.CellType, sys.argv[1])
-m = dolfinx.mesh.create_unit_square(comm, 9, 7, cell)
+cell, method, cloud = sys.argv[1], sys.argv[2], sys.argv[3] == "cloud"
+m = dolfinx.mesh.create_unit_square(comm, 9, 7, getattr(dolfinx.mesh.CellType, cell))
 x = m.geometry.x
 x[:, 0] += 0.04 * np.sin(5.0 * x[:, 1]) * x[:, 0] * (1 - x[:, 0])  # variable spacing
-n = m.geometry.index_map().size_local
-own = x[:n, :2]
+support = 3.0 if cloud else 2.3
+s = MeshfreeSettings(method=method, support=support,
+                     kernel="wendland-c2" if method == "rpim" else "spline2")
+nodes = None
+if cloud:  # a user cloud, the same on every rank: random interior + points on the sides
+    # (on the left, right and bottom at the mesh vertices: shared by the ranks' cells there)
+    t, u = np.linspace(0.0, 1.0, 8), np.linspace(0.0, 1.0, 10)[1:-1]
+    sides = np.vstack([np.c_[0 * t, t], np.c_[0 * t + 1, t], np.c_[u, 0 * u],
+                       np.c_[u, 0 * u + 1]])
+    nodes = np.vstack([0.02 + 0.96 * np.random.default_rng(5).random((150, 2)), sides])
+space = distributed_meshfree_space(m, s, nodes)
+n = space.n_owned
+own = space.nodes[:n]
 allx = np.vstack(comm.allgather(own))  # rank-contiguous global numbering (the test only)
 off = comm.exscan(n) or 0
 checks = {}
-c = node_spacing(comm, own, 3, x[n:, :2])
+known = None if cloud else x[m.geometry.index_map().size_local:, :2]
+c = node_spacing(comm, own, 3, known)
 checks["spacing"] = np.allclose(c, serial_spacing(allx, 3)[off:off + n], rtol=0, atol=1e-15)
-s = MeshfreeSettings(method=sys.argv[2], support=2.3,
-                     kernel="wendland-c2" if sys.argv[2] == "rpim" else "spline2")
-space = distributed_meshfree_space(m, s)
-R = 2.3 * serial_spacing(allx, 3)
+if cloud:
+    checks["partition"] = comm.allreduce(n) == len(nodes)
+R = support * serial_spacing(allx, 3)
 dm, xg = cell_vertices(m)
 cells = xg[dm][:, :, :2]
 gap = np.array([polygon_distance(np.repeat(p[None], len(cells), 0), cells).min() for p in allx])
@@ -480,20 +491,32 @@ for mine, full in zip((op.phi, *op.dphi), (ref.phi, *ref.dphi)):
     dense[:, gid] = mine.toarray()
     err = max(err, np.abs(dense - full.toarray()).max() / np.abs(full.toarray()).max())
 checks["shape"] = err < 1e-12
+
+
+def on_segments(p, seg):  # brute force: nodes p within 1e-12 of a segment (a, b)
+    a, b = seg[:, 0], seg[:, 1]
+    ab = b - a
+    t = np.clip(np.einsum("nfk,fk->nf", p[:, None] - a, ab) / (ab * ab).sum(1), 0, 1)
+    dist = np.linalg.norm(p[:, None] - a - t[..., None] * ab, axis=2)
+    return np.flatnonzero(dist.min(axis=1) < 1e-12) if len(seg) else np.zeros(0, int)
+
+
 m.topology.create_connectivity(1, 2)
 facets = dolfinx.mesh.locate_entities_boundary(m, 1, lambda p: np.isclose(p[0], 0.0))
-nodes = _distributed_boundary_nodes(m, space, facets)
-owned = nodes[nodes < n]
-checks["boundary"] = np.array_equal(owned, np.flatnonzero(np.isclose(own[:, 0], 0.0)))
-# completion: only rank 0 holds the facets; their other owners must find their nodes too
+found = _distributed_boundary_nodes(m, space, facets)
+checks["boundary"] = np.array_equal(found[found < n], np.flatnonzero(np.isclose(own[:, 0], 0)))
+# completion: only one rank holds the facets; their other owners must find their nodes. The
+# holder is chosen so that some of its facet nodes are owned elsewhere: dolfinx gave shared
+# vertices to a higher rank here, cloud_partition gives a shared node to the lowest rank
+last = comm.size - 1 if cloud else 0
 every = dolfinx.mesh.exterior_facet_indices(m.topology)
-part = every if comm.rank == 0 else every[:0]
-geo = np.unique(dolfinx.mesh.entities_to_geometry(m, 1, part))
-ends = comm.bcast(x[geo, :2] if comm.rank == 0 else None, root=0)
-nodes = _distributed_boundary_nodes(m, space, part)
-hit = np.flatnonzero(np.isclose(np.linalg.norm(own[:, None] - ends[None], axis=2), 0).any(1))
-checks["completion"] = np.array_equal(nodes[nodes < n], hit)
-remote = comm.allreduce(int(hit.size) if comm.rank else 0)
+part = every if comm.rank == last else every[:0]
+seg = x[dolfinx.mesh.entities_to_geometry(m, 1, part)][:, :, :2]
+seg = comm.bcast(seg if comm.rank == last else None, root=last)
+found = _distributed_boundary_nodes(m, space, part)
+hit = on_segments(own, seg)
+checks["completion"] = np.array_equal(found[found < n], hit)
+remote = comm.allreduce(int(hit.size) if comm.rank != last else 0)
 bad = [k for k, v in checks.items() if not comm.allreduce(int(v), op=MPI.MIN)]
 ghosts = comm.allreduce(space.index_map.num_ghosts)
 if comm.rank == 0:
@@ -504,22 +527,28 @@ if comm.rank == 0:
 @needs_mpiexec
 @pytest.mark.mpi
 @pytest.mark.parametrize(
-    ("cell", "method", "ranks"),
-    [("triangle", "rkpm", 3), ("quadrilateral", "efgm", 2), ("triangle", "rpim", 2)],
+    ("cell", "method", "ranks", "cloud"),
+    [
+        ("triangle", "rkpm", 3, "vertices"),
+        ("quadrilateral", "efgm", 2, "vertices"),
+        ("triangle", "rpim", 2, "vertices"),
+        ("triangle", "rkpm", 3, "cloud"),
+    ],
 )
-def test_distributed_meshfree_space_equals_serial(tmp_path, cell, method, ranks):
+def test_distributed_meshfree_space_equals_serial(tmp_path, cell, method, ranks, cloud):
     """Supports, halo, shape functions and boundary nodes of the distributed space.
 
     A perturbed 9 x 7 grid (variable supports): c_I equals the serial k-th-neighbour
     distance; the halo holds exactly the other ranks' nodes whose support reaches an owned
     cell (brute force); phi and grad phi at the owned cells' quadrature points equal the
     serial ones on the whole cloud; boundary nodes are found by their owners, also when only
-    another rank holds the facets (on 3 ranks the triangle mesh has such nodes).
+    another rank holds the facets (on 3 ranks the triangle mesh has such nodes). ``cloud``:
+    a user cloud (not the vertices), partitioned by the owned cells.
     """
     script = tmp_path / "space.py"
     script.write_text(_SPACE_SCRIPT)
     exe = str(MPIEXEC) if MPIEXEC.exists() else "mpiexec"
-    r = subprocess.run([exe, "-n", str(ranks), sys.executable, str(script), cell, method],
+    r = subprocess.run([exe, "-n", str(ranks), sys.executable, str(script), cell, method, cloud],
                        capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "SPACE ok" in r.stdout, r.stdout

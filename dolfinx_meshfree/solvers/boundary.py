@@ -156,14 +156,20 @@ def _distributed_boundary_nodes(
 ) -> npt.NDArray[np.int64]:
     """Local nodes of a distributed meshfree space on the facets of this rank (collective).
 
-    The geometry nodes of the local facets, in the space's local numbering; a node owned by a
+    The geometry nodes of the local facets, in the space's local numbering (a user cloud:
+    its local nodes on the local facets, :func:`nodes_on_facets`); a node owned by a
     rank that does not hold one of its facets (its cells touch the group at that node only)
     is flagged to its owner by a reverse scatter of the index map, so every owner finds all
     its constrained nodes, as ``locate_dofs_topological`` does for FE.
     """
     fdim = mesh.topology.dim - 1
-    geo = np.unique(dolfinx.mesh.entities_to_geometry(mesh, fdim, facets))
-    found = space.geometry_nodes[geo] if geo.size else np.zeros(0, np.int64)
+    found = np.zeros(0, np.int64)
+    if space.geometry_nodes is None:  # a user cloud: the local nodes on the local facets
+        if len(facets):
+            found = nodes_on_facets(mesh, facets, space.nodes)
+    else:
+        geo = np.unique(dolfinx.mesh.entities_to_geometry(mesh, fdim, facets))
+        found = space.geometry_nodes[geo] if geo.size else found
     flags = dolfinx.la.vector(space.index_map, 1, dtype=np.float64)
     flags.array[:] = 0.0
     flags.array[found] = 1.0

@@ -73,8 +73,9 @@ def make_space(
             ``method`` is replaced by ``method``.
         nodes: Meshfree node cloud (N, gdim); default the mesh's geometry nodes.
         distributed: Meshfree: this rank's part of the space on the geometry nodes of a
-            distributed mesh (owned nodes + halo, :func:`~dolfinx_meshfree.spaces.
-            meshfree_space.distributed_meshfree_space`; collective). FE spaces are
+            distributed mesh, or of ``nodes`` (the same cloud on every rank, partitioned by
+            the mesh): owned nodes + halo, :func:`~dolfinx_meshfree.spaces.
+            meshfree_space.distributed_meshfree_space`; collective. FE spaces are
             distributed by dolfinx in any case.
     """
     if method in FE_METHODS:
@@ -90,14 +91,9 @@ def make_space(
         settings = MeshfreeSettings(kernel=RBF_DEFAULT_KERNEL.get(method, "spline2"))
     settings = replace(settings, method=method)
     if distributed:
-        if nodes is not None:
-            from dolfinx_meshfree.parallel import SerialOnlyError
-
-            raise SerialOnlyError("a distributed meshfree space on a user node cloud is "
-                                  "serial-only in this version (the mesh vertices are)")
         from dolfinx_meshfree.spaces.meshfree_space import distributed_meshfree_space
 
-        return distributed_meshfree_space(mesh, settings)
+        return distributed_meshfree_space(mesh, settings, nodes)
     return meshfree_space(mesh_nodes(mesh) if nodes is None else nodes, settings)
 
 

@@ -28,7 +28,10 @@ from dolfinx_meshfree.meshfree import MeshfreeSettings, shape_functions
 from dolfinx_meshfree.quadrature import Quadrature
 from dolfinx_meshfree.spaces.base import PointOperators, from_csr
 
-__all__ = ["MeshfreeSpace", "distributed_meshfree_space", "meshfree_space"]
+__all__ = [
+    "MeshfreeSpace", "cloud_partition", "distributed_meshfree_space",
+    "distributed_settings_refusal", "meshfree_space",
+]
 
 
 @dataclass(frozen=True)
@@ -117,13 +120,18 @@ def meshfree_space(nodes: npt.NDArray[np.float64], settings: MeshfreeSettings) -
     return MeshfreeSpace(nodes=nodes, settings=settings, nodal=sp.csr_array(nodal))
 
 
-def distributed_meshfree_space(mesh: Any, settings: MeshfreeSettings) -> MeshfreeSpace:
-    """This rank's part of the meshfree space on the geometry nodes of a distributed ``mesh``.
+def distributed_meshfree_space(
+    mesh: Any, settings: MeshfreeSettings, nodes: npt.NDArray[np.float64] | None = None
+) -> MeshfreeSpace:
+    """This rank's part of a meshfree space on a distributed ``mesh``.
 
     Collective. Steps (docs/parallel.md, "The distributed meshfree path"):
 
-    1. ownership: the owned geometry nodes of dolfinx's geometry index map (rank-contiguous
-       global numbers, the node numbering of the global matrix);
+    1. ownership: default, the owned geometry nodes of dolfinx's geometry index map
+       (rank-contiguous global numbers, the node numbering of the global matrix); a user
+       cloud ``nodes`` (the same (N, d) array on every rank) is partitioned by the lowest
+       rank whose owned cells contain each node (rank 0 for a node outside the mesh), in
+       the input order, numbered rank after rank;
     2. supports: h_I = support * c_I with c_I the distance to the ``support_k``-th nearest
        node of the whole cloud (thesis (1.23); :func:`halo.node_spacing`), or ``radius``;
     3. halo: the other ranks' nodes whose support reaches an owned cell
@@ -133,6 +141,7 @@ def distributed_meshfree_space(mesh: Any, settings: MeshfreeSettings) -> Meshfre
     Raises:
         SerialOnlyError: settings whose supports depend on more than the cloud (see
             :func:`distributed_settings_refusal`), or a curved (higher-order) mesh.
+        InputError: ``nodes`` differ in size between ranks.
     """
     from dolfinx_meshfree.integration import cell_vertices
     from dolfinx_meshfree.meshfree import halo as mf_halo
@@ -148,33 +157,69 @@ def distributed_meshfree_space(mesh: Any, settings: MeshfreeSettings) -> Meshfre
                               "is serial-only in this version; use an affine mesh")
     comm = mesh.comm
     d = mesh.geometry.dim
-    gmap = mesh.geometry.index_map()
-    n_owned = gmap.size_local
     xg = np.ascontiguousarray(mesh.geometry.x[:, :d])
-    owned = xg[:n_owned]
+    if nodes is None:
+        gmap = mesh.geometry.index_map()
+        n_owned = gmap.size_local
+        owned, known = xg[:n_owned], xg[n_owned:]
+    else:
+        owned, known = cloud_partition(mesh, nodes), None
+        n_owned = len(owned)
     if settings.radius > 0:
         r_owned = np.full(n_owned, float(settings.radius))
     else:
-        c = mf_halo.node_spacing(comm, owned, settings.support_k, xg[n_owned:])
+        c = mf_halo.node_spacing(comm, owned, settings.support_k, known)
         r_owned = settings.support * c
     dm, _ = cell_vertices(mesh)
     halo = mf_halo.cell_halo(comm, owned, r_owned, xg[dm])
     im = mf_halo.halo_index_map(comm, n_owned, halo)
-    nodes = np.vstack([owned, halo.x])
+    local = np.vstack([owned, halo.x])
     radii = np.concatenate([r_owned, halo.radius])
-    # ghost geometry nodes are vertices of owned cells, hence in the halo
-    ghosts = np.asarray(gmap.ghosts, dtype=np.int64)
-    pos = np.searchsorted(halo.global_index, ghosts)
-    hit = pos < len(halo.global_index)
-    if not (hit.all() and np.array_equal(halo.global_index[pos[hit]], ghosts)):
-        raise RuntimeError("a ghost vertex of an owned cell is missing from the meshfree halo")
-    geometry_nodes = np.concatenate([np.arange(n_owned), n_owned + pos]).astype(np.int64)
-    space = MeshfreeSpace(nodes=nodes, settings=settings, nodal=sp.csr_array((0, 0)),
+    geometry_nodes = None
+    if nodes is None:  # ghost geometry nodes are vertices of owned cells, hence in the halo
+        ghosts = np.asarray(gmap.ghosts, dtype=np.int64)
+        pos = np.searchsorted(halo.global_index, ghosts)
+        hit = pos < len(halo.global_index)
+        if not (hit.all() and np.array_equal(halo.global_index[pos[hit]], ghosts)):
+            raise RuntimeError("a ghost vertex of an owned cell is missing from the halo")
+        geometry_nodes = np.concatenate([np.arange(n_owned), n_owned + pos]).astype(np.int64)
+    space = MeshfreeSpace(nodes=local, settings=settings, nodal=sp.csr_array((0, 0)),
                           radii=radii, index_map=im, geometry_nodes=geometry_nodes)
     sf = space._collective(owned, gradient=False)
-    nodal = sp.csr_array((n_owned, len(nodes))) if sf is None else sp.csr_array(sf.phi)
-    return MeshfreeSpace(nodes=nodes, settings=settings, nodal=nodal, radii=radii,
+    nodal = sp.csr_array((n_owned, len(local))) if sf is None else sp.csr_array(sf.phi)
+    return MeshfreeSpace(nodes=local, settings=settings, nodal=nodal, radii=radii,
                          index_map=im, geometry_nodes=geometry_nodes)
+
+
+def cloud_partition(mesh: Any, nodes: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """This rank's nodes of a user cloud (the same array on every rank), in the input order.
+
+    A node belongs to the lowest rank whose owned cells contain it (every rank decides
+    alike after one MIN reduction); a node in no cell (a cloud may reach past the mesh) to
+    rank 0.
+
+    Raises:
+        InputError: the ranks hold clouds of different sizes.
+    """
+    from dolfinx_meshfree._host import MPI, dolfinx
+    from dolfinx_meshfree.errors import InputError
+
+    comm = mesh.comm
+    x = np.ascontiguousarray(nodes, dtype=float)
+    if comm.allreduce(len(x), op=MPI.MIN) != comm.allreduce(len(x), op=MPI.MAX):
+        raise InputError("a distributed meshfree space needs the same node cloud on every "
+                         "rank (the cloud is partitioned by the mesh)")
+    tdim = mesh.topology.dim
+    cells = np.arange(mesh.topology.index_map(tdim).size_local, dtype=np.int32)
+    p3 = np.c_[x, np.zeros((len(x), 3 - x.shape[1]))]
+    tree = dolfinx.geometry.bb_tree(mesh, tdim, entities=cells)
+    hit = dolfinx.geometry.compute_colliding_cells(
+        mesh, dolfinx.geometry.compute_collisions_points(tree, p3), p3
+    )
+    owner = np.where(np.diff(hit.offsets) > 0, comm.rank, comm.size).astype(np.int32)
+    comm.Allreduce(MPI.IN_PLACE, owner, op=MPI.MIN)
+    owner[owner == comm.size] = 0
+    return x[owner == comm.rank]
 
 
 def distributed_settings_refusal(settings: MeshfreeSettings) -> str | None:
