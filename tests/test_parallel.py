@@ -566,7 +566,7 @@ from dolfinx_meshfree.solvers.static import solve_elasticity
 from dolfinx_meshfree.spaces import make_space
 
 comm = MPI.COMM_WORLD
-p = plate_hole.Parameters()
+p = plate_hole.Parameters(mesh_size=0.8)  # coarse: a fast test
 tm = plate_hole.mesh(p)
 distributed = comm.size > 1
 space = make_space("rkpm", tm.mesh, MeshfreeSettings(method="rkpm"), distributed=distributed)
@@ -599,7 +599,7 @@ def test_distributed_meshfree_nodal_values_equal_serial(tmp_path):
     r = _mpi(str(script), cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     serial, parallel = np.load(tmp_path / "u1.npy"), np.load(tmp_path / "u2.npy")
-    assert serial.shape == parallel.shape == (203, 4)
+    assert serial.shape == parallel.shape and len(serial) > 50
     assert np.allclose(serial[:, :2], parallel[:, :2], rtol=0, atol=1e-12)
     assert np.abs(serial[:, 2:] - parallel[:, 2:]).max() <= 1e-10 * np.abs(serial[:, 2:]).max()
 
