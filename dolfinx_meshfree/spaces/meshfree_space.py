@@ -43,7 +43,9 @@ class MeshfreeSpace:
         settings: Method, kernel, support, basis, ...
         nodal: phi_J(x_I) as CSR (N, ndof): maps coefficients to nodal values
             (u_I = sum_J phi_J(x_I) d_J; not the identity for non-interpolating methods).
-            Distributed: the rows of the owned nodes only (n_owned, n_local).
+            Distributed: the rows of the owned nodes only (n_owned, n_local); exact for the
+            nodes inside the mesh (a user cloud's node outside it sees its local neighbours
+            only).
         radii: Support radii of ``nodes`` (distributed: of the whole cloud, owned then halo);
             None: from ``settings`` and ``nodes`` (serial).
         index_map: Distributed: the dolfinx IndexMap of the owned nodes and the halo as
@@ -227,8 +229,11 @@ def distributed_settings_refusal(settings: MeshfreeSettings) -> str | None:
 
     Supports enlarged at the evaluation points (``neighbor_mode=nearest``, ``auto_enlarge``),
     rectangular supports, and singular weights on the cloud's convex hull (``laouar``) depend
-    on more than each node and its neighbours: not distributed in this version.
+    on more than each node and its neighbours, and h-p clouds have several DOFs per node:
+    not distributed in this version.
     """
+    if settings.method == "hpclouds":  # several DOFs per node: a blocked node index map
+        return "--method hpclouds"
     if settings.neighbor_mode != "radius":
         return f"neighbor_mode={settings.neighbor_mode}"
     if settings.auto_enlarge:
