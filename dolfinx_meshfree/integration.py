@@ -33,6 +33,7 @@ the other techniques are for meshfree spaces.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -49,6 +50,7 @@ __all__ = [
     "INTEGRATIONS",
     "boundary_quadrature",
     "cell_areas",
+    "cell_vertices",
     "grid_quadrature",
     "integration_operators",
     "located_quadrature",
@@ -103,7 +105,7 @@ def located_quadrature(mesh: Any, x: Array) -> Quadrature:
     return Quadrature(x=x, w=np.ones(len(x)), cell=cells, X=X[:, : mesh.topology.dim], degree=0)
 
 
-def _cells_vertices(mesh: Any) -> tuple[npt.NDArray[np.int64], Array]:
+def cell_vertices(mesh: Any) -> tuple[npt.NDArray[np.int64], Array]:
     """Geometry-node indices (nc, k) of the owned cells in cyclic order, and coordinates."""
     tdim = mesh.topology.dim
     nc = mesh.topology.index_map(tdim).size_local
@@ -117,7 +119,7 @@ def _cells_vertices(mesh: Any) -> tuple[npt.NDArray[np.int64], Array]:
 
 def cell_areas(mesh: Any) -> Array:
     """Areas of the owned cells (shoelace on the cyclic vertex order)."""
-    dm, xg = _cells_vertices(mesh)
+    dm, xg = cell_vertices(mesh)
     v = xg[dm]
     x, y = v[..., 0], v[..., 1]
     return 0.5 * np.abs(np.sum(x * np.roll(y, -1, 1) - np.roll(x, -1, 1) * y, axis=1))
@@ -157,7 +159,7 @@ def grid_quadrature(mesh: Any, degree: int, cells: tuple[int, ...] = ()) -> Quad
 
 def stress_point_quadrature(mesh: Any) -> Quadrature:
     """Nodes + cell centres, weights A/12 per vertex and 3A/4 (tri) or 2A/3 (quad) per centre."""
-    dm, xg = _cells_vertices(mesh)
+    dm, xg = cell_vertices(mesh)
     area = cell_areas(mesh)
     k = dm.shape[1]
     vertex_w = np.bincount(dm.ravel(), weights=np.repeat(area / 12.0, k), minlength=len(xg))
@@ -215,7 +217,7 @@ def _median_dual_segments(
         x (ns, 2), weights (ns,) [m], outward normals (ns, 2), owner node (ns,), dual-cell
         areas (N,).
     """
-    dm, xg = _cells_vertices(mesh)
+    dm, xg = cell_vertices(mesh)
     v = xg[dm]  # (nc, k, 2)
     nc, k, _ = v.shape
     c = v.mean(axis=1)  # centroid (vertex average: the centroid for triangles, centre for quads)
@@ -301,25 +303,40 @@ def boundary_quadrature(mesh: Any, degree: int, exclude: Any = ()) -> Quadrature
     return facet_quadrature(mesh, facets, degree)
 
 
-def vci_correct(op: PointOperators, boundary: PointOperators, normal: Array) -> PointOperators:
+def vci_correct(
+    op: PointOperators,
+    boundary: PointOperators,
+    normal: Array,
+    reduce: Callable[[Array], Array] | None = None,
+) -> PointOperators:
     """Linear VCI: test gradients + xi_I on supp(phi_I) so that sum_q w grad phi_I = oint phi_I n.
 
     xi_Ik = (oint phi_I n_k - sum_q w_q d_k phi_I(x_q)) / sum_{q in supp I} w_q.
+
+    ``reduce`` (distributed runs): sums per-node columns (n, k) over the ranks (owners and
+    ghosts alike, :func:`dolfinx_meshfree.distributed.node_sums`): the three integrals of
+    node I are sums over the points of its support, which may lie on several ranks.
     """
     d = op.gdim
     mask = op.index >= 0
     idx = op.index[mask]
     wq = np.broadcast_to(op.w[:, None], mask.shape)[mask]
-    cover = np.bincount(idx, weights=wq, minlength=op.n)
     bmask = boundary.index >= 0
     bidx = boundary.index[bmask]
+    sums = [np.bincount(idx, weights=wq, minlength=op.n)]
+    for k in range(d):  # d <= 3
+        sums.append(np.bincount(
+            idx, weights=(op.values[..., 1 + k] * op.w[:, None])[mask], minlength=op.n
+        ))
+        bterm = (boundary.values[..., 0] * (boundary.w * normal[:, k])[:, None])[bmask]
+        sums.append(np.bincount(bidx, weights=bterm, minlength=op.n))
+    sums = np.stack(sums, axis=1)
+    if reduce is not None:
+        sums = reduce(sums)
+    cover = sums[:, 0]
     values = op.values.copy()
     for k in range(d):  # d <= 3
-        domain = np.bincount(
-            idx, weights=(op.values[..., 1 + k] * op.w[:, None])[mask], minlength=op.n
-        )
-        bterm = (boundary.values[..., 0] * (boundary.w * normal[:, k])[:, None])[bmask]
-        surface = np.bincount(bidx, weights=bterm, minlength=op.n)
+        domain, surface = sums[:, 1 + 2 * k], sums[:, 2 + 2 * k]
         with np.errstate(invalid="ignore", divide="ignore"):
             xi = np.where(cover > 0, (surface - domain) / cover, 0.0)
         values[..., 1 + k][mask] += xi[idx]
@@ -337,8 +354,9 @@ def integration_operators(
 ) -> tuple[PointOperators, PointOperators, Quadrature]:
     """Test and trial operators of an integration ``technique`` (module docstring).
 
-    ``distributed``: the caller assembles across ranks (only ``gauss`` on the owned cells is
-    parallel in this version; :func:`quadrature.cell_quadrature`).
+    ``distributed``: the caller assembles across ranks (``gauss`` and ``vci`` on the owned
+    cells are parallel in this version; :func:`quadrature.cell_quadrature`; VCI's per-node
+    integrals are summed over the ranks).
 
     ``vci_exclude``: facets left out of the VCI boundary integral -- those where the test
     functions are taken to vanish (strongly imposed Dirichlet facets): the constraint is then
@@ -358,9 +376,9 @@ def integration_operators(
             f"integration={technique} is for meshfree spaces; FE and coupled spaces use "
             "integration=gauss (or vci)"
         )
-    if distributed and technique != "gauss":
+    if distributed and technique not in ("gauss", "vci"):
         raise SerialOnlyError(f"integration={technique} is serial-only in this version; use "
-                              "integration=gauss or run without mpiexec")
+                              "integration=gauss or vci, or run without mpiexec")
     if technique in ("gauss", "vci"):
         quad = cell_quadrature(mesh, degree, distributed=distributed)
     elif technique == "grid":
@@ -380,8 +398,14 @@ def integration_operators(
     op = space.operators(quad)
     if technique == "vci":
         bq = boundary_quadrature(mesh, degree + 1, vci_exclude)
-        if bq.size == 0:  # every facet strongly constrained: sum_q w grad phi_I = 0
+        reduce = None
+        if distributed:  # per-node sums over the ranks; a rank may have no boundary point
+            from dolfinx_meshfree.distributed import dof_layout, node_sums
+
+            index_map = dof_layout(space, 1).index_map
+            reduce = lambda v: node_sums(index_map, v)  # noqa: E731
+        elif bq.size == 0:  # every facet strongly constrained: sum_q w grad phi_I = 0
             bq = point_quadrature(quad.x[:1], np.zeros(1))
             bq = dataclasses.replace(bq, normal=np.zeros((1, quad.x.shape[1])))
-        return vci_correct(op, space.operators(bq), bq.normal), op, quad
+        return vci_correct(op, space.operators(bq), bq.normal, reduce), op, quad
     return op, op, quad

@@ -1,8 +1,9 @@
 """Process-count guard: which paths run distributed, and the refusal of all the others.
 
 A distributed run needs each stage to know about the other ranks (the mesh partition, the
-halo of meshfree supports, global DOF numbers, MPI-reduced norms). The static FE path of the
-runs in :data:`DISTRIBUTED_RUNS` does (:mod:`dolfinx_meshfree.distributed`, docs/parallel.md);
+halo of meshfree supports, global DOF numbers, MPI-reduced norms). The static FE and
+meshfree paths of the runs in :data:`DISTRIBUTED_RUNS` do (:mod:`dolfinx_meshfree.distributed`,
+:mod:`dolfinx_meshfree.meshfree.halo`, docs/parallel.md);
 every other path, run with more than one MPI rank, must refuse at once: each rank would
 otherwise solve its own partition as if it were the whole domain and return a wrong answer
 with exit status 0. (The time-dependent u-p runs of :data:`DISTRIBUTED_DYNAMIC_RUNS` are
@@ -26,17 +27,20 @@ __all__ = [
     "root_first",
 ]
 
-#: Scenes whose linear static FE run is distributed, and the methods (with the keys
-#: dirichlet=auto/strong/nitsche/penalty, integration=gauss).
+#: Scenes whose linear static run is distributed, and the methods (with the keys
+#: dirichlet=auto/strong/nitsche/penalty, integration=gauss or vci; meshfree: the mesh
+#: vertices as nodes, radial supports from the cloud, spaces/meshfree_space.py).
 DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
-    "cantilever": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
-    "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
+    "cantilever": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
+    "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
+    "patch36": ("efgm", "rkpm", "rpim"),
 }
 
 _COVERED = (
     "the distributed runs of this version are "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_RUNS.items())
-    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss)"
+    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss or vci; meshfree: radial "
+    "supports, neighbor_mode=radius, no auto_enlarge or singular_weights)"
 )
 
 
@@ -104,7 +108,9 @@ def require_serial(what: str, comm: Any = None, covered: str = "") -> None:
         )
 
 
-def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str | None:
+def distributed_refusal(
+    scene: str, method: str, params: Any, out: bool, settings: Any = None
+) -> str | None:
     """What keeps a ``run`` from the distributed path (None: it has one).
 
     Args:
@@ -113,6 +119,8 @@ def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str 
         params: The scene's Parameters (its ``dirichlet`` and ``integration`` keys are read).
         out: ``--out`` was given (distributed runs write the XDMF with dolfinx's parallel
             writer; the PNG chart is drawn in serial runs only).
+        settings: The run's MeshfreeSettings (meshfree methods: keys whose supports depend on
+            more than the cloud are serial-only, ``meshfree_space.distributed_settings_refusal``).
     """
     if scene in DISTRIBUTED_DYNAMIC_RUNS:  # the u-p driver's own keys
         return _dynamic_refusal(scene, method, params, out)
@@ -122,13 +130,20 @@ def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str 
     if dirichlet not in ("auto", "strong", "nitsche", "penalty"):
         return f"dolfinx-meshfree run {scene} with dirichlet={dirichlet}"
     integration = getattr(params, "integration", "gauss")
-    if integration != "gauss":
+    if integration not in ("gauss", "vci", "auto"):  # auto: gauss (scenes._patch)
         return f"dolfinx-meshfree run {scene} with integration={integration}"
+    if settings is not None and not method.startswith("fem-"):
+        from dolfinx_meshfree.spaces.meshfree_space import distributed_settings_refusal
+
+        key = distributed_settings_refusal(settings)
+        if key is not None:
+            return f"dolfinx-meshfree run {scene} --method {method} with {key}"
     return None
 
 
 def require_distributed(
-    scene: str, method: str, params: Any, out: bool, petsc: Any = None, comm: Any = None
+    scene: str, method: str, params: Any, out: bool, petsc: Any = None, comm: Any = None,
+    settings: Any = None,
 ) -> None:
     """Refuse a ``run`` that needs the distributed path (> 1 rank, or ``--petsc``) and has none.
 
@@ -136,7 +151,7 @@ def require_distributed(
         SerialOnlyError: more than one rank and no distributed path.
         InputError: ``petsc`` options (``--petsc``) for a run without a distributed path.
     """
-    reason = distributed_refusal(scene, method, params, out)
+    reason = distributed_refusal(scene, method, params, out, settings)
     if reason is None:
         return
     require_serial(reason, comm, _COVERED_ALL)
