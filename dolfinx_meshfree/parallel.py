@@ -1,11 +1,13 @@
 """Process-count guard: which paths run distributed, and the refusal of all the others.
 
 A distributed run needs each stage to know about the other ranks (the mesh partition, the
-halo of meshfree supports, global DOF numbers, MPI-reduced norms). The static FE path of the
-runs in :data:`DISTRIBUTED_RUNS` does (:mod:`dolfinx_meshfree.distributed`, docs/parallel.md);
+halo of meshfree supports, global DOF numbers, MPI-reduced norms). The static FE and
+meshfree paths of the runs in :data:`DISTRIBUTED_RUNS` do (:mod:`dolfinx_meshfree.distributed`,
+:mod:`dolfinx_meshfree.meshfree.halo`, docs/parallel.md);
 every other path, run with more than one MPI rank, must refuse at once: each rank would
 otherwise solve its own partition as if it were the whole domain and return a wrong answer
-with exit status 0.
+with exit status 0. (The time-dependent u-p runs of :data:`DISTRIBUTED_DYNAMIC_RUNS` are
+distributed too: :mod:`dolfinx_meshfree.solvers.algebra`.)
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import Any
 from dolfinx_meshfree.errors import InputError
 
 __all__ = [
+    "DISTRIBUTED_DYNAMIC_RUNS",
     "DISTRIBUTED_RUNS",
     "SerialOnlyError",
     "distributed_refusal",
@@ -24,22 +27,60 @@ __all__ = [
     "root_first",
 ]
 
-#: Scenes whose linear static FE run is distributed, and the methods (with the keys
-#: dirichlet=auto/strong/nitsche/penalty, integration=gauss).
+#: Scenes whose linear static run is distributed, and the methods (with the keys
+#: dirichlet=auto/strong/nitsche/penalty, integration=gauss or vci; meshfree: the mesh
+#: vertices as nodes, radial supports from the cloud, spaces/meshfree_space.py).
 DISTRIBUTED_RUNS: dict[str, tuple[str, ...]] = {
-    "cantilever": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
-    "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
+    "cantilever": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
+    "plate-hole": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
+    "patch36": ("efgm", "rkpm", "rpim"),
 }
 
 _COVERED = (
     "the distributed runs of this version are "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_RUNS.items())
-    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss)"
+    + " (dirichlet=auto, strong, nitsche or penalty; integration=gauss or vci; meshfree: radial "
+    "supports, neighbor_mode=radius, no auto_enlarge or singular_weights)"
 )
 
 
 class SerialOnlyError(InputError):
     """A serial-only path was started on more than one MPI rank (exit status 2)."""
+
+
+#: Scenes whose time-dependent u-p run (solvers.dynamic with the distributed algebra of
+#: solvers.algebra) is distributed, and the methods (keys: see :func:`_dynamic_refusal`).
+DISTRIBUTED_DYNAMIC_RUNS: dict[str, tuple[str, ...]] = {
+    "column-consolidation": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
+    "column-dynamic": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
+}
+
+#: what runs distributed, named by a refusal: the static runs and the u-p runs
+_COVERED_ALL = (
+    _COVERED + "; "
+    + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_DYNAMIC_RUNS.items())
+    + " (FE p_method, dirichlet=auto or strong, assembler=custom, "
+    "output_interval=0; --out: the charts)"
+)
+
+
+def _dynamic_refusal(scene: str, method: str, params: Any, out: bool) -> str | None:
+    """What keeps a u-p run of :data:`DISTRIBUTED_DYNAMIC_RUNS` from the distributed path."""
+    methods = DISTRIBUTED_DYNAMIC_RUNS[scene]
+    if method not in methods:
+        return f"dolfinx-meshfree run {scene} --method {method}"
+    p_method = getattr(params, "p_method", "") or method
+    if p_method not in methods:
+        return f"dolfinx-meshfree run {scene} with p_method={p_method}"
+    dirichlet = getattr(params, "dirichlet", "auto")
+    if dirichlet not in ("auto", "strong"):
+        return f"dolfinx-meshfree run {scene} with dirichlet={dirichlet}"
+    assembler = getattr(params, "assembler", "custom")
+    if assembler != "custom":
+        return f"dolfinx-meshfree run {scene} with assembler={assembler}"
+    if getattr(params, "output_interval", 0.0) > 0:  # the ParaView series: serial runs only
+        return f"dolfinx-meshfree run {scene} with output_interval={params.output_interval}"
+    return None
 
 
 def _world(comm: Any) -> Any:
@@ -67,7 +108,9 @@ def require_serial(what: str, comm: Any = None, covered: str = "") -> None:
         )
 
 
-def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str | None:
+def distributed_refusal(
+    scene: str, method: str, params: Any, out: bool, settings: Any = None
+) -> str | None:
     """What keeps a ``run`` from the distributed path (None: it has one).
 
     Args:
@@ -76,20 +119,31 @@ def distributed_refusal(scene: str, method: str, params: Any, out: bool) -> str 
         params: The scene's Parameters (its ``dirichlet`` and ``integration`` keys are read).
         out: ``--out`` was given (distributed runs write the XDMF with dolfinx's parallel
             writer; the PNG chart is drawn in serial runs only).
+        settings: The run's MeshfreeSettings (meshfree methods: keys whose supports depend on
+            more than the cloud are serial-only, ``meshfree_space.distributed_settings_refusal``).
     """
+    if scene in DISTRIBUTED_DYNAMIC_RUNS:  # the u-p driver's own keys
+        return _dynamic_refusal(scene, method, params, out)
     if method not in DISTRIBUTED_RUNS.get(scene, ()):
         return f"dolfinx-meshfree run {scene} --method {method}"
     dirichlet = getattr(params, "dirichlet", "auto")
     if dirichlet not in ("auto", "strong", "nitsche", "penalty"):
         return f"dolfinx-meshfree run {scene} with dirichlet={dirichlet}"
     integration = getattr(params, "integration", "gauss")
-    if integration != "gauss":
+    if integration not in ("gauss", "vci", "auto"):  # auto: gauss (scenes._patch)
         return f"dolfinx-meshfree run {scene} with integration={integration}"
+    if settings is not None and not method.startswith("fem-"):
+        from dolfinx_meshfree.spaces.meshfree_space import distributed_settings_refusal
+
+        key = distributed_settings_refusal(settings)
+        if key is not None:
+            return f"dolfinx-meshfree run {scene} --method {method} with {key}"
     return None
 
 
 def require_distributed(
-    scene: str, method: str, params: Any, out: bool, petsc: Any = None, comm: Any = None
+    scene: str, method: str, params: Any, out: bool, petsc: Any = None, comm: Any = None,
+    settings: Any = None,
 ) -> None:
     """Refuse a ``run`` that needs the distributed path (> 1 rank, or ``--petsc``) and has none.
 
@@ -97,10 +151,10 @@ def require_distributed(
         SerialOnlyError: more than one rank and no distributed path.
         InputError: ``petsc`` options (``--petsc``) for a run without a distributed path.
     """
-    reason = distributed_refusal(scene, method, params, out)
+    reason = distributed_refusal(scene, method, params, out, settings)
     if reason is None:
         return
-    require_serial(reason, comm, _COVERED)
+    require_serial(reason, comm, _COVERED_ALL)
     if petsc is not None:
         raise InputError(
             f"--petsc sets the options of the distributed solve, which {reason} does not have; "
