@@ -8,10 +8,14 @@ and 2e-4 ("now" reversals) and at 5e-5 with lagged reversals. The converged stre
 tangent D, start sensitivity DS must agree to round-off (the local Newton converges to
 1e-11; the tolerances below leave 10x margin over the differences measured between the two
 linear solvers) and the decisions (sub-step counts, reversals, returns to monotonic, active
-sets, reversal memory) exactly. Regenerate (only for an intended change of results) with
-``python tests/materials/test_hujeux_implicit_frozen.py``.
+sets, reversal memory) exactly. Regenerate (only for an intended change of results, from
+the kernel of the commit that makes it, compiled from a temporary copy) with
+``python tests/materials/test_hujeux_implicit_frozen.py --commit <sha>``.
 """
 
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -55,7 +59,7 @@ def _inputs(kernel):
         ("lag5e-05", 5e-5, 12, 1.0),
     ):
         Pc = P.copy()
-        Pc[KI.REVLAG] = lag
+        Pc[kernel.REVLAG] = lag
         r = np.random.default_rng(seed)
         s = np.tile(np.diag([-60e3, -60e3, -100e3]).astype(float), (10, 1, 1))
         t = law.initial_state(s)["hujeux"]
@@ -84,7 +88,8 @@ def _generate(kernel=KI):
         if frz:  # the record of the deciding update of the same start state
             dec, mem = data["bench_dec"], data["bench_mem"]
         else:
-            dec, mem = np.zeros((len(sig), KI.ND), np.int64), np.zeros((len(sig), KI.NMEM))
+            dec = np.zeros((len(sig), kernel.ND), np.int64)
+            mem = np.zeros((len(sig), kernel.NMEM))
         out = _run(kernel, P, sig, st, de, frz, dec, mem)
         data.update({f"{name}_P": P, f"{name}_sig_n": sig, f"{name}_st_n": st,
                      f"{name}_de": de, f"{name}_frz": np.array(frz),
@@ -167,5 +172,27 @@ def test_condensed_local_solve_matches_dense_solve():
     assert modes == {-1, 0}  # both the condensed solve and the full LU were exercised
 
 
+def _kernel_at(commit: str):
+    """The implicit kernel (and its explicit helpers) of a git commit, numba-compiled."""
+    repo = Path(__file__).resolve().parents[2]
+    tmp = Path(tempfile.mkdtemp(prefix="hujeux_frozen_"))
+
+    def show(path):
+        cmd = ["git", "-C", str(repo), "show", f"{commit}:dolfinx_meshfree/materials/{path}"]
+        return subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+
+    (tmp / "frozen_hujeux_kernel.py").write_text(show("_hujeux_kernel.py"))
+    implicit = show("_hujeux_implicit.py").replace(
+        "from dolfinx_meshfree.materials import _hujeux_kernel as _E",
+        "import frozen_hujeux_kernel as _E",
+    )
+    (tmp / "frozen_hujeux_implicit.py").write_text(implicit)
+    sys.path.insert(0, str(tmp))
+    import frozen_hujeux_implicit
+
+    return frozen_hujeux_implicit
+
+
 if __name__ == "__main__":
-    _generate()
+    args = sys.argv[1:]
+    _generate(_kernel_at(args[1]) if args[:1] == ["--commit"] else KI)
