@@ -51,30 +51,47 @@ class SerialOnlyError(InputError):
 #: Scenes whose time-dependent u-p run (solvers.dynamic with the distributed algebra of
 #: solvers.algebra) is distributed, and the methods (keys: see :func:`_dynamic_refusal`).
 DISTRIBUTED_DYNAMIC_RUNS: dict[str, tuple[str, ...]] = {
-    "column-consolidation": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
-    "column-dynamic": ("fem-p1", "fem-p2", "fem-q1", "fem-q2"),
+    "column-consolidation": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "rpim"),
+    "column-dynamic": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "rkpm"),
 }
 
 #: what runs distributed, named by a refusal: the static runs and the u-p runs
 _COVERED_ALL = (
     _COVERED + "; "
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_DYNAMIC_RUNS.items())
-    + " (FE p_method, dirichlet=auto or strong, assembler=custom, "
-    "output_interval=0; --out: the charts)"
+    + " (FE: an FE p_method, dirichlet=auto or strong; meshfree: p_method the same, "
+    "dirichlet=auto, radial supports; "
+    "assembler=custom, output_interval=0; --out: the charts)"
 )
 
 
-def _dynamic_refusal(scene: str, method: str, params: Any, out: bool) -> str | None:
-    """What keeps a u-p run of :data:`DISTRIBUTED_DYNAMIC_RUNS` from the distributed path."""
+def _dynamic_refusal(
+    scene: str, method: str, params: Any, out: bool, settings: Any = None
+) -> str | None:
+    """What keeps a u-p run of :data:`DISTRIBUTED_DYNAMIC_RUNS` from the distributed path.
+
+    Meshfree methods: the distributed space of the mesh vertices with radial supports
+    (the keys of ``meshfree_space.distributed_settings_refusal``), their serial
+    ``dirichlet=auto`` (strong for RPIM, Nitsche for RKPM) and the pressure on the same
+    method (equal order).
+    """
     methods = DISTRIBUTED_DYNAMIC_RUNS[scene]
     if method not in methods:
         return f"dolfinx-meshfree run {scene} --method {method}"
+    meshfree = not method.startswith("fem-")
     p_method = getattr(params, "p_method", "") or method
-    if p_method not in methods:
-        return f"dolfinx-meshfree run {scene} with p_method={p_method}"
+    if p_method not in methods or (p_method != method and (
+            meshfree or not p_method.startswith("fem-"))):  # meshfree: equal order only
+        return f"dolfinx-meshfree run {scene} --method {method} with p_method={p_method}"
     dirichlet = getattr(params, "dirichlet", "auto")
-    if dirichlet not in ("auto", "strong"):
-        return f"dolfinx-meshfree run {scene} with dirichlet={dirichlet}"
+    if dirichlet not in (("auto",) if meshfree else ("auto", "strong")):
+        return f"dolfinx-meshfree run {scene} --method {method} with dirichlet={dirichlet}"
+    if meshfree and settings is not None:
+        from dolfinx_meshfree.spaces.meshfree_space import distributed_settings_refusal
+
+        key = distributed_settings_refusal(settings)
+        if key is not None:
+            return f"dolfinx-meshfree run {scene} --method {method} with {key}"
     assembler = getattr(params, "assembler", "custom")
     if assembler != "custom":
         return f"dolfinx-meshfree run {scene} with assembler={assembler}"
@@ -123,7 +140,7 @@ def distributed_refusal(
             more than the cloud are serial-only, ``meshfree_space.distributed_settings_refusal``).
     """
     if scene in DISTRIBUTED_DYNAMIC_RUNS:  # the u-p driver's own keys
-        return _dynamic_refusal(scene, method, params, out)
+        return _dynamic_refusal(scene, method, params, out, settings)
     if method not in DISTRIBUTED_RUNS.get(scene, ()):
         return f"dolfinx-meshfree run {scene} --method {method}"
     dirichlet = getattr(params, "dirichlet", "auto")

@@ -30,13 +30,22 @@ def mesh(p, msh_path=None):
 
 
 def spaces(tm: Any, method: str, settings: Any, p_method: str = "") -> tuple[Any, Any]:
-    """Displacement space of ``method`` and pressure space of ``p_method`` (default: same)."""
+    """Displacement space of ``method`` and pressure space of ``p_method`` (default: same).
+
+    A mesh of more than one rank: a meshfree space is the rank's part, owned nodes + halo
+    (``make_space(..., distributed=True)``, collective); FE spaces are distributed anyway.
+    """
+    su = space(tm, method, settings)
+    if not p_method or p_method == method:
+        return su, space(tm, method, settings)
+    return su, space(tm, p_method, settings)
+
+
+def space(tm: Any, method: str, settings: Any) -> Any:
+    """The scalar space of ``method`` on the column's mesh (distributed on > 1 rank)."""
     from dolfinx_meshfree.spaces import make_space
 
-    su = make_space(method, tm.mesh, settings)
-    if not p_method or p_method == method:
-        return su, make_space(method, tm.mesh, settings)
-    return su, make_space(p_method, tm.mesh, settings)
+    return make_space(method, tm.mesh, settings, distributed=tm.mesh.comm.size > 1)
 
 
 def oedometric_supports() -> list[Displacement]:
@@ -106,10 +115,16 @@ def save(fig, out: Path, name: str) -> None:
 # -- probes on a distributed mesh (one rank: the serial arrays unchanged) ----------------------
 
 
-def _n_owned(space: Any) -> int:
-    """Nodes of ``space`` this rank owns (FE: its index map; one rank: all)."""
+def _index_map(space: Any) -> Any:
+    """The node index map of ``space`` (FE: its dofmap's; distributed meshfree: its own)."""
     V = getattr(space, "V", None)
-    return space.n if V is None else V.dofmap.index_map.size_local
+    return V.dofmap.index_map if V is not None else getattr(space, "index_map", None)
+
+
+def _n_owned(space: Any) -> int:
+    """Nodes of ``space`` this rank owns (FE and distributed meshfree: the index map's)."""
+    im = _index_map(space)
+    return space.n if im is None else im.size_local
 
 
 def probe_nodes(space: Any, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -117,10 +132,13 @@ def probe_nodes(space: Any, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
     One rank: :func:`nodes_at` and the nodes' coordinates. More ranks: the nearest owned
     node of every rank, the closest one (ties: the lowest rank) kept by its owner; every
-    rank gets the coordinates.
+    rank gets the coordinates. The value there is the owner's row of ``nodal_matrix``
+    (meshfree: u(x_I) = sum_J phi_J(x_I) d_J over the owned + halo nodes, exact at an owned
+    node), summed over the ranks after the run (:func:`sum_ranks`).
     """
     X = space.node_coordinates()
-    comm = space.V.mesh.comm if getattr(space, "V", None) is not None else None
+    im = _index_map(space)
+    comm = None if im is None else im.comm
     if comm is None or comm.size == 1:
         idx = nodes_at(space, points)
         return idx, X[idx]
@@ -169,5 +187,5 @@ def gather_columns(y: np.ndarray, hist: np.ndarray, comm: Any) -> tuple[np.ndarr
 
 def global_count(space: Any) -> int:
     """Nodes of ``space`` over all ranks."""
-    V = getattr(space, "V", None)
-    return space.n if V is None else V.dofmap.index_map.size_global
+    im = _index_map(space)
+    return space.n if im is None else im.size_global

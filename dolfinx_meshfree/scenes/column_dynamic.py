@@ -111,9 +111,7 @@ def solve(p: Parameters, method: str, settings, out=None) -> tuple[dict, dict]:
     tm = mesh(p)
     t_mesh = time.perf_counter() - t0
     t0 = time.perf_counter()
-    from dolfinx_meshfree.spaces import make_space
-
-    su = make_space(method, tm.mesh, settings)
+    su = _column.space(tm, method, settings)  # more than one rank: owned nodes + halo
     t_space = time.perf_counter() - t0
     P = p.load * 1e3
     model = Model(

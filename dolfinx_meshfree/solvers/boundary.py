@@ -160,7 +160,10 @@ def _distributed_boundary_nodes(
     its local nodes on the local facets, :func:`nodes_on_facets`); a node owned by a
     rank that does not hold one of its facets (its cells touch the group at that node only)
     is flagged to its owner by a reverse scatter of the index map, so every owner finds all
-    its constrained nodes, as ``locate_dofs_topological`` does for FE.
+    its constrained nodes, as ``locate_dofs_topological`` does for FE; a forward scatter
+    then gives each halo node its owner's answer (a halo node on the group whose facets
+    are on other ranks only is constrained here too: the u-p driver needs owners and ghosts
+    to agree, ``DistributedAlgebra.free_dofs``).
     """
     fdim = mesh.topology.dim - 1
     found = np.zeros(0, np.int64)
@@ -174,8 +177,8 @@ def _distributed_boundary_nodes(
     flags.array[:] = 0.0
     flags.array[found] = 1.0
     flags.scatter_reverse(dolfinx.la.InsertMode.add)
-    owned = np.flatnonzero(flags.array[: space.index_map.size_local] > 0)
-    return np.union1d(found, owned).astype(np.int64)
+    flags.scatter_forward()  # and the owners' answer to the halo: every rank agrees
+    return np.flatnonzero(flags.array > 0).astype(np.int64)
 
 
 def _is_geometry_cloud(mesh: Any, X: Array) -> bool:

@@ -340,6 +340,9 @@ def setup(
         technique_p = "strong" if is_interpolating(model.p_space) else "nitsche"
     ncells = mesh.topology.index_map(mesh.topology.dim).size_local
     h = (quad.w.sum() / ncells) ** (1.0 / d)
+    if distributed:  # Nitsche's h: the mean cell size of the whole mesh, as in serial
+        area = mesh.comm.allreduce(float(quad.w.sum()))
+        h = (area / mesh.topology.index_map(mesh.topology.dim).size_global) ** (1.0 / d)
     strong_u, strong_p, nitsche_u, nitsche_p = [], [], [], []
     for bc in model.displacements:
         if technique_u == "strong":
@@ -425,24 +428,34 @@ def setup(
 def check_distributed(model: Model, options: Options) -> None:
     """Refuse (SerialOnlyError, exit 2, on every rank alike) what the distributed driver lacks.
 
-    Covered: FE spaces for u and p (dolfinx index maps), strong Dirichlet data, the one
-    assembler, a law without discrete per-step decisions (its state lives at the points of
-    this rank's cells; the decisions of ``check_step`` would be counted per rank), the
-    consistent and the lumped masses (cell-local sums), tractions, inflow, dashpots, Rayleigh
-    damping, the projection stabilisation, a base acceleration. docs/parallel.md.
+    Covered: FE spaces for u and p (dolfinx index maps) and distributed meshfree spaces
+    (``make_space(..., distributed=True)``: owned nodes + halo on their own index map), strong
+    Dirichlet data (FE, interpolating meshfree spaces) and Nitsche / penalty terms with a law
+    of constant ``C`` (facet terms on the owned boundary facets; the mean cell size h of the
+    whole mesh), the one assembler, a law without discrete per-step decisions (its state
+    lives at the points of this rank's cells; the decisions of ``check_step`` would be
+    counted per rank), the consistent and the lumped masses (cell-local sums), tractions,
+    inflow, dashpots, Rayleigh damping, the projection stabilisation, a base acceleration.
+    docs/parallel.md.
     """
     from dolfinx_meshfree.parallel import SerialOnlyError
     from dolfinx_meshfree.spaces import FESpace
 
     problems = []
     for name, space in (("u", model.u_space), ("p", model.p_space)):
-        if space is not None and not isinstance(space, FESpace):
-            problems.append(f"a meshfree {name} space ({type(space).__name__})")
-    technique = options.dirichlet
-    if technique == "auto":
-        technique = "strong"  # FE spaces interpolate (the others are refused above)
-    if technique != "strong" and (model.displacements or model.pressures):
-        problems.append(f"dirichlet={options.dirichlet}")
+        if space is not None and not isinstance(space, FESpace) and getattr(
+                space, "index_map", None) is None:
+            problems.append(f"a serial meshfree {name} space ({type(space).__name__}; build "
+                            "it with make_space(..., distributed=True))")
+    for name, space, data in (("u", model.u_space, model.displacements),
+                              ("p", model.p_space, model.pressures)):
+        technique = options.dirichlet
+        if technique == "auto" and space is not None:
+            technique = "strong" if is_interpolating(space) else "nitsche"
+        # Nitsche's scales come from law.C: the mean initial tangent would be this rank's
+        if data and technique != "strong" and getattr(model.law, "C", None) is None:
+            problems.append(f"dirichlet={technique} on {name} with the law "
+                            f"{type(model.law).__name__} (no constant C)")
     if options.backend != "custom":
         problems.append(f"backend={options.backend}")
     law = model.law
