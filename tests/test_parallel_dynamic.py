@@ -176,14 +176,52 @@ def test_plastic_column_on_two_ranks_equals_serial(tmp_path, capsys):
     assert steps.min() > 4.5e-3  # plastic: the elastic oedometric increment is 4.0 mm
 
 
+@needs_mpiexec
+@pytest.mark.mpi
+@pytest.mark.parametrize(
+    ("scene", "method", "ranks", "overrides"),
+    [
+        # strong data at the RPIM boundary nodes (halo nodes on the group included), the
+        # projection stabilisation, the three depth probes by the owners' nodal rows
+        (SCENE, "rpim", 2, SHORT),
+        (SCENE, "rpim", 3, {"t_end": "0.6", "dt_first": "0.01"}),
+        # Nitsche u data on the owned boundary facets (h of the whole mesh); the top
+        # displacement u(x_I) = sum_J phi_J(x_I) d_J, not the coefficients (RKPM)
+        ("column-dynamic", "rkpm", 2, P_WAVE),
+    ],
+)
+def test_distributed_meshfree_columns_equal_serial(tmp_path, scene, method, ranks, overrides):
+    """Meshfree u-p columns on 2 / 3 ranks: owned nodes + halo, the serial metrics to 1e-8."""
+    from dolfinx_meshfree.scenes import run_scene
+
+    sets = [x for k, v in overrides.items() for x in ("--set", f"{k}={v}")]
+    r = _run("-m", "dolfinx_meshfree", "run", scene, "--method", method, *sets, "-q",
+             "--json", "p.json", cwd=tmp_path, n=ranks)
+    assert r.returncode == 0, r.stderr
+    serial = run_scene(scene, method, dict(overrides), None)
+    parallel = json.loads((tmp_path / "p.json").read_text())
+    assert parallel["dofs"] == serial["dofs"]
+    keys = (("terzaghi_error", "oscillation") if scene == SCENE
+            else ("period_error", "arrival_error")) + ("steps", "newton_iterations", "halvings")
+    gaps = _gaps(serial, parallel, keys)
+    assert max(gaps.values()) <= 1e-8, (gaps, serial["metrics"], parallel["metrics"])
+
+
 #: u-p runs that stay serial; each must exit 2 under MPI with one message
 REFUSED = [
-    ["run", SCENE, "--method", "rpim", "--json", "r.json"],
+    ["run", SCENE, "--method", "rkpm", "--json", "r.json"],
+    ["run", SCENE, "--method", "rpim", "--set", "p_method=fem-q1", "--json", "r.json"],
+    ["run", SCENE, "--method", "rpim", "--set", "dirichlet=nitsche", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "p_method=rkpm", "--json", "r.json"],
+    ["run", SCENE, "--method", "fem-q1", "--set", "p_method=rpim", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "dirichlet=nitsche", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "assembler=dolfinx", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "output_interval=1", "--out", "out"],
-    ["run", "column-dynamic", "--method", "rkpm", "--json", "r.json"],
+    ["run", "column-dynamic", "--method", "efgm", "--json", "r.json"],
+    ["run", "column-dynamic", "--method", "rkpm", "--set", "dirichlet=penalty", "--json",
+     "r.json"],
+    ["run", "column-dynamic", "--method", "rkpm", "--set", "neighbor_mode=nearest", "--json",
+     "r.json"],
     ["run", "simple-shear", "--json", "r.json"],
     ["run", "footing", "--json", "r.json"],
 ]
