@@ -51,8 +51,8 @@ class SerialOnlyError(InputError):
 #: Scenes whose time-dependent u-p run (solvers.dynamic with the distributed algebra of
 #: solvers.algebra) is distributed, and the methods (keys: see :func:`_dynamic_refusal`).
 DISTRIBUTED_DYNAMIC_RUNS: dict[str, tuple[str, ...]] = {
-    "column-consolidation": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "rpim"),
-    "column-dynamic": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "rkpm"),
+    "column-consolidation": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
+    "column-dynamic": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
 }
 
 #: what runs distributed, named by a refusal: the static runs and the u-p runs

@@ -84,7 +84,7 @@ def test_require_serial_names_the_path_and_the_fix():
          "r.json"],
         ["run", "patch36", "--method", "fem-p1", "--json", "r.json"],
         ["run", "patch36", "--method", "efgm", "--set", "integration=scni", "--json", "r.json"],
-        ["run", "column-consolidation", "--method", "efgm", "--json", "r.json"],
+        ["run", "column-consolidation", "--method", "mlsrk", "--json", "r.json"],
         ["mesh", "plate-hole", "-o", "m.msh"],
         ["study", "convergence", "plate-hole", "--out", "out"],
     ],

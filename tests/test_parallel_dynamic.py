@@ -1,4 +1,4 @@
-"""Distributed u-p runs: column-consolidation FE under mpiexec gives the serial JSON metrics.
+"""Distributed u-p runs: the column scenes (FE and meshfree) under mpiexec give the serial JSON.
 
 The time-dependent driver (solvers.dynamic) reaches its vectors and matrices through the
 algebra of solvers/algebra.py; on a mesh of more than one rank it is the distributed one
@@ -188,6 +188,10 @@ def test_plastic_column_on_two_ranks_equals_serial(tmp_path, capsys):
         # Nitsche u data on the owned boundary facets (h of the whole mesh); the top
         # displacement u(x_I) = sum_J phi_J(x_I) d_J, not the coefficients (RKPM)
         ("column-dynamic", "rkpm", 2, P_WAVE),
+        ("column-dynamic", "efgm", 2, P_WAVE),
+        ("column-dynamic", "rpim", 2, P_WAVE),  # strong data in the dynamic run
+        # Nitsche data of u (bottom, sides) and of p (the drained top) on the owned facets
+        (SCENE, "rkpm", 2, SHORT),
     ],
 )
 def test_distributed_meshfree_columns_equal_serial(tmp_path, scene, method, ranks, overrides):
@@ -209,15 +213,16 @@ def test_distributed_meshfree_columns_equal_serial(tmp_path, scene, method, rank
 
 #: u-p runs that stay serial; each must exit 2 under MPI with one message
 REFUSED = [
-    ["run", SCENE, "--method", "rkpm", "--json", "r.json"],
+    ["run", SCENE, "--method", "mlsrk", "--json", "r.json"],
     ["run", SCENE, "--method", "rpim", "--set", "p_method=fem-q1", "--json", "r.json"],
+    ["run", SCENE, "--method", "rpim", "--set", "p_method=rkpm", "--json", "r.json"],
     ["run", SCENE, "--method", "rpim", "--set", "dirichlet=nitsche", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "p_method=rkpm", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "p_method=rpim", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "dirichlet=nitsche", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "assembler=dolfinx", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "output_interval=1", "--out", "out"],
-    ["run", "column-dynamic", "--method", "efgm", "--json", "r.json"],
+    ["run", "column-dynamic", "--method", "rki", "--json", "r.json"],
     ["run", "column-dynamic", "--method", "rkpm", "--set", "dirichlet=penalty", "--json",
      "r.json"],
     ["run", "column-dynamic", "--method", "rkpm", "--set", "neighbor_mode=nearest", "--json",
