@@ -308,3 +308,47 @@ def test_distributed_driver_refuses_a_law_with_step_decisions():
 
     with pytest.raises(SerialOnlyError, match="per-step decisions"):
         check_distributed(M(), Options())
+
+
+def _model(u_space, law, displacements=()):
+    class M:
+        p_space = None
+        pressures = ()
+        nodal_loads = None
+
+    m = M()
+    m.u_space, m.law, m.displacements = u_space, law, displacements
+    return m
+
+
+def test_distributed_driver_refuses_a_serial_meshfree_space():
+    """A meshfree space without an index map (built serially) cannot be distributed."""
+    from dolfinx_meshfree.meshing import build, builders
+    from dolfinx_meshfree.parallel import SerialOnlyError
+    from dolfinx_meshfree.solvers.dynamic import Options
+    from dolfinx_meshfree.solvers.dynamic_model import check_distributed
+    from dolfinx_meshfree.spaces import make_space
+
+    tm = build(builders.column, height=2.0, width=1.0, mesh_size=0.5, cell="quadrilateral")
+    law = type("Hooke", (), {"C": 1.0})()
+    with pytest.raises(SerialOnlyError, match="serial meshfree u space"):
+        check_distributed(_model(make_space("rpim", tm.mesh), law), Options())
+    check_distributed(_model(make_space("rpim", tm.mesh, distributed=True), law), Options())
+
+
+def test_distributed_driver_refuses_nitsche_without_a_constant_tensor():
+    """Nitsche's scale from the mean initial tangent would be each rank's own: refused."""
+    from dolfinx_meshfree.parallel import SerialOnlyError
+    from dolfinx_meshfree.scenes import _column
+    from dolfinx_meshfree.solvers.dynamic import Options
+    from dolfinx_meshfree.solvers.dynamic_model import check_distributed
+
+    space = type("Cloud", (), {})()  # stands for a distributed (index map) RKPM space
+    space.index_map = object()
+    space.settings = type("S", (), {"method": "rkpm", "interpolating": False})()
+    supports = _column.oedometric_supports()
+    with pytest.raises(SerialOnlyError, match="dirichlet=nitsche on u"):
+        check_distributed(_model(space, object(), supports), Options())
+    check_distributed(_model(space, type("L", (), {"C": 1.0})(), supports), Options())
+    with pytest.raises(SerialOnlyError, match="dirichlet=penalty on u"):
+        check_distributed(_model(space, object(), supports), Options(dirichlet="penalty"))
