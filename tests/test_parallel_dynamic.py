@@ -1,4 +1,4 @@
-"""Distributed u-p runs: column-consolidation FE under mpiexec gives the serial JSON metrics.
+"""Distributed u-p runs: the column scenes (FE and meshfree) under mpiexec give the serial JSON.
 
 The time-dependent driver (solvers.dynamic) reaches its vectors and matrices through the
 algebra of solvers/algebra.py; on a mesh of more than one rank it is the distributed one
@@ -176,14 +176,57 @@ def test_plastic_column_on_two_ranks_equals_serial(tmp_path, capsys):
     assert steps.min() > 4.5e-3  # plastic: the elastic oedometric increment is 4.0 mm
 
 
+@needs_mpiexec
+@pytest.mark.mpi
+@pytest.mark.parametrize(
+    ("scene", "method", "ranks", "overrides"),
+    [
+        # strong data at the RPIM boundary nodes (halo nodes on the group included), the
+        # projection stabilisation, the three depth probes by the owners' nodal rows
+        (SCENE, "rpim", 2, SHORT),
+        (SCENE, "rpim", 3, {"t_end": "0.6", "dt_first": "0.01"}),
+        # Nitsche u data on the owned boundary facets (h of the whole mesh); the top
+        # displacement u(x_I) = sum_J phi_J(x_I) d_J, not the coefficients (RKPM)
+        ("column-dynamic", "rkpm", 2, P_WAVE),
+        ("column-dynamic", "efgm", 2, P_WAVE),
+        ("column-dynamic", "rpim", 2, P_WAVE),  # strong data in the dynamic run
+        # Nitsche data of u (bottom, sides) and of p (the drained top) on the owned facets
+        (SCENE, "rkpm", 2, SHORT),
+    ],
+)
+def test_distributed_meshfree_columns_equal_serial(tmp_path, scene, method, ranks, overrides):
+    """Meshfree u-p columns on 2 / 3 ranks: owned nodes + halo, the serial metrics to 1e-8."""
+    from dolfinx_meshfree.scenes import run_scene
+
+    sets = [x for k, v in overrides.items() for x in ("--set", f"{k}={v}")]
+    r = _run("-m", "dolfinx_meshfree", "run", scene, "--method", method, *sets, "-q",
+             "--json", "p.json", cwd=tmp_path, n=ranks)
+    assert r.returncode == 0, r.stderr
+    serial = run_scene(scene, method, dict(overrides), None)
+    parallel = json.loads((tmp_path / "p.json").read_text())
+    assert parallel["dofs"] == serial["dofs"]
+    keys = (("terzaghi_error", "oscillation") if scene == SCENE
+            else ("period_error", "arrival_error")) + ("steps", "newton_iterations", "halvings")
+    gaps = _gaps(serial, parallel, keys)
+    assert max(gaps.values()) <= 1e-8, (gaps, serial["metrics"], parallel["metrics"])
+
+
 #: u-p runs that stay serial; each must exit 2 under MPI with one message
 REFUSED = [
-    ["run", SCENE, "--method", "rpim", "--json", "r.json"],
+    ["run", SCENE, "--method", "mlsrk", "--json", "r.json"],
+    ["run", SCENE, "--method", "rpim", "--set", "p_method=fem-q1", "--json", "r.json"],
+    ["run", SCENE, "--method", "rpim", "--set", "p_method=rkpm", "--json", "r.json"],
+    ["run", SCENE, "--method", "rpim", "--set", "dirichlet=nitsche", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "p_method=rkpm", "--json", "r.json"],
+    ["run", SCENE, "--method", "fem-q1", "--set", "p_method=rpim", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "dirichlet=nitsche", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "assembler=dolfinx", "--json", "r.json"],
     ["run", SCENE, "--method", "fem-q1", "--set", "output_interval=1", "--out", "out"],
-    ["run", "column-dynamic", "--method", "rkpm", "--json", "r.json"],
+    ["run", "column-dynamic", "--method", "rki", "--json", "r.json"],
+    ["run", "column-dynamic", "--method", "rkpm", "--set", "dirichlet=penalty", "--json",
+     "r.json"],
+    ["run", "column-dynamic", "--method", "rkpm", "--set", "neighbor_mode=nearest", "--json",
+     "r.json"],
     ["run", "simple-shear", "--json", "r.json"],
     ["run", "footing", "--json", "r.json"],
 ]
@@ -265,3 +308,47 @@ def test_distributed_driver_refuses_a_law_with_step_decisions():
 
     with pytest.raises(SerialOnlyError, match="per-step decisions"):
         check_distributed(M(), Options())
+
+
+def _model(u_space, law, displacements=()):
+    class M:
+        p_space = None
+        pressures = ()
+        nodal_loads = None
+
+    m = M()
+    m.u_space, m.law, m.displacements = u_space, law, displacements
+    return m
+
+
+def test_distributed_driver_refuses_a_serial_meshfree_space():
+    """A meshfree space without an index map (built serially) cannot be distributed."""
+    from dolfinx_meshfree.meshing import build, builders
+    from dolfinx_meshfree.parallel import SerialOnlyError
+    from dolfinx_meshfree.solvers.dynamic import Options
+    from dolfinx_meshfree.solvers.dynamic_model import check_distributed
+    from dolfinx_meshfree.spaces import make_space
+
+    tm = build(builders.column, height=2.0, width=1.0, mesh_size=0.5, cell="quadrilateral")
+    law = type("Hooke", (), {"C": 1.0})()
+    with pytest.raises(SerialOnlyError, match="serial meshfree u space"):
+        check_distributed(_model(make_space("rpim", tm.mesh), law), Options())
+    check_distributed(_model(make_space("rpim", tm.mesh, distributed=True), law), Options())
+
+
+def test_distributed_driver_refuses_nitsche_without_a_constant_tensor():
+    """Nitsche's scale from the mean initial tangent would be each rank's own: refused."""
+    from dolfinx_meshfree.parallel import SerialOnlyError
+    from dolfinx_meshfree.scenes import _column
+    from dolfinx_meshfree.solvers.dynamic import Options
+    from dolfinx_meshfree.solvers.dynamic_model import check_distributed
+
+    space = type("Cloud", (), {})()  # stands for a distributed (index map) RKPM space
+    space.index_map = object()
+    space.settings = type("S", (), {"method": "rkpm", "interpolating": False})()
+    supports = _column.oedometric_supports()
+    with pytest.raises(SerialOnlyError, match="dirichlet=nitsche on u"):
+        check_distributed(_model(space, object(), supports), Options())
+    check_distributed(_model(space, type("L", (), {"C": 1.0})(), supports), Options())
+    with pytest.raises(SerialOnlyError, match="dirichlet=penalty on u"):
+        check_distributed(_model(space, object(), supports), Options(dirichlet="penalty"))
