@@ -76,6 +76,7 @@ import math
 import sys
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -143,6 +144,42 @@ _FLAGS = {
     "cyclic_outside": _I.B_CYC, "return_to_monotonic": _I.B_MONO, "substeps": _I.B_NS,
     "replay_failed": _I.B_FAIL,
 }
+
+
+# decision_signature bits: per mechanism k (4) active (ACT = 1), returned to monotonic in
+# the update, cyclic surface opened in the update; the explicit fallback, the tension reset;
+# the sub-step count (NSUB) above SIG_NSUB
+SIG_ACT, SIG_MONO, SIG_REV, SIG_FALLBACK, SIG_TENSION, SIG_NSUB = 0, 4, 8, 12, 13, 16
+CHANGE_NAMES = ("active", "monotonic", "reversal", "fallback", "tension", "substeps")
+#: columns of Hujeux.step_stats rows
+STAT_COLUMNS = ("replay", *(f"changed_{n}" for n in CHANGE_NAMES), "fallback", "substepped",
+                "flagged")
+
+
+def decision_signature(st_n: Array, st: Array) -> npt.NDArray[np.int64]:
+    """(nq,) integer code of an update's discrete decisions (the SIG_* bits), from its states.
+
+    st_n, st: the packed state (nq, NS) at the start and the end of the update.
+    """
+    act = st[:, _K.ACT:_K.ACT + 4] > 0.75
+    mode_n = st_n[:, _K.MODE:_K.MODE + 4] > 0.5
+    mode = st[:, _K.MODE:_K.MODE + 4] > 0.5
+    bits = np.ones(4, np.int64) << np.arange(4)
+    nsub = st[:, _K.NSUB]
+    return ((act @ bits) << SIG_ACT | ((mode_n & ~mode) @ bits) << SIG_MONO
+            | ((~mode_n & mode) @ bits) << SIG_REV
+            | (nsub >= 1000).astype(np.int64) << SIG_FALLBACK
+            | (st[:, _K.TENS] > 0.75).astype(np.int64) << SIG_TENSION
+            | np.abs(nsub).astype(np.int64) % 1000 << SIG_NSUB)
+
+
+def decision_changes(a: npt.NDArray[np.int64], b: npt.NDArray[np.int64]
+                     ) -> npt.NDArray[np.int64]:
+    """Points whose decisions differ between two signatures, per CHANGE_NAMES category."""
+    d = a ^ b
+    masks = (0xF << SIG_ACT, 0xF << SIG_MONO, 0xF << SIG_REV, 1 << SIG_FALLBACK,
+             1 << SIG_TENSION, ~((1 << SIG_NSUB) - 1))
+    return np.array([np.count_nonzero(d & m) for m in masks], dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -242,6 +279,8 @@ class Hujeux:
         # implicit: consistency flags of each update's output state (check_step)
         object.__setattr__(self, "_outputs", {})
         object.__setattr__(self, "_frozen", None)
+        # implicit: per-update decision counts of the open step (step_stats)
+        object.__setattr__(self, "_stats", None)
 
     def begin_step(self) -> None:
         """Open a global step: later updates from one start state replay its decisions.
@@ -258,6 +297,23 @@ class Hujeux:
         object.__setattr__(self, "_records", {})
         object.__setattr__(self, "_outputs", {})
         object.__setattr__(self, "_frozen", None)
+        object.__setattr__(self, "_stats", {"last": {}, "updates": []})
+
+    def step_stats(self) -> dict[str, Any]:
+        """What the updates of the open step decided, for the driver's failure report.
+
+        Per update (in call order, also the line search's trials): whether it replayed, and
+        the points whose discrete decisions differ from those of the previous update from
+        the same start state (:func:`decision_changes`: active set, return to monotonic,
+        lagged reversal, sub-step count, explicit fallback, tension reset), then the points
+        that fell back to the explicit kernel, were sub-stepped, or were flagged (B_*).
+        Empty outside a step or with explicit integration.
+        """
+        stats = self._stats
+        if not stats or not stats["updates"]:
+            return {}
+        rows = np.array(stats["updates"], dtype=np.int64)
+        return {"columns": list(STAT_COLUMNS), "updates": rows.tolist()}
 
     def freeze_step(self, frozen: bool) -> None:
         """Driver control of the open step: replay the last decisions (True) or decide (False).
@@ -436,6 +492,7 @@ class Hujeux:
                 self._packed, sig, st, de, mode, dec, level, mem
             )
             if self._records is not None:  # the flags of this output, for check_step
+                self._track(state_n["hujeux"], st_new, dec, frz)
                 outputs = self._outputs
                 if len(outputs) > 256:  # a driver that never reopens: bounded
                     outputs.clear()
@@ -459,6 +516,23 @@ class Hujeux:
             kernel = _K if self.backend == "numba" else reference_kernel()
             sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
         return sigma, D, {"hujeux": st_new}, S
+
+    def _track(self, key: Array, st_new: Array, dec: Array, frz: bool) -> None:
+        """Append this update's decision counts to the open step's (:meth:`step_stats`)."""
+        stats = self._stats
+        if stats is None:
+            return
+        sig = decision_signature(key, st_new)
+        prev = stats["last"].get(id(key))
+        changed = (decision_changes(prev[1], sig) if prev is not None and prev[0] is key
+                   and len(prev[1]) == len(sig) else np.zeros(len(CHANGE_NAMES), np.int64))
+        stats["last"][id(key)] = (key, sig)
+        nsub = st_new[:, _K.NSUB]
+        stats["updates"].append([
+            int(frz), *changed.tolist(), int(np.count_nonzero(nsub >= 1000)),
+            int(np.count_nonzero((nsub > 1) & (nsub < 1000))),
+            int(np.count_nonzero(dec[:, _I.D_BAD])),
+        ])
 
     def _record(self, key: Array, nq: int) -> tuple[Array, Array, bool]:
         """The record of the start state ``key`` in the open step, and whether to replay it.

@@ -93,6 +93,26 @@ class Zoned:
                 total[key] = total.get(key, 0) + n
         return total
 
+    def step_stats(self) -> dict[str, Any]:
+        """The zones' ``step_stats`` (per-update decision counts of the open step), summed.
+
+        Every update of the zoned law updates every zone, so the zones' rows align; the
+        counts are summed over zones, the ``replay`` column is the largest.
+        """
+        columns, rows = None, None
+        for law in self.laws.values():
+            method = getattr(law, "step_stats", None)
+            part = method() if method is not None else {}
+            if not part:
+                continue
+            r = np.asarray(part["updates"], dtype=np.int64)
+            if rows is None:
+                columns, rows = part["columns"], r
+            elif r.shape == rows.shape:
+                rows = rows + r
+                rows[:, 0] = np.maximum(rows[:, 0] - r[:, 0], r[:, 0])
+        return {} if rows is None else {"columns": columns, "updates": rows.tolist()}
+
     def initial_state(self, sigma0: Array) -> dict[str, Array]:
         """Each zone's ``initial_state`` on its points, keys prefixed by the zone name."""
         sigma0 = np.asarray(sigma0, dtype=np.float64)

@@ -170,6 +170,7 @@ class Result:
     halvings: int = 0  # step halvings after a failed Newton step
     rejected: int | None = None  # adaptive steps: steps redone for their local error
     redecided: int = 0  # law points re-decided within the steps (StepReport.redecided)
+    failures: list[dict] = dataclasses.field(default_factory=list)  # newton.failure_report
 
     @property
     def newton_iterations(self) -> int:
@@ -191,7 +192,16 @@ class Result:
             "halvings": int(self.halvings),
             "worst_relative_residual": float(max(self.relative)) if self.relative else 0.0,
             "redecided_points": int(self.redecided),
+            "halving_reasons": failure_reasons(self.failures),
         }
+
+
+def failure_reasons(failures: list[dict]) -> dict[str, int]:
+    """Failed Newton attempts (each one a halving) per reason (:func:`newton.failure_report`)."""
+    out: dict[str, int] = {}
+    for f in failures:
+        out[f.get("reason", "other")] = out.get(f.get("reason", "other"), 0) + 1
+    return out
 
 
 def _initial_acceleration(s: Setup, state: State) -> Array:
@@ -267,6 +277,7 @@ def simulate(
         )
     out_times, iterations, residuals, relative = [state.t], [], [], []
     halvings = redecided = 0
+    failures: list[dict] = []
     scales = Scales()
     store = LinearFactor()
     bar = _progress(len(times), options.quiet, desc)
@@ -296,6 +307,7 @@ def simulate(
                             f"dt = {dt:.3g} s; lower adapt_first or check the loads"
                         ) from None
                     halvings += 1
+                    failures.append(_failure(err, 0))
                     dt_next = dt / 2
                     continue
                 finally:
@@ -351,6 +363,8 @@ def simulate(
                         ) from None
                     log.info("halving dt = %g at t = %g: %s", dt, state.t, err)
                     halvings += 1
+                    failures.append(_failure(err, lvl))
+                    log.info("failed attempt: %s", failures[-1])
                     pending[:0] = [dt / 2, dt / 2]
                     depth[:0] = [lvl + 1, lvl + 1]
                     continue
@@ -380,8 +394,16 @@ def simulate(
     timings["total"] = time.perf_counter() - t_start
     return Result(
         out_times, records, iterations, residuals, state, s, timings, relative, halvings,
-        rejected if adaptive else None, redecided,
+        rejected if adaptive else None, redecided, failures,
     )
+
+
+def _failure(err: Exception, level: int) -> dict:
+    """The failure report of a NoConvergence (``report``, ``reason``) with its halving level."""
+    report = dict(getattr(err, "report", None) or {})
+    report.setdefault("reason", getattr(err, "reason", "other"))
+    report["level"] = int(level)
+    return report
 
 
 def _local_error(state: State, new: State, dt: float, scale: Array) -> float:

@@ -224,7 +224,7 @@ def line_search(
             break
         step *= 0.5
     if not np.isfinite(best[0]):
-        raise NoConvergence("non-finite residual in the line search")
+        raise NoConvergence("non-finite residual in the line search", "non_finite")
     return best[1], best[2]
 
 
@@ -334,16 +334,15 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
     frozen = freeze is None
     if not frozen:  # decide at every iterate until the residual is small (FREEZE_BELOW)
         freeze(False)
-    passes = redecided = pass_it = 0
+    passes = redecided = pass_it = it = 0
     try:
         ev = evaluate(s, state, x[:nu].reshape(-1, d), x[nu:], dt, t, predictor)
-        it = 0
         limit = o.max_iterations  # Newton solves allowed (each decision pass gets a budget)
         while True:
             need_K = o.newton == "full" or factor is None
             r = field_norms(ev.R[free], is_u)
             if not np.all(np.isfinite(r)):
-                raise NoConvergence(f"non-finite residual at iteration {it}")
+                raise NoConvergence(f"non-finite residual at iteration {it}", "non_finite")
             history.append((float(r[0]), float(r[1])))
             if r0 is None:
                 r0 = r
@@ -391,7 +390,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                 tail = ", ".join(f"{a / max(ref[0], 1e-300):.2e}" for a, _ in history[-4:])
                 raise NoConvergence(
                     f"no convergence in {o.max_iterations} iterations (last ||R_u|| / F_u: "
-                    f"{tail}; tol_residual = {o.tol_residual:g})"
+                    f"{tail}; tol_residual = {o.tol_residual:g})", "max_iterations"
                 )
             if need_K:
                 Kf = scales.restrict(ev.K, free)
@@ -400,9 +399,9 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                 dx = factor.solve(-ev.R[free])
             except NewtonDivergence as err:  # singular at this iterate: halve the step
                 scales.destroy()
-                raise NoConvergence(str(err)) from None
+                raise NoConvergence(str(err), "singular_tangent") from None
             if not np.all(np.isfinite(dx)):
-                raise NoConvergence("non-finite Newton increment")
+                raise NoConvergence("non-finite Newton increment", "non_finite")
             if it == 0:
                 # residual references (3.152): the first residual, or the size of the linear
                 # change the first increment makes in each equation (a field whose own residual
@@ -414,7 +413,12 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
             dx_norm = field_norms(dx, is_u)  # the full Newton correction, also after backtracking
             it += 1
     except (np.linalg.LinAlgError, FloatingPointError) as err:
-        raise NoConvergence(str(err)) from err
+        exc = NoConvergence(str(err), "linear_algebra")
+        exc.report = failure_report(exc, s, t, dt, it, history, ref, passes, redecided)
+        raise exc from err
+    except NoConvergence as err:
+        err.report = failure_report(err, s, t, dt, it, history, ref, passes, redecided)
+        raise
     new = finish_step(s, state, x, predictor, dt, ev.stress.sigma, ev.stress.state, ev.grad_u)
     if history and len(history) == 1:
         rel = float(np.max(np.asarray(history[0]) / np.where(ref > 0, ref, 1.0)))
@@ -483,4 +487,47 @@ def _shift_rates(s: Setup, state: State, dt: float) -> State:
 
 
 class NoConvergence(Exception):
-    """A Newton step failed (no convergence, NaN, singular tangent): the caller halves dt."""
+    """A Newton step failed (no convergence, NaN, singular tangent): the caller halves dt.
+
+    ``reason``: ``max_iterations``, ``non_finite``, ``singular_tangent``,
+    ``linear_algebra`` or ``other``; ``report``: :func:`failure_report` (set by
+    :func:`newton_step`).
+    """
+
+    def __init__(self, message: str = "", reason: str = "other") -> None:
+        super().__init__(message)
+        self.reason = reason
+        self.report: dict = {}
+
+
+#: rows of the law's per-update counts kept in a failure report (the last ones)
+REPORT_UPDATES = 8
+
+
+def failure_report(err: NoConvergence, s: Setup, t: float, dt: float, it: int,
+                   history: list, ref: Array | None, passes: int, redecided: int) -> dict:
+    """Why a Newton step attempt failed, compactly (the run's JSON ``newton_failures``).
+
+    The end time, step, reason, Newton solves, decision passes and re-decided points, the
+    relative residual max_f ||R_f|| / F_f of every evaluation, and the law's per-update
+    decision counts (``law.step_stats``: the sum over the replaying updates of the points
+    whose decisions changed from the previous update, per category, and the last
+    REPORT_UPDATES rows).
+    """
+    scale = np.where(ref > 0, ref, 1.0) if ref is not None else None
+    rel = ([float(np.max(np.asarray(h) / scale)) for h in history] if scale is not None
+           else [])
+    out = {"t": float(t), "dt": float(dt), "reason": err.reason, "iterations": int(it),
+           "passes": int(passes), "redecided": int(redecided),
+           "residuals": [float(f"{r:.3g}") for r in rel]}
+    stats = getattr(s.model.law, "step_stats", None)
+    law = stats() if stats is not None else {}
+    if law:
+        cols = law["columns"]
+        rows = np.asarray(law["updates"], dtype=np.int64)
+        replay = rows[:, 0] > 0
+        out["law_columns"] = cols
+        out["law_replaying_sum"] = rows[replay].sum(axis=0).tolist() if replay.any() else []
+        out["law_deciding_sum"] = rows[~replay].sum(axis=0).tolist() if (~replay).any() else []
+        out["law_last"] = rows[-REPORT_UPDATES:].tolist()
+    return out

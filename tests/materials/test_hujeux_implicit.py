@@ -453,3 +453,35 @@ def test_lagged_tangent_matches_finite_differences():
     assert np.allclose(fast[2]["hujeux"], slow[2]["hujeux"], rtol=1e-9, atol=1e-12)
     with pytest.raises(InputError, match="reversal"):
         _law(reversal="later")
+
+
+def test_step_stats_count_decision_changes_between_updates():
+    """step_stats: per update of the open step, the points whose decisions changed since the
+    previous update from the same start state (here: the active set of plane xy, loaded then
+    unloaded), and nothing outside a step; Zoned sums its zones' rows."""
+    from dolfinx_meshfree.materials.hooke import Hooke
+    from dolfinx_meshfree.materials.hujeux import STAT_COLUMNS
+    from dolfinx_meshfree.materials.zoned import Zoned
+
+    law = _law(reversal="lagged")
+    sig, st, de = _loaded_then_unloaded(law)
+    state = {"hujeux": st}
+    assert law.step_stats() == {}
+    law.begin_step()
+    law.update(sig, state, -de)  # loading on: plastic
+    law.update(sig, state, -de)  # the same: nothing changed
+    law.update(sig, state, de)  # unloading: elastic (and a lagged reversal)
+    rows = law.step_stats()["updates"]
+    col = {n: i for i, n in enumerate(law.step_stats()["columns"])}
+    assert list(law.step_stats()["columns"]) == list(STAT_COLUMNS) and len(rows) == 3
+    assert rows[1][col["changed_active"]] == 0 and rows[2][col["changed_active"]] == 1
+    assert rows[2][col["changed_reversal"]] == 1 and rows[2][col["changed_monotonic"]] == 0
+    two = Zoned({"a": law, "b": _law(reversal="lagged"), "c": Hooke(1e8, 0.3)},
+                np.array([0, 1, 2]))
+    two.begin_step()
+    pts = np.concatenate([sig, sig, sig])
+    zst = {"a/hujeux": st, "b/hujeux": st}
+    for d in (-de, de):
+        two.update(pts, zst, np.concatenate([d, d, d]))
+    zrows = two.step_stats()["updates"]
+    assert len(zrows) == 2 and zrows[1][col["changed_active"]] == 2 and zrows[1][0] == 0

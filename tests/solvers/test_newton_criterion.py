@@ -119,3 +119,38 @@ def test_newton_redecides_once_per_step_and_keeps_the_result():
     assert law.calls.count("begin") == 3 and law.calls.count("check 1") == 3
     assert law.calls[1] == "freeze False"  # decide until the residual is small
     assert np.allclose(res.state.U, ref.state.U, rtol=0, atol=1e-9 * np.abs(ref.state.U).max())
+
+
+class _Counting(_Deciding):
+    """_Deciding with per-update decision counts (the protocol of implicit Hujeux)."""
+
+    def step_stats(self):
+        return {"columns": ["replay", "changed_active"], "updates": [[0, 2], [1, 1], [1, 0]]}
+
+
+def test_a_failed_attempt_reports_why():
+    """A step refused for its iteration budget reports the reason, residuals and law counts."""
+    from dolfinx_meshfree.solvers.dynamic import initial_state, setup
+    from dolfinx_meshfree.solvers.newton import NoConvergence, Scales, newton_step
+
+    law = _Counting(Hooke(E, NU))
+    model = dataclasses.replace(_block(1e5), law=law)
+    o = Options(mode="dynamic", rate="jaumann", newton="modified", tol_residual=1e-12,
+                tol_increment=1e-12, max_iterations=2, quiet=True)
+    s = setup(model, o)
+    scales = Scales()
+    with pytest.raises(NoConvergence) as info:
+        newton_step(s, initial_state(s), 0.02, scales)
+    scales.destroy()
+    err = info.value
+    f = err.report
+    assert err.reason == "max_iterations" and f["reason"] == "max_iterations"
+    assert f["iterations"] == 2 and f["t"] == pytest.approx(0.02) and f["dt"] == 0.02
+    assert len(f["residuals"]) == 3 and f["residuals"][-1] > 1e-12  # above the tolerance
+    assert f["law_replaying_sum"] == [2, 1] and f["law_deciding_sum"] == [0, 2]
+    assert f["law_last"] == [[0, 2], [1, 1], [1, 0]]
+    # the run's record: one failure per halving, counted per reason
+    from dolfinx_meshfree.solvers.dynamic import _failure, failure_reasons
+
+    rec = _failure(err, 1)
+    assert rec["level"] == 1 and failure_reasons([rec, rec]) == {"max_iterations": 2}

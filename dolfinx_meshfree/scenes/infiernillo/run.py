@@ -266,6 +266,18 @@ def monitors(p: Parameters, d: Discretisation, problem: Problem, info: dict[str,
     return record, {"CC": ic, "DM": idm, "core": core_nodes}
 
 
+#: failed Newton attempts kept in the JSON (``newton_failures``; the counts cover all)
+MAX_FAILURES = 200
+
+
+def _per_second(failures: list[dict], t_end: float) -> list[int]:
+    """Failed attempts (halvings) per second of the record, by the attempt's end time."""
+    n = np.zeros(max(int(np.ceil(t_end)), 1), dtype=np.int64)
+    for f in failures:
+        n[min(int(f.get("t", 0.0)), len(n) - 1)] += 1
+    return n.tolist()
+
+
 def shake(p: Parameters, method: str, problem: Problem, record: Any, state0: Any,
           times: list, records: list, out: Path | None, sigma0: Array,
           info: dict[str, Any]) -> tuple[Any, list, list, int]:
@@ -290,6 +302,7 @@ def shake(p: Parameters, method: str, problem: Problem, record: Any, state0: Any
         segments = [t_end]
     state = state0
     iterations, relative, halvings, redecided = 0, [0.0], 0, 0
+    failures: list[dict] = []
     for seg_end in segments:
         ts = t_all[(t_all > state.t + 1e-9 * p.dt) & (t_all <= seg_end + 1e-9 * p.dt)]
         res = dyn.simulate(problem.model, problem.options, ts, record=record, state=state,
@@ -298,6 +311,7 @@ def shake(p: Parameters, method: str, problem: Problem, record: Any, state0: Any
         relative += res.relative
         halvings += res.halvings
         redecided += res.redecided
+        failures += res.failures
         first = 0 if not times else 1  # drop the repeated start record of a segment
         times += res.times[first:]
         records += res.records[first:]
@@ -309,7 +323,9 @@ def shake(p: Parameters, method: str, problem: Problem, record: Any, state0: Any
     # Newton metrics of this run (solvers.dynamic.Result.newton_metrics), into the JSON metrics
     info.update(newton_iterations_mean=iterations / max(len(relative) - 1, 1),
                 halvings=halvings, worst_relative_residual=float(max(relative)),
-                redecided_points=redecided)
+                redecided_points=redecided, halving_reasons=dyn.failure_reasons(failures),
+                halvings_per_second=_per_second(failures, t_end),
+                newton_failures=failures[:MAX_FAILURES])
     return state, times, records, iterations
 
 
