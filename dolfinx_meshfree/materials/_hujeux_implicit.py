@@ -110,7 +110,7 @@ jit, jit_inline, jit_alloc = _E.jit, _E.jit_inline, _E.jit_alloc
 K_, G_, N_, BETA, D_, B_, SPHI, SPSI = _E.K_, _E.G_, _E.N_, _E.BETA, _E.D_, _E.B_, _E.SPHI, _E.SPSI
 PCO, PREF, AMON, ACYC, CMON, CCYC = _E.PCO, _E.PREF, _E.AMON, _E.ACYC, _E.CMON, _E.CCYC
 RDCYC, RHYS, RMOB, XM, DILA = _E.RDCYC, _E.RHYS, _E.RMOB, _E.XM, _E.DILA
-PTRAC, XKIMIN, REVLAG = _E.PTRAC, _E.XKIMIN, _E.REVLAG
+PTRAC, XKIMIN, REVLAG, MONOLAG = _E.PTRAC, _E.XKIMIN, _E.REVLAG, _E.MONOLAG
 MAXSUB = _E.MAXSUB
 RM, R4, RC, R4C, EVP, MODE, MODE4 = _E.RM, _E.R4, _E.RC, _E.R4C, _E.EVP, _E.MODE, _E.MODE4
 XIR, NR, X4R, S4, ACT, HASP, XIP, NPV, RCP = (
@@ -148,7 +148,12 @@ SUBTOL_IMPLICIT = 0.25  # accuracy sub-steps: mobilisation change per backward-E
 # the first NACT sub-steps (bit k: mechanism slot k plastic)
 D_OK, D_NS, D_REV, D_MONO, D_BAD, D_ACT = 0, 1, 2, 6, 10, 11
 NACT = 4
-ND = D_ACT + NACT
+# the accuracy sub-step count of the global step (:func:`update_point`): > 0 the count taken
+# by the step's first update (replayed by every later one, deciding or not), 0 not taken yet
+# (the next update takes and stores it), -1 taken anew by every update; a deciding update
+# does not clear it
+D_NSS = D_ACT + NACT
+ND = D_NSS + 1
 # the reversal memory pinned at the start stress of the first sub-step (a record's float
 # part, ``mem``): per plane k the monotonic radius and (xi_R, n_R) at MEM_K * k, the
 # isotropic |p_R| / (d |p_c|) at MEM_ISO; replayed as recorded, so the memory does not follow
@@ -166,6 +171,7 @@ NZ = 15  # chained tangent rows: sigma (6), eps_v^p, 8 radius slots (RM..R4C)
 # per-mechanism scalars SC[k, .]
 S_F, S_FE, S_FR, S_H, S_HE, S_HR, S_SC, S_OK, S_W = 0, 1, 2, 3, 4, 5, 6, 7, 8
 HMIN = 1e-6  # below this hardening modulus the radius row is not divided by it
+DEN_FLOOR = 1e-3  # cyclic hardening: floor of 1 - n^c . n_R (rounded, :func:`eval_mech`)
 # per-mechanism 6-vectors MV[k, ., :]
 V_FS, V_PS, V_PE, V_PR, V_HS = 0, 1, 2, 3, 4
 
@@ -430,25 +436,24 @@ def eval_mech(P, st, k, s6, evp, r, MV, DPS, SC, Q):
         dl[a] = -dila * al * dpr / pk
     dl[0] += dila * al * proj / (pk * pk)
     dl[4] += -dila * alp * (spsi + proj / pk)
-    # hardening h = g(r) / den, den = max(1 - m . n_R, 1e-3)
-    den = 1.0 - (m1 * nr1 + m2 * nr2)
-    floored = den < 1e-3
-    if floored:
-        den = 1e-3
+    # hardening h = g(r) / den, den the floor of d0 = 1 - m . n_R at DEN_FLOOR, rounded:
+    # den = (d0 + sqrt(d0^2 + 4 DEN_FLOOR^2)) / 2 (DEN_FLOOR at d0 = 0, d0 + O(DEN_FLOOR^2 / d0)
+    # above). The hard floor max(d0, 1e-3) had a kink that every reloading after a lagged
+    # reversal crosses (pinned at the end stress: m = n_R, d0 = 0, at the start of the next
+    # step): the local Newton cycled on it (measured on the dam: 30 iterations without
+    # convergence, then sub-step doubling, a jump in d_eps)
+    d0 = 1.0 - (m1 * nr1 + m2 * nr2)
+    sq = math.sqrt(d0 * d0 + 4.0 * DEN_FLOOR * DEN_FLOOR)
+    den = 0.5 * (d0 + sq)
+    wden = 0.5 * (1.0 + d0 / sq)  # d den / d d0
     h = g / den
     SC[k, S_H] = h
-    hq0 = 0.0
-    hq1 = 0.0
-    hq2 = 0.0
-    he = 0.0
-    hr = gr / den
-    if not floored:
-        fac = g / (den * den)  # dh = -g/den^2 dden, dden = -(n_R . dm)
-        hq0 = fac * (nr1 * dm1[0] + nr2 * dm2[0])
-        hq1 = fac * (nr1 * dm1[1] + nr2 * dm2[1])
-        hq2 = fac * (nr1 * dm1[2] + nr2 * dm2[2])
-        he = fac * (nr1 * dm1[3] + nr2 * dm2[3])
-        hr += fac * (nr1 * dm1[4] + nr2 * dm2[4])
+    fac = g * wden / (den * den)  # dh = -g/den^2 dden, dden = -wden (n_R . dm)
+    hq0 = fac * (nr1 * dm1[0] + nr2 * dm2[0])
+    hq1 = fac * (nr1 * dm1[1] + nr2 * dm2[1])
+    hq2 = fac * (nr1 * dm1[2] + nr2 * dm2[2])
+    he = fac * (nr1 * dm1[3] + nr2 * dm2[3])
+    hr = gr / den + fac * (nr1 * dm1[4] + nr2 * dm2[4])
     SC[k, S_HE] = he
     SC[k, S_HR] = hr
     _plane_out(MV, DPS, k, i, j, fy0, m1, m2, m1, m2, lam, dm1, dm2, dl, hq0, hq1, hq2)
@@ -782,8 +787,10 @@ def _finish(P, sig6, st, Y, m, idx, mt, tidx, R, J, dY, piv, SC, WI, dse6, T, ch
     if mt > 0:
         st[TENS] = max(st[TENS], 0.5)
     st[DRIFT] = max(st[DRIFT], drift)
-    # double memory and return to the monotonic mechanism (as the explicit kernel)
-    restore_memory(st)
+    # double memory and return to the monotonic mechanism (as the explicit kernel); lagged
+    # returns (P[MONOLAG]): at the update's end only (:func:`lagged_returns`)
+    if P[MONOLAG] < 0.5:
+        restore_memory(st)
 
 
 @jit
@@ -802,7 +809,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
     stress, eps_v^p, radii and least-squares multipliers are the Newton start. The converged
     backward-Euler solution and its checks (dlambda >= 0, f <= 0 of the inactive mechanisms,
     reversal of an unloaded one) stay the decision, as without a predictor.
-    WS (11, NY) float scratch, WI (4, NY) int scratch, WT explicit-kernel (16, 3, 3) scratch.
+    WS (12, NY) float scratch, WI (4, NY) int scratch, WT explicit-kernel (16, 3, 3) scratch.
     dec (ND,): the point's decision record, s1 this sub-step's 1-based index. Without ``use``
     the discrete decisions of this sub-step (reversals, returns to monotonic) are taken as
     above and recorded in dec; with ``use`` they are replayed from dec instead (applied at the
@@ -814,6 +821,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
     Y, R, dY, sn6, Ytr, dse6 = WS[0], WS[1], WS[2], WS[3], WS[4], WS[5]
     idx, tidx, cand, Wf = WI[0], WI[1], WI[2], WI[3]
     lag = 1 if P[REVLAG] > 0.5 else 0
+    lagm = P[MONOLAG] > 0.5  # returns to monotonic at the update's end (lagged_returns)
     Yw, Wr, Wl = WS[7], WS[8], WS[9]
     warm = False
     for a in range(6):
@@ -844,7 +852,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                     st[MODE + k] = 0.0
                     st[HASP + k] = 0.0
             continue
-        if cyc:
+        if cyc and not lagm:
             fm, sm, okm = mono_value(P, sig_t, st, k, pcn)
             if okm and fm > -1e-6 * sm:
                 mechanism(P, sig_t, st, k, pcn, True, Nm, PSI, 0)
@@ -955,6 +963,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
         m = 0
         mt = 0
         done = False
+        drops = 0  # candidates dropped after a failed local Newton (at most 2)
         for _pass in range(16):
             m = 0
             mt = 0
@@ -989,10 +998,35 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             for t in range(mt):
                 k = tidx[t]
                 Y[7 + 2 * m + t] = Wl[k] if (warm and Wf[k] == 1) else 0.0
+            Y0 = WS[11]
+            for a in range(7 + 2 * m + mt):
+                Y0[a] = Y[a]
             nit = newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS,
                          SC, Q, V, WS[6])  # fmt: skip
             if nit < 0:
-                return its, False
+                # a failed local Newton on a set of several deviatoric mechanisms (measured on
+                # the dam: the three planes at once, a predicted one inside its surface, an
+                # ill-conditioned corner, cond(J) ~ 1e6): drop the candidate furthest inside
+                # its surface at the Newton start and solve again (the loop's checks re-add
+                # it if the solution violates it), rather than fail the step (sub-step
+                # doubling, then the explicit kernel: a jump in d_eps, an inexact tangent)
+                if m < 2 or drops >= 2:
+                    return its, False
+                wk = -1
+                worst = 0.0
+                for a in range(m):
+                    k = idx[a]
+                    if eval_mech(P, st, k, Y0, Y0[6], Y0[7 + a], MV, DPS, SC, Q):
+                        fr = SC[k, S_F] / max(SC[k, S_SC], 1e-300)
+                        if wk < 0 or fr < worst:
+                            worst = fr
+                            wk = k
+                if wk < 0:
+                    return its, False
+                drops += 1
+                cand[wk] = 2
+                Wf[wk] = 0
+                continue
             its += nit
             warm = True
             for a in range(7):
@@ -1081,7 +1115,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             sig_t[V_J[a], V_I[a]] = Y[a]
         for k in range(4):
             cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
-            if cyc and not use:
+            if cyc and not use and not lagm:
                 fm, sm, okm = mono_value(P, sig_t, st, k, pce)
                 # isotropic: 1e-7 on |p|/(d|p_c|) - r_4 (code_aster tole1, as the explicit kernel)
                 if okm and fm > (1e-7 if k == 3 else FTOL) * sm:
@@ -1185,7 +1219,7 @@ def replay_step(P, sig6, st, de6, T, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT
         for k in range(4):
             cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
             want = False
-            if cyc:  # the start-of-step test of implicit_step (step 1)
+            if cyc and P[MONOLAG] < 0.5:  # the start-of-step test of implicit_step (step 1)
                 fm, sm, okm = mono_value(P, sig_t, st, k, pcn)
                 if okm and fm > -1e-6 * sm:
                     mechanism(P, sig_t, st, k, pcn, True, Nm, PSI, 0)
@@ -1279,7 +1313,7 @@ def replay_step(P, sig6, st, de6, T, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT
         sig_t[V_J[a], V_I[a]] = Y[a]
     for k in range(4):
         cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
-        if cyc:
+        if cyc and P[MONOLAG] < 0.5:  # lagged: the update's end switches it, no decision
             fm, sm, okm = mono_value(P, sig_t, st, k, pce)
             if okm and fm > (1e-7 if k == 3 else FTOL) * sm:
                 bad |= B_CYC
@@ -1454,7 +1488,7 @@ def _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q,
     ok = False
     while 0 < ns <= 2 * MAXSPLIT:
         if not use:
-            for a in range(ND):
+            for a in range(D_NSS):  # the step's sub-step count (D_NSS) stays
                 dec[a] = 0
         _start_substeps(sig_n, st_n, de6, ns, st, s6, ds6, T)
         ok = True
@@ -1498,6 +1532,34 @@ def lagged_reversals(P, sig, st):
 
 
 @jit
+def lagged_returns(P, sig, st):
+    """Lagged returns to monotonic: made at the update's end stress sig, for the next step (§5).
+
+    ``Hujeux(returns="lagged")`` (P[MONOLAG] = 1): within an update a cyclic mechanism stays
+    cyclic (no return from the trial direction at the start, none after a solve, no double
+    memory restore in :func:`_finish`), so the update's stress and tangent do not depend on
+    these decisions. Here, after them: the double memory (:func:`restore_memory`: a cyclic
+    surface grown back to the previous one restores its reversal point; r^c >= r_k returns to
+    monotonic), and a cyclic mechanism whose end stress lies outside its monotonic surface
+    returns to it with the monotonic radius raised to the end stress's mobilisation (r_k =
+    q_k / (sin phi |p_k| F_k), r_4 = |p| / (d |p_c|), capped below 1), so the committed
+    state is admissible. The return is one step late at most (first order in dt, as
+    :func:`lagged_reversals`). sig (3, 3) tensor.
+    """
+    restore_memory(st)
+    pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
+    for k in range(4):
+        cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
+        if not cyc:
+            continue
+        fm, sm, okm = mono_value(P, sig, st, k, pc)
+        if okm and fm > (1e-7 if k == 3 else FTOL) * sm:
+            slot = R4 if k == 3 else RM + k
+            st[slot] = min(st[slot] + fm / sm, 1.0 - 1e-12)
+            _to_mono(st, k)
+
+
+@jit
 def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv, MV, DPS, SC,
                  Q, V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
                  DE, DS, dec, frz, decw, mem, memw):  # fmt: skip
@@ -1529,6 +1591,10 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
     for a in range(6):
         s6[a] = sig_n[V_I[a], V_J[a]]
     ns0 = accuracy_substeps(P, s6, st_n, de6, ds6)
+    if dec[D_NSS] > 0:  # the step's count, taken by its first update
+        ns0 = dec[D_NSS]
+    elif dec[D_NSS] == 0:
+        dec[D_NSS] = ns0
     total = 0
     ok = False
     ns = 0
@@ -1580,6 +1646,8 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
     for a in range(6):
         sig[V_I[a], V_J[a]] = s6[a]
         sig[V_J[a], V_I[a]] = s6[a]
+    if P[MONOLAG] > 0.5:
+        lagged_returns(P, sig, st)
     if P[REVLAG] > 0.5:
         lagged_reversals(P, sig, st)
     if tension(P, sig, st):
@@ -1638,7 +1706,7 @@ def update_points_dec(P, sig_n, st_n, deps, tangent_mode, dec, frz, mem):
     st = np.empty_like(st_n)
     D = np.empty((nq, 3, 3, 3, 3))
     its = np.zeros(nq, dtype=np.int64)
-    WS = np.zeros((11, NY))
+    WS = np.zeros((12, NY))
     WI = np.zeros((4, NY), dtype=np.int64)
     J = np.zeros((NY, NY))
     piv = np.zeros(NY, dtype=np.int64)

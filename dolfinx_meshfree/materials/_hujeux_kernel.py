@@ -62,7 +62,8 @@ RIELA, RDCYC, RICYC, RHYS, RMOB = 15, 16, 17, 18, 19
 XM, DILA, PTRAC, XKIMIN, SUBTOL, MAXSUB, DRIFTTOL = 20, 21, 22, 23, 24, 25, 26
 SUBFLOOR = 27  # floor of the sub-step control's pressure scale, fraction of |p_ref|
 REVLAG = 28  # implicit integration only: 1 lagged reversals (decided at commit), 0 within the step
-NP = 29
+MONOLAG = 29  # implicit only: 1 lagged returns to monotonic (at the update's end), 0 within it
+NP = 30
 
 # state indices
 RM = 0  # 0..2 monotonic deviatoric radii r_k

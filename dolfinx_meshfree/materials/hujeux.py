@@ -232,6 +232,19 @@ class Hujeux:
             its stress and tangent are computed, so the memory is a function of the committed
             state and the residual of a step has no reversal jumps (the reversal point is off
             by one step's elastic unloading; docs/hujeux.md §7.1).
+        returns: implicit: when a cyclic mechanism returns to its monotonic surface (§5).
+            ``"now"`` (the default): within the update (at its start from the elastic trial
+            direction, after a solve whose end stress lies outside the monotonic surface,
+            and by the double memory of each sub-step; then re-solved): a decision of the
+            iterate's increment. ``"lagged"``: within the update the mechanism stays cyclic;
+            at the update's end the double memory is applied and a cyclic mechanism whose
+            end stress lies outside its monotonic surface returns to it, its monotonic
+            radius raised to the end stress (``_hujeux_implicit.lagged_returns``): one step
+            late at most (docs/hujeux.md §7.1).
+        substeps: implicit: the accuracy sub-step count (``_hujeux_implicit.accuracy_substeps``)
+            taken by every update (``"update"``, the default) or once per global step, by
+            its first update (the driver's predictor), and kept by every later update of the
+            step (``"step"``): within the step it is then no decision of the iterate.
     """
 
     k: float
@@ -269,6 +282,8 @@ class Hujeux:
     integration: str = "explicit"
     freeze: str = "memory"
     reversal: str = "now"
+    returns: str = "now"
+    substeps: str = "update"
 
     def __post_init__(self) -> None:
         validate_hujeux(self)
@@ -372,6 +387,7 @@ class Hujeux:
             self.substep_tol, self.max_substeps, self.drift_tol)  # fmt: skip
         P[_K.SUBFLOOR] = self.substep_floor
         P[_K.REVLAG] = 1.0 if self.reversal == "lagged" else 0.0
+        P[_K.MONOLAG] = 1.0 if self.returns == "lagged" else 0.0
         return P
 
     def initial_state(self, sigma0: Array) -> dict[str, Array]:
@@ -549,6 +565,8 @@ class Hujeux:
             # the key array is held, so its id is not reused while the record lives
             entry = records[id(key)] = [key, np.zeros((nq, _I.ND), dtype=np.int64), 0,
                                         np.zeros((nq, _I.NMEM))]
+            # the step's sub-step count: taken by the first update (0) or by every one (-1)
+            entry[1][:, _I.D_NSS] = 0 if self.substeps == "step" else -1
         entry[2] += 1
         if self._frozen is not None:  # the driver decides when to freeze (freeze_step)
             return entry[1], entry[3], self._frozen

@@ -91,5 +91,9 @@ def validate_hujeux(law: Any) -> None:
         bad(f"freeze = {law.freeze!r}: use 'all' or 'memory'.")
     if law.reversal not in ("now", "lagged"):
         bad(f"reversal = {law.reversal!r}: use 'now' or 'lagged'.")
+    if law.returns not in ("now", "lagged"):
+        bad(f"returns = {law.returns!r}: use 'now' or 'lagged'.")
+    if law.substeps not in ("update", "step"):
+        bad(f"substeps = {law.substeps!r}: use 'update' or 'step'.")
     if law.init_pc not in ("error", "harden"):
         bad(f"init_pc = {law.init_pc!r}: use 'error' or 'harden'.")

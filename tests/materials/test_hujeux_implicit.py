@@ -485,3 +485,87 @@ def test_step_stats_count_decision_changes_between_updates():
         two.update(pts, zst, np.concatenate([d, d, d]))
     zrows = two.step_stats()["updates"]
     assert len(zrows) == 2 and zrows[1][col["changed_active"]] == 2 and zrows[1][0] == 0
+
+
+def _lagged(**kw):
+    return _law(reversal="lagged", returns="lagged", **kw)
+
+
+def test_lagged_returns_are_made_at_the_end_of_the_update():
+    """returns='lagged': a cyclic surface loaded past the monotonic one stays cyclic within the
+    update and returns to monotonic at its end, the monotonic radius raised to the end
+    stress (f_mono = 0 there: an admissible committed state)."""
+    law = _lagged()
+    P = law.packed
+    sig = np.diag([-100e3] * 3)[None].astype(float)
+    st = law.initial_state(sig)["hujeux"]
+    de = np.zeros((1, 3, 3))
+    de[0, 0, 1] = de[0, 1, 0] = 0.5e-4
+    for d in [1.0] * 10 + [-1.0] * 2:  # plastic loading, then a short unloading (cyclic)
+        sig, st, _, _ = KI.update_points(P, sig, st, d * de, 1)
+    assert st[0, KI.MODE + 2] == 1.0
+    returned = 0
+    for _ in range(12):  # reloading: the cyclic surface grows back to the monotonic one
+        st0 = st
+        sig, st, _, _ = KI.update_points(P, sig, st, de, 1)
+        if st0[0, KI.MODE + 2] == 1.0 and st[0, KI.MODE + 2] == 0.0:
+            returned += 1
+            assert st[0, KI.RM + 2] >= st0[0, KI.RM + 2]
+            pc = law.pco * np.exp(-law.beta * st[0, KI.EVP])
+            fm, sm, ok = KI.mono_value(P, np.ascontiguousarray(sig[0]), st[0], 2, pc)
+            assert ok and abs(fm) <= 1e-8 * sm, (fm, sm)
+    assert returned == 1
+
+
+def test_lagged_returns_tangent_matches_finite_differences():
+    """returns='lagged' (with lagged reversals): D == central FD in every single-sub-step
+    update of a cyclic history, also in those that return to monotonic at their end."""
+    law = _lagged()
+    P = law.packed
+    returning = 0
+    for sig, st, de in _history(law, 40, 1e-5, 1, unload_every=3):
+        st1, D, its = KI.update_points(P, sig, st, de, 1)[1:]
+        if st1[0, KI.NSUB] != 1 or its[0] <= 0:
+            continue
+        Dfd = _fd(P, sig, st, de, 1e-10)
+        assert np.abs(D[0] - Dfd).max() / np.abs(Dfd).max() < FD_TOL
+        returning += np.any((st[0, KI.MODE:KI.MODE + 4] > 0.5)
+                            & (st1[0, KI.MODE:KI.MODE + 4] < 0.5))
+    assert returning >= 1, returning
+
+
+def test_lagged_returns_converge_to_now_at_first_order():
+    """Load-unload-reload in simple shear with every decision lagged: the gap to the 'now'
+    path is first order in the step."""
+    now, lag = _law(), _lagged()
+    gap = []
+    for n in (40, 160):
+        a, b = _shear_path(now, n), _shear_path(lag, n)
+        gap.append(np.abs(a - b).max() / np.abs(a).max())
+    assert gap[1] < 0.05, gap
+    assert 0.15 < gap[1] / gap[0] < 0.35, gap
+
+
+def test_substeps_per_step_are_taken_by_the_first_update():
+    """substeps='step': the accuracy sub-step count of a step is the first update's, kept by
+    every later update from the same start state (no jump between iterates); 'update' takes
+    it anew; a new step takes it anew."""
+    sig = np.diag([-60e3, -60e3, -100e3])[None].astype(float)
+    big = np.zeros((1, 3, 3))
+    big[0, 0, 1] = big[0, 1, 0] = 2e-3
+    small = 1e-3 * big
+    for mode, want in (("step", None), ("update", 1)):
+        law = _lagged(substeps=mode)
+        st = law.initial_state(sig)["hujeux"]
+        state = {"hujeux": st}
+        law.begin_step()
+        n_big = law.update(sig, state, big)[2]["hujeux"][0, KI.NSUB]
+        n_small = law.update(sig, state, small)[2]["hujeux"][0, KI.NSUB]
+        assert n_big > 1
+        assert n_small == (n_big if want is None else want), (mode, n_big, n_small)
+        law.begin_step()
+        assert law.update(sig, state, small)[2]["hujeux"][0, KI.NSUB] == 1
+    with pytest.raises(InputError, match="returns"):
+        _law(returns="later")
+    with pytest.raises(InputError, match="substeps"):
+        _law(substeps="never")

@@ -86,6 +86,8 @@ class Parameters:
     hujeux_tangent: Literal["continuum", "elastic"] = "continuum"  # Hujeux tangent operator
     law_integration: Literal["explicit", "implicit"] = "explicit"  # Hujeux: sub-steps | Euler
     hujeux_reversal: Literal["now", "lagged"] = "now"  # implicit: reversal in the step | at commit
+    hujeux_returns: Literal["now", "lagged"] = "now"  # implicit: return to monotonic: idem
+    hujeux_substeps: Literal["update", "step"] = "update"  # implicit: sub-steps per update | step
     rate: Literal[
         "small", "jaumann", "hughes-winget", "green-naghdi", "ul-plain", "tl-incremental"
     ] = "jaumann"  # the thesis's rate; both run the 20 s record with the line search
@@ -231,7 +233,8 @@ def zone_laws(p: Parameters) -> dict[str, Any]:
             name = Path(data[z]["hujeux"]).stem
             law = load_hujeux_params(hujeux_data_path(name), init_pc="harden",
                                      tangent=p.hujeux_tangent, integration=p.law_integration,
-                                     reversal=p.hujeux_reversal)
+                                     reversal=p.hujeux_reversal, returns=p.hujeux_returns,
+                                     substeps=p.hujeux_substeps)
             f = p.stiffness_unit / 1.0e6  # the toml files hold the 1 MPa reading
             laws[z] = dataclasses.replace(law, k=law.k * f, g=law.g * f)
     return laws

@@ -42,6 +42,11 @@ SPECS: dict[str, dict[str, Any]] = {
     "hujeux_reversal": {"meaning": "implicit Hujeux: cyclic reversal decided within the step "
                         "(now) or at its end from the committed state (lagged, docs/hujeux.md "
                         "§7.1)"},
+    "hujeux_returns": {"meaning": "implicit Hujeux: return of a cyclic mechanism to its "
+                       "monotonic surface within the step (now) or at the update's end (lagged, "
+                       "docs/hujeux.md §7.1)"},
+    "hujeux_substeps": {"meaning": "implicit Hujeux: accuracy sub-step count taken by every "
+                        "update or once per global step (docs/hujeux.md §7.1)"},
     "rate": {"meaning": "stress rate (small: small strain)"},
     "drainage": {"meaning": "drained, or coupled u-p with per-zone permeability"},
     "base": {"meaning": "rigid base, or compliant Lysmer-Kuhlemeyer rock base"},
