@@ -6,6 +6,7 @@ the measured longer runs are in docs/infiernillo.md.
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 
@@ -247,3 +248,16 @@ def test_restart_coupled_compliant(tmp_path, tm):
         a, b = getattr(full["state"], name), getattr(again["state"], name)
         assert np.abs(a - b).max() <= 1e-10 * np.abs(a).max(), name
     assert len(again["history"]["t"]) == len(full["history"]["t"]) == 11
+
+
+def test_hujeux_decision_keys_reach_the_zone_laws():
+    """hujeux_reversal / hujeux_returns / hujeux_substeps are passed to every Hujeux zone."""
+    from dolfinx_meshfree.scenes.infiernillo.case import Parameters, zone_laws
+
+    p = dataclasses.replace(Parameters(), law_integration="implicit", hujeux_reversal="lagged",
+                            hujeux_returns="lagged", hujeux_substeps="step")
+    laws = zone_laws(p)
+    assert laws and all((law.reversal, law.returns, law.substeps) == ("lagged", "lagged", "step")
+                        for law in laws.values())
+    default = zone_laws(Parameters())
+    assert all((law.returns, law.substeps) == ("now", "update") for law in default.values())

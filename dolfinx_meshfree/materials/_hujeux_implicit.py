@@ -64,6 +64,15 @@ active-set changes (continuous; no reversal jumps). The cost: the reversal point
 step's elastic unloading late (first order in the step; measured in
 ``tests/materials/test_hujeux_implicit.py``).
 
+Lagged returns to monotonic (P[MONOLAG] = 1, ``Hujeux(returns="lagged")``): within an update a
+cyclic mechanism stays cyclic (no return from the trial direction at the start, none after a
+solve, no double-memory restore per sub-step); at the end of the update :func:`lagged_returns`
+applies the double memory and returns a cyclic mechanism whose end stress lies outside its
+monotonic surface, raising the monotonic radius to that stress. With lagged reversals and
+``substeps="step"`` (the accuracy sub-step count of a global step taken by its first update,
+record slot D_NSS) no discrete decision of an update depends on the iterate's d_eps but the
+active set (continuous) and the local fallbacks below.
+
 Accuracy sub-steps (code_aster ``hujdp``): the increment is split into n equal backward-Euler
 sub-steps, n = ceil(ratio / SUBTOL_IMPLICIT), ratio the largest trial change of |p| / |p|,
 |p| / (d |p_c|) and each plane's q / (sin phi |p_k| F_k) (:func:`accuracy_substeps`);
@@ -809,7 +818,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
     stress, eps_v^p, radii and least-squares multipliers are the Newton start. The converged
     backward-Euler solution and its checks (dlambda >= 0, f <= 0 of the inactive mechanisms,
     reversal of an unloaded one) stay the decision, as without a predictor.
-    WS (12, NY) float scratch, WI (4, NY) int scratch, WT explicit-kernel (16, 3, 3) scratch.
+    WS (11, NY) float scratch, WI (4, NY) int scratch, WT explicit-kernel (16, 3, 3) scratch.
     dec (ND,): the point's decision record, s1 this sub-step's 1-based index. Without ``use``
     the discrete decisions of this sub-step (reversals, returns to monotonic) are taken as
     above and recorded in dec; with ``use`` they are replayed from dec instead (applied at the
@@ -963,7 +972,6 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
         m = 0
         mt = 0
         done = False
-        drops = 0  # candidates dropped after a failed local Newton (at most 2)
         for _pass in range(16):
             m = 0
             mt = 0
@@ -998,35 +1006,10 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             for t in range(mt):
                 k = tidx[t]
                 Y[7 + 2 * m + t] = Wl[k] if (warm and Wf[k] == 1) else 0.0
-            Y0 = WS[11]
-            for a in range(7 + 2 * m + mt):
-                Y0[a] = Y[a]
             nit = newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS,
                          SC, Q, V, WS[6])  # fmt: skip
             if nit < 0:
-                # a failed local Newton on a set of several deviatoric mechanisms (measured on
-                # the dam: the three planes at once, a predicted one inside its surface, an
-                # ill-conditioned corner, cond(J) ~ 1e6): drop the candidate furthest inside
-                # its surface at the Newton start and solve again (the loop's checks re-add
-                # it if the solution violates it), rather than fail the step (sub-step
-                # doubling, then the explicit kernel: a jump in d_eps, an inexact tangent)
-                if m < 2 or drops >= 2:
-                    return its, False
-                wk = -1
-                worst = 0.0
-                for a in range(m):
-                    k = idx[a]
-                    if eval_mech(P, st, k, Y0, Y0[6], Y0[7 + a], MV, DPS, SC, Q):
-                        fr = SC[k, S_F] / max(SC[k, S_SC], 1e-300)
-                        if wk < 0 or fr < worst:
-                            worst = fr
-                            wk = k
-                if wk < 0:
-                    return its, False
-                drops += 1
-                cand[wk] = 2
-                Wf[wk] = 0
-                continue
+                return its, False
             its += nit
             warm = True
             for a in range(7):
@@ -1706,7 +1689,7 @@ def update_points_dec(P, sig_n, st_n, deps, tangent_mode, dec, frz, mem):
     st = np.empty_like(st_n)
     D = np.empty((nq, 3, 3, 3, 3))
     its = np.zeros(nq, dtype=np.int64)
-    WS = np.zeros((12, NY))
+    WS = np.zeros((11, NY))
     WI = np.zeros((4, NY), dtype=np.int64)
     J = np.zeros((NY, NY))
     piv = np.zeros(NY, dtype=np.int64)

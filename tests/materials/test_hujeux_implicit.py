@@ -492,9 +492,10 @@ def _lagged(**kw):
 
 
 def test_lagged_returns_are_made_at_the_end_of_the_update():
-    """returns='lagged': a cyclic surface loaded past the monotonic one stays cyclic within the
-    update and returns to monotonic at its end, the monotonic radius raised to the end
-    stress (f_mono = 0 there: an admissible committed state)."""
+    """returns='lagged': a cyclic surface loaded back to the monotonic one stays cyclic within
+    the update and returns to monotonic at its end (r^c >= r_k, or the end stress outside
+    the monotonic surface, whose radius is then raised to it): the committed state is
+    admissible (f_mono <= 0)."""
     law = _lagged()
     P = law.packed
     sig = np.diag([-100e3] * 3)[None].astype(float)
@@ -513,7 +514,7 @@ def test_lagged_returns_are_made_at_the_end_of_the_update():
             assert st[0, KI.RM + 2] >= st0[0, KI.RM + 2]
             pc = law.pco * np.exp(-law.beta * st[0, KI.EVP])
             fm, sm, ok = KI.mono_value(P, np.ascontiguousarray(sig[0]), st[0], 2, pc)
-            assert ok and abs(fm) <= 1e-8 * sm, (fm, sm)
+            assert ok and fm <= 1e-8 * sm, (fm, sm)  # on or inside: admissible
     assert returned == 1
 
 
