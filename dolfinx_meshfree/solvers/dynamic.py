@@ -147,8 +147,8 @@ from dolfinx_meshfree.solvers.residual import (  # noqa: F401 (re-exported)
 
 __all__ = [
     "Evaluation", "Factor", "Model", "Options", "Result", "Setup", "State", "StepReport",
-    "committed_forces", "evaluate", "initial_state", "newton_step", "restrict", "setup",
-    "simulate", "strong_values",
+    "committed_forces", "evaluate", "failure_reasons", "failure_record", "initial_state",
+    "newton_step", "restrict", "setup", "simulate", "strong_values",
 ]
 
 log = logging.getLogger(__name__)
@@ -307,7 +307,7 @@ def simulate(
                             f"dt = {dt:.3g} s; lower adapt_first or check the loads"
                         ) from None
                     halvings += 1
-                    failures.append(_failure(err, 0))
+                    failures.append(failure_record(err, 0))
                     dt_next = dt / 2
                     continue
                 finally:
@@ -363,7 +363,7 @@ def simulate(
                         ) from None
                     log.info("halving dt = %g at t = %g: %s", dt, state.t, err)
                     halvings += 1
-                    failures.append(_failure(err, lvl))
+                    failures.append(failure_record(err, lvl))
                     log.info("failed attempt: %s", failures[-1])
                     pending[:0] = [dt / 2, dt / 2]
                     depth[:0] = [lvl + 1, lvl + 1]
@@ -398,7 +398,7 @@ def simulate(
     )
 
 
-def _failure(err: Exception, level: int) -> dict:
+def failure_record(err: Exception, level: int) -> dict:
     """The failure report of a NoConvergence (``report``, ``reason``) with its halving level."""
     report = dict(getattr(err, "report", None) or {})
     report.setdefault("reason", getattr(err, "reason", "other"))

@@ -37,7 +37,8 @@ from dolfinx_meshfree.solvers.residual import (
 )
 
 __all__ = [
-    "Factor", "NoConvergence", "Scales", "StepReport", "factorise", "field_norms", "finish_step",
+    "Factor", "NoConvergence", "Scales", "StepReport", "factorise", "failure_report",
+    "field_norms", "finish_step",
     "line_search", "newton_step", "physical_scale", "predict", "restrict", "start_step",
 ]
 

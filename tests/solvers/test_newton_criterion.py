@@ -150,7 +150,7 @@ def test_a_failed_attempt_reports_why():
     assert f["law_replaying_sum"] == [2, 1] and f["law_deciding_sum"] == [0, 2]
     assert f["law_last"] == [[0, 2], [1, 1], [1, 0]]
     # the run's record: one failure per halving, counted per reason
-    from dolfinx_meshfree.solvers.dynamic import _failure, failure_reasons
+    from dolfinx_meshfree.solvers.dynamic import failure_reasons, failure_record
 
-    rec = _failure(err, 1)
+    rec = failure_record(err, 1)
     assert rec["level"] == 1 and failure_reasons([rec, rec]) == {"max_iterations": 2}
