@@ -180,7 +180,6 @@ NZ = 15  # chained tangent rows: sigma (6), eps_v^p, 8 radius slots (RM..R4C)
 # per-mechanism scalars SC[k, .]
 S_F, S_FE, S_FR, S_H, S_HE, S_HR, S_SC, S_OK, S_W = 0, 1, 2, 3, 4, 5, 6, 7, 8
 HMIN = 1e-6  # below this hardening modulus the radius row is not divided by it
-DEN_FLOOR = 1e-3  # cyclic hardening: floor of 1 - n^c . n_R (rounded, :func:`eval_mech`)
 # per-mechanism 6-vectors MV[k, ., :]
 V_FS, V_PS, V_PE, V_PR, V_HS = 0, 1, 2, 3, 4
 
@@ -445,24 +444,25 @@ def eval_mech(P, st, k, s6, evp, r, MV, DPS, SC, Q):
         dl[a] = -dila * al * dpr / pk
     dl[0] += dila * al * proj / (pk * pk)
     dl[4] += -dila * alp * (spsi + proj / pk)
-    # hardening h = g(r) / den, den the floor of d0 = 1 - m . n_R at DEN_FLOOR, rounded:
-    # den = (d0 + sqrt(d0^2 + 4 DEN_FLOOR^2)) / 2 (DEN_FLOOR at d0 = 0, d0 + O(DEN_FLOOR^2 / d0)
-    # above). The hard floor max(d0, 1e-3) had a kink that every reloading after a lagged
-    # reversal crosses (pinned at the end stress: m = n_R, d0 = 0, at the start of the next
-    # step): the local Newton cycled on it (measured on the dam: 30 iterations without
-    # convergence, then sub-step doubling, a jump in d_eps)
-    d0 = 1.0 - (m1 * nr1 + m2 * nr2)
-    sq = math.sqrt(d0 * d0 + 4.0 * DEN_FLOOR * DEN_FLOOR)
-    den = 0.5 * (d0 + sq)
-    wden = 0.5 * (1.0 + d0 / sq)  # d den / d d0
+    # hardening h = g(r) / den, den = max(1 - m . n_R, 1e-3)
+    den = 1.0 - (m1 * nr1 + m2 * nr2)
+    floored = den < 1e-3
+    if floored:
+        den = 1e-3
     h = g / den
     SC[k, S_H] = h
-    fac = g * wden / (den * den)  # dh = -g/den^2 dden, dden = -wden (n_R . dm)
-    hq0 = fac * (nr1 * dm1[0] + nr2 * dm2[0])
-    hq1 = fac * (nr1 * dm1[1] + nr2 * dm2[1])
-    hq2 = fac * (nr1 * dm1[2] + nr2 * dm2[2])
-    he = fac * (nr1 * dm1[3] + nr2 * dm2[3])
-    hr = gr / den + fac * (nr1 * dm1[4] + nr2 * dm2[4])
+    hq0 = 0.0
+    hq1 = 0.0
+    hq2 = 0.0
+    he = 0.0
+    hr = gr / den
+    if not floored:
+        fac = g / (den * den)  # dh = -g/den^2 dden, dden = -(n_R . dm)
+        hq0 = fac * (nr1 * dm1[0] + nr2 * dm2[0])
+        hq1 = fac * (nr1 * dm1[1] + nr2 * dm2[1])
+        hq2 = fac * (nr1 * dm1[2] + nr2 * dm2[2])
+        he = fac * (nr1 * dm1[3] + nr2 * dm2[3])
+        hr += fac * (nr1 * dm1[4] + nr2 * dm2[4])
     SC[k, S_HE] = he
     SC[k, S_HR] = hr
     _plane_out(MV, DPS, k, i, j, fy0, m1, m2, m1, m2, lam, dm1, dm2, dl, hq0, hq1, hq2)

@@ -524,7 +524,7 @@ def test_lagged_returns_tangent_matches_finite_differences():
     law = _lagged()
     P = law.packed
     returning = 0
-    for sig, st, de in _history(law, 40, 1e-5, 1, unload_every=3):
+    for sig, st, de in _history(law, 40, 1e-5, 2, unload_every=4):
         st1, D, its = KI.update_points(P, sig, st, de, 1)[1:]
         if st1[0, KI.NSUB] != 1 or its[0] <= 0:
             continue
@@ -532,7 +532,7 @@ def test_lagged_returns_tangent_matches_finite_differences():
         assert np.abs(D[0] - Dfd).max() / np.abs(Dfd).max() < FD_TOL
         returning += np.any((st[0, KI.MODE:KI.MODE + 4] > 0.5)
                             & (st1[0, KI.MODE:KI.MODE + 4] < 0.5))
-    assert returning >= 1, returning
+    assert returning >= 10, returning  # measured: 21 of 39
 
 
 def test_lagged_returns_converge_to_now_at_first_order():
