@@ -64,6 +64,15 @@ active-set changes (continuous; no reversal jumps). The cost: the reversal point
 step's elastic unloading late (first order in the step; measured in
 ``tests/materials/test_hujeux_implicit.py``).
 
+Lagged returns to monotonic (P[MONOLAG] = 1, ``Hujeux(returns="lagged")``): within an update a
+cyclic mechanism stays cyclic (no return from the trial direction at the start, none after a
+solve, no double-memory restore per sub-step); at the end of the update :func:`lagged_returns`
+applies the double memory and returns a cyclic mechanism whose end stress lies outside its
+monotonic surface, raising the monotonic radius to that stress. With lagged reversals and
+``substeps="step"`` (the accuracy sub-step count of a global step taken by its first update,
+record slot D_NSS) no discrete decision of an update depends on the iterate's d_eps but the
+active set (continuous) and the local fallbacks below.
+
 Accuracy sub-steps (code_aster ``hujdp``): the increment is split into n equal backward-Euler
 sub-steps, n = ceil(ratio / SUBTOL_IMPLICIT), ratio the largest trial change of |p| / |p|,
 |p| / (d |p_c|) and each plane's q / (sin phi |p_k| F_k) (:func:`accuracy_substeps`);
@@ -121,7 +130,7 @@ jit, jit_inline, jit_alloc = _E.jit, _E.jit_inline, _E.jit_alloc
 K_, G_, N_, BETA, D_, B_, SPHI, SPSI = _E.K_, _E.G_, _E.N_, _E.BETA, _E.D_, _E.B_, _E.SPHI, _E.SPSI
 PCO, PREF, AMON, ACYC, CMON, CCYC = _E.PCO, _E.PREF, _E.AMON, _E.ACYC, _E.CMON, _E.CCYC
 RDCYC, RHYS, RMOB, XM, DILA = _E.RDCYC, _E.RHYS, _E.RMOB, _E.XM, _E.DILA
-PTRAC, XKIMIN, REVLAG = _E.PTRAC, _E.XKIMIN, _E.REVLAG
+PTRAC, XKIMIN, REVLAG, MONOLAG = _E.PTRAC, _E.XKIMIN, _E.REVLAG, _E.MONOLAG
 MAXSUB = _E.MAXSUB
 RM, R4, RC, R4C, EVP, MODE, MODE4 = _E.RM, _E.R4, _E.RC, _E.R4C, _E.EVP, _E.MODE, _E.MODE4
 XIR, NR, X4R, S4, ACT, HASP, XIP, NPV, RCP = (
@@ -159,7 +168,12 @@ SUBTOL_IMPLICIT = 0.25  # accuracy sub-steps: mobilisation change per backward-E
 # the first NACT sub-steps (bit k: mechanism slot k plastic)
 D_OK, D_NS, D_REV, D_MONO, D_BAD, D_ACT = 0, 1, 2, 6, 10, 11
 NACT = 4
-ND = D_ACT + NACT
+# the accuracy sub-step count of the global step (:func:`update_point`): > 0 the count taken
+# by the step's first update (replayed by every later one, deciding or not), 0 not taken yet
+# (the next update takes and stores it), -1 taken anew by every update; a deciding update
+# does not clear it
+D_NSS = D_ACT + NACT
+ND = D_NSS + 1
 # the reversal memory pinned at the start stress of the first sub-step (a record's float
 # part, ``mem``): per plane k the monotonic radius and (xi_R, n_R) at MEM_K * k, the
 # isotropic |p_R| / (d |p_c|) at MEM_ISO; replayed as recorded, so the memory does not follow
@@ -921,8 +935,10 @@ def _finish(P, sig6, st, Y, m, idx, mt, tidx, R, J, dY, piv, SC, WI, dse6, T, ch
     if mt > 0:
         st[TENS] = max(st[TENS], 0.5)
     st[DRIFT] = max(st[DRIFT], drift)
-    # double memory and return to the monotonic mechanism (as the explicit kernel)
-    restore_memory(st)
+    # double memory and return to the monotonic mechanism (as the explicit kernel); lagged
+    # returns (P[MONOLAG]): at the update's end only (:func:`lagged_returns`)
+    if P[MONOLAG] < 0.5:
+        restore_memory(st)
 
 
 @jit
@@ -953,6 +969,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
     Y, R, dY, sn6, Ytr, dse6 = WS[0], WS[1], WS[2], WS[3], WS[4], WS[5]
     idx, tidx, cand, Wf = WI[0], WI[1], WI[2], WI[3]
     lag = 1 if P[REVLAG] > 0.5 else 0
+    lagm = P[MONOLAG] > 0.5  # returns to monotonic at the update's end (lagged_returns)
     Yw, Wr, Wl = WS[7], WS[8], WS[9]
     warm = False
     for a in range(6):
@@ -983,7 +1000,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                     st[MODE + k] = 0.0
                     st[HASP + k] = 0.0
             continue
-        if cyc:
+        if cyc and not lagm:
             fm, sm, okm = mono_value(P, sig_t, st, k, pcn)
             if okm and fm > -1e-6 * sm:
                 mechanism(P, sig_t, st, k, pcn, True, Nm, PSI, 0)
@@ -1220,7 +1237,7 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
             sig_t[V_J[a], V_I[a]] = Y[a]
         for k in range(4):
             cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
-            if cyc and not use:
+            if cyc and not use and not lagm:
                 fm, sm, okm = mono_value(P, sig_t, st, k, pce)
                 # isotropic: 1e-7 on |p|/(d|p_c|) - r_4 (code_aster tole1, as the explicit kernel)
                 if okm and fm > (1e-7 if k == 3 else FTOL) * sm:
@@ -1324,7 +1341,7 @@ def replay_step(P, sig6, st, de6, T, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT
         for k in range(4):
             cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
             want = False
-            if cyc:  # the start-of-step test of implicit_step (step 1)
+            if cyc and P[MONOLAG] < 0.5:  # the start-of-step test of implicit_step (step 1)
                 fm, sm, okm = mono_value(P, sig_t, st, k, pcn)
                 if okm and fm > -1e-6 * sm:
                     mechanism(P, sig_t, st, k, pcn, True, Nm, PSI, 0)
@@ -1418,7 +1435,7 @@ def replay_step(P, sig6, st, de6, T, frac, WS, WI, J, piv, MV, DPS, SC, Q, V, WT
         sig_t[V_J[a], V_I[a]] = Y[a]
     for k in range(4):
         cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
-        if cyc:
+        if cyc and P[MONOLAG] < 0.5:  # lagged: the update's end switches it, no decision
             fm, sm, okm = mono_value(P, sig_t, st, k, pce)
             if okm and fm > (1e-7 if k == 3 else FTOL) * sm:
                 bad |= B_CYC
@@ -1593,7 +1610,7 @@ def _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q,
     ok = False
     while 0 < ns <= 2 * MAXSPLIT:
         if not use:
-            for a in range(ND):
+            for a in range(D_NSS):  # the step's sub-step count (D_NSS) stays
                 dec[a] = 0
         _start_substeps(sig_n, st_n, de6, ns, st, s6, ds6, T)
         ok = True
@@ -1637,6 +1654,34 @@ def lagged_reversals(P, sig, st):
 
 
 @jit
+def lagged_returns(P, sig, st):
+    """Lagged returns to monotonic: made at the update's end stress sig, for the next step (§5).
+
+    ``Hujeux(returns="lagged")`` (P[MONOLAG] = 1): within an update a cyclic mechanism stays
+    cyclic (no return from the trial direction at the start, none after a solve, no double
+    memory restore in :func:`_finish`), so the update's stress and tangent do not depend on
+    these decisions. Here, after them: the double memory (:func:`restore_memory`: a cyclic
+    surface grown back to the previous one restores its reversal point; r^c >= r_k returns to
+    monotonic), and a cyclic mechanism whose end stress lies outside its monotonic surface
+    returns to it with the monotonic radius raised to the end stress's mobilisation (r_k =
+    q_k / (sin phi |p_k| F_k), r_4 = |p| / (d |p_c|), capped below 1), so the committed
+    state is admissible. The return is one step late at most (first order in dt, as
+    :func:`lagged_reversals`). sig (3, 3) tensor.
+    """
+    restore_memory(st)
+    pc = P[PCO] * math.exp(-P[BETA] * st[EVP])
+    for k in range(4):
+        cyc = st[MODE4] > 0.5 if k == 3 else st[MODE + k] > 0.5
+        if not cyc:
+            continue
+        fm, sm, okm = mono_value(P, sig, st, k, pc)
+        if okm and fm > (1e-7 if k == 3 else FTOL) * sm:
+            slot = R4 if k == 3 else RM + k
+            st[slot] = min(st[slot] + fm / sm, 1.0 - 1e-12)
+            _to_mono(st, k)
+
+
+@jit
 def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv, MV, DPS, SC,
                  Q, V, WT, T, s6, de6, ds6, WV, WB, EWI, A, de, sb, stb, WC, ds, XS, XD, SE, STE,
                  DE, DS, dec, frz, decw, mem, memw):  # fmt: skip
@@ -1668,6 +1713,10 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
     for a in range(6):
         s6[a] = sig_n[V_I[a], V_J[a]]
     ns0 = accuracy_substeps(P, s6, st_n, de6, ds6)
+    if dec[D_NSS] > 0:  # the step's count, taken by its first update
+        ns0 = dec[D_NSS]
+    elif dec[D_NSS] == 0:
+        dec[D_NSS] = ns0
     total = 0
     ok = False
     ns = 0
@@ -1719,6 +1768,8 @@ def update_point(P, sig_n, st_n, deps, sig, st, D, tangent_mode, WS, WI, J, piv,
     for a in range(6):
         sig[V_I[a], V_J[a]] = s6[a]
         sig[V_J[a], V_I[a]] = s6[a]
+    if P[MONOLAG] > 0.5:
+        lagged_returns(P, sig, st)
     if P[REVLAG] > 0.5:
         lagged_reversals(P, sig, st)
     if tension(P, sig, st):

@@ -76,6 +76,7 @@ import math
 import sys
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -145,6 +146,42 @@ _FLAGS = {
 }
 
 
+# decision_signature bits: per mechanism k (4) active (ACT = 1), returned to monotonic in
+# the update, cyclic surface opened in the update; the explicit fallback, the tension reset;
+# the sub-step count (NSUB) above SIG_NSUB
+SIG_ACT, SIG_MONO, SIG_REV, SIG_FALLBACK, SIG_TENSION, SIG_NSUB = 0, 4, 8, 12, 13, 16
+CHANGE_NAMES = ("active", "monotonic", "reversal", "fallback", "tension", "substeps")
+#: columns of Hujeux.step_stats rows
+STAT_COLUMNS = ("replay", *(f"changed_{n}" for n in CHANGE_NAMES), "fallback", "substepped",
+                "flagged")
+
+
+def decision_signature(st_n: Array, st: Array) -> npt.NDArray[np.int64]:
+    """(nq,) integer code of an update's discrete decisions (the SIG_* bits), from its states.
+
+    st_n, st: the packed state (nq, NS) at the start and the end of the update.
+    """
+    act = st[:, _K.ACT:_K.ACT + 4] > 0.75
+    mode_n = st_n[:, _K.MODE:_K.MODE + 4] > 0.5
+    mode = st[:, _K.MODE:_K.MODE + 4] > 0.5
+    bits = np.ones(4, np.int64) << np.arange(4)
+    nsub = st[:, _K.NSUB]
+    return ((act @ bits) << SIG_ACT | ((mode_n & ~mode) @ bits) << SIG_MONO
+            | ((~mode_n & mode) @ bits) << SIG_REV
+            | (nsub >= 1000).astype(np.int64) << SIG_FALLBACK
+            | (st[:, _K.TENS] > 0.75).astype(np.int64) << SIG_TENSION
+            | np.abs(nsub).astype(np.int64) % 1000 << SIG_NSUB)
+
+
+def decision_changes(a: npt.NDArray[np.int64], b: npt.NDArray[np.int64]
+                     ) -> npt.NDArray[np.int64]:
+    """Points whose decisions differ between two signatures, per CHANGE_NAMES category."""
+    d = a ^ b
+    masks = (0xF << SIG_ACT, 0xF << SIG_MONO, 0xF << SIG_REV, 1 << SIG_FALLBACK,
+             1 << SIG_TENSION, ~((1 << SIG_NSUB) - 1))
+    return np.array([np.count_nonzero(d & m) for m in masks], dtype=np.int64)
+
+
 @dataclass(frozen=True)
 class Hujeux:
     """Hujeux law parameters (code_aster keywords, lower case; Pa, degrees) and options.
@@ -195,6 +232,19 @@ class Hujeux:
             its stress and tangent are computed, so the memory is a function of the committed
             state and the residual of a step has no reversal jumps (the reversal point is off
             by one step's elastic unloading; docs/hujeux.md §7.1).
+        returns: implicit: when a cyclic mechanism returns to its monotonic surface (§5).
+            ``"now"`` (the default): within the update (at its start from the elastic trial
+            direction, after a solve whose end stress lies outside the monotonic surface,
+            and by the double memory of each sub-step; then re-solved): a decision of the
+            iterate's increment. ``"lagged"``: within the update the mechanism stays cyclic;
+            at the update's end the double memory is applied and a cyclic mechanism whose
+            end stress lies outside its monotonic surface returns to it, its monotonic
+            radius raised to the end stress (``_hujeux_implicit.lagged_returns``): one step
+            late at most (docs/hujeux.md §7.1).
+        substeps: implicit: the accuracy sub-step count (``_hujeux_implicit.accuracy_substeps``)
+            taken by every update (``"update"``, the default) or once per global step, by
+            its first update (the driver's predictor), and kept by every later update of the
+            step (``"step"``): within the step it is then no decision of the iterate.
     """
 
     k: float
@@ -232,6 +282,8 @@ class Hujeux:
     integration: str = "explicit"
     freeze: str = "memory"
     reversal: str = "now"
+    returns: str = "now"
+    substeps: str = "update"
 
     def __post_init__(self) -> None:
         validate_hujeux(self)
@@ -242,6 +294,8 @@ class Hujeux:
         # implicit: consistency flags of each update's output state (check_step)
         object.__setattr__(self, "_outputs", {})
         object.__setattr__(self, "_frozen", None)
+        # implicit: per-update decision counts of the open step (step_stats)
+        object.__setattr__(self, "_stats", None)
 
     def begin_step(self) -> None:
         """Open a global step: later updates from one start state replay its decisions.
@@ -258,6 +312,23 @@ class Hujeux:
         object.__setattr__(self, "_records", {})
         object.__setattr__(self, "_outputs", {})
         object.__setattr__(self, "_frozen", None)
+        object.__setattr__(self, "_stats", {"last": {}, "updates": []})
+
+    def step_stats(self) -> dict[str, Any]:
+        """What the updates of the open step decided, for the driver's failure report.
+
+        Per update (in call order, also the line search's trials): whether it replayed, and
+        the points whose discrete decisions differ from those of the previous update from
+        the same start state (:func:`decision_changes`: active set, return to monotonic,
+        lagged reversal, sub-step count, explicit fallback, tension reset), then the points
+        that fell back to the explicit kernel, were sub-stepped, or were flagged (B_*).
+        Empty outside a step or with explicit integration.
+        """
+        stats = self._stats
+        if not stats or not stats["updates"]:
+            return {}
+        rows = np.array(stats["updates"], dtype=np.int64)
+        return {"columns": list(STAT_COLUMNS), "updates": rows.tolist()}
 
     def freeze_step(self, frozen: bool) -> None:
         """Driver control of the open step: replay the last decisions (True) or decide (False).
@@ -316,6 +387,7 @@ class Hujeux:
             self.substep_tol, self.max_substeps, self.drift_tol)  # fmt: skip
         P[_K.SUBFLOOR] = self.substep_floor
         P[_K.REVLAG] = 1.0 if self.reversal == "lagged" else 0.0
+        P[_K.MONOLAG] = 1.0 if self.returns == "lagged" else 0.0
         return P
 
     def initial_state(self, sigma0: Array) -> dict[str, Array]:
@@ -436,6 +508,7 @@ class Hujeux:
                 self._packed, sig, st, de, mode, dec, level, mem
             )
             if self._records is not None:  # the flags of this output, for check_step
+                self._track(state_n["hujeux"], st_new, dec, frz)
                 outputs = self._outputs
                 if len(outputs) > 256:  # a driver that never reopens: bounded
                     outputs.clear()
@@ -460,6 +533,23 @@ class Hujeux:
             sigma, st_new, D = kernel.update_points(self._packed, sig, st, de, mode)
         return sigma, D, {"hujeux": st_new}, S
 
+    def _track(self, key: Array, st_new: Array, dec: Array, frz: bool) -> None:
+        """Append this update's decision counts to the open step's (:meth:`step_stats`)."""
+        stats = self._stats
+        if stats is None:
+            return
+        sig = decision_signature(key, st_new)
+        prev = stats["last"].get(id(key))
+        changed = (decision_changes(prev[1], sig) if prev is not None and prev[0] is key
+                   and len(prev[1]) == len(sig) else np.zeros(len(CHANGE_NAMES), np.int64))
+        stats["last"][id(key)] = (key, sig)
+        nsub = st_new[:, _K.NSUB]
+        stats["updates"].append([
+            int(frz), *changed.tolist(), int(np.count_nonzero(nsub >= 1000)),
+            int(np.count_nonzero((nsub > 1) & (nsub < 1000))),
+            int(np.count_nonzero(dec[:, _I.D_BAD])),
+        ])
+
     def _record(self, key: Array, nq: int) -> tuple[Array, Array, bool]:
         """The record of the start state ``key`` in the open step, and whether to replay it.
 
@@ -475,6 +565,8 @@ class Hujeux:
             # the key array is held, so its id is not reused while the record lives
             entry = records[id(key)] = [key, np.zeros((nq, _I.ND), dtype=np.int64), 0,
                                         np.zeros((nq, _I.NMEM))]
+            # the step's sub-step count: taken by the first update (0) or by every one (-1)
+            entry[1][:, _I.D_NSS] = 0 if self.substeps == "step" else -1
         entry[2] += 1
         if self._frozen is not None:  # the driver decides when to freeze (freeze_step)
             return entry[1], entry[3], self._frozen
