@@ -100,11 +100,26 @@ def _generate(kernel=KI):
     np.savez_compressed(DATA, **data)
 
 
+def _padded(a, n, axis=-1):
+    """``a`` with zeros appended along ``axis`` up to length ``n``.
+
+    Parameters and decision-record slots added after the outputs were frozen are appended at
+    the end of the packed layouts, and 0 is their "off" / "not taken" value (the lagged
+    returns to monotonic MONOLAG, the step's sub-step count D_NSS): without the padding the
+    kernel would read and write past the stored arrays.
+    """
+    width = [(0, 0)] * a.ndim
+    width[axis] = (0, n - a.shape[axis])
+    return np.pad(a, width)
+
+
 def _check(kernel, name, d, tol_t=1e-10):
     g = lambda k: d[f"{name}_{k}"]  # noqa: E731
-    s, t, D, DS, dec, mem = _run(kernel, g("P"), g("sig_n"), g("st_n"), g("de"), int(g("frz")),
-                                 g("dec_in"), g("mem_in"))  # fmt: skip
-    assert np.array_equal(dec, g("dec")), f"{name}: decisions changed"
+    nd = g("dec").shape[1]
+    P = _padded(g("P"), kernel._E.NP)
+    s, t, D, DS, dec, mem = _run(kernel, P, g("sig_n"), g("st_n"), g("de"), int(g("frz")),
+                                 _padded(g("dec_in"), kernel.ND), g("mem_in"))  # fmt: skip
+    assert np.array_equal(dec[:, :nd], g("dec")), f"{name}: decisions changed"
     assert np.array_equal(mem, g("mem")), f"{name}: reversal memory changed"
     assert np.abs(s - g("sig")).max() <= 1e-12 * np.abs(g("sig")).max()
     cols = [c for c in range(t.shape[1]) if c != KI.DRIFT]  # DRIFT: |f| left, round-off
