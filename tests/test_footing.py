@@ -36,7 +36,8 @@ def test_dynamic_footing_settles(tmp_path, method):
     m = run_json(tmp_path, "--method", method, "--set", "t_end=0.5")
     assert m["steps"] == 10
     assert m["uA_y_min"] < m["uB_y_min"] < 0  # settles, most under the centre
-    assert np.isfinite(list(m.values())).all()
+    numbers = [v for v in m.values() if isinstance(v, int | float)]  # not the failure records
+    assert len(numbers) > 5 and np.isfinite(numbers).all()
 
 
 def test_plastic_settles_more_than_elastic(tmp_path):

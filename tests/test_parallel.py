@@ -136,9 +136,12 @@ space = make_space("rkpm", m, MeshfreeSettings(method="rkpm"), distributed=True)
 x = np.array([[5.0, 5.0]]) if comm.rank == 1 else np.array([[0.5, 0.5]])
 try:
     space.operators(point_quadrature(x, np.ones(1)))
-    print("RANK", comm.rank, "no error", flush=True)
+    line = f"RANK {comm.rank} no error"
 except SingularMomentError as exc:
-    print("RANK", comm.rank, "raised", "[5." in str(exc), flush=True)
+    line = f"RANK {comm.rank} raised {'[5.' in str(exc)}"
+lines = comm.gather(line, root=0)  # one writer: two ranks' prints can interleave
+if comm.rank == 0:
+    print("\\n".join(lines), flush=True)
 '''
 
 
