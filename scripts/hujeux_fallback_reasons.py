@@ -43,6 +43,28 @@ def newton_(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, 
         s = Y[:6]
         rec["p"] = -(s[0] + s[1] + s[2]) / 3.0
         rec["pk"] = [0.5 * (s[(k + 1) % 3] + s[(k + 2) % 3]) - P[M.PTRAC] for k in range(3)]
+        # which check of eval_mech failed for the active mechanisms at this iterate
+        why = set()
+        tol_p = -1e-9 * abs(P[M.PREF])
+        ev = Y[6]
+        try:
+            pcr = P[M.PCO] * np.exp(-P[M.BETA] * ev)
+        except OverflowError:
+            pcr = -np.inf
+        for a in range(m):
+            k = int(idx[a])
+            if k == 3:
+                if (s[0] + s[1] + s[2]) / 3.0 - P[M.PTRAC] >= tol_p:
+                    why.add("p >= 0")
+                continue
+            pk = rec["pk"][k]
+            if pk >= tol_p:
+                why.add("p_k >= 0")
+            elif not (1.0 - P[M.B_] * np.log(pk / pcr) > 0.0):
+                why.add("F <= 0 (|p_k| > |p_c| e^(1/b))")
+        rec["why"] = ", ".join(sorted(why)) if why else "evaluable"
+        if reason.startswith("tension"):
+            rec["reason"] = reason = "%s [%s]" % (reason, rec["why"])
         J2 = np.zeros_like(J); R2 = np.zeros_like(R)
         if M.assemble(P, st, sn6, evpn, de6, Y.copy(), m, idx, mt, tidx, R2, J2, MV, DPS, SC, Q, V):
             n = 7 + 2 * m + mt
@@ -142,6 +164,15 @@ print("replayed", min(nmax, len(d['sig'])), "captured fallback updates; fallback
 print("LAST failed attempt reason:"); [print("  %4d  %s" % (v, k)) for k, v in hist.most_common()]
 print("FIRST failed attempt reason:"); [print("  %4d  %s" % (v, k)) for k, v in hist_first.most_common()]
 print("last reason x active set (0-2 planes, 3 iso, 4-6 traction):"); [print("  %4d  %s" % (v, k)) for k, v in act_h.most_common(15)]
+grp = collections.Counter()
+for r in rows:
+    act = r[2]
+    grp[("%d planes" % sum(1 for k in act if k < 3)) + (" + isotropic" if 3 in act else "") + (" + traction" if any(k >= 4 for k in act) else "")] += 1
+print("last attempt's active set, grouped:"); [print("  %4d  %s" % (v, k)) for k, v in grp.most_common()]
+conds = [r[5] for r in rows if r[5] is not None]
+if conds:
+    print("cond(J) at the failure where it could be assembled: %d values, median %.1e, max %.1e" % (len(conds), np.median(conds), max(conds)))
+print("mean stress of the failing iterate kPa: min %.1f, median %.2f" % (min(r[4] for r in rows if r[4] is not None) / 1e3, np.median([r[4] for r in rows if r[4] is not None]) / 1e3))
 print("p'_n kPa: median %.1f min %.1f max %.1f" % (np.median([r[3] for r in rows]) / 1e3, min(r[3] for r in rows) / 1e3, max(r[3] for r in rows) / 1e3) if rows else "")
 for r in rows[:25]:
     print(r[0], r[1], r[2], "p_n %.1f kPa" % (r[3] / 1e3), "p_fail %s" % (None if r[4] is None else "%.1f kPa" % (r[4] / 1e3)), "cond %s" % (None if r[5] is None else "%.1e" % r[5]), "nfails", r[6], dict(r[7]))
