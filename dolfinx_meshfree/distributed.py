@@ -46,6 +46,7 @@ __all__ = [
     "apply_dirichlet",
     "dof_layout",
     "local_solution",
+    "lowest_owning_rank",
     "nearest_value",
     "node_sums",
     "petsc_matrix",
@@ -376,6 +377,23 @@ def nearest_value(distance: float, value: Any, comm: MPI.Comm) -> Any:
     return pairs[best][1]
 
 
+def lowest_owning_rank(mesh: Any, x: Array) -> npt.NDArray[np.int32]:
+    """Per point (the same array on every rank): the lowest rank whose owned cells contain it.
+
+    comm.size where no rank's cells do; every rank decides alike after one MIN reduction.
+    """
+    comm, tdim = mesh.comm, mesh.topology.dim
+    owned = np.arange(mesh.topology.index_map(tdim).size_local, dtype=np.int32)
+    p3 = np.c_[x, np.zeros((len(x), 3 - x.shape[1]))]
+    tree = dolfinx.geometry.bb_tree(mesh, tdim, entities=owned)
+    hit = dolfinx.geometry.compute_colliding_cells(
+        mesh, dolfinx.geometry.compute_collisions_points(tree, p3), p3
+    )
+    first = np.where(np.diff(hit.offsets) > 0, comm.rank, comm.size).astype(np.int32)
+    comm.Allreduce(MPI.IN_PLACE, first, op=MPI.MIN)
+    return first
+
+
 def probe_values(mesh: Any, space: Any, coefficients: Array, x: Array) -> Array:
     """Field values (n, c) at physical points ``x`` (n, gdim), from the ranks that hold them.
 
@@ -390,16 +408,7 @@ def probe_values(mesh: Any, space: Any, coefficients: Array, x: Array) -> Array:
 
     comm = mesh.comm
     x = np.atleast_2d(np.asarray(x, dtype=float))
-    tdim = mesh.topology.dim
-    owned = np.arange(mesh.topology.index_map(tdim).size_local, dtype=np.int32)
-    p3 = np.c_[x, np.zeros((len(x), 3 - x.shape[1]))]
-    tree = dolfinx.geometry.bb_tree(mesh, tdim, entities=owned)
-    hit = dolfinx.geometry.compute_colliding_cells(
-        mesh, dolfinx.geometry.compute_collisions_points(tree, p3), p3
-    )
-    found = np.diff(hit.offsets) > 0
-    first = np.where(found, comm.rank, comm.size).astype(np.int32)
-    comm.Allreduce(MPI.IN_PLACE, first, op=MPI.MIN)
+    first = lowest_owning_rank(mesh, x)
     if np.any(first == comm.size):
         raise InputError(f"points {x[first == comm.size]} are outside the mesh")
     c = np.asarray(coefficients).reshape(space.n, -1).shape[1]

@@ -278,23 +278,21 @@ class DistributedAlgebra:
         vec.scatter_forward()
         return vec.array.copy()
 
-    def accumulate(self, R: Array) -> Array:
-        """Local partial sums -> the whole residual at every local DOF (owned and ghost)."""
-        R = np.asarray(R, dtype=np.float64)
-        out = np.empty_like(R)
-        for part, vec in self._parts(R.size):
-            if vec is not None:
-                out[part] = self._exchange(vec, R[part], True)
-        return out
-
-    def forward(self, v: Array) -> Array:
-        """The owners' entries sent to the ghosts (a full local vector, nu or nu + np)."""
+    def _exchanged(self, v: Array, add: bool) -> Array:
         v = np.asarray(v, dtype=np.float64)
         out = np.empty_like(v)
         for part, vec in self._parts(v.size):
             if vec is not None:
-                out[part] = self._exchange(vec, v[part], False)
+                out[part] = self._exchange(vec, v[part], add)
         return out
+
+    def accumulate(self, R: Array) -> Array:
+        """Local partial sums -> the whole residual at every local DOF (owned and ghost)."""
+        return self._exchanged(R, True)
+
+    def forward(self, v: Array) -> Array:
+        """The owners' entries sent to the ghosts (a full local vector, nu or nu + np)."""
+        return self._exchanged(v, False)
 
     def assembled_norm(self, v: Array, field: str) -> float:
         """||v|| over the whole problem of a locally assembled vector of one field."""

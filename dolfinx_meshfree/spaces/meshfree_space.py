@@ -203,7 +203,8 @@ def cloud_partition(mesh: Any, nodes: npt.NDArray[np.float64]) -> npt.NDArray[np
     Raises:
         InputError: the ranks hold clouds of different sizes.
     """
-    from dolfinx_meshfree._host import MPI, dolfinx
+    from dolfinx_meshfree._host import MPI
+    from dolfinx_meshfree.distributed import lowest_owning_rank
     from dolfinx_meshfree.errors import InputError
 
     comm = mesh.comm
@@ -211,15 +212,7 @@ def cloud_partition(mesh: Any, nodes: npt.NDArray[np.float64]) -> npt.NDArray[np
     if comm.allreduce(len(x), op=MPI.MIN) != comm.allreduce(len(x), op=MPI.MAX):
         raise InputError("a distributed meshfree space needs the same node cloud on every "
                          "rank (the cloud is partitioned by the mesh)")
-    tdim = mesh.topology.dim
-    cells = np.arange(mesh.topology.index_map(tdim).size_local, dtype=np.int32)
-    p3 = np.c_[x, np.zeros((len(x), 3 - x.shape[1]))]
-    tree = dolfinx.geometry.bb_tree(mesh, tdim, entities=cells)
-    hit = dolfinx.geometry.compute_colliding_cells(
-        mesh, dolfinx.geometry.compute_collisions_points(tree, p3), p3
-    )
-    owner = np.where(np.diff(hit.offsets) > 0, comm.rank, comm.size).astype(np.int32)
-    comm.Allreduce(MPI.IN_PLACE, owner, op=MPI.MIN)
+    owner = lowest_owning_rank(mesh, x)
     owner[owner == comm.size] = 0
     return x[owner == comm.rank]
 
