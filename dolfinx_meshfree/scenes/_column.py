@@ -145,10 +145,8 @@ def probe_nodes(space: Any, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     own = X[: _n_owned(space)]
     dist = np.linalg.norm(own[None, :, :] - points[:, None, :], axis=2)
     best = dist.argmin(axis=1) if len(own) else np.zeros(len(points), dtype=int)
-    mine = [(float(dist[k, best[k]]) if len(own) else np.inf) for k in range(len(points))]
-    every = comm.allgather(mine)
-    winner = np.array([min(range(comm.size), key=lambda r: (every[r][k], r))
-                       for k in range(len(points))])
+    mine = dist[np.arange(len(points)), best] if len(own) else np.full(len(points), np.inf)
+    winner = np.asarray(comm.allgather(mine)).argmin(axis=0)  # the first minimum: lowest rank
     idx = np.where(winner == comm.rank, best, -1)
     coords = np.where((idx >= 0)[:, None], own[best] if len(own) else 0.0, 0.0)
     return idx, comm.allreduce(coords, op=MPI.SUM)
