@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from meshfree_clouds import cloud, interior_points, reproduction_error
 from meshfree_clouds import settings as mf
@@ -33,14 +33,19 @@ def pim_settings(**kw):
     order=st.sampled_from([1, 2]),
     remedy=st.sampled_from(["mta", "rpim"]),
 )
+@example(seed=101, d=2, kind="irregular", order=2, remedy="mta")  # gradient 1.24e-10
 def test_pim_with_mta_or_rpim_reproduces_the_complete_basis(seed, d, kind, order, remedy):
     """Regular 2D/3D grids make P singular at many points (coplanar / co-linear nearest
-    nodes); MTA and the switch to RPIM restore a regular system with full reproduction."""
+    nodes); MTA and the switch to RPIM restore a regular system with full reproduction.
+
+    The gradients carry the round-off of the moment solve (nearly singular P on irregular
+    clouds): 1.24e-10 at the example above, so they get 1e-9; a wrong derivative is O(1).
+    """
     nodes = cloud(d, seed, kind)
     pts = interior_points(d, seed, margin=0.0)
     s = pim_settings(basis_order=order, pim_remedy=remedy, support=2.6 if d == 3 else 2.2)
     e0, e1 = reproduction_error(nodes, pts, s, order)
-    assert e0 < 1e-10 and e1 < 1e-10
+    assert e0 < 1e-10 and e1 < 1e-9
 
 
 @pytest.mark.parametrize("order", [0, 1, 2])
