@@ -6,17 +6,25 @@ exception surfaces when the kernel returns, sometimes wrapped by the runtime in 
 ``SystemError``; :func:`received` tells the CLI that it was an interruption). The CLI then
 discards the staged outputs and exits with 128 + the signal number (130 for Ctrl-C, 143 for
 SIGTERM).
+
+Python cannot propagate an exception raised inside a finalizer or a ctypes callback (numba's
+JIT calls back into Python through llvmlite); it hands it to :data:`sys.unraisablehook`, which
+prints "Exception ignored in ..." with a traceback. :func:`install` puts in a hook that drops
+an :class:`Interrupted` silently: the signal stays recorded and :func:`check`, called by the
+time loops once per step, raises it at a point where it can propagate.
 """
 
 from __future__ import annotations
 
 import signal
+import sys
 from typing import Any
 
 __all__ = ["Interrupted", "check", "exit_status", "install", "received", "restore"]
 
 _received: list[int] = []
 _previous: dict[int, Any] = {}
+_previous_hook: list[Any] = []
 
 
 class Interrupted(BaseException):
@@ -54,19 +62,33 @@ def _handler(signum: int, frame: Any) -> None:
         raise Interrupted(signum)
 
 
+def _unraisable(args: Any) -> None:
+    """``sys.unraisablehook``: an :class:`Interrupted` that could not propagate is dropped
+    silently (it stays recorded for :func:`check`); anything else goes to the previous hook."""
+    if args.exc_type is not None and issubclass(args.exc_type, Interrupted):
+        return
+    _previous_hook[0](args)
+
+
 def install() -> None:
-    """Install the handler for SIGINT and SIGTERM (main thread only)."""
+    """Install the handler for SIGINT and SIGTERM (main thread only) and the hook that keeps
+    an unraisable interruption quiet."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         old = signal.signal(sig, _handler)
         _previous.setdefault(sig, old)
+    if not _previous_hook:
+        _previous_hook.append(sys.unraisablehook)
+        sys.unraisablehook = _unraisable
 
 
 def restore() -> None:
-    """Put back the handlers that :func:`install` replaced."""
+    """Put back the handlers and the unraisable hook that :func:`install` replaced."""
     for sig, old in _previous.items():
         signal.signal(sig, old)
     _previous.clear()
     _received.clear()
+    if _previous_hook:
+        sys.unraisablehook = _previous_hook.pop()
 
 
 def received() -> int | None:

@@ -113,6 +113,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from dolfinx_meshfree import interrupt
 from dolfinx_meshfree.errors import InputError, NewtonDivergence
 from dolfinx_meshfree.solvers.algebra import algebra
 from dolfinx_meshfree.solvers.dynamic_model import (  # noqa: F401 (re-exported)
@@ -292,6 +293,7 @@ def simulate(
     rejected = 0
     try:
         for t_target in times:
+            interrupt.check()  # a signal whose exception could not propagate (interrupt.py)
             while adaptive and t_target - state.t > 1e-12 * t_target:
                 # adaptive steps: the step's local error against its embedded first-order
                 # estimate (_local_error); a step above adapt_tol is redone shorter

@@ -80,3 +80,49 @@ def test_signal_inside_a_finalizer_is_raised_at_the_next_check():
             interrupt._handler(signal.SIGINT, _sys._getframe())
     finally:
         interrupt.restore()
+
+
+def test_signal_inside_a_ctypes_callback_is_silent_and_raised_at_the_next_check(capfd):
+    """CI failure of 2026-12-17: SIGTERM landed while numba's JIT was inside llvmlite's ctypes
+    callback; Python printed the Interrupted as "Exception ignored ... Traceback". The hook
+    drops it silently, and check() (once per time step) raises it where it can propagate."""
+    import ctypes
+    import os
+
+    from dolfinx_meshfree import interrupt
+
+    @ctypes.CFUNCTYPE(None)
+    def callback():
+        os.kill(os.getpid(), signal.SIGTERM)  # the handler runs here, inside the callback
+        for _ in range(100):  # bytecode for the pending signal to be handled at
+            pass
+
+    other = RuntimeError("not an interruption")
+
+    def unrelated():  # the previous hook still sees every other unraisable exception
+        import sys as _sys
+        _sys.unraisablehook(type("Args", (), {"exc_type": RuntimeError, "exc_value": other,
+                                              "exc_traceback": None, "err_msg": None,
+                                              "object": None})())
+
+    seen = []
+
+    def record(args):
+        seen.append(args)
+
+    import sys as _sys
+    previous = _sys.unraisablehook
+    _sys.unraisablehook = record
+    interrupt.install()
+    try:
+        callback()
+        assert interrupt.received() == signal.SIGTERM
+        unrelated()
+        with pytest.raises(interrupt.Interrupted):
+            interrupt.check()
+    finally:
+        interrupt.restore()
+        assert _sys.unraisablehook is record  # restore() puts the previous hook back
+        _sys.unraisablehook = previous
+    assert [a.exc_value for a in seen] == [other]
+    assert "Traceback" not in capfd.readouterr().err
