@@ -63,16 +63,17 @@ def _handler(signum: int, frame: Any) -> None:
 
 
 def _unraisable(args: Any) -> None:
-    """``sys.unraisablehook``: an :class:`Interrupted` that could not propagate is dropped
-    silently (it stays recorded for :func:`check`); anything else goes to the previous hook."""
+    """Drop an unraisable :class:`Interrupted` silently (``sys.unraisablehook``).
+
+    The signal stays recorded for :func:`check`; anything else goes to the previous hook.
+    """
     if args.exc_type is not None and issubclass(args.exc_type, Interrupted):
         return
     _previous_hook[0](args)
 
 
 def install() -> None:
-    """Install the handler for SIGINT and SIGTERM (main thread only) and the hook that keeps
-    an unraisable interruption quiet."""
+    """Install the handler for SIGINT and SIGTERM (main thread only) and the quiet hook."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         old = signal.signal(sig, _handler)
         _previous.setdefault(sig, old)
