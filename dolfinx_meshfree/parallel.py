@@ -53,7 +53,12 @@ class SerialOnlyError(InputError):
 DISTRIBUTED_DYNAMIC_RUNS: dict[str, tuple[str, ...]] = {
     "column-consolidation": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
     "column-dynamic": ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "efgm", "rkpm", "rpim"),
+    "infiernillo": ("fem-q1", "rpim"),
 }
+
+#: the dam's keys whose paths stay serial: (key, the value that runs distributed)
+_DAM_SERIAL_KEYS = (("drainage", "drained"), ("base", "rigid"), ("reservoir", False),
+                    ("checkpoint", 0.0), ("restart", ""))
 
 #: what runs distributed, named by a refusal: the static runs and the u-p runs
 _COVERED_ALL = (
@@ -61,8 +66,20 @@ _COVERED_ALL = (
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_DYNAMIC_RUNS.items())
     + " (FE: an FE p_method, dirichlet=auto or strong; meshfree: p_method the same, "
     "dirichlet=auto, radial supports; "
-    "assembler=custom, output_interval=0; --out: the charts)"
+    "assembler=custom, output_interval=0; --out: the charts; infiernillo: drainage=drained, "
+    "base=rigid, reservoir=false, one method, no checkpoint or restart)"
 )
+
+
+def _dam_refusal(method: str, params: Any) -> str | None:
+    """The infiernillo keys whose paths are serial-only (docs/parallel.md, the dam)."""
+    for key, value in _DAM_SERIAL_KEYS:
+        if getattr(params, key, value) != value:
+            return f"dolfinx-meshfree run infiernillo with {key}={getattr(params, key)}"
+    methods = tuple(getattr(params, "methods", ()) or ())
+    if methods and methods != (method,):
+        return f"dolfinx-meshfree run infiernillo with methods={','.join(methods)}"
+    return None
 
 
 def _dynamic_refusal(
@@ -78,6 +95,10 @@ def _dynamic_refusal(
     methods = DISTRIBUTED_DYNAMIC_RUNS[scene]
     if method not in methods:
         return f"dolfinx-meshfree run {scene} --method {method}"
+    if scene == "infiernillo":
+        reason = _dam_refusal(method, params)
+        if reason is not None:
+            return reason
     meshfree = not method.startswith("fem-")
     p_method = getattr(params, "p_method", "") or method
     if p_method not in methods or (p_method != method and (

@@ -12,7 +12,9 @@ through the few operations of this module (``Setup.algebra``):
 * ``factorise(factor, K[free, free], solver, free)`` and ``factor.solve(rhs)``: the LU of the
   free-free tangent, reused (numeric refactorisation) while its pattern holds;
 * ``products(K, factor, vectors)`` / ``column_products``: K v for the convergence references;
-* ``all_finite``, ``all_ranks``, ``any_rank``, ``max``: decisions every rank takes alike.
+* ``all_finite``, ``all_ranks``, ``any_rank``, ``max``: decisions every rank takes alike;
+  ``counts`` and ``count_rows``: a law's per-point counts (``check_step``, ``step_stats``)
+  summed over the ranks, so the decisions they drive and the reports are the serial ones.
 
 :data:`SERIAL` is the serial implementation, each operation exactly the expression the
 driver used before (its results are bit-identical). :class:`DistributedAlgebra` is the MPI
@@ -106,6 +108,15 @@ class SerialAlgebra:
     def max(self, value: float) -> float:
         """``value`` (one rank)."""
         return value
+
+    def counts(self, counts: dict[str, int]) -> dict[str, int]:
+        """``counts`` (one rank)."""
+        return counts
+
+    def count_rows(self, rows: npt.NDArray[np.int64], max_columns: Sequence[int] = ()
+                   ) -> npt.NDArray[np.int64] | None:
+        """``rows`` (one rank)."""
+        return rows
 
 
 #: The serial implementation (the default of every run on one rank).
@@ -381,3 +392,31 @@ class DistributedAlgebra:
     def max(self, value: float) -> float:
         """The largest ``value`` over the ranks."""
         return float(self.comm.allreduce(float(value), op=MPI.MAX))
+
+    def counts(self, counts: dict[str, int]) -> dict[str, int]:
+        """Per-key sums over the ranks of a law's point counts (``law.check_step``).
+
+        Every rank gets the same dict (the keys of all ranks, in first-seen order), so a
+        decision on a count (re-deciding pass or not) is the same everywhere.
+        """
+        total: dict[str, int] = {}
+        for part in self.comm.allgather(dict(counts)):
+            for key, n in part.items():
+                total[key] = total.get(key, 0) + int(n)
+        return total
+
+    def count_rows(self, rows: npt.NDArray[np.int64], max_columns: Sequence[int] = ()
+                   ) -> npt.NDArray[np.int64] | None:
+        """Rows of point counts (``law.step_stats``) summed over the ranks.
+
+        ``max_columns``: columns that are flags (the largest is kept, not the sum). None on
+        every rank when the ranks' row shapes differ (the report then leaves the rows out).
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        shapes = self.comm.allgather(rows.shape)
+        if any(sh != shapes[0] for sh in shapes):
+            return None
+        total = self.comm.allreduce(rows, op=MPI.SUM)
+        for c in max_columns:
+            total[:, c] = self.comm.allreduce(rows[:, c], op=MPI.MAX)
+        return total

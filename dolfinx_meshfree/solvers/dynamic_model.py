@@ -432,9 +432,10 @@ def check_distributed(model: Model, options: Options) -> None:
     (``make_space(..., distributed=True)``: owned nodes + halo on their own index map), strong
     Dirichlet data (FE, interpolating meshfree spaces) and Nitsche / penalty terms with a law
     of constant ``C`` (facet terms on the owned boundary facets; the mean cell size h of the
-    whole mesh), the one assembler, a law without discrete per-step decisions (its state
-    lives at the points of this rank's cells; the decisions of ``check_step`` would be
-    counted per rank), the consistent and the lumped masses (cell-local sums), tractions,
+    whole mesh), the one assembler, any pointwise law, also one with per-step decisions (its state
+    lives at the points of this rank's cells; the counts of ``check_step`` and
+    ``step_stats`` that drive the driver's decisions and reports are summed over the ranks,
+    ``algebra.counts``), the consistent and the lumped masses (cell-local sums), tractions,
     inflow, dashpots, Rayleigh damping, the projection stabilisation, a base acceleration.
     docs/parallel.md.
     """
@@ -458,10 +459,6 @@ def check_distributed(model: Model, options: Options) -> None:
                             f"{type(model.law).__name__} (no constant C)")
     if options.backend != "custom":
         problems.append(f"backend={options.backend}")
-    law = model.law
-    if any(getattr(law, k, None) is not None for k in ("check_step", "freeze_step",
-                                                         "begin_step")):
-        problems.append(f"the law {type(law).__name__} (per-step decisions)")
     if model.nodal_loads is not None:
         problems.append("nodal loads")
     if problems:

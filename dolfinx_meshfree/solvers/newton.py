@@ -377,7 +377,7 @@ def newton_step(s: Setup, state: State, dt: float, scales: Scales) -> tuple[Stat
                     # do not hold at the converged (or stalled: a frozen map extended far
                     # beyond its decision, e.g. a negative multiplier, can have no nearby
                     # root) iterate decide anew there, and Newton goes on
-                    counts = check(ev.stress.state)
+                    counts = la.counts(check(ev.stress.state))  # summed over the ranks
                     n_bad = counts.get("points", 0)
                     if n_bad:
                         log.info("t = %.6g s, pass %d (%s, iteration %d): re-deciding %s", t,
@@ -527,6 +527,13 @@ def failure_report(err: NoConvergence, s: Setup, t: float, dt: float, it: int,
            "residuals": [float(f"{r:.3g}") for r in rel]}
     stats = getattr(s.model.law, "step_stats", None)
     law = stats() if stats is not None else {}
+    la = algebra(s)
+    if la.distributed:  # the counts of every rank's points (column 0: the replay flag)
+        cols = la.comm.allgather(list(law.get("columns", ())))
+        cols = next((c for c in cols if c), [])
+        rows = np.asarray(law.get("updates", []), dtype=np.int64).reshape(-1, len(cols) or 1)
+        rows = la.count_rows(rows, max_columns=(0,))
+        law = {} if rows is None or not rows.size else {"columns": cols, "updates": rows}
     if law:
         cols = law["columns"]
         rows = np.asarray(law["updates"], dtype=np.int64)

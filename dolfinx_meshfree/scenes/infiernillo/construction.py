@@ -73,15 +73,18 @@ def construct(
     from dolfinx_meshfree.solvers.boundary import boundary_nodes, facet_load
 
     nq, d = quad.size, 2
+    comm = tm.mesh.comm
     Kref, Gref, n, pref = _elastic_parameters(laws, zq)
-    ncell = int(quad.cell.max()) + 1
+    ncell = tm.mesh.topology.index_map(tm.mesh.topology.dim).size_local  # owned cells
     counts = np.bincount(quad.cell, minlength=ncell)
     y_cell = np.bincount(quad.cell, quad.x[:, 1], minlength=ncell) / np.maximum(counts, 1)
-    height = float(tm.mesh.geometry.x[:, 1].max())
+    height = comm.allreduce(float(tm.mesh.geometry.x[:, 1].max()), op=_mpi().MAX)
     layer = np.minimum((y_cell[quad.cell] / height * p.lifts).astype(int), p.lifts - 1)
     base = boundary_nodes(tm, space, "base")
     fixed = np.concatenate([base * d, base * d + 1])
-    free = np.setdiff1d(np.arange(op.n * d), fixed)
+    la = _algebra(space, comm)
+    free = la.free_dofs(fixed, op.n * d)
+    is_u = np.ones(free.size, dtype=bool)
     pattern = matrix_plan(op, op)
     sigma = np.zeros((nq, 3, 3))
     gvec = np.array([0.0, -G_STD])
@@ -111,7 +114,7 @@ def construct(
             f[:, :, 0] = rho_col * gvec[None, :] * (layer == k)[:, None]
             F = assemble_vector(op, f)
         du = np.zeros(op.n * d)
-        du[free] = spla.spsolve(Kmat[free][:, free].tocsc(), F[free])
+        du[free] = _solve(la, Kmat[free][:, free], la.accumulate(F)[free], free)
         _, gu = op.interpolate(du.reshape(-1, d))
         eps = np.zeros((nq, 3, 3))
         eps[:, :d, :d] = 0.5 * (gu + np.swapaxes(gu, 1, 2))
@@ -125,16 +128,54 @@ def construct(
     R = assemble_vector(op, f)
     f_w = np.zeros((nq, d, 1 + d))
     f_w[:, :, 0] = -rho_col * gvec[None, :]
-    weight = np.linalg.norm(assemble_vector(op, f_w)[free])
+    weight = la.field_norms(la.accumulate(assemble_vector(op, f_w))[free], is_u, free)[0]
     if p.reservoir:
         fq = facet_quadrature(tm.mesh, tm.facets("upstream_face"), 3)
         R -= facet_load(space.operators(fq), water_traction(p)(fq.x, fq.normal))
-    residual = float(np.linalg.norm(R[free]) / weight)
+    residual = float(la.field_norms(la.accumulate(R)[free], is_u, free)[0] / weight)
+    sigma_yy_min = float(sigma[:, 1, 1].min()) if nq else np.inf
     info = {
         "construction_residual": residual,
-        "base_sigma_yy_min": float(sigma[:, 1, 1].min()),
+        "base_sigma_yy_min": float(comm.allreduce(sigma_yy_min, op=_mpi().MIN)),
     }
     return sigma, info
+
+
+def _mpi() -> Any:
+    from dolfinx_meshfree._host import MPI
+
+    return MPI
+
+
+def _algebra(space: Any, comm: Any) -> Any:
+    """The u-p driver's algebra (``solvers.algebra``) of the displacement DOFs of ``space``.
+
+    One rank: the serial one (scipy); more: :class:`~dolfinx_meshfree.solvers.algebra.
+    DistributedAlgebra` on the space's index map (docs/parallel.md, the dam).
+    """
+    from dolfinx_meshfree.solvers.algebra import SERIAL, DistributedAlgebra
+
+    if comm.size == 1:
+        return SERIAL
+    from dolfinx_meshfree.distributed import dof_layout
+
+    return DistributedAlgebra(dof_layout(space, 2))
+
+
+def _solve(la: Any, K: Any, F: Array, free: npt.NDArray[np.int64]) -> Array:
+    """K^-1 F on the free DOFs: SuperLU in serial (as before), MUMPS on an MPIAIJ on more ranks.
+
+    Distributed: K holds this rank's partial sums of the free-free rows and columns of its
+    local DOFs, F the whole (accumulated) load; the solution's ghost entries are their
+    owners' (``DistributedFactor.solve``).
+    """
+    if not la.distributed:
+        return spla.spsolve(K.tocsc(), F)
+    factor = la.factor(K, free)
+    try:
+        return factor.solve(F)
+    finally:
+        factor.destroy()
 
 
 def tension_points(sigma: Array, threshold: float = -1.0e3) -> npt.NDArray[np.bool_]:
@@ -149,14 +190,15 @@ def tension_points(sigma: Array, threshold: float = -1.0e3) -> npt.NDArray[np.bo
     return np.linalg.eigvalsh(sigma)[:, -1] > threshold
 
 
-def initial_law_state(law: Any, sigma0: Array, ocr: float = 1.0
+def initial_law_state(law: Any, sigma0: Array, ocr: float = 1.0, comm: Any = None
                       ) -> tuple[dict[str, Array], dict[str, float]]:
     """Zoned law state at the construction stress (``consolidated_state`` for Hujeux zones).
 
     ``ocr``: over-consolidation ratio of the Hujeux zones (their elastic range at the start).
+    ``comm``: the mesh's communicator of a distributed run (``sigma0``: this rank's points).
 
     Also reports how far one update with a zero strain increment moves the stress (0 for a
-    consistent start) as ``initial_return`` [Pa].
+    consistent start) as ``initial_return`` [Pa] (the largest over the ranks).
     """
     out: dict[str, Array] = {}
     for z, (name, zl) in enumerate(law.laws.items()):
@@ -167,11 +209,14 @@ def initial_law_state(law: Any, sigma0: Array, ocr: float = 1.0
             st = zl.initial_state(sigma0[idx])
         out.update({f"{name}/{k}": v for k, v in st.items()})
     s1, _, _ = law.update(sigma0, out, np.zeros_like(sigma0))
-    return out, {"initial_return": float(np.max(np.abs(s1 - sigma0)))}
+    moved = float(np.max(np.abs(s1 - sigma0))) if len(sigma0) else 0.0
+    if comm is not None and comm.size > 1:
+        moved = float(comm.allreduce(moved, op=_mpi().MAX))
+    return out, {"initial_return": moved}
 
 
-def start_law(p: Parameters, laws: dict[str, Any], zq: npt.NDArray[np.int64], sigma0: Array
-              ) -> tuple[Any, dict[str, Array], dict[str, Any]]:
+def start_law(p: Parameters, laws: dict[str, Any], zq: npt.NDArray[np.int64], sigma0: Array,
+              comm: Any = None) -> tuple[Any, dict[str, Array], dict[str, Any]]:
     """The zoned law of the run and its state at the construction stress.
 
     Hujeux: points in tension (:func:`tension_points`) and points the consistent start cannot
@@ -182,28 +227,39 @@ def start_law(p: Parameters, laws: dict[str, Any], zq: npt.NDArray[np.int64], si
     The drained default start has none of the second kind. A restart rebuilds the zones the
     same way from the checkpoint's sigma0 (the state at t = 0 is also what the compliant base's
     static reaction needs).
+
+    ``comm``: a distributed run's communicator (``zq``, ``sigma0``: this rank's points): each
+    point is decided on its rank, against the largest |sigma0| of the whole dam; the counts
+    are summed over the ranks.
     """
     from dolfinx_meshfree.materials.zoned import Zoned
 
+    def total(n: int) -> int:
+        return int(comm.allreduce(int(n), op=_mpi().SUM)) if distributed else int(n)
+
+    distributed = comm is not None and comm.size > 1
     zq = zq.copy()
     info: dict[str, Any] = {}
     if p.law != "hujeux":
         law = Zoned(laws, zq)
-        st, inf = initial_law_state(law, sigma0)
+        st, inf = initial_law_state(law, sigma0, comm=comm)
         return law, st, {**info, **inf}
     tens = tension_points(sigma0)
     zq[tens] = len(ZONES)
-    info["tension_points"] = int(tens.sum())
+    info["tension_points"] = total(tens.sum())
     laws = {**laws, "tension-cap": zone_laws(dataclasses.replace(p, law="elastic"))["rockfill"]}
     law = Zoned(laws, zq)
-    st, inf = initial_law_state(law, sigma0, p.ocr)
+    st, inf = initial_law_state(law, sigma0, p.ocr, comm)
     s1, _, _ = law.update(sigma0, st, np.zeros_like(sigma0))
-    moved = np.abs(s1 - sigma0).max(axis=(1, 2)) > 1e-6 * np.abs(sigma0).max()
-    info["inadmissible_points"] = int(moved.sum())
-    if moved.any():
+    scale = float(np.abs(sigma0).max()) if len(sigma0) else 0.0
+    if distributed:
+        scale = float(comm.allreduce(scale, op=_mpi().MAX))
+    moved = np.abs(s1 - sigma0).max(axis=(1, 2), initial=0.0) > 1e-6 * scale
+    info["inadmissible_points"] = total(moved.sum())
+    if info["inadmissible_points"]:  # every rank alike (a collective follows)
         zq[moved] = len(ZONES)
         law = Zoned(laws, zq)
-        st, inf = initial_law_state(law, sigma0, p.ocr)
+        st, inf = initial_law_state(law, sigma0, p.ocr, comm)
     return law, st, {**info, **inf}
 
 

@@ -117,8 +117,13 @@ def write_outputs(out: Path, runs: list[dict[str, Any]], p: Parameters) -> list[
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
+    comm = runs[0]["tm"].mesh.comm
     written = []
     for r in runs:
+        field = _field_arrays(r)  # collective: the whole dam's arrays on rank 0
+        written.append(_write_xdmf(out, r))  # collective: every rank writes its part
+        if comm.rank != 0:  # rank 0 alone writes the rest, from the reduced histories
+            continue
         m, h = r["method"], r["history"]
         keys = list(h)
         path = out / f"histories_{m}.csv"
@@ -136,10 +141,10 @@ def write_outputs(out: Path, runs: list[dict[str, Any]], p: Parameters) -> list[
             comment="5%-damped PSA [g]; columns: " + ",".join(sp),
         ))
         written += _plot_histories(out, r, plt)
-        written += _plot_field(out, r, plt)
-        written.append(_write_xdmf(out, r))
-    written.append(_plot_spectra(out, runs, plt))
-    written += _tables(out, runs, p)
+        written += _plot_field(out, r["method"], field, plt)
+    if comm.rank == 0:
+        written.append(_plot_spectra(out, runs, plt))
+        written += _tables(out, runs, p)
     return written
 
 
@@ -175,21 +180,41 @@ def _plot_histories(out: Path, r: dict, plt: Any) -> list[Path]:
     return [path]
 
 
-def _plot_field(out: Path, r: dict, plt: Any) -> list[Path]:
+def _field_arrays(r: dict) -> tuple[Array, Array, list[Array]] | None:
+    """Geometry nodes x (N, 2), the final displacement there (N, 2) and the cell outlines.
+
+    More than one rank (collective): the owned nodes and the owned cells of every rank,
+    gathered on rank 0 (the other ranks get None).
+    """
     from dolfinx_meshfree._host import dolfinx
 
-    tm, m = r["tm"], r["method"]
-    mesh = tm.mesh
+    mesh = r["tm"].mesh
     x = mesh.geometry.x[:, :2]
     u = _nodal_values(r, x)  # at geometry nodes (N, 2)
     conn = dolfinx.mesh.entities_to_geometry(
         mesh, 2, np.arange(mesh.topology.index_map(2).size_local, dtype=np.int32)
     )
-    fig, ax = plt.subplots(figsize=(11, 4), constrained_layout=True)
+    polys = []
     for c in conn:
         if len(c) == 4:
             c = c[[0, 1, 3, 2]]  # dolfinx quadrilateral order -> polygon order
-        xy = x[np.r_[c, c[0]]]
+        polys.append(x[np.r_[c, c[0]]])
+    comm = mesh.comm
+    if comm.size == 1:
+        return x, u, polys
+    n = mesh.geometry.index_map().size_local  # owned geometry nodes: each node once
+    parts = comm.gather((x[:n], u[:n], polys), root=0)
+    if comm.rank != 0:
+        return None
+    return (np.concatenate([a for a, _, _ in parts]), np.concatenate([b for _, b, _ in parts]),
+            [q for _, _, c in parts for q in c])
+
+
+def _plot_field(out: Path, m: str, field: tuple[Array, Array, list[Array]], plt: Any
+                ) -> list[Path]:
+    x, u, polys = field
+    fig, ax = plt.subplots(figsize=(11, 4), constrained_layout=True)
+    for xy in polys:
         ax.plot(xy[:, 0], xy[:, 1], color="0.75", lw=0.4)
     mag = np.linalg.norm(u, axis=1)
     q = ax.quiver(x[:, 0], x[:, 1], u[:, 0], u[:, 1], mag * 100, cmap="viridis",
@@ -297,10 +322,27 @@ def _tables(out: Path, runs: list[dict], p: Parameters) -> list[Path]:
 
 
 def save_final_state(out: Path, r: dict) -> Path:
-    """Final committed state (U, V, A, sigma) of a method as .npz (restart comparisons)."""
+    """Final committed state (U, V, A, sigma) of a method as .npz (restart comparisons).
+
+    More than one rank (collective; rank 0 writes): the owned nodes of every rank, rank
+    after rank, with their coordinates ``X``, and every rank's points with ``xq``; the
+    serial file has the serial order and no coordinates (docs/parallel.md, the dam).
+    """
     path = out / f"final_state_{r['method']}.npz"
     st = r["state"]
-    np.savez(path, t=st.t, U=st.U, V=st.V, A=st.A, sigma=st.sigma)
+    comm = r["tm"].mesh.comm
+    if comm.size == 1:
+        np.savez(path, t=st.t, U=st.U, V=st.V, A=st.A, sigma=st.sigma)
+        return path
+    from dolfinx_meshfree.scenes._column import _n_owned
+
+    n = _n_owned(r["space"])
+    X = r["space"].node_coordinates()[:n]
+    mine = (X, st.U[:n], st.V[:n], st.A[:n], st.sigma, r["quad_x"])
+    parts = comm.gather(mine, root=0)
+    if comm.rank == 0:
+        X, U, V, A, sigma, xq = (np.concatenate([q[k] for q in parts]) for k in range(6))
+        np.savez(path, t=st.t, U=U, V=V, A=A, sigma=sigma, X=X, xq=xq)
     return path
 
 

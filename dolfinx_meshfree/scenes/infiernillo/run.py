@@ -86,7 +86,7 @@ def pressure_space(method: str, tm: Any, settings: Any) -> tuple[Any, str]:
         return make_space("fem-q1", tm.mesh), "none"
     if method == "fem-q1":
         return make_space("fem-q1", tm.mesh), "projection"
-    return make_space(method, tm.mesh, settings), "projection"
+    return make_space(method, tm.mesh, settings, distributed=tm.mesh.comm.size > 1), "projection"
 
 
 @dataclass(frozen=True)
@@ -120,14 +120,15 @@ def discretise(p: Parameters, method: str, settings: Any, tm: Any) -> Discretisa
 
     if method not in FE_METHODS and method in ("rpim", "pim", "csrbf", "rki", "cpum"):
         settings = dataclasses.replace(settings, interpolating=False)  # Kronecker already
-    space = make_space(method, tm.mesh, settings)
+    distributed = tm.mesh.comm.size > 1  # each rank: its owned cells' points, owned + halo
+    space = make_space(method, tm.mesh, settings, distributed=distributed)
     if not is_interpolating(space):
         raise InputError(
             f"method {method} with interpolating=false: the zoned laws need strong base "
             "conditions; use --set interpolating=true (the thesis's modified weights)"
         )
     qdeg = quadrature_degree(method, p.quad_degree, meshfree=4)  # 3x3 Gauss, as the thesis
-    quad = cell_quadrature(tm.mesh, qdeg)
+    quad = cell_quadrature(tm.mesh, qdeg, distributed=distributed)
     op = space.operators(quad)
     p_space, stabilization, opp = None, "none", None
     if p.drainage == "coupled":
@@ -245,7 +246,12 @@ def monitors(p: Parameters, d: Discretisation, problem: Problem, info: dict[str,
 
     coupled, compliant = p.drainage == "coupled", p.base == "compliant"
     pts = monitoring_points(dm="crest") if p.dm == "crest" else monitoring_points(dm="face")
-    node = locate_vertices(d.space.node_coordinates(), pts)
+    comm = d.tm.mesh.comm
+    if comm.size > 1:  # the owner of the nearest node records it (-1 elsewhere); summed later
+        node, xy = _probe_nodes(d.space, pts)
+    else:
+        node = locate_vertices(d.space.node_coordinates(), pts)
+        xy = {k: d.space.node_coordinates()[i].tolist() for k, i in node.items()}
     ic, idm, P0, base_nodes = node["CC"], node["DM"], d.P0, problem.base_nodes
     core_nodes, probe = np.zeros(0, np.int64), -1
     if coupled:
@@ -256,6 +262,9 @@ def monitors(p: Parameters, d: Discretisation, problem: Problem, info: dict[str,
         info["core_pressure_nodes"] = int(core_nodes.size)
 
     def record(state: Any, _s: Any) -> Array:
+        if comm.size > 1:  # this rank's share: the probes it owns, zeros for the others
+            return np.concatenate([_owned_row(state.U, ic), _owned_row(state.U, idm),
+                                   _owned_row(state.A, ic), _owned_row(state.A, idm)])
         parts = [state.U[ic], state.U[idm], state.A[ic], state.A[idm]]
         if coupled:
             dp = state.P[core_nodes] - P0[core_nodes]
@@ -264,7 +273,37 @@ def monitors(p: Parameters, d: Discretisation, problem: Problem, info: dict[str,
             parts += [state.U[base_nodes].mean(axis=0), state.A[base_nodes].mean(axis=0)]
         return np.concatenate(parts)
 
-    return record, {"CC": ic, "DM": idm, "core": core_nodes}
+    return record, {"CC": ic, "DM": idm, "core": core_nodes, "xy": xy}
+
+
+def _probe_nodes(space: Any, points: dict[str, Any], tol: float = 1e-6
+                 ) -> tuple[dict[str, int], dict[str, list[float]]]:
+    """Distributed twin of ``locate_vertices``: per named point, the nearest node over all ranks.
+
+    Returns its local index on the rank that owns it (the lowest of equally near ones), -1
+    on the others, and its coordinates on every rank (``scenes._column.probe_nodes``).
+
+    Raises:
+        InputError: a point is farther than ``tol`` [m] from every node (on every rank alike).
+    """
+    from dolfinx_meshfree.scenes._column import probe_nodes
+
+    names = list(points)
+    P = np.array([points[n] for n in names], dtype=float)
+    idx, X = probe_nodes(space, P)
+    far = [n for n, a, b in zip(names, X[:, :2], P, strict=True) if np.linalg.norm(a - b) > tol]
+    if far:
+        raise InputError(
+            f"monitoring point(s) {', '.join(far)} are not mesh vertices "
+            f"(tolerance {tol} m); rebuild the mesh with the infiernillo builder"
+        )
+    return ({n: int(i) for n, i in zip(names, idx, strict=True)},
+            {n: X[k].tolist() for k, n in enumerate(names)})
+
+
+def _owned_row(values: Array, i: int) -> Array:
+    """values[i] (a node's (2,) row) where this rank owns the probe (i >= 0), else zeros."""
+    return np.asarray(values[i], dtype=float) if i >= 0 else np.zeros(values.shape[1])
 
 
 #: failed Newton attempts kept in the JSON (``newton_failures``; the counts cover all)
@@ -384,7 +423,7 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
     else:
         sigma0, info = construct(p, tm, d.space, d.quad, d.op, laws, d.zq, d.rho, d.p0_q)
         state0, times, records = None, [], []
-    law, law_state0, info_ls = start_law(p, laws, d.zq, sigma0)
+    law, law_state0, info_ls = start_law(p, laws, d.zq, sigma0, tm.mesh.comm)
     if not p.restart:
         info.update(info_ls)
     timings["construction"] = time.perf_counter() - t0
@@ -399,8 +438,17 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
         state, times, records, iterations = shake(p, method, problem, rec, state0, times,
                                                   records, out, sigma0, info)
     timings["steps"] = time.perf_counter() - t0
+    comm = tm.mesh.comm
+    if comm.size > 1:  # the probes' owners recorded them, the others zeros
+        from dolfinx_meshfree.scenes._column import sum_ranks
+
+        records = list(sum_ranks(np.asarray(records, dtype=float), comm))
     timings["total"] = time.perf_counter() - wall0
     cpu = time.process_time() - cpu0
+    if comm.size > 1:  # the slowest rank's stage times
+        from dolfinx_meshfree._host import MPI
+
+        timings = {k: comm.allreduce(v, op=MPI.MAX) for k, v in timings.items()}
     hist = histories(p, problem, times, records)
     return method_result(p, method, d, state, hist, info, nodes, sigma0, iterations, cpu,
                          timings)
@@ -421,17 +469,32 @@ def method_result(p: Parameters, method: str, d: Discretisation, state: Any,
     metrics.update(info)
     if p.drainage == "coupled":
         metrics.update(pore_metrics(hist, state, d.P0, nodes["core"], d.p_space, d.quad, sigma0))
+    comm = d.tm.mesh.comm
+    memory = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    dofs = int(state.U.size + state.P.size)
     metrics["cpu_time"] = cpu
     metrics["wall_time"] = timings["total"]
     metrics["newton_iterations"] = iterations
-    metrics["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    metrics["peak_memory_mb"] = memory
     metrics["density"] = area_mean(d.quad, d.rho)  # area-weighted mean of the zones' rho
+    if comm.size > 1:  # docs/parallel.md: CPU summed over the ranks (and per rank), the
+        # largest memory, the whole dam's density and DOF count
+        from dolfinx_meshfree._host import MPI
+        from dolfinx_meshfree.scenes._column import global_count
+
+        metrics["cpu_time_per_rank"] = [float(c) for c in comm.allgather(cpu)]
+        metrics["cpu_time"] = float(sum(metrics["cpu_time_per_rank"]))
+        metrics["peak_memory_mb"] = comm.allreduce(memory, op=MPI.MAX)
+        mass = comm.allreduce(np.array([np.sum(d.quad.w * d.rho), np.sum(d.quad.w)]), op=MPI.SUM)
+        metrics["density"] = float(mass[0] / mass[1])
+        metrics["ranks"] = comm.size
+        dofs = 2 * global_count(d.space) + (0 if d.p_space is None else global_count(d.p_space))
     metrics["steps"] = int(len(hist["t"]) - 1)
     return {
         "method": method, "tm": d.tm, "space": d.space, "state": state, "history": hist,
-        "metrics": metrics, "timings": timings, "dofs": int(state.U.size + state.P.size),
-        "nodes": {k: d.space.node_coordinates()[nodes[k]].tolist() for k in ("CC", "DM")},
-        "p_space": d.p_space, "p0": d.P0,
+        "metrics": metrics, "timings": timings, "dofs": int(dofs),
+        "nodes": {k: list(nodes["xy"][k]) for k in ("CC", "DM")},
+        "p_space": d.p_space, "p0": d.P0, "quad_x": d.quad.x,
     }
 
 
