@@ -229,6 +229,15 @@ REFUSED = [
      "r.json"],
     ["run", "simple-shear", "--json", "r.json"],
     ["run", "footing", "--json", "r.json"],
+    # the dam: what docs/parallel.md lists as serial-only (drained, rigid base, one method)
+    ["run", "infiernillo", "--method", "efgm", "--json", "r.json"],
+    ["run", "infiernillo", "--method", "fem-q2", "--json", "r.json"],
+    ["run", "infiernillo", "--set", "drainage=coupled", "--json", "r.json"],
+    ["run", "infiernillo", "--set", "base=compliant", "--json", "r.json"],
+    ["run", "infiernillo", "--set", "reservoir=true", "--json", "r.json"],
+    ["run", "infiernillo", "--set", "methods=fem-q1,rpim", "--json", "r.json"],
+    ["run", "infiernillo", "--set", "checkpoint=0.02", "--out", "out"],
+    ["run", "infiernillo", "--set", "output_interval=0.1", "--out", "out"],
 ]
 
 _REFUSAL_SCRIPT = """
@@ -289,8 +298,10 @@ def test_distributed_algebra_on_one_rank_equals_serial(monkeypatch):
     assert max(gaps.values()) <= 1e-10, (gaps, serial["metrics"], dist["metrics"])
 
 
-def test_distributed_driver_refuses_a_law_with_step_decisions():
-    """A law whose per-step decisions would be counted per rank (Hujeux, zoned) is refused."""
+def test_distributed_driver_takes_a_law_with_step_decisions():
+    """A law with per-step decisions (Hujeux, zoned) runs distributed: its counts are summed
+    over the ranks (``algebra.counts``; tests/test_parallel_infiernillo.py); the rest of
+    what the driver lacks is still refused."""
     from dolfinx_meshfree.parallel import SerialOnlyError
     from dolfinx_meshfree.solvers.dynamic_model import check_distributed
 
@@ -306,7 +317,9 @@ def test_distributed_driver_refuses_a_law_with_step_decisions():
 
     from dolfinx_meshfree.solvers.dynamic import Options
 
-    with pytest.raises(SerialOnlyError, match="per-step decisions"):
+    check_distributed(M(), Options())
+    M.nodal_loads = np.zeros(4)
+    with pytest.raises(SerialOnlyError, match="nodal loads"):
         check_distributed(M(), Options())
 
 

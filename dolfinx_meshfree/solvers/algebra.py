@@ -416,7 +416,12 @@ class DistributedAlgebra:
         shapes = self.comm.allgather(rows.shape)
         if any(sh != shapes[0] for sh in shapes):
             return None
-        total = self.comm.allreduce(rows, op=MPI.SUM)
+        rows = np.ascontiguousarray(rows)
+        total = np.empty_like(rows)
+        self.comm.Allreduce(rows, total, op=MPI.SUM)
         for c in max_columns:
-            total[:, c] = self.comm.allreduce(rows[:, c], op=MPI.MAX)
+            col = np.ascontiguousarray(rows[:, c])
+            largest = np.empty_like(col)
+            self.comm.Allreduce(col, largest, op=MPI.MAX)
+            total[:, c] = largest
         return total

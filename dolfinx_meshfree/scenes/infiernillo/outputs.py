@@ -116,14 +116,23 @@ def write_outputs(out: Path, runs: list[dict[str, Any]], p: Parameters) -> list[
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from dolfinx_meshfree.parallel import root_first
+
     out.mkdir(parents=True, exist_ok=True)
     comm = runs[0]["tm"].mesh.comm
+    # collective: every rank writes its part of the XDMF; the field's arrays on rank 0
+    xdmf = [_write_xdmf(out, r) for r in runs]
+    fields = [_field_arrays(r) for r in runs]
+    # rank 0 alone writes the rest, from the reduced histories; its failure is every rank's
+    written = root_first(comm, lambda: _write_root(out, runs, fields, p, plt), share=False)
+    return xdmf + (written or [])
+
+
+def _write_root(out: Path, runs: list[dict[str, Any]], fields: list, p: Parameters, plt: Any
+                ) -> list[Path]:
+    """The CSV, PNG and table files of :func:`write_outputs` (rank 0 of a distributed run)."""
     written = []
-    for r in runs:
-        field = _field_arrays(r)  # collective: the whole dam's arrays on rank 0
-        written.append(_write_xdmf(out, r))  # collective: every rank writes its part
-        if comm.rank != 0:  # rank 0 alone writes the rest, from the reduced histories
-            continue
+    for r, field in zip(runs, fields, strict=True):
         m, h = r["method"], r["history"]
         keys = list(h)
         path = out / f"histories_{m}.csv"
@@ -142,9 +151,8 @@ def write_outputs(out: Path, runs: list[dict[str, Any]], p: Parameters) -> list[
         ))
         written += _plot_histories(out, r, plt)
         written += _plot_field(out, r["method"], field, plt)
-    if comm.rank == 0:
-        written.append(_plot_spectra(out, runs, plt))
-        written += _tables(out, runs, p)
+    written.append(_plot_spectra(out, runs, plt))
+    written += _tables(out, runs, p)
     return written
 
 
@@ -340,9 +348,14 @@ def save_final_state(out: Path, r: dict) -> Path:
     X = r["space"].node_coordinates()[:n]
     mine = (X, st.U[:n], st.V[:n], st.A[:n], st.sigma, r["quad_x"])
     parts = comm.gather(mine, root=0)
-    if comm.rank == 0:
+
+    def write() -> None:
         X, U, V, A, sigma, xq = (np.concatenate([q[k] for q in parts]) for k in range(6))
         np.savez(path, t=st.t, U=U, V=V, A=A, sigma=sigma, X=X, xq=xq)
+
+    from dolfinx_meshfree.parallel import root_first
+
+    root_first(comm, write, share=False)  # rank 0 writes; its failure is every rank's
     return path
 
 
