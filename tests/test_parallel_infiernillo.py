@@ -189,29 +189,20 @@ def test_law_counts_are_summed_over_the_ranks(tmp_path):
     assert out["odd"]  # different shapes on the ranks: left out on every rank
 
 
-#: the 2 s comparison (100 steps, the strong motion's start): (method, overrides, bounds)
+#: the 2 s comparison (100 steps, the strong motion's start). The Hujeux dam is left out: its
+#: serial run moves by 1-40 % under a 1e-15 perturbation of the construction stress over 2 s
+#: (docs/parallel.md, "The dam under MPI"), so no partition can match it to a bound
 LONG = {"duration": "2"}
 
 
 @needs_mpiexec
 @pytest.mark.validate
-@pytest.mark.parametrize(
-    ("method", "overrides", "tol_u", "tol_a"),
-    [
-        ("fem-q1", {}, 1e-3, 1e-2),
-        ("rpim", {}, 1e-3, 1e-2),
-        ("fem-q1", {"law_integration": "implicit"}, 1e-3, 1e-2),
-        ("rpim", {"law_integration": "implicit"}, 1e-3, 1e-2),
-        ("fem-q1", {"law": "elastic"}, 1e-8, 1e-8),
-        ("rpim", {"law": "elastic"}, 1e-8, 1e-8),
-    ],
-)
-def test_dam_two_seconds_on_two_ranks(tmp_path, method, overrides, tol_u, tol_a):
-    """2 s of the record on 2 ranks against serial (docs/parallel.md lists the gaps)."""
+@pytest.mark.parametrize("method", ["fem-q1", "rpim"])
+def test_elastic_dam_two_seconds_on_two_ranks(tmp_path, method):
+    """2 s of the record, elastic zones, on 2 ranks against serial: 1e-8 (measured 4e-11)."""
     from dolfinx_meshfree.scenes import run_scene
 
-    overrides = {**LONG, **overrides}
+    overrides = {**LONG, "law": "elastic"}
     parallel = _mpi_json(tmp_path, method, overrides)
     serial = run_scene(SCENE, method, dict(overrides), None)
-    gaps = compare(serial, parallel, tol_u, tol_a)
-    print(method, overrides, {k: f"{v:.1e}" for k, v in gaps.items()})
+    compare(serial, parallel, 1e-8, 1e-8)
