@@ -342,9 +342,9 @@ def save_final_state(out: Path, r: dict) -> Path:
     if comm.size == 1:
         np.savez(path, t=st.t, U=st.U, V=st.V, A=st.A, sigma=st.sigma)
         return path
-    from dolfinx_meshfree.scenes._column import _n_owned
+    from dolfinx_meshfree.scenes._column import owned_nodes
 
-    n = _n_owned(r["space"])
+    n = owned_nodes(r["space"], np.ones(r["space"].n, dtype=bool)).size  # owned: the first n
     X = r["space"].node_coordinates()[:n]
     mine = (X, st.U[:n], st.V[:n], st.A[:n], st.sigma, r["quad_x"])
     parts = comm.gather(mine, root=0)
