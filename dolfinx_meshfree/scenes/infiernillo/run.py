@@ -406,10 +406,15 @@ def run_method(p: Parameters, method: str, settings: Any, out: Path | None,
     :func:`~.construction.construct` (or a checkpoint), :func:`~.construction.start_law`,
     :func:`seismic_problem`, :func:`monitors`, :func:`shake`, :func:`histories`.
     """
+    from dolfinx_meshfree.parallel import distributed_refusal, require_serial
+
     cpu0, wall0 = time.process_time(), time.perf_counter()
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     tm = tm if tm is not None else mesh(p)
+    reason = distributed_refusal("infiernillo", method, p, out is not None, settings)
+    if reason is not None:  # API users too: the serial-only paths refuse on > 1 rank
+        require_serial(reason, tm.mesh.comm)
     tm.require(REQUIRED_GROUPS)
     timings["mesh"] = time.perf_counter() - t0
     t0 = time.perf_counter()
