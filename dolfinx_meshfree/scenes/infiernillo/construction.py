@@ -9,7 +9,9 @@ nonlinear elasticity K = K_i (p/p_ref)^n, G = G_i (p/p_ref)^n (docs/hujeux.md) a
 stress (|p| floored at ``p_floor``); stress increments are added at every point (soft ones
 too), so the sum is in discrete equilibrium with the full weight to round-off (reported as
 ``construction_residual``). A coupled run adds a last stage with the reservoir traction and
-int p0 div w (buoyancy and seepage forces): the construction is in effective stress.
+int p0 div w (buoyancy and seepage forces): the construction is in effective stress. On more
+than one MPI rank each lift is solved on the u-p driver's distributed algebra (MUMPS) and
+each rank keeps the stresses of its own points (docs/parallel.md, "The dam under MPI").
 
 **Start of the law.** Hujeux zones start over-consolidated at the construction stress
 (:meth:`~dolfinx_meshfree.materials.hujeux.Hujeux.consolidated_state`); points in tension and
