@@ -12,6 +12,7 @@ distributed too: :mod:`dolfinx_meshfree.solvers.algebra`.)
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from typing import Any
 
@@ -66,16 +67,31 @@ _COVERED_ALL = (
     + "; ".join(f"{s} with {', '.join(m)}" for s, m in DISTRIBUTED_DYNAMIC_RUNS.items())
     + " (FE: an FE p_method, dirichlet=auto or strong; meshfree: p_method the same, "
     "dirichlet=auto, radial supports; "
-    "assembler=custom, output_interval=0; --out: the charts; infiernillo: drainage=drained, "
-    "base=rigid, reservoir=false, one method, no checkpoint or restart)"
+    "assembler=custom, output_interval=0; --out: the charts; infiernillo: law=elastic, "
+    "drainage=drained, base=rigid, reservoir=false, one method, no checkpoint or restart)"
 )
 
 
+#: developers only: lets the Hujeux dam run on > 1 rank although its answer is not the serial
+#: one (the tests of the distributed law state, over records short enough to reproduce)
+UNREPRODUCIBLE_ENV = "DOLFINX_MESHFREE_MPI_UNREPRODUCIBLE"
+
+
 def _dam_refusal(method: str, params: Any) -> str | None:
-    """The infiernillo keys whose paths are serial-only (docs/parallel.md, the dam)."""
+    """The infiernillo keys whose paths are serial-only (docs/parallel.md, the dam).
+
+    ``law=hujeux`` refuses too: its result is not converged (it moves with round-off; a serial
+    run whose construction stress is perturbed by 1e-15 moves the 2 s crest motion by 1-50 %),
+    so 2 ranks cannot give the serial answer; ``law=elastic`` runs distributed.
+    """
     for key, value in _DAM_SERIAL_KEYS:
         if getattr(params, key, value) != value:
             return f"dolfinx-meshfree run infiernillo with {key}={getattr(params, key)}"
+    law = getattr(params, "law", "elastic")
+    if law != "elastic" and os.environ.get(UNREPRODUCIBLE_ENV) != "1":
+        return (f"dolfinx-meshfree run infiernillo with law={law} (the Hujeux dam's result "
+                "moves with round-off until the law converges, docs/parallel.md, so more ranks "
+                "cannot reproduce the serial run)")
     methods = tuple(getattr(params, "methods", ()) or ())
     if methods and methods != (method,):
         return f"dolfinx-meshfree run infiernillo with methods={','.join(methods)}"
@@ -141,7 +157,7 @@ def require_serial(what: str, comm: Any = None, covered: str = "") -> None:
     if comm.size > 1:
         raise SerialOnlyError(
             f"{what} is serial-only in this version and was started on {comm.size} MPI ranks "
-            "(each rank would solve its own partition as the whole domain); run it without "
+            "(no distributed path of it gives the serial answer); run it without "
             "mpiexec, or with mpiexec -n 1" + (f"; {covered}" if covered else "")
         )
 

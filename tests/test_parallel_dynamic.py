@@ -229,15 +229,17 @@ REFUSED = [
      "r.json"],
     ["run", "simple-shear", "--json", "r.json"],
     ["run", "footing", "--json", "r.json"],
-    # the dam: what docs/parallel.md lists as serial-only (drained, rigid base, one method)
-    ["run", "infiernillo", "--method", "efgm", "--json", "r.json"],
-    ["run", "infiernillo", "--method", "fem-q2", "--json", "r.json"],
-    ["run", "infiernillo", "--set", "drainage=coupled", "--json", "r.json"],
-    ["run", "infiernillo", "--set", "base=compliant", "--json", "r.json"],
-    ["run", "infiernillo", "--set", "reservoir=true", "--json", "r.json"],
-    ["run", "infiernillo", "--set", "methods=fem-q1,rpim", "--json", "r.json"],
-    ["run", "infiernillo", "--set", "checkpoint=0.02", "--out", "out"],
-    ["run", "infiernillo", "--set", "output_interval=0.1", "--out", "out"],
+    # the dam: what docs/parallel.md lists as serial-only (elastic, drained, rigid base, one method)
+    ["run", "infiernillo", "--json", "r.json"],  # law=hujeux: not reproducible (unconverged)
+    ["run", "infiernillo", "--set", "law=elastic", "--method", "efgm", "--json", "r.json"],
+    ["run", "infiernillo", "--set", "law=elastic", "--method", "fem-q2", "--json", "r.json"],
+    ["run", "infiernillo", "--set", "law=elastic", "--set", "drainage=coupled", "--json", "r.json"],
+    ["run", "infiernillo", "--set", "law=elastic", "--set", "base=compliant", "--json", "r.json"],
+    ["run", "infiernillo", "--set", "law=elastic", "--set", "reservoir=true", "--json", "r.json"],
+    ["run", "infiernillo", "--set", "law=elastic", "--set", "methods=fem-q1,rpim", "--json",
+     "r.json"],
+    ["run", "infiernillo", "--set", "law=elastic", "--set", "checkpoint=0.02", "--out", "out"],
+    ["run", "infiernillo", "--set", "law=elastic", "--set", "output_interval=0.1", "--out", "out"],
 ]
 
 _REFUSAL_SCRIPT = """

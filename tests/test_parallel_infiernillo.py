@@ -12,12 +12,15 @@ and the discrete counts (tension points, steps, Newton iterations, halvings) are
 """
 
 import json
+import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from dolfinx_meshfree.parallel import UNREPRODUCIBLE_ENV
 
 MPIEXEC = Path(sys.executable).with_name("mpiexec")
 needs_mpiexec = pytest.mark.skipif(
@@ -37,10 +40,12 @@ DISPLACEMENTS = ("crest_settlement", "dm_horizontal", "crest_horizontal")
 ACCELERATIONS = ("crest_pga", "crest_psa_peak", "crest_amplification", "crest_peak_frequency")
 
 
-def _run(*args, cwd, n=0):
+def _run(*args, cwd, n=0, unreproducible=False):
     exe = str(MPIEXEC) if MPIEXEC.exists() else "mpiexec"
     head = [exe, "-n", str(n), sys.executable] if n else [sys.executable]
-    return subprocess.run([*head, *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+    env = dict(os.environ, **({UNREPRODUCIBLE_ENV: "1"} if unreproducible else {}))
+    return subprocess.run([*head, *args], capture_output=True, text=True, cwd=cwd, timeout=600,
+                          env=env)
 
 
 def _sets(overrides: dict[str, str]) -> list[str]:
@@ -52,8 +57,9 @@ def _gap(x: float, y: float) -> float:
 
 
 def _mpi_json(tmp_path: Path, method: str, overrides: dict[str, str], *extra: str) -> dict:
+    unreproducible = overrides.get("law", "hujeux") != "elastic"  # the developers' switch
     r = _run("-m", "dolfinx_meshfree", "run", SCENE, "--method", method, *_sets(overrides),
-             "-q", "--json", "p.json", *extra, cwd=tmp_path, n=2)
+             "-q", "--json", "p.json", *extra, cwd=tmp_path, n=2, unreproducible=unreproducible)
     assert r.returncode == 0, r.stderr
     return json.loads((tmp_path / "p.json").read_text())
 
@@ -107,7 +113,11 @@ def test_elastic_dam_on_two_ranks_equals_serial(tmp_path, method):
 )
 def test_hujeux_dam_on_two_ranks_equals_serial(tmp_path, method, overrides, tol_u, tol_a):
     """Zoned Hujeux (the scene's default) on 2 ranks: the serial counts, metrics to the law's
-    own round-off sensitivity (module docstring); the tension cap's 59 points found alike."""
+    own round-off sensitivity (module docstring); the tension cap's 59 points found alike.
+
+    Users' runs of it refuse on > 1 rank (the 2 s record moves with round-off: parallel.py,
+    ``_dam_refusal``); the developers' switch UNREPRODUCIBLE_ENV lets this short record run.
+    """
     from dolfinx_meshfree.scenes import run_scene
 
     overrides = {**SHORT, **overrides}
