@@ -40,6 +40,7 @@ import numba
 import numpy as np
 
 __all__ = [
+    "first_piola",
     "hughes_winget_inputs",
     "inv3",
     "hughes_winget_tangent",
@@ -154,6 +155,85 @@ def _finish(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A):  
 
 
 @numba.njit(cache=True)
+def _finish_plane(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A):  # noqa: ANN001, ANN202
+    """:func:`_finish` for plane strain: only the entries A_iJkL with i, J, k, L < 2.
+
+    The driver reads ``A[:, :2, :2, :2, :2]`` of a 2D run, which needs only the columns
+    kL with k, L < 2 (s = 0, 1, 3, 4) of E, R and W, and the rows 3i + m (i < 2) of W: 24
+    of the 81 entries of each 9x9 product. Every entry formed is the same sum in the same
+    order as in :func:`_finish` (the bounds are constants, so the loops unroll as there), so
+    the in-plane entries are identical bit for bit; the caller zeroes the others. ``E`` and
+    ``R`` need only those columns on entry.
+    """
+    for i in range(2):  # local copy of the rows W reads (T may be a broadcast view)
+        for j in range(3):
+            for a in range(3):
+                for b in range(3):
+                    Tq[3 * i + j, 3 * a + b] = T[q, i, j, a, b]
+    if use_C and not use_S:
+        for r in range(9):
+            for c in range(9):
+                cv = Cinv[r, c]
+                for k3 in range(0, 6, 3):
+                    for s in range(k3, k3 + 2):
+                        E[r, s] += cv * R[c, s]
+    for r in range(6):  # the rows 3i + m, i < 2, of W = dsigma (as in _finish)
+        for k3 in range(0, 6, 3):
+            for s in range(k3, k3 + 2):
+                W[r, s] = 0.0 if (use_C or use_S) else R[r, s]
+        if use_S:
+            for c in range(9):
+                sv = S[q, r // 3, r % 3, c // 3, c % 3]
+                for k3 in range(0, 6, 3):
+                    for s in range(k3, k3 + 2):
+                        W[r, s] += sv * R[c, s]
+        for c in range(9):
+            tv = Tq[r, c]
+            for k3 in range(0, 6, 3):
+                for s in range(k3, k3 + 2):
+                    W[r, s] += tv * E[c, s]
+    J = _inv3(F[q], Fi)  # P = J sigma F^-T
+    for i in range(3):
+        for j in range(3):
+            v = 0.0
+            for m in range(3):
+                v += sigma[q, i, m] * Fi[j, m]
+            Pq[i, j] = J * v
+            P[q, i, j] = Pq[i, j]
+    for i in range(2):
+        for j in range(2):
+            r = 3 * i + j
+            for k in range(2):
+                for L in range(2):
+                    A[q, r, 3 * k + L] = Pq[i, j] * Fi[L, k] - Pq[i, L] * Fi[j, k]
+            for m in range(3):
+                c = J * Fi[j, m]
+                for k3 in range(0, 6, 3):
+                    for s in range(k3, k3 + 2):
+                        A[q, r, s] += c * W[3 * i + m, s]
+
+
+@numba.njit(cache=True)
+def first_piola(F, sigma):  # noqa: ANN001, ANN201
+    """P = J sigma F^-T (nq, 3, 3) alone: the ``P`` of the tangent kernels, bit for bit.
+
+    (The same operations as :func:`_finish`; a caller that defers A computes P with this.)
+    """
+    nq = F.shape[0]
+    P = np.empty((nq, 3, 3))
+    Fi = np.empty((3, 3))
+    for q in range(nq):
+        J = _inv3(F[q], Fi)
+        for i in range(3):
+            for j in range(3):
+                v = 0.0
+                for m in range(3):
+                    v += sigma[q, i, m] * Fi[j, m]
+                P[q, i, j] = J * v
+    return P
+
+
+@numba.njit(cache=True)
 def jaumann_inputs(F_n, F, sigma_n):  # noqa: ANN001, ANN201
     """Law inputs of the Jaumann update (3.53)-(3.55) on Omega_n.
 
@@ -203,7 +283,7 @@ def jaumann_inputs(F_n, F, sigma_n):  # noqa: ANN001, ANN201
 
 
 @numba.njit(cache=True)
-def jaumann_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C, S, use_S):  # noqa: ANN001, ANN201
+def jaumann_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C, S, use_S, dim=3):  # noqa: ANN001, ANN201
     """P and A = dP/dH of the Jaumann update from the law's sigma and T.
 
     ``dh_ijkL = delta_ik Fni_Lj``; ``dd_eps = sym(f^T dh)``, ``dd_omega = skew dh``,
@@ -211,12 +291,15 @@ def jaumann_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C, S, use_S):  # noqa: 
     n = row L of Fni, dd_omega = (e_k n^T - n e_k^T)/2 is rank two, so
     ``dsig_rot_ij = (delta_ik (s^T n)_j - n_i s_kj - s_ik n_j + (s n)_i delta_jk)/2``.
 
+    ``dim = 2`` (plane strain): A only for the indices < 2, zero elsewhere
+    (:func:`_finish_plane`); the in-plane entries equal those of ``dim = 3`` bit for bit.
+
     Returns:
         P (nq, 3, 3), A (nq, 3, 3, 3, 3).
     """
     nq = F.shape[0]
     P = np.empty((nq, 3, 3))
-    A = np.empty((nq, 9, 9))
+    A = np.empty((nq, 9, 9)) if dim == 3 else np.zeros((nq, 9, 9))
     E = np.empty((9, 9))
     R = np.empty((9, 9))
     Tq = np.empty((9, 9))
@@ -224,22 +307,44 @@ def jaumann_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C, S, use_S):  # noqa: 
     Fi = np.empty((3, 3))
     Pq = np.empty((3, 3))
     for q in range(nq):
-        for i in range(3):
-            for j in range(3):
-                r = 3 * i + j
-                for k in range(3):
-                    for L in range(3):
-                        c = 3 * k + L
-                        # (f^T dh)_ij = f_ki Fni_Lj: only row k of dh is non-zero
-                        E[r, c] = 0.5 * (kin[q, 0, k, i] * kin[q, 1, L, j]
-                                         + kin[q, 0, k, j] * kin[q, 1, L, i])  # fmt: skip
-                        v = -kin[q, 1, L, i] * sigma_n[q, k, j] - sigma_n[q, i, k] * kin[q, 1, L, j]
-                        if i == k:
-                            v += kin[q, 3, j, L]
-                        if j == k:
-                            v += kin[q, 2, i, L]
-                        R[r, c] = 0.5 * v
-        _finish(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A)
+        if dim == 3:
+            for i in range(3):
+                for j in range(3):
+                    r = 3 * i + j
+                    for k in range(3):
+                        for L in range(3):
+                            c = 3 * k + L
+                            # (f^T dh)_ij = f_ki Fni_Lj: only row k of dh is non-zero
+                            E[r, c] = 0.5 * (kin[q, 0, k, i] * kin[q, 1, L, j]
+                                             + kin[q, 0, k, j] * kin[q, 1, L, i])  # fmt: skip
+                            v = (-kin[q, 1, L, i] * sigma_n[q, k, j]
+                                 - sigma_n[q, i, k] * kin[q, 1, L, j])
+                            if i == k:
+                                v += kin[q, 3, j, L]
+                            if j == k:
+                                v += kin[q, 2, i, L]
+                            R[r, c] = 0.5 * v
+        else:  # plane strain: the columns kL, k, L < 2
+            for i in range(3):
+                for j in range(3):
+                    r = 3 * i + j
+                    for k in range(2):
+                        for L in range(2):
+                            c = 3 * k + L
+                            # (f^T dh)_ij = f_ki Fni_Lj: only row k of dh is non-zero
+                            E[r, c] = 0.5 * (kin[q, 0, k, i] * kin[q, 1, L, j]
+                                             + kin[q, 0, k, j] * kin[q, 1, L, i])  # fmt: skip
+                            v = (-kin[q, 1, L, i] * sigma_n[q, k, j]
+                                 - sigma_n[q, i, k] * kin[q, 1, L, j])
+                            if i == k:
+                                v += kin[q, 3, j, L]
+                            if j == k:
+                                v += kin[q, 2, i, L]
+                            R[r, c] = 0.5 * v
+        if dim == 3:
+            _finish(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A)
+        else:
+            _finish_plane(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A)
     return P, A.reshape((nq, 3, 3, 3, 3))
 
 
@@ -310,7 +415,7 @@ def hughes_winget_inputs(F_n, F, sigma_n):  # noqa: ANN001, ANN201
 
 
 @numba.njit(cache=True)
-def hughes_winget_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C, S, use_S):  # noqa: ANN001, ANN201
+def hughes_winget_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C, S, use_S, dim=3):  # noqa: ANN001, ANN201
     """P and A = dP/dH of the Hughes-Winget update from the law's sigma and T (``_mid_step``).
 
     ``dG_ijkL = B_ik M_Lj``, ``dd_eps = sym dG``, ``dd_omega = skew dG``,
@@ -320,12 +425,15 @@ def hughes_winget_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C, S, use_S):  # 
     ``X_ij = (U_ik YM_Lj - V_iL YB_kj) / 4`` with the matrices of :func:`hughes_winget_inputs`
     (36 products per (k, L) instead of three 3x3 matrix products).
 
+    ``dim = 2`` (plane strain): A only for the indices < 2, zero elsewhere
+    (:func:`_finish_plane`); the in-plane entries equal those of ``dim = 3`` bit for bit.
+
     Returns:
         P (nq, 3, 3), A (nq, 3, 3, 3, 3).
     """
     nq = F.shape[0]
     P = np.empty((nq, 3, 3))
-    A = np.empty((nq, 9, 9))
+    A = np.empty((nq, 9, 9)) if dim == 3 else np.zeros((nq, 9, 9))
     E = np.empty((9, 9))
     R = np.empty((9, 9))
     Tq = np.empty((9, 9))
@@ -334,18 +442,34 @@ def hughes_winget_tangent(F, kin, sigma_n, sigma, T, Cinv, use_C, S, use_S):  # 
     Pq = np.empty((3, 3))
     for q in range(nq):
         B, M, U, V, YB, YM = kin[q, 0], kin[q, 1], kin[q, 2], kin[q, 3], kin[q, 4], kin[q, 5]
-        for i in range(3):
-            for j in range(3):
-                r = 3 * i + j
-                for k in range(3):
-                    for L in range(3):
-                        c = 3 * k + L
-                        E[r, c] = 0.5 * (B[i, k] * M[L, j] + B[j, k] * M[L, i])
-                        R[r, c] = 0.25 * (
-                            U[i, k] * YM[L, j] - V[i, L] * YB[k, j]
-                            + U[j, k] * YM[L, i] - V[j, L] * YB[k, i]
-                        )  # fmt: skip
-        _finish(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A)
+        if dim == 3:
+            for i in range(3):
+                for j in range(3):
+                    r = 3 * i + j
+                    for k in range(3):
+                        for L in range(3):
+                            c = 3 * k + L
+                            E[r, c] = 0.5 * (B[i, k] * M[L, j] + B[j, k] * M[L, i])
+                            R[r, c] = 0.25 * (
+                                U[i, k] * YM[L, j] - V[i, L] * YB[k, j]
+                                + U[j, k] * YM[L, i] - V[j, L] * YB[k, i]
+                            )  # fmt: skip
+        else:  # plane strain: the columns kL, k, L < 2
+            for i in range(3):
+                for j in range(3):
+                    r = 3 * i + j
+                    for k in range(2):
+                        for L in range(2):
+                            c = 3 * k + L
+                            E[r, c] = 0.5 * (B[i, k] * M[L, j] + B[j, k] * M[L, i])
+                            R[r, c] = 0.25 * (
+                                U[i, k] * YM[L, j] - V[i, L] * YB[k, j]
+                                + U[j, k] * YM[L, i] - V[j, L] * YB[k, i]
+                            )  # fmt: skip
+        if dim == 3:
+            _finish(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A)
+        else:
+            _finish_plane(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A)
     return P, A.reshape((nq, 3, 3, 3, 3))
 
 

@@ -72,6 +72,7 @@ without the law is ~6-7x faster (1324 points: ~9 ms -> ~1.3 ms CPU).
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -126,17 +127,26 @@ class StressUpdate:
         P: Effective first Piola-Kirchhoff stress P' = J sigma' F^-T, (nq, 3, 3); for
             ``rate="small"`` P' = sigma'. The residual flux is ``P[:, :d, :d]``.
         A: Consistent tangent A_iJkL = dP'_iJ / d(Grad u)_kL, (nq, 3, 3, 3, 3); plane strain
-            uses ``A[:, :2, :2, :2, :2]``.
+            uses ``A[:, :2, :2, :2, :2]``. Built from ``tangent`` on first read when that is
+            a function (``update_stress(..., defer_tangent=True)``).
         sigma: Effective Cauchy stress at the end of the step, (nq, 3, 3) (keeps sigma_zz).
         state: The law's new state (commit it only when the step is accepted).
         F: Current deformation gradient, (nq, 3, 3) (identity for ``rate="small"``).
+        tangent: A itself, or the function that computes it (called once, by :attr:`A`).
     """
 
     P: Array
-    A: Array
+    tangent: Array | Callable[[], Array]
     sigma: Array
     state: dict[str, Any]
     F: Array
+
+    @property
+    def A(self) -> Array:  # noqa: N802 (the tangent's symbol)
+        """The consistent tangent (computed on first read if it was deferred)."""
+        if callable(self.tangent):
+            object.__setattr__(self, "tangent", self.tangent())  # the law's T is released
+        return self.tangent
 
 
 def _lmul(M: Array, X: Array) -> Array:
@@ -336,12 +346,15 @@ _JIT_STAGES = {
 }
 
 
-def _compiled(F_n, F, sigma_n, state_n, law, rate):
+def _compiled(F_n, F, sigma_n, state_n, law, rate, dim=3, defer=False):
     """Compiled objective-rate update: stage 1 (law inputs), law on the batch, stage 2 (P, A).
 
     The law is a Python object, so it cannot be called from inside the kernels. Stage 1 also
     returns the per-point kinematics stage 2 needs, a small (nq, m, 3, 3) pack; stage 2 forms
     the derivative pieces point by point (see :mod:`~dolfinx_meshfree.physics._stress_jit`).
+    ``dim = 2``: A only for the in-plane indices (the rest zero; the in-plane entries are
+    those of ``dim = 3`` bit for bit). ``defer``: P now (``first_piola``, the same bits),
+    and A returned as a function that runs stage 2 when called.
     """
     inputs, tangent = (getattr(_stress_jit, name) for name in _JIT_STAGES[rate])
     sig_rot, d_eps, kin = inputs(F_n, F, sigma_n)
@@ -352,7 +365,10 @@ def _compiled(F_n, F, sigma_n, state_n, law, rate):
     use_C = Cinv is not None
     use_S = S is not None
     S = np.asarray(S, dtype=np.float64) if use_S else _NO_S
-    P, A = tangent(F, kin, sigma_n, sigma, T, Cinv if use_C else _NO_C, use_C, S, use_S)
+    args = (F, kin, sigma_n, sigma, T, Cinv if use_C else _NO_C, use_C, S, use_S, dim)
+    if defer:
+        return _stress_jit.first_piola(F, sigma), lambda: tangent(*args)[1], sigma, state
+    P, A = tangent(*args)
     return P, A, sigma, state
 
 
@@ -364,6 +380,8 @@ def update_stress(
     law: Law,
     rate: str = "jaumann",
     backend: str = "numba",
+    in_plane: bool = False,
+    defer_tangent: bool = False,
 ) -> StressUpdate:
     """Update the effective stress over one step and return P', dP'/dGrad u, sigma', state.
 
@@ -381,6 +399,14 @@ def update_stress(
             :data:`JIT_RATES`, the numpy code for the others (and for all when numba is
             missing); ``"numpy"``: the numpy reference for every rate. Same formulas, results
             equal to round-off.
+        in_plane: With 2D gradients, A only for the indices < 2 (zero elsewhere): the part
+            plane strain reads (``A[:, :2, :2, :2, :2]``), about half the cost of the compiled
+            tangent stage; those entries are identical bit for bit to the full A. Compiled
+            Jaumann and Hughes-Winget only (the other paths compute the full A).
+        defer_tangent: Compiled Jaumann and Hughes-Winget: A is computed when
+            :attr:`StressUpdate.A` is first read (a residual-only evaluation, e.g. a rejected
+            line-search trial or the converged iterate of a Newton step, never pays for it);
+            P, sigma and the state are the same bits as without.
 
     Returns:
         :class:`StressUpdate` with P' (nq, 3, 3), A (nq, 3, 3, 3, 3), sigma' (nq, 3, 3).
@@ -409,7 +435,8 @@ def update_stress(
         return StressUpdate(sigma, A, sigma, state, np.broadcast_to(_I3, H.shape).copy())
     F_n, F = deformation_gradient(grad_u_n), deformation_gradient(grad_u)
     if jit:
-        P, A, sigma, state = _compiled(F_n, F, sigma_n, state_n, law, rate)
+        dim = 2 if in_plane and np.shape(grad_u)[1] == 2 else 3
+        P, A, sigma, state = _compiled(F_n, F, sigma_n, state_n, law, rate, dim, defer_tangent)
         return StressUpdate(P, A, sigma, state, F)
     if rate == "tl-incremental":
         P, A, sigma, state = _tl_incremental(F_n, F, sigma_n, state_n, law)

@@ -84,7 +84,9 @@ def _cells_custom(
     c_mass, c_damp, c_store = coefficients
     # only what the forms read: Grad u; a (inertia); Grad v, p, Grad p, pdot (mass balance)
     gu = s.opu.gradient(U)
-    st = update_stress(state.grad_u, gu, state.sigma, state.law_state, m.law, o.rate)
+    # A (dP/dGrad u) only in plane and only when a tangent is assembled (StressUpdate.A)
+    st = update_stress(state.grad_u, gu, state.sigma, state.law_state, m.law, o.rate,
+                       in_plane=True, defer_tangent=True)
     p_q = gp_q = pd_q = gv = None
     if s.coupled:
         gv = s.opu.gradient(V)

@@ -239,3 +239,46 @@ def test_zoned_law_forwards_the_start_sensitivity():
     )
     assert keep[zone == 1].all() and keep.sum() >= 15
     assert np.abs(up.A - A_fd)[keep].max() / np.abs(A_fd[keep]).max() < 1e-6
+
+
+class _WithSensitivity:
+    """Hooke with a per-point start sensitivity S (the implicit Hujeux interface), so the
+    ``use_S`` branch of the kernels is exercised by a cheap law."""
+
+    def __init__(self, law, seed):
+        self.law, self.rng = law, np.random.default_rng(seed)
+
+    def update_with_start_sensitivity(self, sigma_n, state_n, d_eps):
+        sigma, T, state = self.law.update(sigma_n, state_n, d_eps)
+        S = np.eye(9).reshape(3, 3, 3, 3) + 0.1 * self.rng.standard_normal((len(sigma), 3, 3, 3, 3))
+        return sigma, T, state, S
+
+
+@pytest.mark.parametrize("law_kind", ["C", "S", "none"])
+@pytest.mark.parametrize("rate", [r for r in JIT_RATES if r != "small"])
+def test_in_plane_and_deferred_tangent_are_the_same_bits(rate, law_kind):
+    """in_plane: the plane-strain entries of A equal the full A's bit for bit, the others are
+    zero; defer_tangent: the same P, sigma and A, A computed on its first read only."""
+    law, s, _, inc = _law_and_state("hooke", 2, 5)
+    if law_kind == "S":
+        law = _WithSensitivity(law, 0)
+    elif law_kind == "none":  # no C, no S: the identity start sensitivity
+        law = _Replay(law)
+    grad_u_n, grad_u = _gradients("rotation", 2, inc, 5)
+    full = update_stress(grad_u_n, grad_u, s, {}, law, rate)
+    if law_kind == "S":
+        law.rng = np.random.default_rng(0)  # the same S again
+    plane = update_stress(grad_u_n, grad_u, s, {}, law, rate, in_plane=True, defer_tangent=True)
+    assert callable(plane.tangent)  # not computed yet
+    assert np.array_equal(plane.P, full.P) and np.array_equal(plane.sigma, full.sigma)
+    A = plane.A
+    assert not callable(plane.tangent) and plane.A is A  # computed once
+    assert np.array_equal(A[:, :2, :2, :2, :2], full.A[:, :2, :2, :2, :2])
+    outside = np.ones((3, 3, 3, 3), bool)
+    outside[:2, :2, :2, :2] = False
+    assert np.all(A[:, outside] == 0.0) and np.any(full.A[:, outside] != 0.0)
+    # 3D gradients: in_plane keeps the full tangent
+    law3, s3, _, _ = _law_and_state("hooke", 3, 5)
+    g_n, g = _gradients("moderate", 3, 0.01, 5)
+    a3 = update_stress(g_n, g, s3, {}, law3, rate, in_plane=True).A
+    assert np.array_equal(a3, update_stress(g_n, g, s3, {}, law3, rate).A)
