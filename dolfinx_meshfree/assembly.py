@@ -18,7 +18,9 @@ The matrix scatter is an irregular loop, so it is compiled with numba (``_scatte
 kernel per component and slot count): the position in the CSR data of every (point, test slot,
 trial slot) is found once per pair of operators (:class:`MatrixPlan`, :func:`matrix_plan`),
 and each assembly adds into the flat CSR values directly; :func:`assemble_matrix_reference` is
-the pure scipy version that the tests compare it with.
+the pure scipy version that the tests compare it with. Shapes up to ``UNROLL_LIMIT`` (every
+2D block, the 3D ones up to 3 x 3 components) use a generated twin of ``_scatter_csr`` whose
+work array is scalar locals (:func:`_scatter_source`): the same sums, 2x faster.
 """
 
 from __future__ import annotations
@@ -257,6 +259,78 @@ def _scatter_csr(ct: int, cs: int, nk: int):
     return scatter
 
 
+#: largest ct cs nk whose scatter is generated with scalar locals (:func:`_scatter_unrolled`)
+UNROLL_LIMIT = 48
+
+
+def _scatter_source(ct: int, cs: int, nk: int) -> str:
+    """Source of the matrix scatter of :func:`_scatter_csr` with its work array as scalars.
+
+    ``tmp[i, j, l]`` becomes the local ``t_i_j_l`` and the trial slot values the locals
+    ``h_l``, so they live in registers: numba's work array is heap memory that LLVM cannot
+    promote, and its reloads in the trial loop were the kernel's cost (measured 2x on the
+    dam's RPIM tangent, 2979 points x 22 x 22 neighbours). Every sum is the generic kernel's,
+    term by term in the same order (its leading ``0.0 +`` dropped: it only changes the sign
+    of a zero sum, which an add into the data, never -0, does not see), so the matrices are
+    identical bit for bit (tests/test_assembly.py).
+    """
+    name = f"_scatter_{ct}_{cs}_{nk}"
+    ks, ls = range(nk), range(nk)
+    lines = [
+        f"def {name}(indptr_b, slot, index_t, values_t, values_s, a, w, data):",
+        "    nq, mt, _ = values_t.shape",
+        "    ms = values_s.shape[1]",
+        "    for q in range(nq):",
+        "        wq = w[q]",
+        "        for ia in range(mt):",
+        "            row = index_t[q, ia]",
+        "            if row < 0:",
+        "                continue",
+    ]
+    lines += [f"            g{k} = values_t[q, ia, {k}]" for k in ks]
+    for i in range(ct):
+        for j in range(cs):
+            for ll in ls:
+                terms = " + ".join(f"g{k} * a[q, {i}, {k}, {j}, {ll}]" for k in ks)
+                lines.append(f"            t_{i}_{j}_{ll} = ({terms}) * wq")
+    lines += [
+        "            start = indptr_b[row]",
+        f"            stride = {cs} * (indptr_b[row + 1] - start)",
+        f"            base = {ct * cs} * start",
+        "            for ib in range(ms):",
+        "                p = slot[q, ia, ib]",
+        "                if p < 0:",
+        "                    continue",
+        f"                off = base + (p - start) * {cs}",
+    ]
+    lines += [f"                h{ll} = values_s[q, ib, {ll}]" for ll in ls]
+    for i in range(ct):
+        for j in range(cs):
+            terms = " + ".join(f"t_{i}_{j}_{ll} * h{ll}" for ll in ls)
+            lines.append(f"                data[off + {i} * stride + {j}] += {terms}")
+    return "\n".join(lines) + "\n"
+
+
+@functools.cache
+def _scatter_unrolled(ct: int, cs: int, nk: int):
+    """The compiled :func:`_scatter_source` kernel (cached on disk by numba like the others).
+
+    The source is compiled under this module's file name and module, so numba's cache finds,
+    stamps (this file's modification time) and reloads it as any function of the module;
+    the kernel's name carries its shape, and numba keys the cache by its bytecode too.
+    """
+    namespace = {"__name__": __name__}
+    exec(compile(_scatter_source(ct, cs, nk), __file__, "exec"), namespace)  # noqa: S102
+    return numba.njit(cache=True)(namespace[f"_scatter_{ct}_{cs}_{nk}"])
+
+
+def _matrix_scatter(ct: int, cs: int, nk: int):
+    """The scatter kernel of a shape: scalar locals up to UNROLL_LIMIT, else the loops."""
+    if ct * cs * nk <= UNROLL_LIMIT:
+        return _scatter_unrolled(ct, cs, nk)
+    return _scatter_csr(ct, cs, nk)
+
+
 def _check_tangent(test: PointOperators, trial: PointOperators, a: Array) -> None:
     nk = test.values.shape[2]
     if len(test.w) != len(trial.w) or not np.shares_memory(test.w, trial.w):
@@ -295,7 +369,7 @@ def assemble_matrix(
     ct, cs = a.shape[1], a.shape[3]
     indptr, indices = plan.structure(ct, cs)
     data = np.zeros(indices.size)
-    _scatter_csr(ct, cs, a.shape[2])(
+    _matrix_scatter(ct, cs, a.shape[2])(
         plan.nodes.indptr.astype(np.int64, copy=False),
         plan.slot,
         test.index,

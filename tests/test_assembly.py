@@ -235,6 +235,35 @@ def test_matrix_plan_blocks_equal_reference():
             assert not np.any(K2.data)
 
 
+@pytest.mark.parametrize("ct, cs, nk", [(1, 1, 3), (2, 1, 3), (1, 2, 3), (2, 2, 3), (3, 3, 4)])
+def test_unrolled_scatter_equals_the_loop_kernel_bit_for_bit(ct, cs, nk):
+    """The generated scatter (scalar locals) makes the loop kernel's matrix, bit for bit."""
+    from dolfinx_meshfree import assembly
+    from dolfinx_meshfree.assembly import matrix_plan
+    from dolfinx_meshfree.spaces.base import PointOperators
+
+    rng = np.random.default_rng(7)
+    op = padded_operators(5, nq=60, n=12, m=6)
+    if nk == 4:  # 3D: value + 3 derivatives
+        op = PointOperators(op.index, rng.standard_normal(op.index.shape + (4,)), op.w, op.n)
+    plan = matrix_plan(op, op)
+    a = rng.standard_normal((len(op.w), ct, nk, cs, nk))
+    a[:, :, 0, :, 1:] = 0.0  # zero blocks, as the momentum tangent has
+    indptr, indices = plan.structure(ct, cs)
+    out = {}
+    for name, kernel in (("unrolled", assembly._scatter_unrolled(ct, cs, nk)),
+                         ("loops", assembly._scatter_csr(ct, cs, nk))):
+        data = np.zeros(indices.size)
+        kernel(plan.nodes.indptr.astype(np.int64), plan.slot, op.index, op.values, op.values,
+               a, op.w, data)
+        out[name] = data
+    assert np.array_equal(out["unrolled"], out["loops"]) and np.any(out["loops"])
+    assert assembly._matrix_scatter(ct, cs, nk) is assembly._scatter_unrolled(ct, cs, nk)
+    K = assemble_matrix(op, op, a, plan)
+    assert np.array_equal(K.data, out["loops"])
+    assert rel(K, assemble_matrix_reference(op, op, a)) <= 1e-13
+
+
 def test_matrix_plan_rejects_a_pattern_without_the_pairs():
     from dolfinx_meshfree.assembly import matrix_plan
 
