@@ -5,8 +5,9 @@
 
 import json
 import math
+from pathlib import Path
 
-from dolfinx_meshfree.bench import assembly, dynamic, shapes, stress
+from dolfinx_meshfree.bench import assembly, dam, dynamic, shapes, stress
 
 
 def _finite_positive(*values):
@@ -52,3 +53,21 @@ def test_bench_stress(tmp_path):
     runs = json.loads(out.read_text())["runs"]
     assert {(r["law"], r["rate"]) for r in runs} >= {("hooke", "jaumann"), ("hujeux", "jaumann")}
     assert all(_finite_positive(r["ratio"], r["numba_s"], r["numpy_s"]) for r in runs)
+
+
+def test_bench_dam_against_the_same_tree(tmp_path):
+    """Two steps of the dam, the tree against itself: equal metrics, finite ratios."""
+    out = tmp_path / "dam.json"
+    tree = str(Path(dam.__file__).resolve().parents[2])
+    assert dam.main(["--methods", "fem-q1", "--laws", "elastic", "--duration", "0.04",
+                     "--no-warm", "--baseline", tree, "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    row = d["cases"]["fem-q1/elastic"]
+    assert row["new"]["newton_iterations"] >= 2 and row["new"]["metrics"]
+    assert row["metrics_max_rel_diff"] == 0.0  # the same code: the same bits
+    assert _finite_positive(row["cpu_ratio"], row["new"]["peak_mb"], row["new"]["run_cpu_s"])
+
+
+def test_max_relative_difference():
+    assert dam.max_relative_difference({"a": 1.0, "b": 0.0}, {"a": 1.0, "b": 0.0}) == 0.0
+    assert math.isclose(dam.max_relative_difference({"a": 2.0, "c": 5.0}, {"a": 1.0}), 0.5)
