@@ -18,6 +18,7 @@ overwritten by the next evaluation).
 from __future__ import annotations
 
 import dataclasses
+import weakref
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -40,7 +41,7 @@ from dolfinx_meshfree.solvers.newmark import (
 from dolfinx_meshfree.solvers.nitsche import nitsche_rhs
 
 __all__ = [
-    "Blocks", "Evaluation", "Weights", "cell_backend", "committed_forces", "evaluate",
+    "Blocks", "Evaluation", "Weights", "add_scaled", "cell_backend", "committed_forces", "evaluate",
     "external_loads", "step_weights",
 ]
 
@@ -279,10 +280,11 @@ def _tangent(
     o = s.options
     Kuu = blocks["uu"]
     if s.damping is not None and o.mode != "static":
-        Kuu = Kuu + (co.damping if o.mode == "dynamic" else co.storage) * s.damping
+        Kuu = add_scaled(Kuu, co.damping if o.mode == "dynamic" else co.storage, s.damping)
     for entry in s.nitsche_u:
         Kuu = Kuu + entry.matrix
-    Kuu = w.u * Kuu
+    if w.u != 1.0:  # (1.0 x is x: the product is skipped, not its result changed)
+        Kuu = w.u * Kuu
     if s.coupled:
         Kpp = blocks["pp"]
         if s.stab is not None:
@@ -298,6 +300,50 @@ def _tangent(
     else:
         K = sp.csr_array(Kuu)
     return K
+
+
+#: id of a constant matrix B -> (weak reference to B, the indptr and indices of the last
+#: structure A it was placed in, the positions of B's entries in A.data) (:func:`add_scaled`)
+_PLACEMENTS: dict[int, tuple] = {}
+
+
+def add_scaled(A: sp.csr_array, c: float, B: sp.csr_array) -> sp.csr_array:
+    """A + c B: the matrix scipy's ``A + c * B`` makes, by one gather-add when B fits A.
+
+    The tangents of a run share the structure of their
+    :class:`~dolfinx_meshfree.assembly.MatrixPlan`, and the Rayleigh damping, assembled
+    through the same plan, lies in it; so the positions of B's entries in A's data are found
+    once per structure, and each sum is ``A.data[pos] + c B.data``: entry by entry the value
+    scipy computes, A_ij + (c B_ij), after which the entries that sum to zero are dropped as
+    scipy's sum drops them (the factorisation sees the same pattern). Measured on the dam's
+    RPIM tangent (2 x 13 735 node pairs): 0.03 ms against scipy's 1.6 ms (a freshly assembled
+    A, as in the Newton loop). Any other structure takes scipy's sum.
+    """
+    if not (isinstance(A, sp.csr_array) and isinstance(B, sp.csr_array)
+            and A.shape == B.shape and A.has_canonical_format and B.has_canonical_format):
+        return sp.csr_array(A + c * B)
+    placed = _PLACEMENTS.get(id(B))
+    if placed is None or placed[0]() is not B or not (
+        np.array_equal(placed[1], A.indptr) and np.array_equal(placed[2], A.indices)
+    ):
+        n_col = A.shape[1]
+        rows_a = np.repeat(np.arange(A.shape[0], dtype=np.int64), np.diff(A.indptr))
+        rows_b = np.repeat(np.arange(B.shape[0], dtype=np.int64), np.diff(B.indptr))
+        keys_a = rows_a * n_col + A.indices  # increasing: rows in order, sorted columns
+        keys_b = rows_b * n_col + B.indices
+        pos = np.searchsorted(keys_a, keys_b)
+        if keys_a.size == 0 or np.any(pos >= keys_a.size) or not np.array_equal(
+            keys_a[np.minimum(pos, keys_a.size - 1)], keys_b
+        ):
+            return sp.csr_array(A + c * B)  # B has entries outside A's structure
+        if len(_PLACEMENTS) > 16:  # the matrices of earlier runs
+            _PLACEMENTS.clear()
+        placed = _PLACEMENTS[id(B)] = (weakref.ref(B), A.indptr.copy(), A.indices.copy(), pos)
+    data = A.data.copy()
+    data[placed[3]] += c * B.data
+    out = sp.csr_array((data, A.indices.copy(), A.indptr.copy()), shape=A.shape)
+    out.eliminate_zeros()  # scipy's sum stores no zero
+    return out
 
 
 def _momentum_params(s: Setup, t: float) -> BiotParameters:
