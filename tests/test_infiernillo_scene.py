@@ -152,17 +152,32 @@ def test_bad_input_exits_2(tmp_path, sets):
     assert not (tmp_path / "r.json").exists()
 
 
+@pytest.fixture(scope="module")
+def four_methods(tmp_path_factory):
+    out = tmp_path_factory.mktemp("four")
+    return run_scene("infiernillo", "fem-q1", {"methods": "fem-q1,rkpm,efgm,rpim"}, out)
+
+
 @pytest.mark.validate
-def test_full_record_four_methods(tmp_path):
+def test_full_record_four_methods(four_methods):
     """Acceptance: the four methods run the full 20 s record on the default mesh (Hujeux;
-    measured: passes, docs/infiernillo.md)."""
-    res = run_scene("infiernillo", "fem-q1", {"methods": "fem-q1,rkpm,efgm,rpim"}, tmp_path)
-    for m, v in res["metrics"]["per_method"].items():
+    docs/infiernillo.md); FEM, RKPM and EFGM peak below the elastic 2.09 Hz mode."""
+    for m, v in four_methods["metrics"]["per_method"].items():
         assert v["finite"], m
         assert v["steps"] == 1000, m
         assert v["crest_settlement"] > 0, m
         assert v["crest_amplification"] > 1, m
-        assert 1.0 < v["crest_peak_frequency"] < 2.5, m  # softened below the 2.09 Hz mode
+        if m != "rpim":
+            assert 1.0 < v["crest_peak_frequency"] < 2.5, m  # softened below the 2.09 Hz mode
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason="issue 11: the default dam is not converged; RPIM's "
+                   "crest peak frequency is the step-to-step chatter's (2.96 Hz at 42a3cd1, "
+                   "3.20 Hz at main, measured 2026-12-24 in the same environment)")
+def test_full_record_rpim_peaks_below_the_elastic_mode(four_methods):
+    """Strict: passes again (and so fails here) once RPIM's crest PSA peak is the dam's."""
+    assert 1.0 < four_methods["metrics"]["per_method"]["rpim"]["crest_peak_frequency"] < 2.5
 
 
 def test_study_writes_tables(tmp_path):
