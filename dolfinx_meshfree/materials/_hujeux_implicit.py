@@ -160,6 +160,15 @@ MAXIT = 30  # local Newton iterations
 RTOL = 1e-11  # local Newton tolerance (scaled residuals)
 FTOL = 1e-9  # relative yield value that activates a mechanism
 MAXSPLIT = 64  # sub-steps of the fallback before the explicit kernel takes over
+# robustness of the local solve near p' = 0 and at the corner of three planes (measured on
+# the El Infiernillo dam's captured fallbacks, docs/hujeux.md §7.1): the traction mechanism of
+# every plane the explicit predictor ends beyond its cap joins the first active set; each
+# Newton step is cut so that no active plane (nor p, with the isotropic mechanism) loses more
+# than FTB of its compression (:func:`_to_boundary`); a sub-step whose solve from the
+# predictor fails is solved again from the elastic trial (:func:`_decide`) before the
+# sub-step count doubles
+FTB = 0.5
+RETRY_TRIAL = True
 SUBTOL_IMPLICIT = 0.25  # accuracy sub-steps: mobilisation change per backward-Euler step
 # per-point decision record of one global step (:func:`update_points_dec`): valid flag, the
 # sub-step count (-1: explicit fallback), per mechanism the sub-step (1-based, 0: none) that
@@ -755,6 +764,31 @@ def _merit(R, n):
 
 
 @jit
+def _to_boundary(P, Ys, dY, m, idx, ps):
+    """Largest step t <= 1 along dY that keeps 1 - FTB of each active plane's compression.
+
+    A fraction-to-boundary rule (p_k < 0, and p < 0 with the isotropic mechanism, is where
+    the criteria of docs/hujeux.md §2 are defined): the local Newton's step from Ys near
+    p' = 0 would otherwise leave that domain, where :func:`eval_mech` fails. The traction
+    mechanisms (linear rows) need no cut.
+    """
+    t = 1.0
+    for a in range(m):
+        k = idx[a]
+        if k == 3:
+            p0 = (Ys[0] + Ys[1] + Ys[2]) / 3.0 - P[PTRAC]
+            dp = (dY[0] + dY[1] + dY[2]) * ps / 3.0
+        else:
+            i = (k + 1) % 3
+            j = (k + 2) % 3
+            p0 = 0.5 * (Ys[i] + Ys[j]) - P[PTRAC]
+            dp = 0.5 * (dY[i] + dY[j]) * ps
+        if p0 < 0.0 and dp > -FTB * p0:
+            t = min(t, -FTB * p0 / dp)
+    return t
+
+
+@jit
 def newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, SC, Q, V, Ys):
     """Local Newton on the system of :func:`assemble`; J is left factorised at the solution.
 
@@ -785,6 +819,8 @@ def newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, S
             R[a] = -R[a]
         solve_local(J, piv, n, m, R, dY)
         step = 1.0
+        if FTB > 0.0:
+            step = _to_boundary(P, Ys, dY, m, idx, ps)
         accepted = False
         for _ls in range(8):
             for a in range(6):
@@ -801,10 +837,13 @@ def newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, S
                     break
             step *= 0.5
         if not accepted:  # no decrease along the Newton direction: take the full step
+            step = 1.0
+            if FTB > 0.0:
+                step = _to_boundary(P, Ys, dY, m, idx, ps)
             for a in range(6):
-                Y[a] = Ys[a] + dY[a] * ps
+                Y[a] = Ys[a] + step * dY[a] * ps
             for a in range(6, n):
-                Y[a] = Ys[a] + dY[a]
+                Y[a] = Ys[a] + step * dY[a]
             for a in range(m):
                 Y[7 + a] = min(Y[7 + a], 1.0 - 1e-12)
             if not assemble(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, MV, DPS, SC, Q, V):
@@ -1078,6 +1117,12 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                         Wf[k] = 1
                         Wr[k] = r
                         Wl[k] = 0.0
+        # traction mechanisms of the planes the predictor ends near the apex
+        for k in range(4, NM):
+            eval_mech(P, st, k, Yw, Yw[6], 0.0, MV, DPS, SC, Q)
+            if SC[k, S_F] > 0.0:
+                Wf[k] = 1
+                Wl[k] = 0.0
         warm = True
     its = 0
     settled = False
@@ -1619,9 +1664,27 @@ def _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q,
             if not trial_elastic(P, s6, st, ds6, WS[4], WS[5], MV, DPS, SC, Q):
                 pred = _predict(P, s6, st, ds6, WS, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS,
                                 XD, SE, STE, DE)  # fmt: skip
+            if pred and RETRY_TRIAL:  # the sub-step's start, for a retry from the elastic trial
+                for a in range(NS):
+                    stb[a] = st[a]
+                for a in range(6):
+                    XS[a // 3, a % 3] = s6[a]
+                for a in range(8):
+                    EWI[a // 4, a % 4] = dec[D_REV + a]
             its, ok = implicit_step(P, s6, st, ds6, T, True, 1.0 / ns, WS, WI, J, piv, MV, DPS,
                                     SC, Q, V, WT, pred, STE, dec, use, _s + 1, mem)  # fmt: skip
             total += its
+            if not ok and pred and RETRY_TRIAL:
+                for a in range(NS):
+                    st[a] = stb[a]
+                for a in range(6):
+                    s6[a] = XS[a // 3, a % 3]
+                for a in range(8):
+                    dec[D_REV + a] = EWI[a // 4, a % 4]
+                its, ok = implicit_step(P, s6, st, ds6, T, True, 1.0 / ns, WS, WI, J, piv, MV,
+                                        DPS, SC, Q, V, WT, False, STE, dec, use, _s + 1,
+                                        mem)  # fmt: skip
+                total += its
             if not ok:
                 break
         if ok:
