@@ -9,7 +9,7 @@ replay level as captured; algorithmic tangent) and prints how many still end in 
 fallback (NSUB >= 1000), their local Newton iterations and the sub-step counts of the others
 (docs/hujeux.md §7.1). With OUT.npz, stores the per-point stress, state and fallback flag.
 With NFD, NFD of the updates that converged (seed 1) are differentiated by central
-differences in the 9 components of d_eps (h = 1e-6 |d_eps|): the relative gap to the
+differences in the 9 components of d_eps (h = 1e-6 |d_eps|, at least 1e-13): the relative gap to the
 kernel's tangent D; a jump of the update between neighbouring increments (two answers)
 shows as a large gap.
 """
@@ -61,24 +61,43 @@ print(f"time {time.perf_counter() - t0:.1f} s")
 if len(sys.argv) > 3 and (~fb).any():
     ok = np.nonzero(~fb)[0]
     pick = np.random.default_rng(1).choice(ok, min(int(sys.argv[3]), len(ok)), replace=False)
-    gaps = []
-    for q in pick:
-        de = d["de"][q]
-        h = 1e-6 * np.abs(de).max()
-        Dfd = np.zeros((3, 3, 3, 3))
-        for k in range(3):
-            for m in range(3):
-                dp, dm = de.copy(), de.copy()
-                dp[k, m] += h
-                dm[k, m] -= h
-                sp = one(q, dp, d["dec"][q : q + 1], d["mem"][q : q + 1], d["level"][q])[0][0]
-                sm = one(q, dm, d["dec"][q : q + 1], d["mem"][q : q + 1], d["level"][q])[0][0]
-                Dfd[..., k, m] = (sp - sm) / (2 * h)
-        gaps.append(np.abs(D[q] - Dfd).max() / max(np.abs(Dfd).max(), 1e-300))
-    gaps = np.array(gaps)
-    print(
-        f"tangent vs central FD on {len(pick)} converged updates: median {np.median(gaps):.1e}, "
-        f"< 1e-4: {(gaps < 1e-4).sum()}, < 1e-2: {(gaps < 1e-2).sum()}, max {gaps.max():.1e}"
-    )
+    for frozen in (False, True):
+        gaps = []
+        for q in pick:
+            de = d["de"][q]
+            dec, mem, lev = d["dec"][q : q + 1], d["mem"][q : q + 1], d["level"][q]
+            Dq = D[q]
+            if frozen:  # the decisions of the central update replayed (level 2, the dam's)
+                dec, mem = dec.copy(), mem.copy()
+                Dq = I.update_points_dec(
+                    d["P"][q], d["sig"][q : q + 1], d["st"][q : q + 1], de[None], 1, dec, int(lev),
+                    mem,
+                )[2][0]  # fmt: skip
+                lev = 2
+            h = max(1e-6 * np.abs(de).max(), 1e-13)
+            Dfd = np.zeros((3, 3, 3, 3))
+            for k in range(3):
+                for m in range(3):
+                    dp, dm = de.copy(), de.copy()
+                    dp[k, m] += h
+                    dm[k, m] -= h
+                    Dfd[..., k, m] = (
+                        one(q, dp, dec, mem, lev)[0][0] - one(q, dm, dec, mem, lev)[0][0]
+                    ) / (2 * h)
+            gaps.append(np.abs(Dq - Dfd).max() / max(np.abs(Dfd).max(), 1e-300))
+        gaps = np.array(gaps)
+        print(
+            f"tangent vs central FD on {len(pick)} converged updates "
+            f"({'decisions of the central update replayed' if frozen else 'as captured'}): "
+            f"median {np.median(gaps):.1e}, < 1e-4: {(gaps < 1e-4).sum()}, "
+            f"< 1e-2: {(gaps < 1e-2).sum()}, max {gaps.max():.1e}"
+        )
+        for q, g in zip(pick, gaps, strict=True):
+            if g > 1e-2:
+                p = -np.trace(d["sig"][q]) / 3
+                print(
+                    f"  gap {g:.1e}: p'_n {p:.3g} Pa, sub-steps {int(st[q, K.NSUB])}, "
+                    f"replay level {d['level'][q]}, |d_eps| {np.abs(d['de'][q]).max():.1e}"
+                )
 if len(sys.argv) > 2:
     np.savez(sys.argv[2], sig=sig, st=st, fb=fb, its=its)
