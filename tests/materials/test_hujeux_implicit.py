@@ -1,6 +1,7 @@
 """Implicit Hujeux integration: algorithmic tangent vs finite differences, twin, T1/T2."""
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -570,3 +571,37 @@ def test_substeps_per_step_are_taken_by_the_first_update():
         _law(returns="later")
     with pytest.raises(InputError, match="substeps"):
         _law(substeps="never")
+
+
+def test_captured_fallback_starts_converge_with_exact_tangent():
+    """Updates of the El Infiernillo dam that fell back to the explicit kernel now converge.
+
+    ``data/hujeux_fallback_starts.npz``: four deciding updates captured by
+    ``scripts/hujeux_fallback_capture.py`` on the dam (docs/hujeux.md §7.1) that ended in the
+    explicit fallback (NSUB >= 1000) at commit 26badc0: two near the apex (p'_n ~ 1 Pa,
+    three planes and traction mechanisms; the solve from the explicit predictor fails, the
+    one from the elastic trial with the fraction-to-boundary cut converges in 64-128
+    sub-steps) and two at the corner of three planes (p'_n 70-290 kPa, 1-2 sub-steps). Each
+    converges implicitly (no fallback), and its chained tangent equals central differences.
+    """
+    d = np.load(Path(__file__).with_name("data") / "hujeux_fallback_starts.npz")
+    for q in range(len(d["sig"])):
+        P = d["P"][q]
+        args = (d["sig"][q : q + 1], d["st"][q : q + 1])
+        dec, mem, lev = d["dec"][q : q + 1], d["mem"][q : q + 1], int(d["level"][q])
+
+        def upd(de, P=P, args=args, dec=dec, mem=mem, lev=lev):
+            return KI.update_points_dec(P, *args, de[None], 1, dec.copy(), lev, mem.copy())
+
+        de = d["de"][q]
+        s, st, D = upd(de)[:3]
+        assert st[0, KI.NSUB] < 1000, (q, st[0, KI.NSUB])
+        h = 1e-6 * np.abs(de).max()
+        Dfd = np.zeros((3, 3, 3, 3))
+        for k in range(3):
+            for m in range(3):
+                dp, dm = de.copy(), de.copy()
+                dp[k, m] += h
+                dm[k, m] -= h
+                Dfd[..., k, m] = (upd(dp)[0][0] - upd(dm)[0][0]) / (2 * h)
+        assert np.abs(D[0] - Dfd).max() / np.abs(Dfd).max() < FD_TOL, q
