@@ -89,6 +89,13 @@ to monotonic and the step re-solved. Memory slots, modes and conventions are tho
 explicit kernel (``_hujeux_kernel.py``), whose reversal and tension helpers are reused, so
 both integrations share one state layout.
 
+Near p' = 0 and at the corner of three planes (docs/hujeux.md §7.1): the traction mechanism
+of every plane the explicit predictor ends beyond its cap joins the first active set; every
+local Newton step is cut so that no active plane (nor p, with the isotropic mechanism) loses
+more than FTB of its compression (:func:`_to_boundary`: the criteria are defined only in
+compression); a sub-step whose solve from the predictor fails is solved again from the
+elastic trial (restored start, same decisions to take) before the sub-step count doubles.
+
 Fallback: when the local Newton fails (no convergence, singular Jacobian, a plane goes into
 tension, active-set cycling), the number of sub-steps is doubled (each a full implicit step
 with its own explicit predictor); ``NSUB`` reports the number of sub-steps. If 128 sub-steps
