@@ -7,11 +7,13 @@ replays of a recorded fallback, D_NS = -1, which make no implicit attempt), repl
 through the compiled implicit kernel (``update_points_dec`` with its record, memory and
 replay level as captured; algorithmic tangent) and prints how many still end in the explicit
 fallback (NSUB >= 1000), their local Newton iterations and the sub-step counts of the others
-(docs/hujeux.md §7.1). With OUT.npz, stores the per-point stress, state and fallback flag.
-With NFD, NFD of the updates that converged (seed 1) are differentiated by central
-differences in the 9 components of d_eps (h = 1e-6 |d_eps|, at least 1e-13): the relative gap to the
-kernel's tangent D; a jump of the update between neighbouring increments (two answers)
-shows as a large gap.
+(docs/hujeux.md §7.1; the robustness rules are measured by setting
+``_hujeux_implicit.ROBUST`` to True, a compile-time constant). With OUT.npz, stores the
+per-point stress, state and fallback flag. With NFD, NFD of the updates that converged
+(seed 1) are differentiated by central differences in the 9 components of d_eps (h = 1e-6
+|d_eps|, at least 1e-13), as captured and with the central update's decisions replayed: the
+relative gap to the kernel's tangent D; a jump of the update between neighbouring increments
+(two answers) shows as a large gap.
 """
 
 import sys

@@ -89,7 +89,8 @@ to monotonic and the step re-solved. Memory slots, modes and conventions are tho
 explicit kernel (``_hujeux_kernel.py``), whose reversal and tension helpers are reused, so
 both integrations share one state layout.
 
-Near p' = 0 and at the corner of three planes (docs/hujeux.md §7.1): the traction mechanism
+Near p' = 0 and at the corner of three planes (``ROBUST``, off by default; docs/hujeux.md
+§7.1: half the dam's captured fallbacks removed, the dam's halvings not): the traction mechanism
 of every plane the explicit predictor ends beyond its cap joins the first active set; every
 local Newton step is cut so that no active plane (nor p, with the isotropic mechanism) loses
 more than FTB of its compression (:func:`_to_boundary`: the criteria are defined only in
@@ -167,15 +168,16 @@ MAXIT = 30  # local Newton iterations
 RTOL = 1e-11  # local Newton tolerance (scaled residuals)
 FTOL = 1e-9  # relative yield value that activates a mechanism
 MAXSPLIT = 64  # sub-steps of the fallback before the explicit kernel takes over
-# robustness of the local solve near p' = 0 and at the corner of three planes (measured on
-# the El Infiernillo dam's captured fallbacks, docs/hujeux.md §7.1): the traction mechanism of
-# every plane the explicit predictor ends beyond its cap joins the first active set; each
-# Newton step is cut so that no active plane (nor p, with the isotropic mechanism) loses more
-# than FTB of its compression (:func:`_to_boundary`); a sub-step whose solve from the
-# predictor fails is solved again from the elastic trial (:func:`_decide`) before the
+# robustness of the local solve near p' = 0 and at the corner of three planes (ROBUST; docs/
+# hujeux.md §7.1, measured on the El Infiernillo dam's captured fallbacks: 2524 -> 1247 still
+# in the explicit fallback, but the dam did not halve less, so off by default): the traction
+# mechanism of every plane the explicit predictor ends beyond its cap joins the first active
+# set; each Newton step is cut so that no active plane (nor p, with the isotropic mechanism)
+# loses more than FTB of its compression (:func:`_to_boundary`); a sub-step whose solve from
+# the predictor fails is solved again from the elastic trial (:func:`_decide`) before the
 # sub-step count doubles
+ROBUST = False
 FTB = 0.5
-RETRY_TRIAL = True
 SUBTOL_IMPLICIT = 0.25  # accuracy sub-steps: mobilisation change per backward-Euler step
 # per-point decision record of one global step (:func:`update_points_dec`): valid flag, the
 # sub-step count (-1: explicit fallback), per mechanism the sub-step (1-based, 0: none) that
@@ -826,7 +828,7 @@ def newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, S
             R[a] = -R[a]
         solve_local(J, piv, n, m, R, dY)
         step = 1.0
-        if FTB > 0.0:
+        if ROBUST:
             step = _to_boundary(P, Ys, dY, m, idx, ps)
         accepted = False
         for _ls in range(8):
@@ -845,7 +847,7 @@ def newton(P, st, sn6, evpn, de6, Y, m, idx, mt, tidx, R, J, dY, piv, MV, DPS, S
             step *= 0.5
         if not accepted:  # no decrease along the Newton direction: take the full step
             step = 1.0
-            if FTB > 0.0:
+            if ROBUST:
                 step = _to_boundary(P, Ys, dY, m, idx, ps)
             for a in range(6):
                 Y[a] = Ys[a] + step * dY[a] * ps
@@ -1124,12 +1126,13 @@ def implicit_step(P, sig6, st, de6, T, chain, frac, WS, WI, J, piv, MV, DPS, SC,
                         Wf[k] = 1
                         Wr[k] = r
                         Wl[k] = 0.0
-        # traction mechanisms of the planes the predictor ends near the apex
+        # ROBUST: traction mechanisms of the planes the predictor ends beyond their cap
         for k in range(4, NM):
-            eval_mech(P, st, k, Yw, Yw[6], 0.0, MV, DPS, SC, Q)
-            if SC[k, S_F] > 0.0:
-                Wf[k] = 1
-                Wl[k] = 0.0
+            if ROBUST:
+                eval_mech(P, st, k, Yw, Yw[6], 0.0, MV, DPS, SC, Q)
+                if SC[k, S_F] > 0.0:
+                    Wf[k] = 1
+                    Wl[k] = 0.0
         warm = True
     its = 0
     settled = False
@@ -1671,7 +1674,7 @@ def _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q,
             if not trial_elastic(P, s6, st, ds6, WS[4], WS[5], MV, DPS, SC, Q):
                 pred = _predict(P, s6, st, ds6, WS, WT, WV, WB, EWI, A, de, sb, stb, WC, ds, XS,
                                 XD, SE, STE, DE)  # fmt: skip
-            if pred and RETRY_TRIAL:  # the sub-step's start, for a retry from the elastic trial
+            if pred and ROBUST:  # the sub-step's start, for a retry from the elastic trial
                 for a in range(NS):
                     stb[a] = st[a]
                 for a in range(6):
@@ -1681,7 +1684,7 @@ def _decide(P, sig_n, st_n, de6, st, s6, ds6, T, WS, WI, J, piv, MV, DPS, SC, Q,
             its, ok = implicit_step(P, s6, st, ds6, T, True, 1.0 / ns, WS, WI, J, piv, MV, DPS,
                                     SC, Q, V, WT, pred, STE, dec, use, _s + 1, mem)  # fmt: skip
             total += its
-            if not ok and pred and RETRY_TRIAL:
+            if not ok and pred and ROBUST:
                 for a in range(NS):
                     st[a] = stb[a]
                 for a in range(6):

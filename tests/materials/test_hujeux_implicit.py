@@ -573,28 +573,32 @@ def test_substeps_per_step_are_taken_by_the_first_update():
         _law(substeps="never")
 
 
-def test_captured_fallback_starts_converge_with_exact_tangent():
-    """Updates of the El Infiernillo dam that fell back to the explicit kernel now converge.
+def test_captured_fallback_starts_converge_with_exact_tangent(monkeypatch):
+    """Updates of the El Infiernillo dam that fall back converge with ``ROBUST`` on.
 
     ``data/hujeux_fallback_starts.npz``: four deciding updates captured by
-    ``scripts/hujeux_fallback_capture.py`` on the dam (docs/hujeux.md §7.1) that ended in the
-    explicit fallback (NSUB >= 1000) at commit 26badc0: two near the apex (p'_n ~ 1 Pa,
-    three planes and traction mechanisms; the solve from the explicit predictor fails, the
-    one from the elastic trial with the fraction-to-boundary cut converges in 64-128
-    sub-steps) and two at the corner of three planes (p'_n 70-290 kPa, 1-2 sub-steps). Each
-    converges implicitly (no fallback), and its chained tangent equals central differences.
+    ``scripts/hujeux_fallback_capture.py`` on the dam (docs/hujeux.md §7.1) that end in the
+    explicit fallback (NSUB >= 1000) with the default kernel: two near the apex (p'_n ~ 1 Pa,
+    64-128 sub-steps once they converge) and two at the corner of three planes (p'_n 70-290
+    kPa, 1-2 sub-steps). With the robustness rules (``_hujeux_implicit.ROBUST``, a
+    compile-time constant, so here in the pure-Python twin, on the corner pair) each
+    converges implicitly and its chained tangent equals central differences.
     """
     d = np.load(Path(__file__).with_name("data") / "hujeux_fallback_starts.npz")
-    for q in range(len(d["sig"])):
-        P = d["P"][q]
-        args = (d["sig"][q : q + 1], d["st"][q : q + 1])
-        dec, mem, lev = d["dec"][q : q + 1], d["mem"][q : q + 1], int(d["level"][q])
 
-        def upd(de, P=P, args=args, dec=dec, mem=mem, lev=lev):
-            return KI.update_points_dec(P, *args, de[None], 1, dec.copy(), lev, mem.copy())
+    def upd(kernel, q, de):
+        return kernel.update_points_dec(
+            d["P"][q], d["sig"][q : q + 1], d["st"][q : q + 1], de[None], 1,
+            d["dec"][q : q + 1].copy(), int(d["level"][q]), d["mem"][q : q + 1].copy(),
+        )  # fmt: skip
 
+    for q in range(len(d["sig"])):  # the default (compiled) kernel falls back
+        assert upd(KI, q, d["de"][q])[1][0, KI.NSUB] >= 1000, q
+    twin = reference_implicit_kernel()
+    monkeypatch.setattr(twin, "ROBUST", True)
+    for q in (2, 3):
         de = d["de"][q]
-        s, st, D = upd(de)[:3]
+        s, st, D = upd(twin, q, de)[:3]
         assert st[0, KI.NSUB] < 1000, (q, st[0, KI.NSUB])
         h = 1e-6 * np.abs(de).max()
         Dfd = np.zeros((3, 3, 3, 3))
@@ -603,5 +607,5 @@ def test_captured_fallback_starts_converge_with_exact_tangent():
                 dp, dm = de.copy(), de.copy()
                 dp[k, m] += h
                 dm[k, m] -= h
-                Dfd[..., k, m] = (upd(dp)[0][0] - upd(dm)[0][0]) / (2 * h)
+                Dfd[..., k, m] = (upd(twin, q, dp)[0][0] - upd(twin, q, dm)[0][0]) / (2 * h)
         assert np.abs(D[0] - Dfd).max() / np.abs(Dfd).max() < FD_TOL, q

@@ -1,11 +1,7 @@
 """Implicit Hujeux kernel against frozen outputs: speed work must not change the results.
 
 ``data/hujeux_implicit_frozen.npz`` holds inputs and outputs of ``update_points_dec`` as
-computed by the kernel before its performance work (commit 31f5f4e), regenerated at 86fa5aa
-(the local solve's robustness near p' = 0: a sub-step whose solve failed is solved again from
-the elastic trial, so updates that used to double their sub-step count or fall back to the
-explicit kernel now converge at the first count; the histories' inputs evolve with it; the
-bench cases were unchanged, docs/hujeux.md §7.1): the bench batch
+computed by the kernel before its performance work (commit 31f5f4e): the bench batch
 (``bench/materials.py``: 5 pre-load increments, then one at 1e-5), a replay of its decisions
 at a perturbed increment (a global Newton iterate), random histories with unloading at 5e-5
 and 2e-4 ("now" reversals) and at 5e-5 with lagged reversals. The converged stress, state,
