@@ -23,6 +23,7 @@ __all__ = [
     "DISTRIBUTED_RUNS",
     "SerialOnlyError",
     "distributed_refusal",
+    "on_every_rank",
     "require_distributed",
     "require_serial",
     "root_first",
@@ -241,3 +242,23 @@ def root_first[T](comm: Any, task: Callable[[], T], share: bool = True) -> T | N
     if share:
         result = comm.bcast(result, root=0)
     return result
+
+
+def on_every_rank[T](comm: Any, task: Callable[[], T]) -> T:
+    """Run ``task`` (a local computation) on every rank; an InputError on one is every rank's.
+
+    :func:`root_first` for work that every rank does on its own part (e.g. a law that refuses
+    the start of a point it owns): the first failing rank's message ends all ranks alike
+    (exit 2), none is left waiting in a later collective.
+    """
+    if comm is None or comm.size == 1:
+        return task()
+    result, error = None, None
+    try:
+        result = task()
+    except InputError as exc:
+        error = str(exc)
+    first = next((e for e in comm.allgather(error) if e is not None), None)
+    if first is not None:
+        raise InputError(first)
+    return result  # type: ignore[return-value]

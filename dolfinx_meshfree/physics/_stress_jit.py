@@ -97,6 +97,20 @@ def _mmt(A, B, out):  # noqa: ANN001, ANN202
 
 
 @numba.njit(cache=True)
+def _piola(q, F, sigma, Fi, Pq, P):  # noqa: ANN001, ANN202
+    """P[q] = Pq = J sigma F^-T at point q (Fi = F^-1 on exit); returns J = det F."""
+    J = _inv3(F[q], Fi)
+    for i in range(3):
+        for j in range(3):
+            v = 0.0
+            for m in range(3):
+                v += sigma[q, i, m] * Fi[j, m]
+            Pq[i, j] = J * v
+            P[q, i, j] = Pq[i, j]
+    return J
+
+
+@numba.njit(cache=True)
 def _finish(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A):  # noqa: ANN001, ANN202
     """dsigma/dH from the pieces, then P[q] = J sigma F^-T and A[q] = dP/dH (``_first_piola``).
 
@@ -133,14 +147,7 @@ def _finish(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P, A):  
             tv = Tq[r, c]
             for s in range(9):
                 W[r, s] += tv * E[c, s]
-    J = _inv3(F[q], Fi)  # P = J sigma F^-T
-    for i in range(3):
-        for j in range(3):
-            v = 0.0
-            for m in range(3):
-                v += sigma[q, i, m] * Fi[j, m]
-            Pq[i, j] = J * v
-            P[q, i, j] = Pq[i, j]
+    J = _piola(q, F, sigma, Fi, Pq, P)
     # A_iJkL = P_iJ Fi_Lk - P_iL Fi_Jk + J dsigma_imkL Fi_Jm  (dJ = J Fi : dH, d(F^-T))
     for i in range(3):
         for j in range(3):
@@ -192,14 +199,7 @@ def _finish_plane(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P,
             for k3 in range(0, 6, 3):
                 for s in range(k3, k3 + 2):
                     W[r, s] += tv * E[c, s]
-    J = _inv3(F[q], Fi)  # P = J sigma F^-T
-    for i in range(3):
-        for j in range(3):
-            v = 0.0
-            for m in range(3):
-                v += sigma[q, i, m] * Fi[j, m]
-            Pq[i, j] = J * v
-            P[q, i, j] = Pq[i, j]
+    J = _piola(q, F, sigma, Fi, Pq, P)
     for i in range(2):
         for j in range(2):
             r = 3 * i + j
@@ -217,19 +217,14 @@ def _finish_plane(q, F, sigma, T, E, R, Cinv, use_C, S, use_S, Tq, W, Fi, Pq, P,
 def first_piola(F, sigma):  # noqa: ANN001, ANN201
     """P = J sigma F^-T (nq, 3, 3) alone: the ``P`` of the tangent kernels, bit for bit.
 
-    (The same operations as :func:`_finish`; a caller that defers A computes P with this.)
+    (:func:`_piola`, as in :func:`_finish`; a caller that defers A computes P with this.)
     """
     nq = F.shape[0]
     P = np.empty((nq, 3, 3))
     Fi = np.empty((3, 3))
+    Pq = np.empty((3, 3))
     for q in range(nq):
-        J = _inv3(F[q], Fi)
-        for i in range(3):
-            for j in range(3):
-                v = 0.0
-                for m in range(3):
-                    v += sigma[q, i, m] * Fi[j, m]
-                P[q, i, j] = J * v
+        _piola(q, F, sigma, Fi, Pq, P)
     return P
 
 

@@ -33,18 +33,21 @@ def _inc(rng, size, nq=1):
     return size * B
 
 
-def _fd(P, sig, st, de, h):
-    """Central differences of the numba kernel's stress in each d_eps component."""
+def _central(stress_of, de, h):
+    """Central differences of ``stress_of(d_eps)`` (3, 3) in each component of de (3, 3)."""
     D = np.zeros((3, 3, 3, 3))
     for k in range(3):
         for m in range(3):
             dp, dm = de.copy(), de.copy()
-            dp[0, k, m] += h
-            dm[0, k, m] -= h
-            sp = KI.update_points(P, sig, st, dp, 1)[0][0]
-            sm = KI.update_points(P, sig, st, dm, 1)[0][0]
-            D[..., k, m] = (sp - sm) / (2 * h)
+            dp[k, m] += h
+            dm[k, m] -= h
+            D[..., k, m] = (stress_of(dp) - stress_of(dm)) / (2 * h)
     return D
+
+
+def _fd(P, sig, st, de, h):
+    """Central differences of the numba kernel's stress, one point: de (1, 3, 3)."""
+    return _central(lambda e: KI.update_points(P, sig, st, e[None], 1)[0][0], de[0], h)
 
 
 def _history(law, n, size, seed, sig0=(-60e3, -60e3, -100e3), unload_every=0):
@@ -600,12 +603,5 @@ def test_captured_fallback_starts_converge_with_exact_tangent(monkeypatch):
         de = d["de"][q]
         s, st, D = upd(twin, q, de)[:3]
         assert st[0, KI.NSUB] < 1000, (q, st[0, KI.NSUB])
-        h = 1e-6 * np.abs(de).max()
-        Dfd = np.zeros((3, 3, 3, 3))
-        for k in range(3):
-            for m in range(3):
-                dp, dm = de.copy(), de.copy()
-                dp[k, m] += h
-                dm[k, m] -= h
-                Dfd[..., k, m] = (upd(twin, q, dp)[0][0] - upd(twin, q, dm)[0][0]) / (2 * h)
+        Dfd = _central(lambda e, q=q: upd(twin, q, e)[0][0], de, 1e-6 * np.abs(de).max())
         assert np.abs(D[0] - Dfd).max() / np.abs(Dfd).max() < FD_TOL, q

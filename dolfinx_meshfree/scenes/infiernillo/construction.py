@@ -22,15 +22,14 @@ points the consistent start cannot hold keep the linear elastic rockfill stand-i
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import scipy.sparse.linalg as spla
 
-from dolfinx_meshfree.errors import InputError
 from dolfinx_meshfree.materials.hooke import isotropic_tensor
+from dolfinx_meshfree.parallel import on_every_rank
 from dolfinx_meshfree.scenes.infiernillo.case import (
     G_STD,
     ZONES,
@@ -145,26 +144,6 @@ def construct(
     return sigma, info
 
 
-def _on_every_rank[T](comm: Any, task: Callable[[], T]) -> T:
-    """``task()``, a local computation; its InputError on one rank is raised on every rank.
-
-    A law that refuses a point's start (e.g. Hujeux's ``initial_state`` at a point not in
-    compression) refuses on the rank of the point only: the first failing rank's message
-    ends all ranks alike (exit 2), none is left waiting in a later collective.
-    """
-    if comm is None or comm.size == 1:
-        return task()
-    result, error = None, None
-    try:
-        result = task()
-    except InputError as exc:
-        error = str(exc)
-    first = next((e for e in comm.allgather(error) if e is not None), None)
-    if first is not None:
-        raise InputError(first)
-    return result  # type: ignore[return-value]
-
-
 def _mpi() -> Any:
     from dolfinx_meshfree._host import MPI
 
@@ -236,7 +215,7 @@ def initial_law_state(law: Any, sigma0: Array, ocr: float = 1.0, comm: Any = Non
         s1, _, _ = law.update(sigma0, out, np.zeros_like(sigma0))
         return out, s1
 
-    out, s1 = _on_every_rank(comm, local)
+    out, s1 = on_every_rank(comm, local)
     moved = float(np.max(np.abs(s1 - sigma0))) if len(sigma0) else 0.0
     if comm is not None and comm.size > 1:
         moved = float(comm.allreduce(moved, op=_mpi().MAX))
